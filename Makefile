@@ -1,0 +1,36 @@
+# grasp_mars — every target installs the project into .venv first (once).
+PY := .venv/bin/python
+STAMP := .venv/.installed
+export HF_HUB_OFFLINE := 1
+export HF_DATASETS_OFFLINE := 1
+
+.PHONY: install test test-slow demo bench lint assets clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || python3.11 -m venv .venv
+	$(PY) -m pip install --upgrade --quiet pip
+	$(PY) -m pip install -e '.[dev]'
+	touch $(STAMP)
+
+test: install
+	$(PY) -m pytest -q -m "not slow" tests
+
+test-slow: install
+	$(PY) -m pytest -q -m slow tests
+
+demo: install
+	.venv/bin/grasp-mars-demo
+
+bench: install
+	$(PY) scripts/bench.py
+
+lint: install
+	.venv/bin/ruff check grasp_mars scripts tests
+
+assets: install
+	$(PY) scripts/make_primitives.py
+
+clean:
+	rm -rf .venv

@@ -1,0 +1,114 @@
+"""``grasp-mars-eval``: run grasp rounds of a policy in the cell and report GSR, DR and MSR.
+
+    grasp-mars-eval --policy.type=oracle --rounds=20 --seed=0 --output_dir=outputs/eval/oracle
+
+Writes ``eval_info.json`` (``per_round``, ``aggregated``, the resolved ``config``, ``versions``)
+and ``eval_table.md`` into ``output_dir``, which must not exist or be empty.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from tqdm import tqdm
+
+from grasp_mars.cell import CellConfig, GraspCell
+from grasp_mars.cli.common import (
+    UserError,
+    config_to_dict,
+    markdown_table,
+    prepare_output_dir,
+    run_cli,
+    versions,
+    write_json,
+)
+from grasp_mars.control.executor import ExecutorConfig
+from grasp_mars.evaluation.metrics import aggregate
+from grasp_mars.evaluation.rollout import run_rounds
+from grasp_mars.policies.scripted import OracleConfig, OraclePolicy, RandomConfig, RandomPolicy
+from grasp_mars.sim.camera import CameraConfig
+from grasp_mars.sim.scene import SceneConfig
+
+POLICY_TYPES = ("oracle", "random")
+
+
+@dataclass
+class PolicySpec:
+    """Which policy to evaluate. type: oracle (privileged scripted ceiling) | random (floor)."""
+
+    type: str = "oracle"
+    """oracle | random."""
+    oracle: OracleConfig = field(default_factory=OracleConfig)
+    random: RandomConfig = field(default_factory=RandomConfig)
+
+
+@dataclass
+class EvalConfig:
+    """Evaluate a policy over grasp rounds."""
+
+    policy: PolicySpec = field(default_factory=PolicySpec)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    rounds: int = 20
+    """Number of rounds (each with scene.num_objects objects and `interactions` observations)."""
+    interactions: int = 6
+    """Interactions (observations) per round."""
+    seed: int = 0
+    """Evaluation seed: round i uses a scene drawn from (seed, i)."""
+    output_dir: str | None = None
+    """Folder for eval_info.json and eval_table.md; must not exist or be empty. Default:
+    outputs/eval/<policy>_<layout>_seed<seed>."""
+
+
+def make_policy(spec: PolicySpec):
+    if spec.type == "oracle":
+        return OraclePolicy(spec.oracle)
+    if spec.type == "random":
+        return RandomPolicy(spec.random)
+    raise UserError(f"policy.type must be one of {POLICY_TYPES}, got {spec.type!r}")
+
+
+def evaluate(cfg: EvalConfig) -> dict:
+    if cfg.rounds < 1:
+        raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
+    cfg.scene.validate()
+    policy = make_policy(cfg.policy)
+    out_dir = prepare_output_dir(
+        cfg.output_dir or f"outputs/eval/{cfg.policy.type}_{cfg.scene.layout}_seed{cfg.seed}"
+    )
+    cell = GraspCell(CellConfig(scene=cfg.scene, camera=cfg.camera, executor=cfg.executor,
+                                interactions=cfg.interactions))
+    t0 = time.perf_counter()
+    results, per_round = [], []
+    bar = tqdm(run_rounds(cell, policy, cfg.rounds, cfg.seed), total=cfg.rounds, unit="round",
+               desc=f"eval {cfg.policy.type}")
+    for result, wall_s in bar:
+        results.append(result)
+        row = result.to_dict() | {"index": len(per_round), "wall_s": wall_s}
+        per_round.append(row)
+        agg = aggregate(results)
+        bar.set_postfix(gsr=f"{agg['gsr']:.2f}", dr=f"{agg['dr']:.2f}")
+    cell.close()
+    aggregated = aggregate(results) | {"eval_s": time.perf_counter() - t0}
+    info = {"per_round": per_round, "aggregated": aggregated, "config": config_to_dict(cfg),
+            "versions": versions()}
+    write_json(out_dir / "eval_info.json", info)
+    table = markdown_table(
+        ["policy", "layout", "objects", "rounds", "GSR", "DR", "MSR", "attempts", "successes"],
+        [[cfg.policy.type, cfg.scene.layout, cfg.scene.objects, cfg.rounds, aggregated["gsr"],
+          aggregated["dr"], aggregated["msr"], aggregated["attempts"], aggregated["successes"]]],
+    )
+    (out_dir / "eval_table.md").write_text(table)
+    print(table)
+    print(f"wrote {out_dir / 'eval_info.json'}")
+    return info
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_cli(EvalConfig, evaluate, "grasp-mars-eval", argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

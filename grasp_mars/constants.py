@@ -1,0 +1,74 @@
+"""Named constants of the grasping cell: dimensions, frames and units. Imports nothing.
+
+Frames
+------
+* **world**: PyBullet's frame; the arm's base sits at the origin, +z up.
+* **workspace**: a 30 x 30 x 30 cm cube in front of the arm, as in GIGA/VGN. Its origin is
+  the cube's corner ``WORKSPACE_ORIGIN_WORLD_M``; so ``p_world = p_workspace + origin``.
+* **normalised action space**: policies speak in ``[-1, 1]^3``. One function,
+  :func:`grasp_mars.control.action_space.normalised_to_workspace`, maps it to metres in the
+  workspace frame. The action volume is the workspace cube extended along -y over the target
+  box (the place phase of a grasp has to reach the box), see ``ACTION_LOW_WS_M``.
+"""
+
+from __future__ import annotations
+
+# ---- sequences -------------------------------------------------------------------------
+HORIZON = 16
+"""Waypoints per action sequence (the paper's a_{t:t+15})."""
+ACTION_DIM = 3
+"""Cartesian hand target (x, y, z)."""
+INTERACTIONS_PER_ROUND = 6
+OBJECTS_PER_ROUND = 6
+
+# ---- physics ---------------------------------------------------------------------------
+SIM_DT_S = 1.0 / 240.0
+SOLVER_ITERATIONS = 150
+
+# ---- workspace (world frame, metres) ---------------------------------------------------
+WORKSPACE_SIZE_M = 0.30
+"""Edge length l of the workspace cube."""
+WORKSPACE_ORIGIN_WORLD_M = (0.30, -0.15, 0.0)
+"""World position of the workspace corner: x 0.30-0.60, y -0.15-0.15, z 0-0.30. A prototype
+found that a top-down hand reaches every point of this cube with no IK failure, while a cube
+centred at x 0.50 (or 0.25-0.30) fails in corners."""
+WORKSPACE_CENTER_WORLD_M = (0.45, 0.0, 0.15)
+
+# The action volume (workspace frame): the cube, plus the strip over the box at -y.
+ACTION_LOW_WS_M = (0.0, -0.30, 0.0)
+ACTION_HIGH_WS_M = (0.30, 0.30, 0.30)
+
+# ---- target box (world frame) ----------------------------------------------------------
+BOX_CENTER_WORLD_M = (0.45, -0.36, 0.0)
+BOX_GLOBAL_SCALING = 0.5
+"""``tray/traybox.urdf`` at scale 0.5 is about 0.30 x 0.30 m inside."""
+BOX_INNER_HALF_EXTENT_M = 0.14
+RELEASE_POINT_WORLD_M = (0.45, -0.33, 0.20)
+"""Where the hand opens over the box (TCP height 0.20 m)."""
+
+# ---- table ------------------------------------------------------------------------------
+TABLE_TOP_Z_M = 0.0
+
+# ---- gripper ------------------------------------------------------------------------------
+TCP_OFFSET_M = 0.172
+"""Tool centre point, along link6's +z (between the finger pads)."""
+GRIPPER_OPEN_RAD = 0.0
+GRIPPER_CLOSED_RAD = 0.85
+GRIPPER_MAX_OPENING_M = 0.089
+"""Pad gap when fully open."""
+FINGER_LATERAL_FRICTION = 2.0
+"""Default PyBullet friction (0.5) grasped ~45 % in a prototype; 2.0 mattered most."""
+
+# ---- grasp outcome ------------------------------------------------------------------------
+LIFT_SUCCESS_M = 0.05
+"""A grasp succeeds when the object rose at least this much and is still held after carry."""
+
+# ---- camera -------------------------------------------------------------------------------
+CAMERA_RADIUS_M = 2 * WORKSPACE_SIZE_M  # r = 2l
+CAMERA_POLAR_RAD = 1.0471975511965976  # theta = pi/3 from vertical
+CAMERA_FOV_DEG = 45.0
+CAMERA_NEAR_M = 0.1
+CAMERA_FAR_M = 2.0
+DEPTH_RESOLUTION = 64
+"""Default depth image side (H = W). See README: 64x64 keeps ~1 px per 6 mm at the workspace
+and costs ~5 ms with the arm hidden; objects are 2-8 cm, i.e. 4-13 px across."""

@@ -1,0 +1,124 @@
+"""Batched kinematics of the xArm6 with pytorch-kinematics: FK of the tool centre point and a
+damped-least-squares IK for a top-down hand. No PyBullet here.
+
+The chain is built from ``sim_assets/xarm6_kinematics.urdf`` (pybullet_data's xArm6 with the
+``<transmission>`` elements stripped) up to ``link6``; the TCP sits ``TCP_OFFSET_M`` along
+link6's +z. A top-down hand is link6 rotated by ``R_WORLD_LINK6_TOPDOWN = diag(1, -1, -1)``:
+the fingers then close along world y.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytorch_kinematics as pk
+import torch
+
+from grasp_mars.constants import TCP_OFFSET_M
+
+ASSETS_DIR = Path(__file__).resolve().parents[2] / "sim_assets"
+KINEMATICS_URDF = ASSETS_DIR / "xarm6_kinematics.urdf"
+EE_LINK = "link6"
+ARM_DOF = 6
+R_WORLD_LINK6_TOPDOWN = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass
+class IKResult:
+    """Joint solutions ``q_rad (B, 6)``, TCP position residual ``pos_err_m (B,)``, orientation
+    residual ``rot_err_rad (B,)``, and how many iterations ran."""
+
+    q_rad: np.ndarray
+    pos_err_m: np.ndarray
+    rot_err_rad: np.ndarray
+    iterations: int
+
+    @property
+    def converged(self) -> np.ndarray:
+        return (self.pos_err_m < 1e-3) & (self.rot_err_rad < 1e-2)
+
+
+class ArmKinematics:
+    """FK/IK of the arm's TCP, batched over targets (float64 on the CPU)."""
+
+    def __init__(self, urdf_path: Path = KINEMATICS_URDF, tcp_offset_m: float = TCP_OFFSET_M):
+        chain = pk.build_serial_chain_from_urdf(Path(urdf_path).read_text(), EE_LINK)
+        self.chain = chain.to(dtype=torch.float64)
+        self.joint_names = self.chain.get_joint_parameter_names()
+        low, high = self.chain.get_joint_limits()
+        self.q_low_rad = np.asarray(low, dtype=np.float64)
+        self.q_high_rad = np.asarray(high, dtype=np.float64)
+        self._tcp_local = torch.tensor([0.0, 0.0, tcp_offset_m], dtype=torch.float64)
+        self._low_t = torch.as_tensor(self.q_low_rad)
+        self._high_t = torch.as_tensor(self.q_high_rad)
+
+    # -- forward kinematics -------------------------------------------------------------
+    def _fk(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        m = self.chain.forward_kinematics(q).get_matrix()  # (B, 4, 4) T_world_link6
+        rot = m[:, :3, :3]
+        pos = m[:, :3, 3] + rot @ self._tcp_local
+        return pos, rot
+
+    def fk(self, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """TCP position ``(B, 3)`` and link6 rotation ``(B, 3, 3)`` for joints ``(B, 6)``."""
+        q = torch.as_tensor(np.atleast_2d(q_rad), dtype=torch.float64)
+        with torch.no_grad():
+            pos, rot = self._fk(q)
+        return pos.numpy(), rot.numpy()
+
+    # -- inverse kinematics -------------------------------------------------------------
+    def ik(
+        self,
+        p_world_tcp_m: np.ndarray,
+        q_init_rad: np.ndarray,
+        r_world_link6: np.ndarray = R_WORLD_LINK6_TOPDOWN,
+        max_iterations: int = 60,
+        tol_pos_m: float = 5e-5,
+        tol_rot_rad: float = 5e-4,
+        damping: float = 1e-3,
+    ) -> IKResult:
+        """Solve for TCP positions ``(B, 3)`` with a fixed hand rotation, warm-started from
+        ``q_init_rad`` (``(6,)`` for all targets or ``(B, 6)``). Joint limits are enforced by
+        clamping every step. Damped least squares on the 6-d pose error with the Jacobian of
+        the TCP point (pytorch-kinematics' ``locations``)."""
+        target = torch.as_tensor(np.atleast_2d(p_world_tcp_m), dtype=torch.float64)
+        batch = target.shape[0]
+        q = torch.as_tensor(np.broadcast_to(q_init_rad, (batch, ARM_DOF)).copy())
+        q = torch.clamp(q, self._low_t, self._high_t)
+        r_des = torch.as_tensor(r_world_link6, dtype=torch.float64).expand(batch, 3, 3)
+        eye6 = torch.eye(6, dtype=torch.float64)
+        it = 0
+        with torch.no_grad():
+            for it in range(1, max_iterations + 1):
+                # one FK pass gives both the Jacobian of the TCP point and its pose
+                jac, t_world_tcp = self.chain.jacobian(
+                    q, locations=self._tcp_local, ret_eef_pose=True
+                )
+                rot = t_world_tcp[:, :3, :3]
+                e_pos = target - t_world_tcp[:, :3, 3]
+                # rotation error as an axis-angle vector (small-angle form, exact at zero)
+                r_err = r_des @ rot.transpose(1, 2)
+                e_rot = 0.5 * torch.stack(
+                    [
+                        r_err[:, 2, 1] - r_err[:, 1, 2],
+                        r_err[:, 0, 2] - r_err[:, 2, 0],
+                        r_err[:, 1, 0] - r_err[:, 0, 1],
+                    ],
+                    dim=1,
+                )
+                if bool(
+                    ((e_pos.norm(dim=1) < tol_pos_m) & (e_rot.norm(dim=1) < tol_rot_rad)).all()
+                ):
+                    break
+                err = torch.cat([e_pos, e_rot], dim=1).unsqueeze(-1)
+                jjt = jac @ jac.transpose(1, 2) + damping * eye6
+                dq = (jac.transpose(1, 2) @ torch.linalg.solve(jjt, err)).squeeze(-1)
+                q = torch.clamp(q + dq, self._low_t, self._high_t)
+            pos, rot = self._fk(q)
+            pos_err = (target - pos).norm(dim=1)
+            r_err = r_des @ rot.transpose(1, 2)
+            cos = ((r_err.diagonal(dim1=1, dim2=2).sum(-1) - 1.0) / 2.0).clamp(-1.0, 1.0)
+            rot_err = torch.arccos(cos)
+        return IKResult(q.numpy(), pos_err.numpy(), rot_err.numpy(), it)

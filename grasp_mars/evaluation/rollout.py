@@ -1,0 +1,64 @@
+"""The round runner: any policy through one small interface, rounds of the grasping cell.
+
+A policy is any object with ``reset(rng)`` and ``select_sequence(obs) -> (16, 3)`` (optionally
+a ``(sequence, mask)`` tuple). Round ``i`` of a run with seed ``S`` draws its scene and its
+policy randomness from ``np.random.SeedSequence([S, i])``, so a round does not depend on which
+rounds ran before it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+import numpy as np
+
+from grasp_mars.cell import GraspCell
+from grasp_mars.evaluation.metrics import RoundResult
+
+
+def round_rngs(seed: int, index: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """Independent (scene, policy) generators for round ``index`` of a run seeded ``seed``."""
+    scene_ss, policy_ss = np.random.SeedSequence([seed, index]).spawn(2)
+    return np.random.default_rng(scene_ss), np.random.default_rng(policy_ss)
+
+
+def run_round(cell: GraspCell, policy, seed: int, index: int) -> RoundResult:
+    scene_rng, policy_rng = round_rngs(seed, index)
+    cell.reset(scene_rng)
+    policy.reset(policy_rng)
+    attempts = successes = removed = lost = interactions = 0
+    motion_s = 0.0
+    while not cell.done:
+        obs, observe_s = cell.observe()
+        out = policy.select_sequence(obs)
+        seq, mask = out if isinstance(out, tuple) else (out, None)
+        res = cell.execute(seq, mask, observe_s=observe_s)
+        if hasattr(policy, "feedback"):
+            policy.feedback(res)
+        interactions += 1
+        attempts += res.attempted
+        successes += res.success
+        removed += len(res.removed)
+        lost += len(res.lost)
+        motion_s += res.record.motion_s
+    return RoundResult(
+        seed=seed,
+        objects=cell.objects_at_start,
+        attempts=attempts,
+        successes=successes,
+        removed=removed,
+        lost=lost,
+        interactions=interactions,
+        motion_s=motion_s,
+        total_s=cell.round_time_s,
+    )
+
+
+def run_rounds(cell: GraspCell, policy, rounds: int, seed: int) -> Iterator[tuple[RoundResult, float]]:
+    """Yield ``(result, wall_s)`` for rounds ``0..rounds-1``."""
+    for i in range(rounds):
+        t0 = time.perf_counter()
+        result = run_round(cell, policy, seed, i)
+        result.index = i
+        yield result, time.perf_counter() - t0

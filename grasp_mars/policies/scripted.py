@@ -1,0 +1,217 @@
+"""Scripted reference policies with the 4-phase structure of a grasp sequence.
+
+Both build 16 hand targets from a pick point: approach (0-3) from the hand's position to above
+the pick point, descend (4-7) to it (the gripper closes after 7), lift and carry (8-11) towards
+the box, place (12-15) at the release point (the gripper opens after 15).
+
+* :class:`OraclePolicy` reads the true object vertices (privileged) and picks the most
+  graspable object: the highest one whose grasp slab fits the open gripper across y (the
+  closing direction of a fixed top-down hand) and whose closing sweep is clear of other
+  objects; the pick point is the centre of that slab's vertices.
+* :class:`RandomPolicy` draws the pick point uniformly over the workspace floor region, or
+  (``pick="depth"``) among depth pixels above the table, back-projected with the camera.
+
+No PyBullet here: policies see only an :class:`~grasp_mars.cell.Observation`-like object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from grasp_mars.constants import (
+    GRIPPER_MAX_OPENING_M,
+    HORIZON,
+    RELEASE_POINT_WORLD_M,
+    TABLE_TOP_Z_M,
+    WORKSPACE_ORIGIN_WORLD_M,
+    WORKSPACE_SIZE_M,
+)
+from grasp_mars.control.action_space import world_to_normalised
+from grasp_mars.geometry import depth_to_points_world
+
+MIN_TCP_Z_M = TABLE_TOP_Z_M + 0.012
+"""Lowest TCP height: the fingertips reach ~1 cm below the TCP."""
+GRASP_DEPTH_M = 0.02
+"""How far below an object's top the TCP closes."""
+CARRY_Z_M = 0.22
+PRE_GRASP_CLEARANCE_M = 0.10
+
+
+def grasp_sequence_world(start_world_m: np.ndarray, pick_world_m: np.ndarray,
+                         release_world_m: np.ndarray = np.asarray(RELEASE_POINT_WORLD_M),
+                         carry_z_m: float = CARRY_Z_M) -> np.ndarray:
+    """The 4-phase sequence ``(16, 3)`` in world metres for one pick point."""
+    pick = np.asarray(pick_world_m, dtype=np.float64)
+    start = np.asarray(start_world_m, dtype=np.float64)
+    pre = np.array([pick[0], pick[1], max(pick[2] + PRE_GRASP_CLEARANCE_M, 0.12)])
+    lifted = np.array([pick[0], pick[1], carry_z_m])
+    w = np.empty((HORIZON, 3))
+    # approach: rise to carry height while moving over the pick point, end above it
+    for k, s in enumerate((0.25, 0.5, 0.75, 1.0)):
+        w[k, :2] = (1 - s) * start[:2] + s * pre[:2]
+        w[k, 2] = max(carry_z_m, pre[2]) if k < 3 else pre[2]
+    # descend: straight down to the pick point
+    for k, s in enumerate((0.4, 0.7, 0.9, 1.0)):
+        w[4 + k] = (1 - s) * pre + s * pick
+    # lift and carry: straight up, then towards the box
+    w[8] = pick + np.array([0, 0, 0.05])
+    w[9] = lifted
+    w[10] = lifted + 0.35 * (np.r_[release_world_m[:2], carry_z_m] - lifted)
+    w[11] = lifted + 0.7 * (np.r_[release_world_m[:2], carry_z_m] - lifted)
+    # place: over the box, then down to the release height
+    release = np.asarray(release_world_m, dtype=np.float64)
+    w[12] = np.r_[release[:2], carry_z_m]
+    w[13] = np.r_[release[:2], (2 * carry_z_m + release[2]) / 3]
+    w[14] = np.r_[release[:2], (carry_z_m + 2 * release[2]) / 3]
+    w[15] = release
+    return w
+
+
+@dataclass
+class GraspCandidate:
+    name: str
+    pick_world_m: np.ndarray
+    top_z_m: float
+    width_y_m: float
+    clear: bool
+
+
+FINGER_HALF_WIDTH_X_M = 0.019
+"""Half the finger pads' extent along x (the fingers close along y)."""
+PICK_X_OFFSETS_M = (-0.02, -0.01, 0.0, 0.01, 0.02)
+
+
+def _sweep_clear(pick: np.ndarray, half_width_y_m: float, others: list[np.ndarray]) -> bool:
+    """True if no other object's vertex lies where the open fingers come down and close:
+    within the pads' x band, between the object's side and the open finger, above the tips."""
+    for w in others:
+        dy = np.abs(w[:, 1] - pick[1])
+        inside = (
+            (np.abs(w[:, 0] - pick[0]) < FINGER_HALF_WIDTH_X_M + 0.004)
+            & (dy < GRIPPER_MAX_OPENING_M / 2 + 0.012)
+            & (dy > half_width_y_m - 0.002)
+            & (w[:, 2] > pick[2] - 0.006)
+        )
+        if inside.any():
+            return False
+    return True
+
+
+def grasp_candidates(objects) -> list[GraspCandidate]:
+    """For each object (``.name``, ``.vertices_world_m``), its best top-down grasp at fixed yaw:
+    among pick points shifted along x over the object, the clear one with the narrowest slab
+    under the finger pads."""
+    out = []
+    verts = [obj.vertices_world_m for obj in objects]
+    for i, obj in enumerate(objects):
+        v = verts[i]
+        others = verts[:i] + verts[i + 1 :]
+        top = float(v[:, 2].max())
+        pick_z = max(top - GRASP_DEPTH_M, MIN_TCP_Z_M, float(v[:, 2].min()) + 0.008)
+        slab = v[v[:, 2] > pick_z - 0.006]
+        x_mid = (slab[:, 0].min() + slab[:, 0].max()) / 2
+        best = None
+        for dx in PICK_X_OFFSETS_M:
+            band = slab[np.abs(slab[:, 0] - (x_mid + dx)) < FINGER_HALF_WIDTH_X_M]
+            if len(band) < 3 or (dx != 0 and not (band[:, 0].min() < x_mid + dx < band[:, 0].max())):
+                continue
+            width = float(band[:, 1].max() - band[:, 1].min())
+            pick = np.array([x_mid + dx, (band[:, 1].max() + band[:, 1].min()) / 2, pick_z])
+            cand = GraspCandidate(obj.name, pick, top, width, _sweep_clear(pick, width / 2, others))
+            if best is None or (cand.clear, -cand.width_y_m - 0.5 * abs(dx)) > (
+                best.clear, -best.width_y_m - 0.5 * abs(best.pick_world_m[0] - x_mid)):
+                best = cand
+        if best is None:
+            w_all = float(slab[:, 1].max() - slab[:, 1].min())
+            pick = np.array([x_mid, (slab[:, 1].max() + slab[:, 1].min()) / 2, pick_z])
+            best = GraspCandidate(obj.name, pick, top, w_all, _sweep_clear(pick, w_all / 2, others))
+        out.append(best)
+    return out
+
+
+@dataclass
+class OracleConfig:
+    """The privileged scripted policy."""
+
+    max_width_m: float = 0.075
+    """Widest slab (across the closing direction) it will try to grasp."""
+
+
+class OraclePolicy:
+    name = "oracle"
+
+    def __init__(self, config: OracleConfig | None = None):
+        self.config = config or OracleConfig()
+
+    def reset(self, rng: np.random.Generator) -> None:
+        pass
+
+    def choose(self, obs) -> GraspCandidate | None:
+        cands = grasp_candidates(obs.objects)
+        if not cands:
+            return None
+        fits = [c for c in cands if c.width_y_m <= self.config.max_width_m]
+
+        def key(c):  # clear first, then the highest
+            return (c.clear, c.top_z_m)
+
+        return max(fits or cands, key=key)
+
+    def select_sequence(self, obs) -> np.ndarray:
+        """``(16, 3)`` float32 normalised hand targets."""
+        c = self.choose(obs)
+        center = np.asarray(WORKSPACE_ORIGIN_WORLD_M) + WORKSPACE_SIZE_M / 2
+        pick = c.pick_world_m if c is not None else np.array([center[0], center[1], 0.05])
+        w = grasp_sequence_world(obs.tcp_world_m, pick)
+        return world_to_normalised(w).astype(np.float32)
+
+
+@dataclass
+class RandomConfig:
+    """The random policy that records datasets."""
+
+    pick: str = "uniform"
+    """uniform: pick point uniform over the workspace (x, y) and z in [min, max_pick_z_m];
+    depth: among depth pixels above the table, TCP ``GRASP_DEPTH_M`` below that surface."""
+    max_pick_z_m: float = 0.08
+    """Highest pick point for the uniform variant (objects are at most ~8 cm tall)."""
+    waypoint_noise_m: float = 0.01
+    """Std of Gaussian noise added to every waypoint but the pick and release points, so the
+    recorded sequences cover more than one path shape."""
+
+
+class RandomPolicy:
+    name = "random"
+
+    def __init__(self, config: RandomConfig | None = None):
+        self.config = config or RandomConfig()
+        if self.config.pick not in ("uniform", "depth"):
+            raise ValueError(f"policy.pick must be uniform or depth, got {self.config.pick!r}")
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+
+    def pick_point(self, obs) -> np.ndarray:
+        lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
+        if self.config.pick == "depth":
+            pts = depth_to_points_world(obs.depth_m, obs.intrinsics, obs.T_world_cam).reshape(-1, 3)
+            inside = (
+                (pts[:, 2] > TABLE_TOP_Z_M + 0.01)
+                & np.all(pts[:, :2] >= lo[:2], axis=1)
+                & np.all(pts[:, :2] <= lo[:2] + WORKSPACE_SIZE_M, axis=1)
+            )
+            if inside.any():
+                p = pts[self.rng.choice(np.flatnonzero(inside))].copy()
+                p[2] = max(p[2] - GRASP_DEPTH_M, MIN_TCP_Z_M)
+                return p
+        xy = lo[:2] + self.rng.uniform(0.0, WORKSPACE_SIZE_M, size=2)
+        return np.array([xy[0], xy[1], self.rng.uniform(MIN_TCP_Z_M, self.config.max_pick_z_m)])
+
+    def select_sequence(self, obs) -> np.ndarray:
+        w = grasp_sequence_world(obs.tcp_world_m, self.pick_point(obs))
+        noise = self.rng.normal(0.0, self.config.waypoint_noise_m, size=w.shape)
+        noise[[7, 15]] = 0.0
+        return np.clip(world_to_normalised(w + noise), -1.0, 1.0).astype(np.float32)

@@ -1,0 +1,282 @@
+"""The tabletop scene: table, target box, object sets and the two GIGA layouts.
+
+Object sets
+-----------
+``train`` and ``test`` name the fixed split in ``sim_assets/object_sets.json`` (made by
+``scripts/make_primitives.py``; see ``sim_assets/README.md``): procedural primitives plus
+pybullet_data ``random_urdfs`` at globalScaling 0.5. Anything else is read as a folder of URDFs
+or a glob (``'my_objects/*.urdf'``), loaded at ``scale``.
+
+Layouts
+-------
+* ``pile``: objects dropped one by one from 20 cm with a uniformly random orientation into a
+  temporary box around the workspace centre, which is then removed and the pile settles.
+* ``packed``: objects upright (as their URDF defines), random yaw, placed without contact.
+
+Objects that end outside the workspace are removed and counted.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pybullet_data
+
+from grasp_mars.constants import (
+    BOX_CENTER_WORLD_M,
+    BOX_GLOBAL_SCALING,
+    BOX_INNER_HALF_EXTENT_M,
+    OBJECTS_PER_ROUND,
+    TABLE_TOP_Z_M,
+    WORKSPACE_ORIGIN_WORLD_M,
+    WORKSPACE_SIZE_M,
+)
+from grasp_mars.sim.world import World
+
+ASSETS_DIR = Path(__file__).resolve().parents[2] / "sim_assets"
+OBJECT_SETS_JSON = ASSETS_DIR / "object_sets.json"
+LAYOUTS = ("pile", "packed")
+PILE_BOX_HALF_M = 0.09
+"""Inner half-size of the temporary box a pile is dropped into."""
+PILE_DROP_HALF_M = 0.05
+"""Objects are dropped at the box centre +- this in x and y."""
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    name: str
+    urdf_path: str
+    scale: float
+
+
+def _resolve_urdf(entry: str) -> str:
+    if entry.startswith("pybullet_data:"):
+        return str(Path(pybullet_data.getDataPath()) / entry.split(":", 1)[1])
+    return str(ASSETS_DIR / entry)
+
+
+def load_object_set(objects: str, scale: float = 1.0) -> list[ObjectSpec]:
+    """``train`` | ``test`` | a folder of URDFs | a glob of URDFs -> object specs.
+
+    Raises ValueError when nothing matches."""
+    if objects in ("train", "test"):
+        sets = json.loads(OBJECT_SETS_JSON.read_text())
+        return [ObjectSpec(e["name"], _resolve_urdf(e["urdf"]), e["scale"]) for e in sets[objects]]
+    path = Path(objects).expanduser()
+    if path.is_dir():
+        files = sorted(str(f) for f in path.rglob("*.urdf"))
+    else:
+        files = sorted(glob.glob(str(path), recursive=True))
+        files = [f for f in files if f.endswith(".urdf")]
+    if not files:
+        raise ValueError(f"object set {objects!r} matches no URDF file")
+    return [ObjectSpec(Path(f).stem, f, scale) for f in files]
+
+
+@dataclass
+class SceneConfig:
+    """What a round's scene looks like."""
+
+    layout: str = "pile"
+    """pile | packed (GIGA's two layouts)."""
+    objects: str = "test"
+    """train | test | a folder or glob of URDFs."""
+    num_objects: int = OBJECTS_PER_ROUND
+    """Objects placed per round."""
+    object_scale: float = 1.0
+    """globalScaling for URDFs given by folder or glob (train/test carry their own scale)."""
+
+    def validate(self) -> None:
+        if self.layout not in LAYOUTS:
+            raise ValueError(f"scene.layout must be one of {LAYOUTS}, got {self.layout!r}")
+        if self.num_objects < 1:
+            raise ValueError(f"scene.num_objects must be >= 1, got {self.num_objects}")
+
+
+@dataclass
+class SceneObject:
+    body: int
+    spec: ObjectSpec
+    vertices_body_m: np.ndarray  # (N, 3) collision vertices in the body frame
+
+
+@dataclass
+class Scene:
+    """The objects of one round in a :class:`World` (built by :func:`build_scene`)."""
+
+    world: World
+    objects: dict[int, SceneObject] = field(default_factory=dict)
+    box_body: int = -1
+    table_body: int = -1
+    lost_on_setup: int = 0
+
+    def pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        """Position ``(3,)`` and rotation matrix ``(3, 3)`` of an object in the world."""
+        pos, quat = self.world.p.getBasePositionAndOrientation(body)
+        rot = np.array(self.world.p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+        return np.asarray(pos), rot
+
+    def vertices_world(self, body: int) -> np.ndarray:
+        pos, rot = self.pose(body)
+        return self.objects[body].vertices_body_m @ rot.T + pos
+
+    def remove(self, body: int) -> None:
+        self.world.p.removeBody(body)
+        del self.objects[body]
+
+    def in_workspace(self, body: int) -> bool:
+        pos, _ = self.pose(body)
+        lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
+        inside_xy = np.all(pos[:2] >= lo[:2]) and np.all(pos[:2] <= lo[:2] + WORKSPACE_SIZE_M)
+        return bool(inside_xy and TABLE_TOP_Z_M - 0.02 <= pos[2] <= WORKSPACE_SIZE_M)
+
+    def in_box(self, body: int) -> bool:
+        pos, _ = self.pose(body)
+        d = np.abs(pos[:2] - np.asarray(BOX_CENTER_WORLD_M[:2]))
+        return bool(np.all(d <= BOX_INNER_HALF_EXTENT_M) and pos[2] < 0.15)
+
+    def remove_outside(self) -> tuple[list[str], list[str]]:
+        """Remove objects that are in the box or out of the workspace; returns their names as
+        ``(in_box, lost)``."""
+        in_box, lost = [], []
+        for body in list(self.objects):
+            if self.in_box(body):
+                in_box.append(self.objects[body].spec.name)
+                self.remove(body)
+            elif not self.in_workspace(body):
+                lost.append(self.objects[body].spec.name)
+                self.remove(body)
+        return in_box, lost
+
+    def settle(self, max_s: float = 2.0, lin_tol: float = 0.01, ang_tol: float = 0.2) -> None:
+        """Step until every object is (nearly) at rest, at most ``max_s``."""
+        p = self.world.p
+        check_every = 24
+        for _ in range(int(max_s / self.world.dt_s / check_every)):
+            self.world.step(check_every)
+            moving = False
+            for body in self.objects:
+                lin, ang = p.getBaseVelocity(body)
+                if np.linalg.norm(lin) > lin_tol or np.linalg.norm(ang) > ang_tol:
+                    moving = True
+                    break
+            if not moving:
+                return
+
+    def environment_state(self) -> dict[str, np.ndarray]:
+        """Privileged object poses: names, positions ``(K, 3)``, quaternions ``(K, 4)``."""
+        bodies = sorted(self.objects)
+        p = self.world.p
+        poses = [p.getBasePositionAndOrientation(b) for b in bodies]
+        return {
+            "bodies": np.asarray(bodies, dtype=np.int64),
+            "position_m": np.asarray([x[0] for x in poses]).reshape(-1, 3),
+            "quaternion_xyzw": np.asarray([x[1] for x in poses]).reshape(-1, 4),
+        }
+
+
+def _load_fixed_cell(world: World) -> tuple[int, int]:
+    p = world.p
+    half = [0.5, 0.6, 0.025]
+    col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.5, 0.4, 1])
+    table = p.createMultiBody(0, col, vis, basePosition=[0.3, -0.1, TABLE_TOP_Z_M - half[2]])
+    box = p.loadURDF(
+        "tray/traybox.urdf",
+        basePosition=BOX_CENTER_WORLD_M,
+        globalScaling=BOX_GLOBAL_SCALING,
+        useFixedBase=True,
+    )
+    return table, box
+
+
+def _load_object(world: World, spec: ObjectSpec, pos, quat) -> SceneObject:
+    p = world.p
+    body = p.loadURDF(spec.urdf_path, basePosition=pos, baseOrientation=quat,
+                      globalScaling=spec.scale)
+    _, verts = p.getMeshData(body, -1)
+    verts = np.asarray(verts, dtype=np.float64).reshape(-1, 3)
+    if len(verts) == 0:  # a primitive shape: fall back to its AABB corners
+        lo, hi = (np.asarray(x) for x in p.getAABB(body))
+        corners = np.array(np.meshgrid(*zip(lo, hi, strict=True))).T.reshape(-1, 3)
+        verts = corners - np.asarray(pos)
+    return SceneObject(body, spec, verts)
+
+
+def _random_quaternion(rng: np.random.Generator) -> list[float]:
+    q = rng.normal(size=4)
+    return list(q / np.linalg.norm(q))
+
+
+def _yaw_quaternion(yaw: float) -> list[float]:
+    return [0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2))]
+
+
+def build_scene(world: World, config: SceneConfig, object_set: list[ObjectSpec],
+                rng: np.random.Generator) -> Scene:
+    """Load table, box and ``config.num_objects`` objects drawn from ``object_set`` in the
+    chosen layout. The world must be freshly reset (the arm may already be loaded)."""
+    config.validate()
+    table, box = _load_fixed_cell(world)
+    scene = Scene(world=world, box_body=box, table_body=table)
+    picks = rng.choice(len(object_set), size=config.num_objects,
+                       replace=len(object_set) < config.num_objects)
+    specs = [object_set[i] for i in picks]
+    center = np.asarray(WORKSPACE_ORIGIN_WORLD_M) + WORKSPACE_SIZE_M / 2
+    if config.layout == "pile":
+        _pile(world, scene, specs, rng, center)
+    else:
+        _packed(world, scene, specs, rng, center)
+    scene.settle(max_s=2.0)
+    _, lost = scene.remove_outside()
+    scene.lost_on_setup = len(lost)
+    return scene
+
+
+def _pile(world, scene, specs, rng, center) -> None:
+    p = world.p
+    half_inner, wall_t, wall_h = PILE_BOX_HALF_M, 0.01, 0.12
+    walls = []
+    for axis in (0, 1):
+        for sign in (-1, 1):
+            he = [wall_t, half_inner + wall_t, wall_h] if axis == 0 else [half_inner + wall_t, wall_t, wall_h]
+            pos = [center[0], center[1], wall_h]
+            pos[axis] += sign * (half_inner + wall_t)
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=he)
+            walls.append(p.createMultiBody(0, col, -1, basePosition=pos))
+    for spec in specs:
+        xy = center[:2] + rng.uniform(-PILE_DROP_HALF_M, PILE_DROP_HALF_M, size=2)
+        obj = _load_object(world, spec, [xy[0], xy[1], 0.20], _random_quaternion(rng))
+        scene.objects[obj.body] = obj
+        world.step(int(0.35 / world.dt_s))
+    scene.settle(max_s=1.0)
+    for w in walls:
+        p.removeBody(w)
+
+
+def _packed(world, scene, specs, rng, center) -> None:
+    margin = 0.035
+    placed: list[tuple[np.ndarray, np.ndarray]] = []  # xy AABBs
+    for spec in specs:
+        yaw = rng.uniform(0, 2 * np.pi)
+        quat = _yaw_quaternion(yaw)
+        obj = _load_object(world, spec, [0, 0, -1.0], quat)
+        rot = np.array(world.p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+        verts = obj.vertices_body_m @ rot.T
+        lo_v, hi_v = verts.min(0), verts.max(0)
+        for _ in range(100):
+            xy = center[:2] + rng.uniform(-0.15 + margin, 0.15 - margin, size=2)
+            lo, hi = xy + lo_v[:2], xy + hi_v[:2]
+            if all(np.any(lo > h + 0.01) or np.any(hi < low - 0.01) for low, h in placed):
+                break
+        else:  # no free spot: leave it out of this round
+            world.p.removeBody(obj.body)
+            continue
+        placed.append((lo, hi))
+        z = TABLE_TOP_Z_M - lo_v[2] + 0.002
+        world.p.resetBasePositionAndOrientation(obj.body, [xy[0], xy[1], z], quat)
+        scene.objects[obj.body] = obj

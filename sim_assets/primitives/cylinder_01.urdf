@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<robot name="cylinder_01">
+  <link name="cylinder_01">
+    <contact>
+      <lateral_friction value="1.0"/>
+      <rolling_friction value="0.001"/>
+      <spinning_friction value="0.001"/>
+    </contact>
+    <inertial>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <mass value="0.03905"/>
+      <inertia ixx="1.127e-05" ixy="0" ixz="0" iyy="1.127e-05" iyz="0" izz="1.214e-05"/>
+    </inertial>
+    <visual>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry><mesh filename="cylinder_01.obj" scale="1 1 1"/></geometry>
+      <material name="m"><color rgba="0.86 0.46 0.27 1"/></material>
+    </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry><mesh filename="cylinder_01.obj" scale="1 1 1"/></geometry>
+    </collision>
+  </link>
+</robot>
