@@ -28,9 +28,10 @@ k % 5 == 0, a training object otherwise."""
 RANDOM_URDF_SCALE = 0.5
 DEGENERATE_RANDOM_URDFS = {168, 295, 297, 602, 824}
 """NaN vertices (168) or discs thinner than 1.5 mm."""
-MIN_THICKNESS_M = 0.008
+MIN_THICKNESS_M = 0.02
 MAX_GRASP_WIDTH_M = 0.07
-"""A random_urdf is kept when, at scale 0.5, its smallest extent is >= 8 mm and its middle
+"""A random_urdf is kept when, at scale 0.5, its smallest extent is >= 2 cm (thinner plates lying
+flat slip out of a fixed top-down parallel gripper) and its middle
 extent <= 7 cm (so some resting orientation fits the 8.9 cm open gripper with margin)."""
 DENSITY_KG_M3 = 500.0
 

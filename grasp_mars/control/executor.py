@@ -51,6 +51,8 @@ class GripperSchedule:
     """End of the carry: where the grasp outcome is judged."""
     open_after: int = 15
     """Open the gripper once this waypoint is reached (the arm stops there)."""
+    settle_before_close_s: float = 0.1
+    """Sim seconds the arm holds at the grasp waypoint before the fingers start closing."""
     close_s: float = 0.5
     """Sim seconds the arm holds still while the fingers close."""
     open_s: float = 0.3
@@ -227,6 +229,7 @@ class Executor:
             else:
                 self._hold(cfg.hold_s_per_waypoint)
             if mask[i] and i == sched.close_after:
+                self._hold(sched.settle_before_close_s)
                 self.robot.command_gripper(True)
                 closed = True
                 self._hold(sched.close_s)

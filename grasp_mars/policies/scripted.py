@@ -31,9 +31,9 @@ from grasp_mars.constants import (
 from grasp_mars.control.action_space import world_to_normalised
 from grasp_mars.geometry import depth_to_points_world
 
-MIN_TCP_Z_M = TABLE_TOP_Z_M + 0.012
-"""Lowest TCP height: the fingertips reach ~1 cm below the TCP."""
-GRASP_DEPTH_M = 0.02
+MIN_TCP_Z_M = TABLE_TOP_Z_M + 0.007
+"""Lowest TCP height: closing fingertips reach ~5 mm below the TCP."""
+GRASP_DEPTH_M = 0.03
 """How far below an object's top the TCP closes."""
 CARRY_Z_M = 0.22
 PRE_GRASP_CLEARANCE_M = 0.10
@@ -144,9 +144,16 @@ class OraclePolicy:
 
     def __init__(self, config: OracleConfig | None = None):
         self.config = config or OracleConfig()
+        self.failures: dict[str, int] = {}
+        self._last: str | None = None
 
     def reset(self, rng: np.random.Generator) -> None:
-        pass
+        self.failures: dict[str, int] = {}
+
+    def feedback(self, result) -> None:
+        """Remember objects it failed to grasp: the oracle tries the others first."""
+        if result.attempted and not result.success and self._last is not None:
+            self.failures[self._last] = self.failures.get(self._last, 0) + 1
 
     def choose(self, obs) -> GraspCandidate | None:
         cands = grasp_candidates(obs.objects)
@@ -154,10 +161,12 @@ class OraclePolicy:
             return None
         fits = [c for c in cands if c.width_y_m <= self.config.max_width_m]
 
-        def key(c):  # clear first, then the highest
-            return (c.clear, c.top_z_m)
+        def key(c):  # fewest failures so far, clear, then the highest
+            return (-self.failures.get(c.name, 0), c.clear, c.top_z_m)
 
-        return max(fits or cands, key=key)
+        best = max(fits or cands, key=key)
+        self._last = best.name
+        return best
 
     def select_sequence(self, obs) -> np.ndarray:
         """``(16, 3)`` float32 normalised hand targets."""

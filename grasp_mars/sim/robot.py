@@ -29,7 +29,7 @@ of the workspace from the camera and keeps the drop zone clear, and it is where 
 released, so the move there after a place is short."""
 
 ARM_FORCE_N = (50.0, 50.0, 32.0, 32.0, 32.0, 20.0)
-GRIPPER_FORCE_N = 20.0
+GRIPPER_FORCE_N = 50.0
 GRIPPER_MAX_SPEED_RAD_S = 2.0
 
 

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pybullet_data
+import trimesh
 
 from grasp_mars.constants import (
     BOX_CENTER_WORLD_M,
@@ -40,9 +41,9 @@ from grasp_mars.sim.world import World
 ASSETS_DIR = Path(__file__).resolve().parents[2] / "sim_assets"
 OBJECT_SETS_JSON = ASSETS_DIR / "object_sets.json"
 LAYOUTS = ("pile", "packed")
-PILE_BOX_HALF_M = 0.09
+PILE_BOX_HALF_M = 0.12
 """Inner half-size of the temporary box a pile is dropped into."""
-PILE_DROP_HALF_M = 0.05
+PILE_DROP_HALF_M = 0.08
 """Objects are dropped at the box centre +- this in x and y."""
 
 
@@ -101,7 +102,7 @@ class SceneConfig:
 class SceneObject:
     body: int
     spec: ObjectSpec
-    vertices_body_m: np.ndarray  # (N, 3) collision vertices in the body frame
+    vertices_body_m: np.ndarray  # (N, 3) points on the collision hull, body frame
 
 
 @dataclass
@@ -204,7 +205,22 @@ def _load_object(world: World, spec: ObjectSpec, pos, quat) -> SceneObject:
         lo, hi = (np.asarray(x) for x in p.getAABB(body))
         corners = np.array(np.meshgrid(*zip(lo, hi, strict=True))).T.reshape(-1, 3)
         verts = corners - np.asarray(pos)
-    return SceneObject(body, spec, verts)
+    return SceneObject(body, spec, _hull_surface_points(verts))
+
+
+HULL_SAMPLES = 1500
+
+
+def _hull_surface_points(verts: np.ndarray) -> np.ndarray:
+    """Dense points on the convex hull of ``verts`` (plus the hull's corners). PyBullet collides
+    a dynamic mesh as its convex hull, and the coarse meshes of random_urdfs leave wide gaps
+    between vertices, so grasp geometry is computed on these points instead."""
+    try:
+        hull = trimesh.convex.convex_hull(verts)
+        pts = trimesh.sample.sample_surface_even(hull, HULL_SAMPLES, seed=0)[0]
+        return np.vstack([np.asarray(hull.vertices), np.asarray(pts)])
+    except Exception:  # degenerate (flat) point sets: keep the raw vertices
+        return verts
 
 
 def _random_quaternion(rng: np.random.Generator) -> list[float]:
