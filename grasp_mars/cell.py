@@ -149,8 +149,9 @@ class GraspCell:
         )
         return obs, observe_s
 
-    def execute(self, targets_norm: np.ndarray, mask: np.ndarray | None = None,
-                observe_s: float = 0.0) -> InteractionResult:
+    def execute(
+        self, targets_norm: np.ndarray, mask: np.ndarray | None = None, observe_s: float = 0.0
+    ) -> InteractionResult:
         """Execute one sequence and judge it."""
         sched = self.config.executor.gripper
         z_at_close: dict[int, float] = {}

@@ -14,7 +14,9 @@ def pixel_rays_world(k: np.ndarray, t_world_cam: np.ndarray, height: int, width:
     return rays_cam @ t_world_cam[:3, :3].T
 
 
-def depth_to_points_world(depth_m: np.ndarray, k: np.ndarray, t_world_cam: np.ndarray) -> np.ndarray:
+def depth_to_points_world(
+    depth_m: np.ndarray, k: np.ndarray, t_world_cam: np.ndarray
+) -> np.ndarray:
     """Back-project a depth image ``(H, W)`` to world points ``(H, W, 3)``."""
     rays = pixel_rays_world(k, t_world_cam, *depth_m.shape)
     return t_world_cam[:3, 3] + depth_m[..., None].astype(np.float64) * rays

@@ -64,14 +64,17 @@ URDF_TEMPLATE = """<?xml version="1.0"?>
 
 def make_primitive(kind: str, rng: np.random.Generator) -> trimesh.Trimesh:
     if kind == "box":
-        return trimesh.creation.box(extents=[rng.uniform(0.02, 0.06), rng.uniform(0.02, 0.06),
-                                             rng.uniform(0.025, 0.07)])
+        return trimesh.creation.box(
+            extents=[rng.uniform(0.02, 0.06), rng.uniform(0.02, 0.06), rng.uniform(0.025, 0.07)]
+        )
     if kind == "cylinder":
-        return trimesh.creation.cylinder(radius=rng.uniform(0.015, 0.03),
-                                         height=rng.uniform(0.03, 0.08), sections=24)
+        return trimesh.creation.cylinder(
+            radius=rng.uniform(0.015, 0.03), height=rng.uniform(0.03, 0.08), sections=24
+        )
     if kind == "capsule":
-        return trimesh.creation.capsule(radius=rng.uniform(0.012, 0.025),
-                                        height=rng.uniform(0.02, 0.05), count=[16, 16])
+        return trimesh.creation.capsule(
+            radius=rng.uniform(0.012, 0.025), height=rng.uniform(0.02, 0.05), count=[16, 16]
+        )
     if kind == "sphere":
         return trimesh.creation.icosphere(subdivisions=2, radius=rng.uniform(0.02, 0.03))
     raise ValueError(kind)
@@ -91,11 +94,26 @@ def write_primitives() -> list[dict]:
             inertia = mesh.moment_inertia * DENSITY_KG_M3  # trimesh assumes density 1
             mesh.export(out_dir / f"{name}.obj")
             r, g, b = rng.uniform(0.2, 0.9, 3)
-            (out_dir / f"{name}.urdf").write_text(URDF_TEMPLATE.format(
-                name=name, mass=mass, ixx=inertia[0, 0], iyy=inertia[1, 1], izz=inertia[2, 2],
-                r=r, g=g, b=b))
-            entries.append({"name": name, "urdf": f"primitives/{name}.urdf", "scale": 1.0,
-                            "split": "test" if k % TEST_EVERY == 0 else "train"})
+            (out_dir / f"{name}.urdf").write_text(
+                URDF_TEMPLATE.format(
+                    name=name,
+                    mass=mass,
+                    ixx=inertia[0, 0],
+                    iyy=inertia[1, 1],
+                    izz=inertia[2, 2],
+                    r=r,
+                    g=g,
+                    b=b,
+                )
+            )
+            entries.append(
+                {
+                    "name": name,
+                    "urdf": f"primitives/{name}.urdf",
+                    "scale": 1.0,
+                    "split": "test" if k % TEST_EVERY == 0 else "train",
+                }
+            )
     return entries
 
 
@@ -115,10 +133,14 @@ def random_urdf_entries() -> list[dict]:
         a, b, _c = np.sort(v.max(0) - v.min(0))
         if a < MIN_THICKNESS_M or b > MAX_GRASP_WIDTH_M:
             continue
-        entries.append({"name": f"random_{k:03d}",
-                        "urdf": f"pybullet_data:random_urdfs/{k:03d}/{k:03d}.urdf",
-                        "scale": RANDOM_URDF_SCALE,
-                        "split": "test" if k % TEST_EVERY == 0 else "train"})
+        entries.append(
+            {
+                "name": f"random_{k:03d}",
+                "urdf": f"pybullet_data:random_urdfs/{k:03d}/{k:03d}.urdf",
+                "scale": RANDOM_URDF_SCALE,
+                "split": "test" if k % TEST_EVERY == 0 else "train",
+            }
+        )
     return entries
 
 
@@ -128,16 +150,18 @@ def write_kinematics_urdf() -> None:
     clean = re.sub(r"<\?xml.*?\?>\s*", "", clean)
     (ROOT / "xarm6_kinematics.urdf").write_text(
         "<!-- pybullet_data xarm/xarm6_robot.urdf with <transmission> elements stripped "
-        "(pytorch-kinematics cannot parse them). Made by scripts/make_primitives.py. -->\n"
-        + clean)
+        "(pytorch-kinematics cannot parse them). Made by scripts/make_primitives.py. -->\n" + clean
+    )
 
 
 def main() -> None:
     ROOT.mkdir(exist_ok=True)
     write_kinematics_urdf()
     entries = write_primitives() + random_urdf_entries()
-    sets = {"train": [e for e in entries if e["split"] == "train"],
-            "test": [e for e in entries if e["split"] == "test"]}
+    sets = {
+        "train": [e for e in entries if e["split"] == "train"],
+        "test": [e for e in entries if e["split"] == "test"],
+    }
     for split in sets.values():
         for e in split:
             del e["split"]

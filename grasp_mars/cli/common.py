@@ -23,16 +23,21 @@ class UserError(Exception):
     """Bad input: reported as one line and a non-zero exit."""
 
 
-def run_cli(config_cls: type[T], fn: Callable[[T], object], prog: str,
-            argv: list[str] | None = None) -> int:
+def run_cli(
+    config_cls: type[T], fn: Callable[[T], object], prog: str, argv: list[str] | None = None
+) -> int:
     """Parse ``--section.field=value`` flags into ``config_cls`` and call ``fn``."""
     try:
-        cfg = draccus.parse(config_class=config_cls, args=argv if argv is not None else sys.argv[1:])
+        cfg = draccus.parse(
+            config_class=config_cls, args=argv if argv is not None else sys.argv[1:]
+        )
     except SystemExit as e:  # --help, or argparse's own one-line error
         return int(e.code or 0)
     except Exception as e:  # draccus decoding errors
-        print(f"{prog}: error: {str(e).splitlines()[-1] if str(e) else type(e).__name__}",
-              file=sys.stderr)
+        print(
+            f"{prog}: error: {str(e).splitlines()[-1] if str(e) else type(e).__name__}",
+            file=sys.stderr,
+        )
         return 2
     try:
         fn(cfg)
@@ -46,8 +51,10 @@ def prepare_output_dir(path: str | os.PathLike) -> Path:
     """Create ``path``; refuse one that exists and is not empty (never overwrite results)."""
     out = Path(path).expanduser().resolve()
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise FileExistsError(f"output_dir {out} already exists and is not empty; "
-                              "choose another or remove it yourself")
+        raise FileExistsError(
+            f"output_dir {out} already exists and is not empty; "
+            "choose another or remove it yourself"
+        )
     out.mkdir(parents=True, exist_ok=True)
     return out
 
@@ -58,8 +65,15 @@ def config_to_dict(cfg) -> dict:
 
 def versions() -> dict[str, str]:
     out = {"python": sys.version.split()[0]}
-    for pkg in ("grasp_mars", "lerobot", "pybullet", "pytorch-kinematics", "ruckig", "torch",
-                "numpy"):
+    for pkg in (
+        "grasp_mars",
+        "lerobot",
+        "pybullet",
+        "pytorch-kinematics",
+        "ruckig",
+        "torch",
+        "numpy",
+    ):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:

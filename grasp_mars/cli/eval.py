@@ -78,12 +78,19 @@ def evaluate(cfg: EvalConfig) -> dict:
     out_dir = prepare_output_dir(
         cfg.output_dir or f"outputs/eval/{cfg.policy.type}_{cfg.scene.layout}_seed{cfg.seed}"
     )
-    cell = GraspCell(CellConfig(scene=cfg.scene, camera=cfg.camera, executor=cfg.executor,
-                                interactions=cfg.interactions))
+    cell = GraspCell(
+        CellConfig(
+            scene=cfg.scene, camera=cfg.camera, executor=cfg.executor, interactions=cfg.interactions
+        )
+    )
     t0 = time.perf_counter()
     results, per_round = [], []
-    bar = tqdm(run_rounds(cell, policy, cfg.rounds, cfg.seed), total=cfg.rounds, unit="round",
-               desc=f"eval {cfg.policy.type}")
+    bar = tqdm(
+        run_rounds(cell, policy, cfg.rounds, cfg.seed),
+        total=cfg.rounds,
+        unit="round",
+        desc=f"eval {cfg.policy.type}",
+    )
     for result, wall_s in bar:
         results.append(result)
         row = result.to_dict() | {"index": len(per_round), "wall_s": wall_s}
@@ -92,13 +99,28 @@ def evaluate(cfg: EvalConfig) -> dict:
         bar.set_postfix(gsr=f"{agg['gsr']:.2f}", dr=f"{agg['dr']:.2f}")
     cell.close()
     aggregated = aggregate(results) | {"eval_s": time.perf_counter() - t0}
-    info = {"per_round": per_round, "aggregated": aggregated, "config": config_to_dict(cfg),
-            "versions": versions()}
+    info = {
+        "per_round": per_round,
+        "aggregated": aggregated,
+        "config": config_to_dict(cfg),
+        "versions": versions(),
+    }
     write_json(out_dir / "eval_info.json", info)
     table = markdown_table(
         ["policy", "layout", "objects", "rounds", "GSR", "DR", "MSR", "attempts", "successes"],
-        [[cfg.policy.type, cfg.scene.layout, cfg.scene.objects, cfg.rounds, aggregated["gsr"],
-          aggregated["dr"], aggregated["msr"], aggregated["attempts"], aggregated["successes"]]],
+        [
+            [
+                cfg.policy.type,
+                cfg.scene.layout,
+                cfg.scene.objects,
+                cfg.rounds,
+                aggregated["gsr"],
+                aggregated["dr"],
+                aggregated["msr"],
+                aggregated["attempts"],
+                aggregated["successes"],
+            ]
+        ],
     )
     (out_dir / "eval_table.md").write_text(table)
     print(table)

@@ -10,8 +10,8 @@ interface below (the cell's PyBullet arm, or a fake in tests).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np

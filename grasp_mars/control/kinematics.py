@@ -91,7 +91,7 @@ class ArmKinematics:
         eye6 = torch.eye(6, dtype=torch.float64)
         it = 0
         with torch.no_grad():
-            for it in range(1, max_iterations + 1):
+            for it in range(1, max_iterations + 1):  # noqa: B007 (read after the loop)
                 # one FK pass gives both the Jacobian of the TCP point and its pose
                 jac, t_world_tcp = self.chain.jacobian(
                     q, locations=self._tcp_local, ret_eef_pose=True

@@ -55,7 +55,9 @@ def run_round(cell: GraspCell, policy, seed: int, index: int) -> RoundResult:
     )
 
 
-def run_rounds(cell: GraspCell, policy, rounds: int, seed: int) -> Iterator[tuple[RoundResult, float]]:
+def run_rounds(
+    cell: GraspCell, policy, rounds: int, seed: int
+) -> Iterator[tuple[RoundResult, float]]:
     """Yield ``(result, wall_s)`` for rounds ``0..rounds-1``."""
     for i in range(rounds):
         t0 = time.perf_counter()

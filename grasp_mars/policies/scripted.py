@@ -33,16 +33,22 @@ from grasp_mars.geometry import depth_to_points_world
 
 MIN_TCP_Z_M = TABLE_TOP_Z_M + 0.007
 """Lowest TCP height: closing fingertips reach ~5 mm below the TCP."""
-GRASP_DEPTH_M = 0.03
+GRASP_DEPTH_M = 0.05
 """How far below an object's top the TCP closes."""
 CARRY_Z_M = 0.22
 PRE_GRASP_CLEARANCE_M = 0.10
 
 
-def grasp_sequence_world(start_world_m: np.ndarray, pick_world_m: np.ndarray,
-                         release_world_m: np.ndarray = np.asarray(RELEASE_POINT_WORLD_M),
-                         carry_z_m: float = CARRY_Z_M) -> np.ndarray:
-    """The 4-phase sequence ``(16, 3)`` in world metres for one pick point."""
+def grasp_sequence_world(
+    start_world_m: np.ndarray,
+    pick_world_m: np.ndarray,
+    release_world_m: np.ndarray | None = None,
+    carry_z_m: float = CARRY_Z_M,
+) -> np.ndarray:
+    """The 4-phase sequence ``(16, 3)`` in world metres for one pick point (release over the
+    box at ``RELEASE_POINT_WORLD_M`` unless given)."""
+    if release_world_m is None:
+        release_world_m = np.asarray(RELEASE_POINT_WORLD_M)
     pick = np.asarray(pick_world_m, dtype=np.float64)
     start = np.asarray(start_world_m, dtype=np.float64)
     pre = np.array([pick[0], pick[1], max(pick[2] + PRE_GRASP_CLEARANCE_M, 0.12)])
@@ -75,7 +81,12 @@ class GraspCandidate:
     pick_world_m: np.ndarray
     top_z_m: float
     width_y_m: float
-    clear: bool
+    obstruction: int
+    """Points of other objects in the fingers' closing sweep (0: clear)."""
+
+    @property
+    def clear(self) -> bool:
+        return self.obstruction == 0
 
 
 FINGER_HALF_WIDTH_X_M = 0.019
@@ -83,9 +94,11 @@ FINGER_HALF_WIDTH_X_M = 0.019
 PICK_X_OFFSETS_M = (-0.02, -0.01, 0.0, 0.01, 0.02)
 
 
-def _sweep_clear(pick: np.ndarray, half_width_y_m: float, others: list[np.ndarray]) -> bool:
-    """True if no other object's vertex lies where the open fingers come down and close:
-    within the pads' x band, between the object's side and the open finger, above the tips."""
+def sweep_obstruction(pick: np.ndarray, half_width_y_m: float, others: list[np.ndarray]) -> int:
+    """How many surface points of other objects lie where the open fingers come down and close:
+    within the pads' x band, between the object's side and the open finger, above the tips.
+    0 means the sweep is clear."""
+    count = 0
     for w in others:
         dy = np.abs(w[:, 1] - pick[1])
         inside = (
@@ -94,9 +107,8 @@ def _sweep_clear(pick: np.ndarray, half_width_y_m: float, others: list[np.ndarra
             & (dy > half_width_y_m - 0.002)
             & (w[:, 2] > pick[2] - 0.006)
         )
-        if inside.any():
-            return False
-    return True
+        count += int(inside.sum())
+    return count
 
 
 def grasp_candidates(objects) -> list[GraspCandidate]:
@@ -115,18 +127,26 @@ def grasp_candidates(objects) -> list[GraspCandidate]:
         best = None
         for dx in PICK_X_OFFSETS_M:
             band = slab[np.abs(slab[:, 0] - (x_mid + dx)) < FINGER_HALF_WIDTH_X_M]
-            if len(band) < 3 or (dx != 0 and not (band[:, 0].min() < x_mid + dx < band[:, 0].max())):
+            if len(band) < 3 or (
+                dx != 0 and not (band[:, 0].min() < x_mid + dx < band[:, 0].max())
+            ):
                 continue
             width = float(band[:, 1].max() - band[:, 1].min())
             pick = np.array([x_mid + dx, (band[:, 1].max() + band[:, 1].min()) / 2, pick_z])
-            cand = GraspCandidate(obj.name, pick, top, width, _sweep_clear(pick, width / 2, others))
-            if best is None or (cand.clear, -cand.width_y_m - 0.5 * abs(dx)) > (
-                best.clear, -best.width_y_m - 0.5 * abs(best.pick_world_m[0] - x_mid)):
+            cand = GraspCandidate(
+                obj.name, pick, top, width, sweep_obstruction(pick, width / 2, others)
+            )
+            if best is None or (-cand.obstruction, -cand.width_y_m - 0.5 * abs(dx)) > (
+                -best.obstruction,
+                -best.width_y_m - 0.5 * abs(best.pick_world_m[0] - x_mid),
+            ):
                 best = cand
         if best is None:
             w_all = float(slab[:, 1].max() - slab[:, 1].min())
             pick = np.array([x_mid, (slab[:, 1].max() + slab[:, 1].min()) / 2, pick_z])
-            best = GraspCandidate(obj.name, pick, top, w_all, _sweep_clear(pick, w_all / 2, others))
+            best = GraspCandidate(
+                obj.name, pick, top, w_all, sweep_obstruction(pick, w_all / 2, others)
+            )
         out.append(best)
     return out
 
@@ -161,8 +181,8 @@ class OraclePolicy:
             return None
         fits = [c for c in cands if c.width_y_m <= self.config.max_width_m]
 
-        def key(c):  # fewest failures so far, clear, then the highest
-            return (-self.failures.get(c.name, 0), c.clear, c.top_z_m)
+        def key(c):  # fewest failures so far, least obstructed, then the highest
+            return (-self.failures.get(c.name, 0), -c.obstruction, c.top_z_m)
 
         best = max(fits or cands, key=key)
         self._last = best.name

@@ -54,17 +54,25 @@ class Camera:
             [np.sin(cfg.polar_rad), 0.0, np.cos(cfg.polar_rad)]
         )
         p = world.p
-        self._view = p.computeViewMatrix(self.eye_world_m.tolist(), self.target_world_m.tolist(), [0, 0, 1])
+        self._view = p.computeViewMatrix(
+            self.eye_world_m.tolist(), self.target_world_m.tolist(), [0, 0, 1]
+        )
         self._proj = p.computeProjectionMatrixFOV(
             cfg.fov_deg, cfg.width / cfg.height, cfg.near_m, cfg.far_m
         )
 
     @property
     def intrinsics(self) -> np.ndarray:
-        """``K (3, 3)``: fx = fy = (H / 2) / tan(fov / 2), principal point at the centre."""
+        """``K (3, 3)``: fx = fy = (H / 2) / tan(fov / 2), principal point at the centre.
+
+        Pixel centres are at +0.5; TinyRenderer's rows sit half a pixel lower than that
+        convention (measured: with cy = H/2 - 0.5 the table plane's depth matches ray casting
+        to 2e-6 m), hence the -0.5 on cy."""
         cfg = self.config
         f = 0.5 * cfg.height / np.tan(np.deg2rad(cfg.fov_deg) / 2.0)
-        return np.array([[f, 0.0, cfg.width / 2.0], [0.0, f, cfg.height / 2.0], [0.0, 0.0, 1.0]])
+        return np.array(
+            [[f, 0.0, cfg.width / 2.0], [0.0, f, cfg.height / 2.0 - 0.5], [0.0, 0.0, 1.0]]
+        )
 
     @property
     def T_world_cam(self) -> np.ndarray:

@@ -45,9 +45,7 @@ class Robot:
         for link in FINGER_LINKS:
             p.changeDynamics(self.body, link, lateralFriction=FINGER_LATERAL_FRICTION)
         self._visual_rgba = {
-            link: tuple(vs[7])
-            for vs in p.getVisualShapeData(self.body)
-            for link in [vs[1]]
+            link: tuple(vs[7]) for vs in p.getVisualShapeData(self.body) for link in [vs[1]]
         }
         self._gripper_target = GRIPPER_OPEN_RAD
         self.reset(q_init_rad)

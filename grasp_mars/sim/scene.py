@@ -197,8 +197,9 @@ def _load_fixed_cell(world: World) -> tuple[int, int]:
 
 def _load_object(world: World, spec: ObjectSpec, pos, quat) -> SceneObject:
     p = world.p
-    body = p.loadURDF(spec.urdf_path, basePosition=pos, baseOrientation=quat,
-                      globalScaling=spec.scale)
+    body = p.loadURDF(
+        spec.urdf_path, basePosition=pos, baseOrientation=quat, globalScaling=spec.scale
+    )
     _, verts = p.getMeshData(body, -1)
     verts = np.asarray(verts, dtype=np.float64).reshape(-1, 3)
     if len(verts) == 0:  # a primitive shape: fall back to its AABB corners
@@ -232,15 +233,17 @@ def _yaw_quaternion(yaw: float) -> list[float]:
     return [0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2))]
 
 
-def build_scene(world: World, config: SceneConfig, object_set: list[ObjectSpec],
-                rng: np.random.Generator) -> Scene:
+def build_scene(
+    world: World, config: SceneConfig, object_set: list[ObjectSpec], rng: np.random.Generator
+) -> Scene:
     """Load table, box and ``config.num_objects`` objects drawn from ``object_set`` in the
     chosen layout. The world must be freshly reset (the arm may already be loaded)."""
     config.validate()
     table, box = _load_fixed_cell(world)
     scene = Scene(world=world, box_body=box, table_body=table)
-    picks = rng.choice(len(object_set), size=config.num_objects,
-                       replace=len(object_set) < config.num_objects)
+    picks = rng.choice(
+        len(object_set), size=config.num_objects, replace=len(object_set) < config.num_objects
+    )
     specs = [object_set[i] for i in picks]
     center = np.asarray(WORKSPACE_ORIGIN_WORLD_M) + WORKSPACE_SIZE_M / 2
     if config.layout == "pile":
@@ -259,7 +262,11 @@ def _pile(world, scene, specs, rng, center) -> None:
     walls = []
     for axis in (0, 1):
         for sign in (-1, 1):
-            he = [wall_t, half_inner + wall_t, wall_h] if axis == 0 else [half_inner + wall_t, wall_t, wall_h]
+            he = (
+                [wall_t, half_inner + wall_t, wall_h]
+                if axis == 0
+                else [half_inner + wall_t, wall_t, wall_h]
+            )
             pos = [center[0], center[1], wall_h]
             pos[axis] += sign * (half_inner + wall_t)
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=he)

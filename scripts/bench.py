@@ -1,0 +1,134 @@
+"""``make bench``: where a round's wall time goes, and batched IK vs PyBullet's IK.
+
+Prints a table and writes ``bench_results/bench.json``. All ratios compare numbers measured in
+this same run (the machine is shared and noisy; absolute times drift).
+
+1. Rounds of the oracle (pile, test objects): wall time split into physics, render, IK,
+   ruckig and other, and the ratio round wall time / (physics + render) of the same rounds.
+2. 16 top-down targets solved by our batched pytorch-kinematics IK vs a loop of PyBullet's
+   ``calculateInverseKinematics`` (100 iterations), both warm-started from the observe pose:
+   time ratio and mean TCP position error (measured by the same FK).
+
+    python scripts/bench.py [--rounds 5] [--ik-repeats 50] [--out bench_results/bench.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pybullet
+import pybullet_data
+
+from grasp_mars.cell import CellConfig, GraspCell
+from grasp_mars.constants import TCP_OFFSET_M, WORKSPACE_ORIGIN_WORLD_M, WORKSPACE_SIZE_M
+from grasp_mars.control.kinematics import R_WORLD_LINK6_TOPDOWN, ArmKinematics
+from grasp_mars.evaluation.rollout import run_round
+from grasp_mars.policies.scripted import OraclePolicy
+from grasp_mars.sim.robot import ARM_JOINTS, EE_LINK, OBSERVE_Q_RAD, URDF
+
+
+def bench_rounds(rounds: int) -> dict:
+    cell = GraspCell(CellConfig())
+    policy = OraclePolicy()
+    run_round(cell, policy, seed=1000, index=0)  # warm-up (imports, first loads)
+    cell.timers.reset()
+    t0 = time.perf_counter()
+    for i in range(rounds):
+        run_round(cell, policy, seed=1000, index=i + 1)
+    wall = time.perf_counter() - t0
+    s = cell.timers.snapshot()
+    cell.close()
+    parts = {k: s.get(k, 0.0) / rounds for k in ("physics", "render", "ik", "ruckig")}
+    per_round = wall / rounds
+    parts["other"] = per_round - sum(parts.values())
+    return {
+        "rounds": rounds,
+        "round_wall_s": per_round,
+        "split_s": parts,
+        "ratio_round_over_physics_plus_render": per_round / (parts["physics"] + parts["render"]),
+    }
+
+
+def bench_ik(repeats: int, seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
+    kin = ArmKinematics()
+    client = pybullet.connect(pybullet.DIRECT)
+    pybullet.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=client)
+    robot = pybullet.loadURDF(URDF, useFixedBase=True, physicsClientId=client)
+    orn = pybullet.getQuaternionFromEuler([np.pi, 0, 0])  # = R_WORLD_LINK6_TOPDOWN
+    offset = R_WORLD_LINK6_TOPDOWN @ np.array([0, 0, TCP_OFFSET_M])
+    t_ours = t_pb = 0.0
+    err_ours, err_pb = [], []
+    for _ in range(repeats):
+        targets = lo + rng.uniform(0, WORKSPACE_SIZE_M, size=(16, 3))
+        t = time.perf_counter()
+        res = kin.ik(targets, OBSERVE_Q_RAD)
+        t_ours += time.perf_counter() - t
+        t = time.perf_counter()
+        sols = []
+        for x in targets:
+            for j, q in zip(ARM_JOINTS, OBSERVE_Q_RAD, strict=True):
+                pybullet.resetJointState(robot, j, q, physicsClientId=client)
+            sol = pybullet.calculateInverseKinematics(
+                robot,
+                EE_LINK,
+                (x - offset).tolist(),
+                orn,
+                maxNumIterations=100,
+                residualThreshold=1e-5,
+                physicsClientId=client,
+            )
+            sols.append(sol[:6])
+        t_pb += time.perf_counter() - t
+        err_ours.append(np.linalg.norm(kin.fk(res.q_rad)[0] - targets, axis=1))
+        err_pb.append(np.linalg.norm(kin.fk(np.asarray(sols))[0] - targets, axis=1))
+    pybullet.disconnect(client)
+    return {
+        "repeats": repeats,
+        "ours_ms_per_16": 1000 * t_ours / repeats,
+        "pybullet_loop_ms_per_16": 1000 * t_pb / repeats,
+        "time_ratio_ours_over_pybullet": t_ours / t_pb,
+        "ours_mean_error_mm": 1000 * float(np.mean(err_ours)),
+        "pybullet_mean_error_mm": 1000 * float(np.mean(err_pb)),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=5, help="oracle rounds to time")
+    ap.add_argument("--ik-repeats", type=int, default=50, help="16-target IK batches to time")
+    ap.add_argument("--out", default="bench_results/bench.json", help="JSON output path")
+    args = ap.parse_args()
+    ik = bench_ik(args.ik_repeats)
+    rounds = bench_rounds(args.rounds)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"ik": ik, "round": rounds}, indent=2) + "\n")
+    sp = rounds["split_s"]
+    print("\n| round (oracle, pile) | seconds |\n|---|---|")
+    print(f"| wall per round | {rounds['round_wall_s']:.3f} |")
+    for k, v in sp.items():
+        print(f"| {k} | {v:.3f} |")
+    print(
+        f"| **ratio round / (physics + render)** (goal <= 1.2) | "
+        f"{rounds['ratio_round_over_physics_plus_render']:.3f} |"
+    )
+    print("\n| IK, 16 targets | ours (batched pk) | PyBullet loop |\n|---|---|---|")
+    print(f"| ms | {ik['ours_ms_per_16']:.2f} | {ik['pybullet_loop_ms_per_16']:.2f} |")
+    print(
+        f"| mean error mm | {ik['ours_mean_error_mm']:.4f} | {ik['pybullet_mean_error_mm']:.4f} |"
+    )
+    print(
+        f"| **time ratio ours / PyBullet** (goal <= 1.0) | "
+        f"{ik['time_ratio_ours_over_pybullet']:.3f} | |"
+    )
+    print(f"\nwrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,102 @@
+import numpy as np
+import pytest
+
+from grasp_mars.cell import CellConfig, GraspCell
+from grasp_mars.policies.scripted import OraclePolicy
+from grasp_mars.sim.camera import Camera, CameraConfig
+from grasp_mars.sim.scene import SceneConfig, build_scene, load_object_set
+from grasp_mars.sim.world import World
+
+
+def test_depth_of_the_table_plane_matches_geometry():
+    """Depth of the empty table equals the ray-plane distance within 2 mm at every pixel."""
+    world = World()
+    col = world.p.createCollisionShape(world.p.GEOM_BOX, halfExtents=[1, 1, 0.01])
+    vis = world.p.createVisualShape(world.p.GEOM_BOX, halfExtents=[1, 1, 0.01])
+    world.p.createMultiBody(0, col, vis, basePosition=[0, 0, -0.01])
+    cam = Camera(world, CameraConfig(width=64, height=64))
+    depth = cam.render_depth()
+    assert depth.shape == (64, 64) and depth.dtype == np.float32
+    from grasp_mars.geometry import pixel_rays_world
+
+    rays = pixel_rays_world(cam.intrinsics, cam.T_world_cam, 64, 64)
+    expected = -cam.eye_world_m[2] / rays[..., 2]  # z = 0 plane
+    hits = (rays[..., 2] < 0) & (expected < 1.9)  # the table, closer than the far plane
+    assert np.abs(depth[hits] - expected[hits]).max() < 2e-3
+    pts = cam.depth_to_points_world(depth)
+    assert np.abs(pts[hits][:, 2]).max() < 2e-3
+    world.close()
+
+
+def test_camera_geometry_is_r_2l_theta_pi_over_3():
+    world = World()
+    cam = Camera(world)
+    d = cam.eye_world_m - cam.target_world_m
+    assert np.linalg.norm(d) == pytest.approx(0.60)
+    assert np.arccos(d[2] / np.linalg.norm(d)) == pytest.approx(np.pi / 3)
+    assert cam.intrinsics[0, 0] == pytest.approx(32 / np.tan(np.deg2rad(22.5)))
+    world.close()
+
+
+@pytest.mark.parametrize("layout", ["pile", "packed"])
+def test_same_seed_same_scene(layout):
+    """Two scenes built from the same seed have identical objects and poses."""
+    objects = load_object_set("test")
+    poses = []
+    for _ in range(2):
+        world = World()
+        scene = build_scene(world, SceneConfig(layout=layout), objects, np.random.default_rng(7))
+        poses.append(scene.environment_state())
+        world.close()
+    assert len(poses[0]["position_m"]) >= 4
+    assert np.array_equal(poses[0]["position_m"], poses[1]["position_m"])
+    assert np.array_equal(poses[0]["quaternion_xyzw"], poses[1]["quaternion_xyzw"])
+
+
+def test_packed_objects_do_not_touch_and_sit_in_the_workspace():
+    world = World()
+    scene = build_scene(
+        world, SceneConfig(layout="packed"), load_object_set("test"), np.random.default_rng(3)
+    )
+    bodies = list(scene.objects)
+    for i, a in enumerate(bodies):
+        assert scene.in_workspace(a)
+        for b in bodies[i + 1 :]:
+            assert not world.p.getContactPoints(a, b)
+    world.close()
+
+
+def test_object_sets_split_and_globs(tmp_path):
+    """train and test are disjoint; a glob that matches nothing is a clear error."""
+    train = {o.name for o in load_object_set("train")}
+    test = {o.name for o in load_object_set("test")}
+    assert train and test and not train & test
+    with pytest.raises(ValueError, match="matches no URDF"):
+        load_object_set(str(tmp_path / "*.urdf"))
+    boxes = load_object_set("sim_assets/primitives/box_0*.urdf")
+    assert [o.name for o in boxes][:2] == ["box_00", "box_01"]
+
+
+def test_bad_layout_is_refused():
+    with pytest.raises(ValueError, match="layout"):
+        SceneConfig(layout="heap").validate()
+
+
+def test_oracle_grasps_a_lone_cube():
+    """One cube on the table: the oracle's sequence lifts it, carries it and drops it in the box."""
+    cfg = CellConfig(
+        scene=SceneConfig(
+            layout="packed", objects="sim_assets/primitives/box_01.urdf", num_objects=1
+        )
+    )
+    cell = GraspCell(cfg)
+    cell.reset(np.random.default_rng(0))
+    policy = OraclePolicy()
+    policy.reset(np.random.default_rng(0))
+    obs, observe_s = cell.observe()
+    assert len(obs.objects) == 1
+    res = cell.execute(policy.select_sequence(obs), observe_s=observe_s)
+    assert res.attempted and res.success and res.grasped == "box_01"
+    assert res.removed == ["box_01"] and res.objects_left == 0
+    assert res.record.ik_residual_m.max() < 1e-3
+    cell.close()
