@@ -56,10 +56,10 @@ class EvalConfig:
     interactions: int = 6
     """Interactions (observations) per round."""
     seed: int = 0
-    """Evaluation seed: round i uses a scene drawn from (seed, i)."""
+    """Evaluation seed; round i draws its scene and policy noise from (seed, i)."""
     output_dir: str | None = None
-    """Folder for eval_info.json and eval_table.md; must not exist or be empty. Default:
-    outputs/eval/<policy>_<layout>_seed<seed>."""
+    """Folder for eval_info.json and eval_table.md; must not exist or be empty (default
+    outputs/eval/POLICY_LAYOUT_seedSEED)."""
 
 
 def make_policy(spec: PolicySpec):
@@ -75,13 +75,13 @@ def evaluate(cfg: EvalConfig) -> dict:
         raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
     cfg.scene.validate()
     policy = make_policy(cfg.policy)
-    out_dir = prepare_output_dir(
-        cfg.output_dir or f"outputs/eval/{cfg.policy.type}_{cfg.scene.layout}_seed{cfg.seed}"
-    )
     cell = GraspCell(
         CellConfig(
             scene=cfg.scene, camera=cfg.camera, executor=cfg.executor, interactions=cfg.interactions
         )
+    )  # validates the object set before any folder is made
+    out_dir = prepare_output_dir(
+        cfg.output_dir or f"outputs/eval/{cfg.policy.type}_{cfg.scene.layout}_seed{cfg.seed}"
     )
     t0 = time.perf_counter()
     results, per_round = [], []

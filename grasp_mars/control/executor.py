@@ -48,7 +48,7 @@ class GripperSchedule:
     close_after: int = 7
     """Close the gripper once this waypoint is reached (the arm stops there)."""
     check_after: int = 11
-    """End of the carry: where the grasp outcome is judged."""
+    """End of the carry, where the grasp outcome is judged."""
     open_after: int = 15
     """Open the gripper once this waypoint is reached (the arm stops there)."""
     settle_before_close_s: float = 0.1

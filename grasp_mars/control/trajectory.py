@@ -24,7 +24,9 @@ class JointLimits:
     max_velocity_rad_s: float = 3.0
     """Below the xArm6's 3.14 rad/s joint speed limit."""
     max_acceleration_rad_s2: float = 10.0
+    """Joint acceleration limit."""
     max_jerk_rad_s3: float = 100.0
+    """Joint jerk limit (what makes the motion smooth)."""
 
 
 @dataclass

@@ -202,8 +202,9 @@ class RandomConfig:
     """The random policy that records datasets."""
 
     pick: str = "uniform"
-    """uniform: pick point uniform over the workspace (x, y) and z in [min, max_pick_z_m];
-    depth: among depth pixels above the table, TCP ``GRASP_DEPTH_M`` below that surface."""
+    """uniform | depth. uniform picks (x, y) uniformly over the workspace and z in
+    [MIN_TCP_Z_M, max_pick_z_m]; depth picks among depth pixels above the table, with the TCP
+    GRASP_DEPTH_M below that surface."""
     max_pick_z_m: float = 0.08
     """Highest pick point for the uniform variant (objects are at most ~8 cm tall)."""
     waypoint_noise_m: float = 0.01

@@ -41,7 +41,9 @@ class CameraConfig:
     polar_rad: float = CAMERA_POLAR_RAD
     """Angle from the vertical (theta = pi/3)."""
     near_m: float = CAMERA_NEAR_M
+    """Near clipping plane in metres."""
     far_m: float = CAMERA_FAR_M
+    """Far clipping plane in metres; empty pixels read this depth."""
 
 
 class Camera:
