@@ -13,6 +13,7 @@ def rounds():
     return [
         RoundResult(
             seed=0,
+            index=0,
             objects=6,
             attempts=6,
             successes=5,
@@ -24,6 +25,7 @@ def rounds():
         ),
         RoundResult(
             seed=0,
+            index=1,
             objects=5,
             attempts=4,
             successes=1,

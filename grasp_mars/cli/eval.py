@@ -93,7 +93,7 @@ def evaluate(cfg: EvalConfig) -> dict:
     )
     for result, wall_s in bar:
         results.append(result)
-        row = result.to_dict() | {"index": len(per_round), "wall_s": wall_s}
+        row = result.to_dict() | {"wall_s": wall_s}
         per_round.append(row)
         agg = aggregate(results)
         bar.set_postfix(gsr=f"{agg['gsr']:.2f}", dr=f"{agg['dr']:.2f}")

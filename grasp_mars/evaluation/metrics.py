@@ -20,6 +20,7 @@ class RoundResult:
     """One round, as the round runner records it."""
 
     seed: int
+    index: int
     objects: int
     attempts: int
     successes: int

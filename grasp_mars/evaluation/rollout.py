@@ -44,6 +44,7 @@ def run_round(cell: GraspCell, policy, seed: int, index: int) -> RoundResult:
         motion_s += res.record.motion_s
     return RoundResult(
         seed=seed,
+        index=index,
         objects=cell.objects_at_start,
         attempts=attempts,
         successes=successes,
@@ -62,5 +63,4 @@ def run_rounds(
     for i in range(rounds):
         t0 = time.perf_counter()
         result = run_round(cell, policy, seed, i)
-        result.index = i
         yield result, time.perf_counter() - t0

@@ -200,16 +200,23 @@ def _load_object(world: World, spec: ObjectSpec, pos, quat) -> SceneObject:
     body = p.loadURDF(
         spec.urdf_path, basePosition=pos, baseOrientation=quat, globalScaling=spec.scale
     )
-    _, verts = p.getMeshData(body, -1)
-    verts = np.asarray(verts, dtype=np.float64).reshape(-1, 3)
-    if len(verts) == 0:  # a primitive shape: fall back to its AABB corners
-        lo, hi = (np.asarray(x) for x in p.getAABB(body))
-        corners = np.array(np.meshgrid(*zip(lo, hi, strict=True))).T.reshape(-1, 3)
-        verts = corners - np.asarray(pos)
-    return SceneObject(body, spec, _hull_surface_points(verts))
+    key = (spec.urdf_path, spec.scale)
+    if key not in _HULL_POINTS_CACHE:
+        _, verts = p.getMeshData(body, -1)
+        verts = np.asarray(verts, dtype=np.float64).reshape(-1, 3)
+        if len(verts) == 0:  # a primitive shape: fall back to its AABB corners at the origin
+            p.resetBasePositionAndOrientation(body, [0, 0, 0], [0, 0, 0, 1])
+            lo, hi = (np.asarray(x) for x in p.getAABB(body))
+            verts = np.array(np.meshgrid(*zip(lo, hi, strict=True))).T.reshape(-1, 3)
+            p.resetBasePositionAndOrientation(body, pos, quat)
+        _HULL_POINTS_CACHE[key] = _hull_surface_points(verts)
+    return SceneObject(body, spec, _HULL_POINTS_CACHE[key])
 
 
 HULL_SAMPLES = 1500
+_HULL_POINTS_CACHE: dict[tuple[str, float], np.ndarray] = {}
+"""Body-frame hull points per (URDF, scale): they never change, so each object's are made once
+per process."""
 
 
 def _hull_surface_points(verts: np.ndarray) -> np.ndarray:

@@ -1,0 +1,76 @@
+import numpy as np
+import pytest
+
+from grasp_mars.cell import CellConfig, GraspCell
+from grasp_mars.control.action_space import normalised_to_world
+from grasp_mars.evaluation.rollout import run_round
+from grasp_mars.policies.scripted import (
+    OraclePolicy,
+    RandomConfig,
+    RandomPolicy,
+    grasp_sequence_world,
+)
+from grasp_mars.sim.scene import SceneConfig
+
+CYLINDER = "sim_assets/primitives/cylinder_03.urdf"
+
+
+@pytest.fixture(scope="module")
+def one_object_cell():
+    cell = GraspCell(
+        CellConfig(scene=SceneConfig(layout="packed", objects=CYLINDER, num_objects=1))
+    )
+    cell.reset(np.random.default_rng(5))
+    yield cell
+    cell.close()
+
+
+def test_grasp_sequence_has_the_four_phases():
+    """Approach ends above the pick point, 7 is the pick point, 15 the release point."""
+    start, pick = np.array([0.45, -0.33, 0.2]), np.array([0.4, 0.05, 0.03])
+    w = grasp_sequence_world(start, pick)
+    assert w.shape == (16, 3)
+    assert np.allclose(w[7], pick)
+    assert np.allclose(w[3, :2], pick[:2]) and w[3, 2] > pick[2] + 0.05
+    assert np.allclose(w[15], [0.45, -0.33, 0.20])
+    assert w[9, 2] > pick[2] + 0.05  # lifted before the carry
+
+
+def test_depth_pick_lands_on_the_object(one_object_cell):
+    """The depth-pixel random pick lies on the only object, not on the table."""
+    obs, _ = one_object_cell.observe()
+    verts = obs.objects[0].vertices_world_m
+    policy = RandomPolicy(RandomConfig(pick="depth"))
+    policy.reset(np.random.default_rng(0))
+    for _ in range(10):
+        p = policy.pick_point(obs)
+        assert verts[:, 0].min() - 0.01 < p[0] < verts[:, 0].max() + 0.01
+        assert verts[:, 1].min() - 0.01 < p[1] < verts[:, 1].max() + 0.01
+
+
+def test_oracle_targets_the_object(one_object_cell):
+    """The oracle's waypoint 7 is within the object's footprint, below its top."""
+    obs, _ = one_object_cell.observe()
+    policy = OraclePolicy()
+    policy.reset(np.random.default_rng(0))
+    pick = normalised_to_world(policy.select_sequence(obs)[7].astype(np.float64))
+    verts = obs.objects[0].vertices_world_m
+    assert np.all(pick[:2] > verts[:, :2].min(0)) and np.all(pick[:2] < verts[:, :2].max(0))
+    assert pick[2] < verts[:, 2].max()
+
+
+def test_random_policy_bad_pick_is_refused():
+    with pytest.raises(ValueError, match="pick"):
+        RandomPolicy(RandomConfig(pick="everywhere"))
+
+
+def test_same_seed_same_round():
+    """A round run twice with one seed gives the same outcome and the same sim time."""
+    cfg = CellConfig(scene=SceneConfig(layout="pile", num_objects=3), interactions=2)
+    results = []
+    for _ in range(2):
+        cell = GraspCell(cfg)
+        results.append(run_round(cell, RandomPolicy(RandomConfig(pick="depth")), seed=3, index=1))
+        cell.close()
+    assert results[0] == results[1]
+    assert results[0].interactions == 2 and results[0].total_s > 0
