@@ -70,5 +70,8 @@ CAMERA_FOV_DEG = 45.0
 CAMERA_NEAR_M = 0.1
 CAMERA_FAR_M = 2.0
 DEPTH_RESOLUTION = 64
-"""Default depth image side (H = W). See README: 64x64 keeps ~1 px per 6 mm at the workspace
-and costs ~5 ms with the arm hidden; objects are 2-8 cm, i.e. 4-13 px across."""
+"""Default depth image side (H = W). At 64 x 64 a pixel spans ~7.8 mm at the workspace centre,
+so 2-7 cm objects are 3-9 pixels across. Rendering is not what limits us (with the arm hidden:
+~1.1 ms at 64, ~2.9 ms at 128, `make bench`); dataset size and encoder cost are: depth is stored
+at every frame (16 KB per 64 x 64 float32 frame, ~1.5 MB per round; 4x that at 128) and the CNN
+runs on 2 CPU cores."""

@@ -8,6 +8,7 @@ this same run (the machine is shared and noisy; absolute times drift).
 2. 16 top-down targets solved by our batched pytorch-kinematics IK vs a loop of PyBullet's
    ``calculateInverseKinematics`` (100 iterations), both warm-started from the observe pose:
    time ratio and mean TCP position error (measured by the same FK).
+3. Depth render time at 64, 96 and 128 pixels, arm hidden (as the cell renders) and visible.
 
     python scripts/bench.py [--rounds 5] [--ik-repeats 50] [--out bench_results/bench.json]
 """
@@ -28,6 +29,7 @@ from grasp_mars.constants import TCP_OFFSET_M, WORKSPACE_ORIGIN_WORLD_M, WORKSPA
 from grasp_mars.control.kinematics import R_WORLD_LINK6_TOPDOWN, ArmKinematics
 from grasp_mars.evaluation.rollout import run_round
 from grasp_mars.policies.scripted import OraclePolicy
+from grasp_mars.sim.camera import Camera, CameraConfig
 from grasp_mars.sim.robot import ARM_JOINTS, EE_LINK, OBSERVE_Q_RAD, URDF
 
 
@@ -98,6 +100,27 @@ def bench_ik(repeats: int, seed: int = 0) -> dict:
     }
 
 
+def bench_render(repeats: int = 30) -> dict:
+    """Depth render time by resolution, arm hidden (as the cell renders) and visible."""
+    cell = GraspCell(CellConfig())
+    cell.reset(np.random.default_rng(0))
+    out = {}
+    for side in (64, 96, 128):
+        cam = Camera(cell.world, CameraConfig(width=side, height=side))
+        for hidden in (True, False):
+            cell.robot.set_visible(not hidden)
+            cam.render_depth()
+            t = time.perf_counter()
+            for _ in range(repeats):
+                cam.render_depth()
+            out[f"{side}x{side}_{'arm_hidden' if hidden else 'arm_visible'}_ms"] = (
+                1000 * (time.perf_counter() - t) / repeats
+            )
+        cell.robot.set_visible(True)
+    cell.close()
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=5, help="oracle rounds to time")
@@ -105,10 +128,11 @@ def main() -> None:
     ap.add_argument("--out", default="bench_results/bench.json", help="JSON output path")
     args = ap.parse_args()
     ik = bench_ik(args.ik_repeats)
+    render = bench_render()
     rounds = bench_rounds(args.rounds)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"ik": ik, "round": rounds}, indent=2) + "\n")
+    out.write_text(json.dumps({"ik": ik, "render": render, "round": rounds}, indent=2) + "\n")
     sp = rounds["split_s"]
     print("\n| round (oracle, pile) | seconds |\n|---|---|")
     print(f"| wall per round | {rounds['round_wall_s']:.3f} |")
@@ -127,6 +151,9 @@ def main() -> None:
         f"| **time ratio ours / PyBullet** (goal <= 1.0) | "
         f"{ik['time_ratio_ours_over_pybullet']:.3f} | |"
     )
+    print("\n| depth render | ms |\n|---|---|")
+    for k, v in render.items():
+        print(f"| {k} | {v:.2f} |")
     print(f"\nwrote {out}")
 
 

@@ -74,3 +74,16 @@ def test_same_seed_same_round():
         cell.close()
     assert results[0] == results[1]
     assert results[0].interactions == 2 and results[0].total_s > 0
+
+
+@pytest.mark.slow
+def test_oracle_meets_the_foundation_goal_on_20_pile_rounds():
+    """The acceptance run: 20 pile rounds of test objects, seed 0, GSR >= 0.85, DR >= 0.80."""
+    from grasp_mars.evaluation.metrics import aggregate
+    from grasp_mars.evaluation.rollout import run_rounds
+
+    cell = GraspCell(CellConfig())
+    results = [r for r, _ in run_rounds(cell, OraclePolicy(), rounds=20, seed=0)]
+    cell.close()
+    agg = aggregate(results)
+    assert agg["gsr"] >= 0.85 and agg["dr"] >= 0.80, agg

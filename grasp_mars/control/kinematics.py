@@ -92,12 +92,21 @@ class ArmKinematics:
         it = 0
         with torch.no_grad():
             for it in range(1, max_iterations + 1):  # noqa: B007 (read after the loop)
-                # one FK pass gives both the Jacobian of the TCP point and its pose
-                jac, t_world_tcp = self.chain.jacobian(
-                    q, locations=self._tcp_local, ret_eef_pose=True
+                # one FK pass gives link6's Jacobian and pose; move the Jacobian's reference
+                # point to the TCP ourselves: J_v,tcp = J_v + J_w x (R t) (cheaper than
+                # pytorch-kinematics' ``locations``, which recomputes the transforms)
+                jac, t_world_link6 = self.chain.jacobian(q, ret_eef_pose=True)
+                rot = t_world_link6[:, :3, :3]
+                offset = rot @ self._tcp_local  # (B, 3) link6 origin -> TCP, world frame
+                jac = torch.cat(
+                    [
+                        jac[:, :3]
+                        + torch.cross(jac[:, 3:], offset[:, :, None].expand_as(jac[:, 3:]), dim=1),
+                        jac[:, 3:],
+                    ],
+                    dim=1,
                 )
-                rot = t_world_tcp[:, :3, :3]
-                e_pos = target - t_world_tcp[:, :3, 3]
+                e_pos = target - (t_world_link6[:, :3, 3] + offset)
                 # rotation error as an axis-angle vector (small-angle form, exact at zero)
                 r_err = r_des @ rot.transpose(1, 2)
                 e_rot = 0.5 * torch.stack(
