@@ -19,7 +19,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from grasp_mars.constants import INTERACTIONS_PER_ROUND, LIFT_SUCCESS_M
+from grasp_mars.constants import (
+    ENV_STATE_PER_OBJECT,
+    INTERACTIONS_PER_ROUND,
+    LIFT_SUCCESS_M,
+    OBJECTS_PER_ROUND,
+)
 from grasp_mars.control.executor import ExecutionRecord, Executor, ExecutorConfig
 from grasp_mars.control.kinematics import ArmKinematics
 from grasp_mars.sim.camera import Camera, CameraConfig
@@ -106,6 +111,7 @@ class GraspCell:
         self.executor = Executor(self.robot, self.config.executor, self.kinematics, self.timers)
         self.round_start_s = self.world.sim_time_s
         self.objects_at_start = len(self.scene.objects)
+        self._slots = sorted(self.scene.objects)
         self.interaction = 0
 
     @property
@@ -124,6 +130,17 @@ class GraspCell:
             out.append(ObjectState(obj.spec.name, pos, quat, self.scene.vertices_world(body)))
         return out
 
+    def environment_state(self) -> np.ndarray:
+        """Privileged object poses as a fixed-size vector ``(OBJECTS_PER_ROUND * 8,)``: per
+        object slot ``[x, y, z, qx, qy, qz, qw, present]`` (world frame, metres), slots in the
+        order objects were loaded; a removed object's slot is zero with ``present = 0``."""
+        out = np.zeros((OBJECTS_PER_ROUND, ENV_STATE_PER_OBJECT), dtype=np.float32)
+        for slot, body in enumerate(self._slots[:OBJECTS_PER_ROUND]):
+            if body in self.scene.objects:
+                pos, quat = self.world.p.getBasePositionAndOrientation(body)
+                out[slot] = [*pos, *quat, 1.0]
+        return out.reshape(-1)
+
     def render(self) -> np.ndarray:
         """Depth image with the arm hidden (wherever the arm is)."""
         self.robot.set_visible(False)
@@ -131,11 +148,14 @@ class GraspCell:
         self.robot.set_visible(True)
         return depth
 
-    def observe(self) -> tuple[Observation, float]:
-        """Move to the observe pose, render, and return the observation and the move's sim
-        seconds."""
-        observe_s = self.executor.move_joints(OBSERVE_Q_RAD)
-        self.executor.take_path()  # the observe move is not part of any sequence's path
+    def observe(self, move: bool = True) -> tuple[Observation, float]:
+        """Move to the observe pose (unless ``move`` is False: an observation that arrives
+        wherever the arm is, as with random intervals), render, and return the observation and
+        the move's sim seconds."""
+        observe_s = 0.0
+        if move:
+            observe_s = self.executor.move_joints(OBSERVE_Q_RAD)
+            self.executor.take_path()  # the observe move is not part of any sequence's path
         obs = Observation(
             depth_m=self.render(),
             intrinsics=self.camera.intrinsics,
@@ -150,14 +170,20 @@ class GraspCell:
         return obs, observe_s
 
     def execute(
-        self, targets_norm: np.ndarray, mask: np.ndarray | None = None, observe_s: float = 0.0
+        self,
+        targets_norm: np.ndarray,
+        mask: np.ndarray | None = None,
+        observe_s: float = 0.0,
+        on_waypoint=None,
+        hold_masked: bool = True,
     ) -> InteractionResult:
-        """Execute one sequence and judge it."""
+        """Execute one sequence and judge it. ``on_waypoint(i, success_so_far)`` is called after
+        the cell has judged waypoint ``i``; ``hold_masked`` as in :meth:`Executor.execute`."""
         sched = self.config.executor.gripper
         z_at_close: dict[int, float] = {}
         held: dict[str, object] = {"name": None, "closed": False}
 
-        def on_waypoint(i: int) -> None:
+        def judge(i: int) -> None:
             if i == sched.close_after:
                 held["closed"] = True
                 for body in self.scene.objects:
@@ -168,8 +194,12 @@ class GraspCell:
                     if lifted >= LIFT_SUCCESS_M and self.robot.finger_contacts(body) > 0:
                         held["name"] = self.scene.objects[body].spec.name
                         break
+            if on_waypoint is not None:
+                on_waypoint(i, held["name"] is not None)
 
-        record = self.executor.execute(targets_norm, mask, on_waypoint=on_waypoint)
+        record = self.executor.execute(
+            targets_norm, mask, on_waypoint=judge, hold_masked=hold_masked
+        )
         if record.gripper_closed[-1]:  # a sequence that never opened: let go before counting
             self.robot.command_gripper(False)
         self.world.step(int(self.config.release_settle_s / self.world.dt_s))

@@ -20,6 +20,8 @@ ACTION_DIM = 3
 """Cartesian hand target (x, y, z)."""
 INTERACTIONS_PER_ROUND = 6
 OBJECTS_PER_ROUND = 6
+ENV_STATE_PER_OBJECT = 8
+"""Per object in ``observation.environment_state``: x, y, z, qx, qy, qz, qw, present."""
 
 # ---- physics ---------------------------------------------------------------------------
 SIM_DT_S = 1.0 / 240.0

@@ -26,21 +26,9 @@ from grasp_mars.cli.common import (
 from grasp_mars.control.executor import ExecutorConfig
 from grasp_mars.evaluation.metrics import aggregate
 from grasp_mars.evaluation.rollout import run_rounds
-from grasp_mars.policies.scripted import OracleConfig, OraclePolicy, RandomConfig, RandomPolicy
+from grasp_mars.policies.factory import PolicySpec, make_policy
 from grasp_mars.sim.camera import CameraConfig
 from grasp_mars.sim.scene import SceneConfig
-
-POLICY_TYPES = ("oracle", "random")
-
-
-@dataclass
-class PolicySpec:
-    """Which policy to evaluate. type: oracle (privileged scripted ceiling) | random (floor)."""
-
-    type: str = "oracle"
-    """oracle | random."""
-    oracle: OracleConfig = field(default_factory=OracleConfig)
-    random: RandomConfig = field(default_factory=RandomConfig)
 
 
 @dataclass
@@ -60,14 +48,6 @@ class EvalConfig:
     output_dir: str | None = None
     """Folder for eval_info.json and eval_table.md; must not exist or be empty (default
     outputs/eval/POLICY_LAYOUT_seedSEED)."""
-
-
-def make_policy(spec: PolicySpec):
-    if spec.type == "oracle":
-        return OraclePolicy(spec.oracle)
-    if spec.type == "random":
-        return RandomPolicy(spec.random)
-    raise UserError(f"policy.type must be one of {POLICY_TYPES}, got {spec.type!r}")
 
 
 def evaluate(cfg: EvalConfig) -> dict:

@@ -193,9 +193,11 @@ class Executor:
         targets_norm: np.ndarray,
         mask: np.ndarray | None = None,
         on_waypoint: Callable[[int], None] | None = None,
+        hold_masked: bool = True,
     ) -> ExecutionRecord:
         """Execute one sequence (see module docstring). ``mask (16,)`` marks valid waypoints;
-        the arm holds still ``hold_s_per_waypoint`` for each invalid one. ``on_waypoint(i)`` is
+        the arm holds still ``hold_s_per_waypoint`` for each invalid one, unless ``hold_masked``
+        is False (an interrupted sequence: the next one takes over at once). ``on_waypoint(i)`` is
         called once waypoint ``i`` (and its gripper action) is done: the cell judges grasps
         there."""
         mask, commanded, clipped, ik = self.solve(targets_norm, mask)
@@ -226,8 +228,14 @@ class Executor:
                 self._follow(ts + t0, pos, vel)
                 motion_s += n * self.robot.dt_s
                 seg += 1
-            else:
+            elif hold_masked:
                 self._hold(cfg.hold_s_per_waypoint)
+            else:
+                reached[i] = np.nan
+                times_at[i] = self.robot.sim_time_s
+                grip_cmd[i] = closed
+                closure[i] = self.robot.gripper_closure()
+                continue
             if mask[i] and i == sched.close_after:
                 self._hold(sched.settle_before_close_s)
                 self.robot.command_gripper(True)

@@ -17,10 +17,11 @@ from grasp_mars.cell import GraspCell
 from grasp_mars.evaluation.metrics import RoundResult
 
 
-def round_rngs(seed: int, index: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """Independent (scene, policy) generators for round ``index`` of a run seeded ``seed``."""
-    scene_ss, policy_ss = np.random.SeedSequence([seed, index]).spawn(2)
-    return np.random.default_rng(scene_ss), np.random.default_rng(policy_ss)
+def round_rngs(seed: int, index: int, n: int = 2) -> list[np.random.Generator]:
+    """Independent generators for round ``index`` of a run seeded ``seed``: scene, policy and
+    (for datasets) interval. Child k of ``SeedSequence([seed, index])`` does not depend on
+    ``n``, so asking for more streams leaves the first ones unchanged."""
+    return [np.random.default_rng(ss) for ss in np.random.SeedSequence([seed, index]).spawn(n)]
 
 
 def run_round(cell: GraspCell, policy, seed: int, index: int) -> RoundResult:

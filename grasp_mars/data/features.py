@@ -1,0 +1,61 @@
+"""The LeRobot feature spec of grasp_mars datasets: keys, dtypes, shapes. One frame = one
+executed waypoint; one episode = one round.
+
+Keys never contain the word "image": lerobot 0.4.4's stats code then expects image shapes.
+"""
+
+from __future__ import annotations
+
+from grasp_mars.constants import ACTION_DIM, ENV_STATE_PER_OBJECT, OBJECTS_PER_ROUND
+
+FPS = 4
+"""Nominal frame rate: one frame per waypoint, and a waypoint lasts ~0.25 s of sim time on
+average. The real time of each frame is ``observation.sim_time``."""
+TASK = "grasp the objects on the table and place them in the box"
+ROBOT_TYPE = "xarm6_gripper"
+
+DEPTH = "observation.depth"
+SIM_TIME = "observation.sim_time"
+FRESH = "observation.fresh"
+EE_POS = "observation.ee_pos"
+JOINT_POS = "observation.joint_pos"
+GRIPPER = "observation.gripper"
+ENV_STATE = "observation.environment_state"
+STATE = "observation.state"  # added by the encoder issue, on a derived dataset
+ACTION = "action"
+REWARD = "next.reward"
+DONE = "next.done"
+SUCCESS = "next.success"
+INTERACTION_INDEX = "interaction_index"
+WAYPOINT_INDEX = "waypoint_index"
+
+
+def dataset_features(height: int, width: int) -> dict[str, dict]:
+    """Feature spec for ``LeRobotDataset.create`` with depth images of ``height x width``."""
+
+    def f(dtype, shape, names=None):
+        return {"dtype": dtype, "shape": shape, "names": names}
+
+    return {
+        DEPTH: f("float32", (height, width), ["height", "width"]),
+        SIM_TIME: f("float32", (1,), ["seconds"]),
+        FRESH: f("bool", (1,), ["fresh"]),
+        EE_POS: f("float32", (3,), ["x", "y", "z"]),
+        JOINT_POS: f("float32", (6,), [f"joint{i}" for i in range(1, 7)]),
+        GRIPPER: f("float32", (1,), ["closure"]),
+        ENV_STATE: f(
+            "float32",
+            (OBJECTS_PER_ROUND * ENV_STATE_PER_OBJECT,),
+            [
+                f"obj{k}_{c}"
+                for k in range(OBJECTS_PER_ROUND)
+                for c in ("x", "y", "z", "qx", "qy", "qz", "qw", "present")
+            ],
+        ),
+        ACTION: f("float32", (ACTION_DIM,), ["x", "y", "z"]),
+        REWARD: f("float32", (1,), None),
+        DONE: f("bool", (1,), None),
+        SUCCESS: f("bool", (1,), None),
+        INTERACTION_INDEX: f("int64", (1,), None),
+        WAYPOINT_INDEX: f("int64", (1,), None),
+    }

@@ -1,0 +1,180 @@
+"""The one dataset writer: round shards, crash-safe, merged with lerobot's own aggregation.
+
+Layout of a generation run's ``output_dir`` while it runs::
+
+    output_dir/
+      generate_config.json        the resolved config (a resume must match it)
+      rounds/round_000007/        one finalized LeRobot dataset per finished round
+      rounds/round_000008.tmp/    a round being written (removed on resume)
+
+A round is written to ``round_XXXXXX.tmp/`` with ``LeRobotDataset.create`` ... ``finalize()``
+and then renamed: a rename is atomic, so a finished round is never half-written and survives
+SIGKILL as a loadable one-episode dataset. When every round is there, the shards are merged in
+round order with ``lerobot.datasets.aggregate.aggregate_datasets`` into ``output_dir`` itself
+(``meta/``, ``data/``), the merged dataset is checked (episodes and frames), and only then are
+the shards removed.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from grasp_mars.data import features as F
+
+ROUNDS_DIR = "rounds"
+CONFIG_FILE = "generate_config.json"
+SUMMARY_FILE = "round_summary.json"
+
+
+def shard_dir(output_dir: Path, index: int) -> Path:
+    return output_dir / ROUNDS_DIR / f"round_{index:06d}"
+
+
+def finished_rounds(output_dir: Path) -> dict[int, dict]:
+    """Round index -> its summary, for every finished shard."""
+    out = {}
+    for d in sorted((output_dir / ROUNDS_DIR).glob("round_??????")):
+        if d.is_dir() and (d / SUMMARY_FILE).exists():
+            out[int(d.name.split("_")[1])] = json.loads((d / SUMMARY_FILE).read_text())
+    return out
+
+
+def remove_unfinished(output_dir: Path) -> list[str]:
+    """Delete shards of rounds that were being written when a run died (never finished data)."""
+    removed = []
+    for d in (output_dir / ROUNDS_DIR).glob("round_??????.tmp"):
+        shutil.rmtree(d)
+        removed.append(d.name)
+    return removed
+
+
+def write_round_shard(
+    output_dir: Path, index: int, frames: list[dict], features: dict, summary: dict
+) -> Path:
+    """Write one round as a one-episode LeRobot dataset, atomically."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    final = shard_dir(output_dir, index)
+    tmp = final.with_name(final.name + ".tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    ds = LeRobotDataset.create(
+        repo_id=f"grasp_mars/round_{index:06d}",
+        fps=F.FPS,
+        features=features,
+        root=tmp,
+        robot_type=F.ROBOT_TYPE,
+        use_videos=False,
+    )
+    for frame in frames:
+        ds.add_frame(frame | {"task": F.TASK})
+    ds.save_episode()
+    ds.finalize()
+    (tmp / SUMMARY_FILE).write_text(json.dumps(summary, default=_jsonable) + "\n")
+    tmp.rename(final)
+    return final
+
+
+def _append_parquet_one_file_per_source(
+    df,
+    src_path,
+    idx,
+    max_mb,
+    chunk_size,
+    default_path,
+    contains_images=False,
+    aggr_root=None,
+    hf_features=None,
+):
+    """Stand-in for ``lerobot.datasets.aggregate.append_or_create_parquet_file``.
+
+    lerobot 0.4.4 appends by reading the growing destination file back into pandas, concatenating
+    and rewriting it: pandas cannot write our 2-D ``observation.depth`` column (nor the 2-D
+    per-episode depth stats) back to parquet, and the rewrite makes merging N shards O(N^2).
+    This writes each source file to a destination file of its own, with the source's own
+    pyarrow schema, and keeps lerobot's chunk/file numbering; everything else (episode
+    metadata, indices, stats, info) is lerobot's aggregation unchanged."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from lerobot.datasets.utils import DEFAULT_EPISODES_PATH, update_chunk_file_indices
+
+    dst_path = aggr_root / default_path.format(chunk_index=idx["chunk"], file_index=idx["file"])
+    if dst_path.exists():
+        idx["chunk"], idx["file"] = update_chunk_file_indices(idx["chunk"], idx["file"], chunk_size)
+        dst_path = aggr_root / default_path.format(chunk_index=idx["chunk"], file_index=idx["file"])
+    if default_path == DEFAULT_EPISODES_PATH:  # rows say where their own metadata lives
+        df = df.copy()
+        df["meta/episodes/chunk_index"] = idx["chunk"]
+        df["meta/episodes/file_index"] = idx["file"]
+    dst_path.parent.mkdir(parents=True, exist_ok=True)
+    # lerobot's updates touch only scalar columns (indices, timestamps): those come from its
+    # updated frame; array columns (lists, and the 2-D depth that `datasets` reads as an
+    # Array2D extension) are copied from the source file untouched
+    table = pq.read_table(src_path)
+    for name in df.columns:
+        values = df[name].to_numpy()
+        if values.ndim != 1 or values.dtype == object:
+            if name not in table.schema.names:
+                raise RuntimeError(f"merge: array column {name!r} is not in {src_path}")
+            continue
+        if name in table.schema.names:
+            i = table.schema.get_field_index(name)
+            table = table.set_column(
+                i, table.schema.field(i), pa.array(values, type=table.schema.field(i).type)
+            )
+        else:
+            table = table.append_column(name, pa.array(values))
+    pq.write_table(table, dst_path)
+    return idx, (idx["chunk"], idx["file"])
+
+
+def merge_rounds(output_dir: Path, repo_id: str, rounds: int) -> None:
+    """Merge shards 0..rounds-1 (in order) into ``output_dir`` and remove the shards."""
+    from unittest import mock
+
+    import lerobot.datasets.aggregate as lerobot_aggregate
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+    shards = [shard_dir(output_dir, i) for i in range(rounds)]
+    missing = [s.name for s in shards if not s.exists()]
+    if missing:
+        raise RuntimeError(f"cannot merge: rounds missing {missing[:5]}")
+    staging = output_dir / ".merge"
+    # leftovers of a merge that died: its inputs, the shards, are all still there
+    for partial in (staging, output_dir / "meta", output_dir / "data"):
+        if partial.exists():
+            shutil.rmtree(partial)
+    with mock.patch.object(
+        lerobot_aggregate, "append_or_create_parquet_file", _append_parquet_one_file_per_source
+    ):
+        lerobot_aggregate.aggregate_datasets(
+            repo_ids=[f"grasp_mars/{s.name}" for s in shards],
+            aggr_repo_id=repo_id,
+            roots=shards,
+            aggr_root=staging,
+        )
+    meta = LeRobotDatasetMetadata(repo_id, root=staging)
+    expected_frames = sum(json.loads((s / SUMMARY_FILE).read_text())["frames"] for s in shards)
+    if meta.total_episodes != rounds or meta.total_frames != expected_frames:
+        raise RuntimeError(
+            f"merged dataset has {meta.total_episodes} episodes / {meta.total_frames} frames, "
+            f"expected {rounds} / {expected_frames}; shards kept in {output_dir / ROUNDS_DIR}"
+        )
+    for child in staging.iterdir():
+        child.rename(output_dir / child.name)
+    staging.rmdir()
+    shutil.rmtree(output_dir / ROUNDS_DIR)
+
+
+def is_complete(output_dir: Path) -> bool:
+    return (output_dir / "meta" / "info.json").exists() and not (output_dir / ROUNDS_DIR).exists()
+
+
+def _jsonable(x):
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(type(x))

@@ -1,0 +1,28 @@
+"""Build a policy from its config: the one place that maps ``--policy.type`` to a class."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from grasp_mars.policies.scripted import OracleConfig, OraclePolicy, RandomConfig, RandomPolicy
+
+POLICY_TYPES = ("oracle", "random")
+
+
+@dataclass
+class PolicySpec:
+    """Which policy acts. type: oracle (privileged scripted ceiling) | random (floor)."""
+
+    type: str = "oracle"
+    """oracle | random."""
+    oracle: OracleConfig = field(default_factory=OracleConfig)
+    random: RandomConfig = field(default_factory=RandomConfig)
+
+
+def make_policy(spec: PolicySpec):
+    """Raises ValueError for an unknown type."""
+    if spec.type == "oracle":
+        return OraclePolicy(spec.oracle)
+    if spec.type == "random":
+        return RandomPolicy(spec.random)
+    raise ValueError(f"policy.type must be one of {POLICY_TYPES}, got {spec.type!r}")
