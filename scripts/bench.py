@@ -64,6 +64,9 @@ def bench_ik(repeats: int, seed: int = 0) -> dict:
     robot = pybullet.loadURDF(URDF, useFixedBase=True, physicsClientId=client)
     orn = pybullet.getQuaternionFromEuler([np.pi, 0, 0])  # = R_WORLD_LINK6_TOPDOWN
     offset = R_WORLD_LINK6_TOPDOWN @ np.array([0, 0, TCP_OFFSET_M])
+    warm = lo + rng.uniform(0, WORKSPACE_SIZE_M, size=(16, 3))
+    kin.ik(warm, OBSERVE_Q_RAD)  # first calls pay torch's one-off set-up: not timed
+    kin.ik(warm, OBSERVE_Q_RAD)
     t_ours = t_pb = 0.0
     err_ours, err_pb = [], []
     for _ in range(repeats):
@@ -121,18 +124,61 @@ def bench_render(repeats: int = 30) -> dict:
     return out
 
 
+def bench_generate(rounds: int) -> dict:
+    """grasp-mars-generate with 1 and 2 workers, same rounds: throughput, and time per round
+    over its own physics + render time."""
+    import os
+    import tempfile
+
+    from grasp_mars.cli.generate import GenerateConfig, generate
+
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ.setdefault("HF_DATASETS_CACHE", str(Path(tmp) / "hf_cache"))
+        for workers in (1, 2):
+            root = Path(tmp) / f"w{workers}"
+            t0 = time.perf_counter()
+            stats = generate(
+                GenerateConfig(output_dir=str(root), rounds=rounds, workers=workers, seed=0)
+            )
+            wall = time.perf_counter() - t0
+            per_round = json.loads((root / "generate_stats.json").read_text())["per_round"]
+            sim = sum(r["physics_s"] + r["render_s"] for r in per_round)
+            rec = sum(r["record_wall_s"] for r in per_round)
+            wr = sum(r["write_wall_s"] for r in per_round)
+            out[f"workers_{workers}"] = {
+                "wall_s": wall,
+                "rounds_per_s": rounds / wall,
+                "record_plus_write_over_physics_plus_render": (rec + wr) / sim,
+                "record_over_physics_plus_render": rec / sim,
+                "bytes_per_round": stats["bytes_per_round"],
+            }
+    out["speedup_2_over_1"] = out["workers_2"]["rounds_per_s"] / out["workers_1"]["rounds_per_s"]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=5, help="oracle rounds to time")
     ap.add_argument("--ik-repeats", type=int, default=50, help="16-target IK batches to time")
+    ap.add_argument(
+        "--gen-rounds",
+        type=int,
+        default=12,
+        help="rounds for the 1- vs 2-worker generation benchmark (0 skips it)",
+    )
     ap.add_argument("--out", default="bench_results/bench.json", help="JSON output path")
     args = ap.parse_args()
     ik = bench_ik(args.ik_repeats)
     render = bench_render()
     rounds = bench_rounds(args.rounds)
+    gen = bench_generate(args.gen_rounds) if args.gen_rounds > 0 else None
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"ik": ik, "render": render, "round": rounds}, indent=2) + "\n")
+    out.write_text(
+        json.dumps({"ik": ik, "render": render, "round": rounds, "generate": gen}, indent=2) + "\n"
+    )
     sp = rounds["split_s"]
     print("\n| round (oracle, pile) | seconds |\n|---|---|")
     print(f"| wall per round | {rounds['round_wall_s']:.3f} |")
@@ -154,6 +200,22 @@ def main() -> None:
     print("\n| depth render | ms |\n|---|---|")
     for k, v in render.items():
         print(f"| {k} | {v:.2f} |")
+    if gen is not None:
+        w1, w2 = gen["workers_1"], gen["workers_2"]
+        print(f"\n| grasp-mars-generate, {args.gen_rounds} rounds | 1 worker | 2 workers |")
+        print("|---|---|---|")
+        print(f"| wall s (incl. start-up and merge) | {w1['wall_s']:.1f} | {w2['wall_s']:.1f} |")
+        print(f"| rounds/s | {w1['rounds_per_s']:.3f} | {w2['rounds_per_s']:.3f} |")
+        print(
+            f"| (record + write) / (physics + render) (goal <= 1.2) | "
+            f"{w1['record_plus_write_over_physics_plus_render']:.3f} | "
+            f"{w2['record_plus_write_over_physics_plus_render']:.3f} |"
+        )
+        print(
+            f"| MB per round | {w1['bytes_per_round'] / 1e6:.2f} | "
+            f"{w2['bytes_per_round'] / 1e6:.2f} |"
+        )
+        print(f"| **speed-up 2 workers / 1** (goal >= 1.8) | {gen['speedup_2_over_1']:.2f} | |")
     print(f"\nwrote {out}")
 
 

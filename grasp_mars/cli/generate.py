@@ -62,6 +62,10 @@ class GenerateConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
 
 
+START_METHOD = "fork"
+"""Workers are forked: nothing has started threads or a physics client in the parent by then,
+and forking saves each worker re-importing torch and lerobot (~5 s of a short run)."""
+
 # fields that may differ between a run and its resume
 RESUME_FREE_FIELDS = ("resume", "workers")
 
@@ -177,7 +181,7 @@ def generate(cfg: GenerateConfig) -> dict:
     else:
         with ProcessPoolExecutor(
             max_workers=min(cfg.workers, len(todo)),
-            mp_context=get_context("spawn"),
+            mp_context=get_context(START_METHOD),
             initializer=_init_worker,
             initargs=(cfg, str(out)),
         ) as pool:

@@ -56,13 +56,21 @@ def write_round_shard(
     output_dir: Path, index: int, frames: list[dict], features: dict, summary: dict
 ) -> Path:
     """Write one round as a one-episode LeRobot dataset, atomically."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from unittest import mock
+
+    import lerobot.datasets.lerobot_dataset as lerobot_dataset
+
+    import datasets
+
+    datasets.disable_progress_bars()
+    if any(f["dtype"] in ("image", "video") for f in features.values()):
+        raise ValueError("grasp_mars datasets hold no image/video features")
 
     final = shard_dir(output_dir, index)
     tmp = final.with_name(final.name + ".tmp")
     if tmp.exists():
         shutil.rmtree(tmp)
-    ds = LeRobotDataset.create(
+    ds = lerobot_dataset.LeRobotDataset.create(
         repo_id=f"grasp_mars/round_{index:06d}",
         fps=F.FPS,
         features=features,
@@ -72,7 +80,10 @@ def write_round_shard(
     )
     for frame in frames:
         ds.add_frame(frame | {"task": F.TASK})
-    ds.save_episode()
+    # embed_images only embeds image/video files; with none it is a datasets.map copy of the
+    # episode that cost ~0.4 s per round (2/3 of writing it), so it is skipped
+    with mock.patch.object(lerobot_dataset, "embed_images", lambda d: d):
+        ds.save_episode()
     ds.finalize()
     (tmp / SUMMARY_FILE).write_text(json.dumps(summary, default=_jsonable) + "\n")
     tmp.rename(final)

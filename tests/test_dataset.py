@@ -1,0 +1,193 @@
+"""grasp-mars-generate: LeRobot round trip, chunks, determinism across workers, kill -9 and
+resume, refusals. Small rounds (2 objects, 2 interactions) keep it fast."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from grasp_mars.cli import generate as gen
+from grasp_mars.constants import HORIZON
+from grasp_mars.data import features as F
+
+SMALL = ["--scene.num_objects=2", "--interactions=2", "--seed=3", "--policy.random.pick=depth"]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def offline_cache(tmp_path_factory):
+    os.environ["HF_HUB_OFFLINE"] = "1"
+    os.environ["HF_DATASETS_CACHE"] = str(tmp_path_factory.mktemp("hf_cache"))
+
+
+def run_generate(out: Path, *flags: str) -> int:
+    return gen.main([f"--output_dir={out}", *SMALL, *flags])
+
+
+def data_table(root: Path):
+    files = sorted((root / "data").rglob("*.parquet"))
+    import pyarrow as pa
+
+    return pa.concat_tables([pq.read_table(f) for f in files])
+
+
+def load(root: Path, **kw):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    return LeRobotDataset(f"grasp_mars/{root.name}", root=root, **kw)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """Three rounds with one worker, uninterrupted."""
+    out = tmp_path_factory.mktemp("gen") / "ref"
+    assert run_generate(out, "--rounds=3") == 0
+    return out
+
+
+def test_round_trip_keys_shapes_and_counts(reference):
+    """The dataset loads offline with every key, dtype and shape; one episode per round."""
+    ds = load(reference)
+    stats = json.loads((reference / "generate_stats.json").read_text())
+    assert ds.num_episodes == 3 and ds.fps == F.FPS
+    assert ds.num_frames == stats["stats"]["frames"] == sum(r["frames"] for r in stats["per_round"])
+    spec = F.dataset_features(64, 64)
+    for key, feat in spec.items():
+        assert ds.meta.features[key]["dtype"] == feat["dtype"]
+        assert tuple(ds.meta.features[key]["shape"]) == tuple(feat["shape"])
+    item = ds[0]
+    assert item[F.DEPTH].shape == (64, 64) and item[F.DEPTH].dtype.is_floating_point
+    assert 0.3 < float(item[F.DEPTH].min()) and float(item[F.DEPTH].max()) <= 2.0
+    assert item[F.ACTION].shape == (3,) and item[F.ENV_STATE].shape == (48,)
+    assert bool(item[F.FRESH]) and int(item[F.WAYPOINT_INDEX]) == 0
+    assert (reference / "generate_config.json").exists()
+    assert not (reference / "rounds").exists()
+
+
+def test_frames_follow_the_interaction_layout(reference):
+    """Fixed intervals: each interaction is 16 frames, waypoints 0..15, fresh only at 0; sim time
+    increases; done only on each round's last frame."""
+    t = data_table(reference).to_pydict()
+    ep = np.array(t["episode_index"])
+    wp = (
+        np.array(t[F.WAYPOINT_INDEX]).ravel()
+        if np.ndim(t[F.WAYPOINT_INDEX][0])
+        else np.array(t[F.WAYPOINT_INDEX])
+    )
+    fresh = np.array(t[F.FRESH]).ravel()
+    done = np.array(t[F.DONE]).ravel()
+    sim_t = np.array(t[F.SIM_TIME]).ravel()
+    for e in range(3):
+        m = ep == e
+        assert np.array_equal(wp[m], np.tile(np.arange(HORIZON), m.sum() // HORIZON))
+        assert np.array_equal(fresh[m], wp[m] == 0)
+        assert done[m][-1] and not done[m][:-1].any()
+        assert np.all(np.diff(sim_t[m]) > 0)
+
+
+def test_action_chunks_load_as_16_by_3_with_pad_mask(reference):
+    """delta_timestamps gives (16, 3) chunks: at a fresh frame, the interaction's sequence; at the
+    round's end, padded."""
+    ds = load(reference, delta_timestamps={F.ACTION: [i / F.FPS for i in range(HORIZON)]})
+    plain = load(reference)
+    first = ds[0]
+    assert first[F.ACTION].shape == (HORIZON, 3)
+    assert not first["action_is_pad"].any()
+    expected = np.stack([plain[i][F.ACTION].numpy() for i in range(HORIZON)])
+    assert np.array_equal(first[F.ACTION].numpy(), expected)
+    last_of_round0 = int(np.flatnonzero(np.array(plain.hf_dataset["episode_index"]) == 0)[-1])
+    assert ds[last_of_round0]["action_is_pad"].sum() == HORIZON - 1
+
+
+def test_two_workers_give_the_same_dataset(reference, tmp_path):
+    """Round i depends only on (seed, i): 2 workers write exactly what 1 worker wrote."""
+    out = tmp_path / "w2"
+    assert run_generate(out, "--rounds=3", "--workers=2") == 0
+    assert data_table(out).equals(data_table(reference))
+
+
+def test_kill_9_then_resume_equals_uninterrupted(reference, tmp_path):
+    """SIGKILL mid-run keeps finished rounds loadable; --resume=true completes the same dataset."""
+    out = tmp_path / "killed"
+    cmd = [
+        sys.executable,
+        "-m",
+        "grasp_mars.cli.generate",
+        f"--output_dir={out}",
+        *SMALL,
+        "--rounds=3",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = out / "rounds" / "round_000000"
+    deadline = time.time() + 120
+    while not first.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert first.exists(), "the run died before finishing a round"
+    assert not (out / "meta").exists()  # killed before the merge
+    shard = load(first)
+    assert shard.num_episodes == 1 and shard.num_frames > 0
+    assert run_generate(out, "--rounds=3", "--resume=true") == 0
+    assert data_table(out).equals(data_table(reference))
+
+
+def test_existing_output_dir_is_refused_and_untouched(reference, capsys):
+    before = {p: p.stat().st_mtime_ns for p in reference.rglob("*")}
+    capsys.readouterr()
+    assert run_generate(reference, "--rounds=3") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "already exists" in err[0] and "--resume" in err[0]
+    assert {p: p.stat().st_mtime_ns for p in reference.rglob("*")} == before
+
+
+def test_resume_with_another_config_is_refused(reference, capsys):
+    capsys.readouterr()
+    assert run_generate(reference, "--rounds=4", "--resume=true") == 2
+    assert "rounds" in capsys.readouterr().err
+
+
+def test_resume_of_a_complete_dataset_does_nothing(reference, capsys):
+    assert run_generate(reference, "--rounds=3", "--resume=true") == 0
+    assert "already complete" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--interval.kind=sometimes"], "interval.kind"),
+        (["--interval.max=17"], "interval.max"),
+        (["--policy.type=nope"], "policy.type"),
+        (["--scene.objects=/nowhere/*.urdf"], "matches no URDF"),
+    ],
+)
+def test_bad_flags_are_one_line_errors(tmp_path, capsys, flags, message):
+    assert run_generate(tmp_path / "bad", "--rounds=1", *flags) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not (tmp_path / "bad").exists()
+
+
+def test_random_intervals_cut_sequences(tmp_path):
+    """interval.kind=random: each interaction runs 1..max waypoints from its own sequence, and
+    the round executes interactions x 16 waypoints."""
+    out = tmp_path / "rand"
+    assert run_generate(out, "--rounds=1", "--interval.kind=random", "--interval.max=5") == 0
+    t = data_table(out).to_pydict()
+    inter = np.array(t[F.INTERACTION_INDEX]).ravel()
+    wp = np.array(t[F.WAYPOINT_INDEX]).ravel()
+    fresh = np.array(t[F.FRESH]).ravel()
+    sizes = np.bincount(inter)
+    assert sizes.max() <= 5 and sizes.min() >= 1 and len(sizes) > 2 * 16 // 5
+    for k in range(len(sizes)):
+        assert np.array_equal(wp[inter == k], np.arange(sizes[k]))
+    assert np.array_equal(fresh, wp == 0)
+    cleared = json.loads((out / "generate_stats.json").read_text())["per_round"][0]
+    if cleared["removed"] < cleared["objects"]:
+        assert len(wp) == 2 * HORIZON
