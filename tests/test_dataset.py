@@ -191,3 +191,17 @@ def test_random_intervals_cut_sequences(tmp_path):
     cleared = json.loads((out / "generate_stats.json").read_text())["per_round"][0]
     if cleared["removed"] < cleared["objects"]:
         assert len(wp) == 2 * HORIZON
+
+
+def test_lerobot_dataset_viz_writes_an_rrd_of_our_episode(reference, tmp_path):
+    """lerobot-dataset-viz works on our datasets: its .rrd holds one action row per frame."""
+    import rerun as rr
+    from lerobot.scripts.lerobot_dataset_viz import visualize_dataset
+
+    ds = load(reference, episodes=[0])
+    path = visualize_dataset(ds, episode_index=0, save=True, output_dir=tmp_path)
+    assert path is not None and path.stat().st_size > 0
+    view = rr.dataframe.load_recording(str(path)).view(index="frame_index", contents="/action/**")
+    table = view.select().read_all()
+    frames_in_episode = int(ds.meta.episodes["length"][0])
+    assert table.num_rows == frames_in_episode
