@@ -175,10 +175,15 @@ class GraspCell:
         mask: np.ndarray | None = None,
         observe_s: float = 0.0,
         on_waypoint=None,
-        hold_masked: bool = True,
+        interrupted: bool = False,
     ) -> InteractionResult:
         """Execute one sequence and judge it. ``on_waypoint(i, success_so_far)`` is called after
-        the cell has judged waypoint ``i``; ``hold_masked`` as in :meth:`Executor.execute`."""
+        the cell has judged waypoint ``i``.
+
+        ``interrupted``: the masked-out rest of the sequence is cut off by the next observation
+        (random intervals), so the arm does not hold for it, the gripper keeps its state and no
+        release settle is added; otherwise a sequence that ends closed lets go, and the cell
+        waits ``release_settle_s`` before counting what reached the box."""
         sched = self.config.executor.gripper
         z_at_close: dict[int, float] = {}
         held: dict[str, object] = {"name": None, "closed": False}
@@ -198,11 +203,12 @@ class GraspCell:
                 on_waypoint(i, held["name"] is not None)
 
         record = self.executor.execute(
-            targets_norm, mask, on_waypoint=judge, hold_masked=hold_masked
+            targets_norm, mask, on_waypoint=judge, hold_masked=not interrupted
         )
-        if record.gripper_closed[-1]:  # a sequence that never opened: let go before counting
-            self.robot.command_gripper(False)
-        self.world.step(int(self.config.release_settle_s / self.world.dt_s))
+        if not interrupted:
+            if record.gripper_closed[-1]:  # a sequence that never opened: let go
+                self.robot.command_gripper(False)
+            self.world.step(int(self.config.release_settle_s / self.world.dt_s))
         removed, lost = self.scene.remove_outside()
         self.interaction += 1
         return InteractionResult(

@@ -131,7 +131,7 @@ def record_round(
                 states.append(_state(cell, fresh=False))
 
         res = cell.execute(
-            seq, mask, observe_s=observe_s, on_waypoint=on_waypoint, hold_masked=fixed
+            seq, mask, observe_s=observe_s, on_waypoint=on_waypoint, interrupted=not fixed
         )
         succ_k = int(np.searchsorted(executed, success_at[0])) if success_at else None
         r = frame_rewards(seq[executed], succ_k, len(res.removed), len(res.lost), reward)
