@@ -16,10 +16,10 @@ def test_straight_path_costs_nothing_and_zigzag_costs_its_second_difference():
 
 def test_grasp_place_and_lost_terms_land_on_their_frames():
     a = np.zeros((16, 3))
-    r = frame_rewards(a, success_at=11, placed=1, lost=2, config=RewardConfig())
+    r = frame_rewards(a, success_at=11, placed=2, lost=1, config=RewardConfig())
     assert r[11] == pytest.approx(1.0)
-    assert r[-1] == pytest.approx(1.0 - 2 * 0.5)
-    assert r.sum() == pytest.approx(1.0 + 1.0 - 1.0)
+    assert r[-1] == pytest.approx(2 * 1.0 - 0.5)
+    assert r.sum() == pytest.approx(1.0 + 2.0 - 0.5)
     assert np.count_nonzero(r) == 2
 
 
