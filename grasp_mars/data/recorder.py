@@ -130,8 +130,13 @@ def record_round(
             if mask[i] and i != executed[-1]:  # the state before the next executed waypoint
                 states.append(_state(cell, fresh=False))
 
+        # the next observation cuts the sequence after waypoint j: no hold for the rest
         res = cell.execute(
-            seq, mask, observe_s=observe_s, on_waypoint=on_waypoint, interrupted=not fixed
+            seq,
+            mask,
+            observe_s=observe_s,
+            on_waypoint=on_waypoint,
+            interrupted=not fixed or j < HORIZON,
         )
         succ_k = int(np.searchsorted(executed, success_at[0])) if success_at else None
         r = frame_rewards(seq[executed], succ_k, len(res.removed), len(res.lost), reward)

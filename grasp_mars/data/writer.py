@@ -58,9 +58,8 @@ def write_round_shard(
     """Write one round as a one-episode LeRobot dataset, atomically."""
     from unittest import mock
 
-    import lerobot.datasets.lerobot_dataset as lerobot_dataset
-
     import datasets
+    import lerobot.datasets.lerobot_dataset as lerobot_dataset
 
     datasets.disable_progress_bars()
     if any(f["dtype"] in ("image", "video") for f in features.values()):
