@@ -32,7 +32,7 @@ from grasp_mars.data.recorder import IntervalConfig, record_round
 from grasp_mars.policies.factory import PolicySpec, make_policy
 from grasp_mars.reward import RewardConfig
 from grasp_mars.sim.camera import CameraConfig
-from grasp_mars.sim.scene import SceneConfig
+from grasp_mars.sim.scene import SceneConfig, load_object_set
 
 
 @dataclass
@@ -63,8 +63,8 @@ class GenerateConfig:
 
 
 START_METHOD = "fork"
-"""Workers are forked: nothing has started threads or a physics client in the parent by then,
-and forking saves each worker re-importing torch and lerobot (~5 s of a short run)."""
+"""Workers are forked, which saves each of them re-importing torch and lerobot (~5 s of a short
+run); each makes its own physics client and limits torch to one thread."""
 
 # fields that may differ between a run and its resume
 RESUME_FREE_FIELDS = ("resume", "workers")
@@ -124,8 +124,6 @@ def validate(cfg: GenerateConfig) -> None:
     make_policy(cfg.policy)
     cfg.scene.validate()
     cfg.interval.validate()
-    from grasp_mars.sim.scene import load_object_set
-
     load_object_set(cfg.scene.objects, cfg.scene.object_scale)
 
 
