@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -49,3 +52,28 @@ class FakeArm:
 @pytest.fixture
 def fake_arm(kin) -> FakeArm:
     return FakeArm(kin)
+
+
+SMALL = ["--scene.num_objects=2", "--interactions=2", "--seed=3", "--policy.random.pick=depth"]
+"""Small rounds (2 objects, 2 interactions) keep dataset tests fast."""
+
+
+def run_generate(out: Path, *flags: str) -> int:
+    from grasp_mars.cli import generate as gen
+
+    return gen.main([f"--output_dir={out}", *SMALL, *flags])
+
+
+@pytest.fixture(autouse=True, scope="session")
+def offline_cache(tmp_path_factory):
+    """Offline, with datasets' Arrow cache in a temp dir."""
+    os.environ["HF_HUB_OFFLINE"] = "1"
+    os.environ["HF_DATASETS_CACHE"] = str(tmp_path_factory.mktemp("hf_cache"))
+
+
+@pytest.fixture(scope="session")
+def reference(tmp_path_factory) -> Path:
+    """A 3-round dataset recorded with one worker, uninterrupted (read-only for tests)."""
+    out = tmp_path_factory.mktemp("gen") / "ref"
+    assert run_generate(out, "--rounds=3") == 0
+    return out

@@ -2,7 +2,6 @@
 resume, refusals. Small rounds (2 objects, 2 interactions) keep it fast."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -12,22 +11,10 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from conftest import SMALL, run_generate
 
-from grasp_mars.cli import generate as gen
 from grasp_mars.constants import HORIZON
 from grasp_mars.data import features as F
-
-SMALL = ["--scene.num_objects=2", "--interactions=2", "--seed=3", "--policy.random.pick=depth"]
-
-
-@pytest.fixture(autouse=True, scope="module")
-def offline_cache(tmp_path_factory):
-    os.environ["HF_HUB_OFFLINE"] = "1"
-    os.environ["HF_DATASETS_CACHE"] = str(tmp_path_factory.mktemp("hf_cache"))
-
-
-def run_generate(out: Path, *flags: str) -> int:
-    return gen.main([f"--output_dir={out}", *SMALL, *flags])
 
 
 def data_table(root: Path):
@@ -41,14 +28,6 @@ def load(root: Path, **kw):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     return LeRobotDataset(f"grasp_mars/{root.name}", root=root, **kw)
-
-
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory) -> Path:
-    """Three rounds with one worker, uninterrupted."""
-    out = tmp_path_factory.mktemp("gen") / "ref"
-    assert run_generate(out, "--rounds=3") == 0
-    return out
 
 
 def test_round_trip_keys_shapes_and_counts(reference):

@@ -52,10 +52,10 @@ def remove_unfinished(output_dir: Path) -> list[str]:
     return removed
 
 
-def write_round_shard(
-    output_dir: Path, index: int, frames: list[dict], features: dict, summary: dict
-) -> Path:
-    """Write one round as a one-episode LeRobot dataset, atomically."""
+def write_episodes(root: Path, repo_id: str, features: dict, episodes, tasks=None) -> None:
+    """Write a new LeRobot dataset at ``root`` (which must not exist): ``episodes`` is an
+    iterable of frame lists (each frame a dict of numpy arrays, ``features`` keys);
+    ``tasks`` optionally gives each episode's task string (default ``features.TASK``)."""
     from unittest import mock
 
     import datasets
@@ -64,26 +64,34 @@ def write_round_shard(
     datasets.disable_progress_bars()
     if any(f["dtype"] in ("image", "video") for f in features.values()):
         raise ValueError("grasp_mars datasets hold no image/video features")
+    ds = lerobot_dataset.LeRobotDataset.create(
+        repo_id=repo_id,
+        fps=F.FPS,
+        features=features,
+        root=root,
+        robot_type=F.ROBOT_TYPE,
+        use_videos=False,
+    )
+    for n, frames in enumerate(episodes):
+        task = tasks[n] if tasks is not None else F.TASK
+        for frame in frames:
+            ds.add_frame(frame | {"task": task})
+        # embed_images only embeds image/video files; with none it is a datasets.map copy of
+        # the episode that cost ~0.4 s per round (2/3 of writing it), so it is skipped
+        with mock.patch.object(lerobot_dataset, "embed_images", lambda d: d):
+            ds.save_episode()
+    ds.finalize()
 
+
+def write_round_shard(
+    output_dir: Path, index: int, frames: list[dict], features: dict, summary: dict
+) -> Path:
+    """Write one round as a one-episode LeRobot dataset, atomically."""
     final = shard_dir(output_dir, index)
     tmp = final.with_name(final.name + ".tmp")
     if tmp.exists():
         shutil.rmtree(tmp)
-    ds = lerobot_dataset.LeRobotDataset.create(
-        repo_id=f"grasp_mars/round_{index:06d}",
-        fps=F.FPS,
-        features=features,
-        root=tmp,
-        robot_type=F.ROBOT_TYPE,
-        use_videos=False,
-    )
-    for frame in frames:
-        ds.add_frame(frame | {"task": F.TASK})
-    # embed_images only embeds image/video files; with none it is a datasets.map copy of the
-    # episode that cost ~0.4 s per round (2/3 of writing it), so it is skipped
-    with mock.patch.object(lerobot_dataset, "embed_images", lambda d: d):
-        ds.save_episode()
-    ds.finalize()
+    write_episodes(tmp, f"grasp_mars/round_{index:06d}", features, [frames])
     (tmp / SUMMARY_FILE).write_text(json.dumps(summary, default=_jsonable) + "\n")
     tmp.rename(final)
     return final

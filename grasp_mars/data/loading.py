@@ -1,0 +1,65 @@
+"""Reading grasp_mars LeRobot datasets as whole numpy columns (fast, offline, read-only).
+
+``LeRobotDataset`` is the reader for training loops that want items and chunks; the encoder and
+the probes want every depth frame at once, which pyarrow gives without per-item overhead.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+LEROBOT_DEFAULT_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+
+
+def read_info(root: str | Path) -> dict:
+    """``meta/info.json`` of a finalized LeRobot dataset; ValueError if there is none."""
+    path = Path(root) / "meta" / "info.json"
+    if not path.is_file():
+        raise ValueError(f"{root} is not a finalized LeRobot dataset (no meta/info.json)")
+    return json.loads(path.read_text())
+
+
+def require_feature(info: dict, key: str, root: str | Path) -> dict:
+    if key not in info["features"]:
+        raise ValueError(f"dataset {root} has no {key!r} feature")
+    return info["features"][key]
+
+
+def _to_numpy(column: pa.ChunkedArray, shape: tuple[int, ...], dtype: str) -> np.ndarray:
+    arr = column.combine_chunks()
+    while (
+        pa.types.is_list(arr.type)
+        or pa.types.is_fixed_size_list(arr.type)
+        or isinstance(arr.type, pa.ExtensionType)
+    ):
+        arr = arr.storage if isinstance(arr.type, pa.ExtensionType) else arr.flatten()
+    values = arr.to_numpy(zero_copy_only=False)
+    n = len(column)
+    return values.reshape((n, *shape) if shape != (1,) or values.size != n else (n, 1)).astype(
+        np.dtype("bool" if dtype == "bool" else dtype), copy=False
+    )
+
+
+def read_columns(root: str | Path, keys: list[str]) -> dict[str, np.ndarray]:
+    """Columns ``keys`` of every frame, in frame (``index``) order, shaped as the features say."""
+    root = Path(root)
+    info = read_info(root)
+    files = sorted((root / "data").rglob("*.parquet"))
+    if not files:
+        raise ValueError(f"dataset {root} has no data files")
+    wanted = list(dict.fromkeys([*keys, "index"]))
+    table = pa.concat_tables([pq.read_table(f, columns=wanted) for f in files])
+    order = np.argsort(table.column("index").to_numpy())
+    out = {}
+    for key in keys:
+        if key in LEROBOT_DEFAULT_KEYS:
+            out[key] = table.column(key).to_numpy()[order]
+            continue
+        feat = require_feature(info, key, root)
+        out[key] = _to_numpy(table.column(key), tuple(feat["shape"]), feat["dtype"])[order]
+    return out
