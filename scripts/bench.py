@@ -9,6 +9,8 @@ this same run (the machine is shared and noisy; absolute times drift).
    ``calculateInverseKinematics`` (100 iterations), both warm-started from the observe pose:
    time ratio and mean TCP position error (measured by the same FK).
 3. Depth render time at 64, 96 and 128 pixels, arm hidden (as the cell renders) and visible.
+4. Depth-encoder throughput vs rendering throughput (images/s, 64 x 64).
+5. grasp-mars-generate with 1 and 2 workers on the same rounds.
 
     python scripts/bench.py [--rounds 5] [--ik-repeats 50] [--out bench_results/bench.json]
 """
@@ -124,6 +126,34 @@ def bench_render(repeats: int = 30) -> dict:
     return out
 
 
+def bench_encoder(images: int = 2048) -> dict:
+    """Depth-encoder throughput vs rendering throughput at the same (default) resolution."""
+    import torch
+
+    from grasp_mars.perception.encoder import DepthEncoder
+
+    cell = GraspCell(CellConfig())
+    cell.reset(np.random.default_rng(0))
+    cell.render()
+    n_render = 200
+    t = time.perf_counter()
+    frames = [cell.render() for _ in range(n_render)]
+    render_ips = n_render / (time.perf_counter() - t)
+    cell.close()
+    depth = np.stack([frames[i % n_render] for i in range(images)])
+    torch.manual_seed(0)
+    enc = DepthEncoder()
+    enc.encode(depth[:256])  # warm-up
+    t = time.perf_counter()
+    enc.encode(depth)
+    encode_ips = images / (time.perf_counter() - t)
+    return {
+        "render_images_per_s": render_ips,
+        "encode_images_per_s": encode_ips,
+        "encode_over_render": encode_ips / render_ips,
+    }
+
+
 def bench_generate(rounds: int) -> dict:
     """grasp-mars-generate with 1 and 2 workers, same rounds: throughput, and time per round
     over its own physics + render time."""
@@ -172,12 +202,17 @@ def main() -> None:
     args = ap.parse_args()
     ik = bench_ik(args.ik_repeats)
     render = bench_render()
+    encoder = bench_encoder()
     rounds = bench_rounds(args.rounds)
     gen = bench_generate(args.gen_rounds) if args.gen_rounds > 0 else None
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
-        json.dumps({"ik": ik, "render": render, "round": rounds, "generate": gen}, indent=2) + "\n"
+        json.dumps(
+            {"ik": ik, "render": render, "encoder": encoder, "round": rounds, "generate": gen},
+            indent=2,
+        )
+        + "\n"
     )
     sp = rounds["split_s"]
     print("\n| round (oracle, pile) | seconds |\n|---|---|")
@@ -200,6 +235,13 @@ def main() -> None:
     print("\n| depth render | ms |\n|---|---|")
     for k, v in render.items():
         print(f"| {k} | {v:.2f} |")
+    print("\n| depth encoder (64x64) | images/s |\n|---|---|")
+    print(f"| render, arm hidden | {encoder['render_images_per_s']:.0f} |")
+    print(f"| encode (batch 256) | {encoder['encode_images_per_s']:.0f} |")
+    print(
+        f"| **encode / render** (encoding must not dominate) | "
+        f"{encoder['encode_over_render']:.2f} |"
+    )
     if gen is not None:
         w1, w2 = gen["workers_1"], gen["workers_2"]
         print(f"\n| grasp-mars-generate, {args.gen_rounds} rounds | 1 worker | 2 workers |")

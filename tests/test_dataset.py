@@ -184,3 +184,17 @@ def test_lerobot_dataset_viz_writes_an_rrd_of_our_episode(reference, tmp_path):
     table = view.select().read_all()
     frames_in_episode = int(ds.meta.episodes["length"][0])
     assert table.num_rows == frames_in_episode
+
+
+def test_generate_defaults_survive_partial_flags():
+    """A flag inside policy/scene keeps generate's own defaults (random policy, train objects):
+    draccus rebuilds nested configs from their class when one of their fields is given."""
+    import draccus
+
+    from grasp_mars.cli.generate import GenerateConfig
+
+    cfg = draccus.parse(
+        config_class=GenerateConfig, args=["--policy.random.pick=depth", "--scene.layout=packed"]
+    )
+    assert (cfg.policy.type, cfg.policy.random.pick) == ("random", "depth")
+    assert (cfg.scene.objects, cfg.scene.layout) == ("train", "packed")

@@ -35,6 +35,25 @@ from grasp_mars.sim.camera import CameraConfig
 from grasp_mars.sim.scene import SceneConfig, load_object_set
 
 
+# Defaults that differ from the shared configs are class defaults, not default_factory lambdas:
+# draccus rebuilds a nested config from its class as soon as one of its fields is on the command
+# line, so `--policy.random.pick=depth` would otherwise silently reset the type to oracle.
+@dataclass
+class GeneratePolicySpec(PolicySpec):
+    """Which policy records the rounds. type: random (default) | oracle."""
+
+    type: str = "random"
+    """random | oracle."""
+
+
+@dataclass
+class GenerateSceneConfig(SceneConfig):
+    """The scenes of the recorded rounds (training objects by default)."""
+
+    objects: str = "train"
+    """train | test | a folder or glob of URDFs."""
+
+
 @dataclass
 class GenerateConfig:
     """Record rounds of a policy in the cell as a LeRobot dataset."""
@@ -54,8 +73,8 @@ class GenerateConfig:
     interactions: int = 6
     """Interactions per round (with random intervals, the round executes interactions x 16
     waypoints in all)."""
-    policy: PolicySpec = field(default_factory=lambda: PolicySpec(type="random"))
-    scene: SceneConfig = field(default_factory=lambda: SceneConfig(objects="train"))
+    policy: GeneratePolicySpec = field(default_factory=GeneratePolicySpec)
+    scene: GenerateSceneConfig = field(default_factory=GenerateSceneConfig)
     interval: IntervalConfig = field(default_factory=IntervalConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
