@@ -13,7 +13,7 @@ reported figure is the mean xy distance of the matched pairs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -34,8 +34,9 @@ class ProbeConfig:
     sigma_m: float = 0.015
     """Width of each object's Gaussian bump. With a perfect map, reading 6 random objects back
     errs by ~5 mm on average (close pairs merge); 16 cells / 2 cm: ~10 mm."""
-    ridge: float = 1.0
-    """Ridge penalty (on standardised states)."""
+    ridges: list[float] = field(default_factory=lambda: [1.0, 10.0, 100.0, 1000.0, 10000.0])
+    """Ridge penalties tried (on standardised states); the one with the lowest heatmap error
+    on a validation split of the training frames (their last 20 %) is refitted on them all."""
     max_object_z_m: float = 0.12
     """Objects higher than this (carried by the gripper) are not probed."""
 
@@ -137,7 +138,13 @@ def probe_states(
     xy_test = objects_xy(env_test, cfg.max_object_z_m)
     y_train = heatmaps(xy_train, cfg)
     y_test = heatmaps(xy_test, cfg)
-    probe = RidgeProbe.fit(states_train, y_train, cfg.ridge)
+    n_fit = int(0.8 * len(states_train))  # training frames are in episode order
+    val_err = {}
+    for lam in cfg.ridges:
+        p = RidgeProbe.fit(states_train[:n_fit], y_train[:n_fit], lam)
+        val_err[lam] = float(((p.predict(states_train[n_fit:]) - y_train[n_fit:]) ** 2).mean())
+    best = min(val_err, key=val_err.get)
+    probe = RidgeProbe.fit(states_train, y_train, best)
     pred = probe.predict(states_test)
     errs = matched_xy_errors(pred, xy_test, cfg)
     ss_res = ((pred - y_test) ** 2).sum()
@@ -147,6 +154,7 @@ def probe_states(
         "xy_error_median_m": float(np.median(errs)) if len(errs) else float("nan"),
         "heatmap_r2": float(1 - ss_res / ss_tot) if ss_tot > 0 else float("nan"),
         "objects_probed": int(len(errs)),
+        "ridge": best,
         "frames_train": int(len(states_train)),
         "frames_test": int(len(states_test)),
     }
