@@ -34,10 +34,12 @@ def test_encoder_shape_and_determinism(head):
     assert not np.allclose(a[0], a[1])
 
 
-def test_save_load_gives_identical_outputs(tmp_path):
+@pytest.mark.parametrize("subtract_background", [False, True])
+def test_save_load_gives_identical_outputs(tmp_path, subtract_background):
     torch.manual_seed(1)
-    enc = DepthEncoder()
+    enc = DepthEncoder(EncoderConfig(subtract_background=subtract_background))
     enc.set_normalization(0.8, 0.2)
+    enc.set_background(depth_batch(1, seed=5)[0])
     enc.save_pretrained(tmp_path / "e")
     again = DepthEncoder.from_pretrained(tmp_path / "e")
     d = depth_batch()

@@ -52,6 +52,10 @@ class TrainEncoderConfig:
     """Adam learning rate."""
     aux_weight: float = 0.0
     """Weight of the auxiliary object-heatmap loss (0 = purely self-supervised)."""
+    foreground_weight: float = 0.0
+    """Extra reconstruction weight on pixels nearer than the background by > 5 mm (needs
+    --encoder.subtract_background=true): objects are a few % of the image, and an unweighted
+    reconstruction spends the state on the table."""
     val_fraction: float = 0.1
     """Share of episodes (the last ones) held out for the validation loss."""
     log_every: int = 100
@@ -94,8 +98,19 @@ def train_encoder(cfg: TrainEncoderConfig) -> dict:
     val = np.isin(episodes, val_eps)
     train_idx, val_idx = np.flatnonzero(~val), np.flatnonzero(val)
 
+    if cfg.foreground_weight > 0 and not cfg.encoder.subtract_background:
+        raise UserError("--foreground_weight needs --encoder.subtract_background=true")
     enc = DepthEncoder(cfg.encoder)
-    enc.set_normalization(depth[train_idx].mean(), depth[train_idx].std())
+    inputs = depth[train_idx]
+    if cfg.encoder.subtract_background:
+        # objects are nearer than the table and cover any one pixel in a minority of frames:
+        # the per-pixel 90th percentile of depth is the empty cell (table and box)
+        background = np.percentile(
+            depth[train_idx[:: max(1, len(train_idx) // 4000)]], 90, axis=0
+        ).astype(np.float32)
+        enc.set_background(background)
+        inputs = inputs - background
+    enc.set_normalization(inputs.mean(), inputs.std())
     dec = DepthDecoder(cfg.encoder)
     modules = nn.ModuleList([enc, dec])
     aux_head, aux_target = None, None
@@ -112,8 +127,11 @@ def train_encoder(cfg: TrainEncoderConfig) -> dict:
     def losses(idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         x = depth_t[idx]
         state = enc(x)
-        target = (x - enc.depth_mean_m) / enc.depth_std_m
-        recon = ((dec(state) - target) ** 2).mean()
+        target = enc.preprocess(x)
+        weight = 1.0
+        if cfg.foreground_weight > 0:
+            weight = 1.0 + cfg.foreground_weight * ((enc.background_m - x) > 0.005).float()
+        recon = (weight * (dec(state) - target) ** 2).mean()
         aux = torch.zeros(())
         if aux_head is not None:
             aux = ((aux_head(state) - torch.as_tensor(aux_target[idx])) ** 2).mean()

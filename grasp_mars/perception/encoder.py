@@ -42,6 +42,9 @@ class EncoderConfig:
     | linear (flatten + fully connected layer)."""
     state_dim: int = STATE_DIM
     """Size of the state vector."""
+    subtract_background: bool = False
+    """Subtract a per-pixel background depth (the empty cell, estimated from the training
+    frames and saved with the weights) before the CNN, so it sees only what stands on it."""
 
     def grid(self) -> tuple[int, int]:
         f = 2 ** len(self.channels)
@@ -85,14 +88,24 @@ class DepthEncoder(nn.Module):
             self.head = nn.Sequential(nn.Flatten(), nn.Linear(c_in * gh * gw, cfg.state_dim))
         self.register_buffer("depth_mean_m", torch.tensor(0.0))
         self.register_buffer("depth_std_m", torch.tensor(1.0))
+        self.register_buffer("background_m", torch.zeros(cfg.height, cfg.width))
 
     def set_normalization(self, mean_m: float, std_m: float) -> None:
+        """Mean and std of the CNN's input (depth, or depth minus background)."""
         self.depth_mean_m.fill_(float(mean_m))
         self.depth_std_m.fill_(max(float(std_m), 1e-6))
 
+    def set_background(self, background_m: np.ndarray) -> None:
+        self.background_m.copy_(torch.as_tensor(background_m, dtype=torch.float32))
+
+    def preprocess(self, depth_m: torch.Tensor) -> torch.Tensor:
+        """``(B, H, W)`` metres -> the normalised CNN input (also the autoencoder's target)."""
+        if self.config.subtract_background:
+            depth_m = depth_m - self.background_m
+        return (depth_m - self.depth_mean_m) / self.depth_std_m
+
     def forward(self, depth_m: torch.Tensor) -> torch.Tensor:
-        x = ((depth_m - self.depth_mean_m) / self.depth_std_m).unsqueeze(1)
-        return self.head(self.trunk(x)).flatten(1)
+        return self.head(self.trunk(self.preprocess(depth_m).unsqueeze(1))).flatten(1)
 
     @torch.no_grad()
     def encode(self, depth_m: np.ndarray, batch_size: int = 256) -> np.ndarray:
