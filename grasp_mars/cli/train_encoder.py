@@ -3,7 +3,8 @@
     grasp-mars-train-encoder --dataset.root=datasets/random_pile --output_dir=outputs/encoder
 
 Default objective, self-supervised: a depth autoencoder (the 512-d state must reconstruct the
-normalised depth image). ``--aux_weight`` > 0 adds an auxiliary loss on
+normalised depth image minus the empty-cell background, with pixels of objects weighted
+``1 + foreground_weight``). ``--aux_weight`` > 0 adds an auxiliary loss on
 ``observation.environment_state``: a linear head from the state to the probe's object heatmap.
 Writes ``config.json``, ``model.safetensors``, ``normalization.json`` (the encoder folder),
 ``train_log.jsonl`` and ``loss.png``.
@@ -44,7 +45,7 @@ class TrainEncoderConfig:
     output_dir: str | None = None
     """Encoder folder to create (must not exist or be empty)."""
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
-    steps: int = 3000
+    steps: int = 2000
     """Optimiser steps."""
     batch_size: int = 64
     """Depth images per step."""
@@ -52,7 +53,7 @@ class TrainEncoderConfig:
     """Adam learning rate."""
     aux_weight: float = 0.0
     """Weight of the auxiliary object-heatmap loss (0 = purely self-supervised)."""
-    foreground_weight: float = 0.0
+    foreground_weight: float = 10.0
     """Extra reconstruction weight on pixels nearer than the background by > 5 mm (needs
     --encoder.subtract_background=true): objects are a few % of the image, and an unweighted
     reconstruction spends the state on the table."""
@@ -99,7 +100,10 @@ def train_encoder(cfg: TrainEncoderConfig) -> dict:
     train_idx, val_idx = np.flatnonzero(~val), np.flatnonzero(val)
 
     if cfg.foreground_weight > 0 and not cfg.encoder.subtract_background:
-        raise UserError("--foreground_weight needs --encoder.subtract_background=true")
+        raise UserError(
+            "--foreground_weight > 0 needs --encoder.subtract_background=true "
+            "(or pass --foreground_weight=0)"
+        )
     enc = DepthEncoder(cfg.encoder)
     inputs = depth[train_idx]
     if cfg.encoder.subtract_background:

@@ -1,9 +1,11 @@
 """The depth encoder: one ``(H, W)`` side-view depth image in metres -> the 512-d state. Torch only.
 
 A small strided CNN. With the default ``head="spatial"`` the state *is* its last feature map,
-8 channels on an 8 x 8 grid (= 512), so every state dimension is tied to a region of the image:
-cheap on the CPU, and object locations stay linearly readable. ``head="linear"`` flattens a
-wider map through a fully connected layer instead.
+2 channels on a 16 x 16 grid (= 512), so every state dimension is tied to a ~2 cm patch of the
+workspace image: cheap on the CPU, and object locations stay linearly readable (it probed
+better than 8 channels on 8 x 8, see the encoder issue's note). ``head="linear"`` flattens the
+map through a fully connected layer instead. By default a per-pixel background depth (the
+empty cell) is subtracted first, so the CNN sees only what stands on the table.
 
 Inputs are normalised with dataset statistics (mean and std of depth in metres) kept as buffers,
 so they are saved with the weights. A folder holds ``config.json``, ``model.safetensors`` and
@@ -35,14 +37,14 @@ class EncoderConfig:
     """Depth image height in pixels (must match the dataset)."""
     width: int = 64
     """Depth image width in pixels."""
-    channels: list[int] = field(default_factory=lambda: [32, 64, 64])
+    channels: list[int] = field(default_factory=lambda: [32, 64])
     """Channels of the strided (stride-2) conv layers; each halves the resolution."""
     head: str = "spatial"
     """spatial (a 1x1 conv to state_dim / (grid cells) channels: the state is the feature map)
     | linear (flatten + fully connected layer)."""
     state_dim: int = STATE_DIM
     """Size of the state vector."""
-    subtract_background: bool = False
+    subtract_background: bool = True
     """Subtract a per-pixel background depth (the empty cell, estimated from the training
     frames and saved with the weights) before the CNN, so it sees only what stands on it."""
 
