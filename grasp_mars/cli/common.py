@@ -8,6 +8,7 @@ import json
 import os
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import TypeVar
@@ -17,6 +18,14 @@ import draccus
 T = TypeVar("T")
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+
+@dataclass
+class DatasetSpec:
+    """A local LeRobot dataset."""
+
+    root: str | None = None
+    """Dataset folder (required)."""
 
 
 class UserError(Exception):

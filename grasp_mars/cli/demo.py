@@ -13,12 +13,12 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from grasp_mars.cli.common import run_cli
+from grasp_mars.cli.common import DatasetSpec, run_cli
 from grasp_mars.cli.encode import ENCODER_META, EncodeConfig, EncoderPath, encode
 from grasp_mars.cli.eval import EvalConfig, PolicySpec, evaluate
 from grasp_mars.cli.generate import GenerateConfig, generate
 from grasp_mars.cli.probe_encoder import ProbeEncoderConfig, probe_encoder
-from grasp_mars.cli.train_encoder import DatasetSpec, TrainEncoderConfig, train_encoder
+from grasp_mars.cli.train_encoder import TrainEncoderConfig, train_encoder
 from grasp_mars.data import writer
 from grasp_mars.perception.encoder import WEIGHTS_FILE
 

@@ -19,8 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from grasp_mars.cli.common import UserError, run_cli, write_json
-from grasp_mars.cli.train_encoder import DatasetSpec
+from grasp_mars.cli.common import DatasetSpec, UserError, run_cli, write_json
 from grasp_mars.data import features as F
 from grasp_mars.data import writer
 from grasp_mars.data.loading import LEROBOT_DEFAULT_KEYS, read_columns, read_info, require_feature

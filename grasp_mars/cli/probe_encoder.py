@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from grasp_mars.cli.common import (
+    DatasetSpec,
     UserError,
     markdown_table,
     prepare_output_dir,
@@ -26,7 +27,6 @@ from grasp_mars.cli.common import (
     write_json,
 )
 from grasp_mars.cli.encode import EncoderPath, encoder_identity, load_encoder
-from grasp_mars.cli.train_encoder import DatasetSpec
 from grasp_mars.data import features as F
 from grasp_mars.data.loading import read_columns, read_info, require_feature
 from grasp_mars.perception.encoder import DepthEncoder

@@ -22,19 +22,11 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from grasp_mars.cli.common import UserError, prepare_output_dir, run_cli, versions
+from grasp_mars.cli.common import DatasetSpec, UserError, prepare_output_dir, run_cli, versions
 from grasp_mars.data import features as F
 from grasp_mars.data.loading import read_columns, read_info, require_feature
 from grasp_mars.perception.encoder import DepthDecoder, DepthEncoder, EncoderConfig
 from grasp_mars.perception.probe import ProbeConfig, heatmaps, objects_xy
-
-
-@dataclass
-class DatasetSpec:
-    """A local LeRobot dataset."""
-
-    root: str | None = None
-    """Dataset folder (required)."""
 
 
 @dataclass
