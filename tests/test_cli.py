@@ -4,7 +4,11 @@ import re
 import pytest
 
 from grasp_mars.cli import demo as demo_cli
+from grasp_mars.cli import encode as encode_cli
 from grasp_mars.cli import eval as eval_cli
+from grasp_mars.cli import generate as generate_cli
+from grasp_mars.cli import probe_encoder as probe_cli
+from grasp_mars.cli import train_encoder as train_cli
 
 ONE_CUBE = [
     "--scene.layout=packed",
@@ -31,7 +35,9 @@ def option_help(text: str) -> dict[str, str]:
     return out
 
 
-@pytest.mark.parametrize("module", [eval_cli, demo_cli])
+@pytest.mark.parametrize(
+    "module", [eval_cli, demo_cli, generate_cli, train_cli, encode_cli, probe_cli]
+)
 def test_help_explains_every_field(module, capsys):
     """--help gives a description and a default for every field flag."""
     assert module.main(["--help"]) == 0

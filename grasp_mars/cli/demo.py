@@ -38,7 +38,7 @@ class DemoConfig:
     workers: int = 2
     """Worker processes for the dataset."""
     encoder_steps: int = 300
-    """Training steps of the demo's depth encoder (the real one: 2000 on 100+ rounds)."""
+    """Training steps of the demo's depth encoder (a real one trains 2000 on 100+ rounds)."""
     seed: int = 0
     """Evaluation seed."""
     policies: list[str] = field(default_factory=lambda: ["oracle", "random"])

@@ -47,7 +47,7 @@ class TrainEncoderConfig:
     """Weight of the auxiliary object-heatmap loss (0 = purely self-supervised)."""
     foreground_weight: float = 10.0
     """Extra reconstruction weight on pixels nearer than the background by > 5 mm (needs
-    --encoder.subtract_background=true): objects are a few % of the image, and an unweighted
+    --encoder.subtract_background=true): objects cover a few percent of the image, and an unweighted
     reconstruction spends the state on the table."""
     val_fraction: float = 0.1
     """Share of episodes (the last ones) held out for the validation loss."""

@@ -40,7 +40,7 @@ class EncoderConfig:
     channels: list[int] = field(default_factory=lambda: [32, 64])
     """Channels of the strided (stride-2) conv layers; each halves the resolution."""
     head: str = "spatial"
-    """spatial (a 1x1 conv to state_dim / (grid cells) channels: the state is the feature map)
+    """spatial (a 1x1 conv to state_dim / grid-cells channels, so the state is the feature map)
     | linear (flatten + fully connected layer)."""
     state_dim: int = STATE_DIM
     """Size of the state vector."""

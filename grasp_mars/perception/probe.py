@@ -36,7 +36,7 @@ class ProbeConfig:
     errs by ~5 mm on average (close pairs merge); 16 cells / 2 cm: ~10 mm."""
     ridges: list[float] = field(default_factory=lambda: [1.0, 10.0, 100.0, 1000.0, 10000.0])
     """Ridge penalties tried (on standardised states); the one with the lowest heatmap error
-    on a validation split of the training frames (their last 20 %) is refitted on them all."""
+    on a validation split of the training frames (their last fifth) is refitted on them all."""
     max_object_z_m: float = 0.12
     """Objects higher than this (carried by the gripper) are not probed."""
 
