@@ -149,9 +149,10 @@ class Executor:
             if k % every == every - 1:
                 self._record()
 
-    def _follow(self, times: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> None:
+    def _follow(self, pos: np.ndarray, vel: np.ndarray) -> None:
+        """Stream one joint command per physics step."""
         every = self.config.record_every_steps
-        for k in range(len(times)):
+        for k in range(len(pos)):
             self.robot.command_arm(pos[k], vel[k])
             self.robot.step(1)
             if k % every == every - 1:
@@ -163,8 +164,8 @@ class Executor:
         t0 = self.robot.sim_time_s
         with self.timers("ruckig"):
             path = self.planner.plan(self.robot.arm_q_rad(), np.asarray(q_goal_rad)[None])
-            times, pos, vel, _ = path.sample(self.robot.dt_s)
-        self._follow(times, pos, vel)
+            _, pos, vel, _ = path.sample(self.robot.dt_s)
+        self._follow(pos, vel)
         self._hold(settle_s)
         self._q_prev = np.asarray(q_goal_rad, dtype=np.float64)
         return self.robot.sim_time_s - t0
@@ -217,16 +218,10 @@ class Executor:
         seg = 0
         for i in range(HORIZON):
             if mask[i]:
-                t0 = path.segment_end_s[seg - 1] if seg > 0 else 0.0
-                traj = path.segments[seg]
                 with self.timers("ruckig"):
-                    n = max(1, int(np.ceil(traj.duration / self.robot.dt_s - 1e-9)))
-                    ts = np.minimum(np.arange(1, n + 1) * self.robot.dt_s, traj.duration)
-                    samples = [traj.at_time(float(t)) for t in ts]
-                    pos = np.array([s[0] for s in samples])
-                    vel = np.array([s[1] for s in samples])
-                self._follow(ts + t0, pos, vel)
-                motion_s += n * self.robot.dt_s
+                    pos, vel = path.sample_segment(seg, self.robot.dt_s)
+                self._follow(pos, vel)
+                motion_s += len(pos) * self.robot.dt_s
                 seg += 1
             elif hold_masked:
                 self._hold(cfg.hold_s_per_waypoint)

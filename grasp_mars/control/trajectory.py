@@ -50,6 +50,16 @@ class JointPath:
         pos, vel, acc = self.segments[i].at_time(float(np.clip(t_s - t0, 0.0, None)))
         return np.asarray(pos), np.asarray(vel), np.asarray(acc)
 
+    def sample_segment(self, i: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Joint position and velocity ``(n, dof)`` every ``dt_s`` through segment ``i`` alone,
+        ending exactly at its waypoint (the executor streams one waypoint at a time)."""
+        traj = self.segments[i]
+        n = max(1, int(np.ceil(traj.duration / dt_s - 1e-9)))
+        samples = [
+            traj.at_time(float(t)) for t in np.minimum(np.arange(1, n + 1) * dt_s, traj.duration)
+        ]
+        return np.array([p for p, _, _ in samples]), np.array([v for _, v, _ in samples])
+
     def sample(self, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Times ``(N,)`` and joint position/velocity/acceleration ``(N, dof)`` every ``dt_s``,
         ending exactly at the final waypoint."""
