@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from grasp_mars.control.kinematics import ArmKinematics
 from grasp_mars.sim.robot import OBSERVE_Q_RAD
@@ -76,4 +77,24 @@ def reference(tmp_path_factory) -> Path:
     """A 3-round dataset recorded with one worker, uninterrupted (read-only for tests)."""
     out = tmp_path_factory.mktemp("gen") / "ref"
     assert run_generate(out, "--rounds=3") == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def encoded_reference(reference, tmp_path_factory) -> Path:
+    """``reference`` with ``observation.state`` from a random-weights encoder (read-only)."""
+    from grasp_mars.cli import encode as encode_cli
+    from grasp_mars.perception.encoder import DepthEncoder, EncoderConfig
+
+    root = tmp_path_factory.mktemp("encoded")
+    torch.manual_seed(0)
+    enc = DepthEncoder(EncoderConfig(subtract_background=False))
+    enc.save_pretrained(root / "encoder")
+    out = root / "ref_encoded"
+    args = [
+        f"--dataset.root={reference}",
+        f"--encoder.path={root / 'encoder'}",
+        f"--output_dir={out}",
+    ]
+    assert encode_cli.main(args) == 0
     return out

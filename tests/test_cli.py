@@ -3,11 +3,13 @@ import re
 
 import pytest
 
+from grasp_mars.cli import analyze_mars as analyze_cli
 from grasp_mars.cli import demo as demo_cli
 from grasp_mars.cli import encode as encode_cli
 from grasp_mars.cli import eval as eval_cli
 from grasp_mars.cli import generate as generate_cli
 from grasp_mars.cli import probe_encoder as probe_cli
+from grasp_mars.cli import train as train_model_cli
 from grasp_mars.cli import train_encoder as train_cli
 
 ONE_CUBE = [
@@ -35,12 +37,16 @@ def option_help(text: str) -> dict[str, str]:
     return out
 
 
-@pytest.mark.parametrize(
-    "module", [eval_cli, demo_cli, generate_cli, train_cli, encode_cli, probe_cli]
-)
-def test_help_explains_every_field(module, capsys):
+HELP_CASES = [
+    (m, [])
+    for m in (eval_cli, demo_cli, generate_cli, train_cli, encode_cli, probe_cli, analyze_cli)
+] + [(train_model_cli, ["--policy.type=mars"])]
+
+
+@pytest.mark.parametrize("module,flags", HELP_CASES)
+def test_help_explains_every_field(module, flags, capsys):
     """--help gives a description and a default for every field flag."""
-    assert module.main(["--help"]) == 0
+    assert module.main([*flags, "--help"]) == 0
     helps = option_help(capsys.readouterr().out)
     fields = {k: v for k, v in helps.items() if k != "--config_path" and "Config file" not in v}
     assert fields, "no field flags found"

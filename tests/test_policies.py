@@ -62,6 +62,32 @@ def test_oracle_targets_the_object(one_object_cell):
 def test_random_policy_bad_pick_is_refused():
     with pytest.raises(ValueError, match="pick"):
         RandomPolicy(RandomConfig(pick="everywhere"))
+    with pytest.raises(ValueError, match="noise"):
+        RandomPolicy(RandomConfig(noise="pink"))
+
+
+def test_random_noise_spares_pick_and_release_and_smooth_is_smooth(one_object_cell):
+    """Both noise kinds leave waypoints 7 and 15 on the template; smooth noise bends the path
+    (second differences) far less than independent noise of the same std."""
+    obs, _ = one_object_cell.observe()
+    bends = {}
+    for kind in ("smooth", "iid"):
+        policy = RandomPolicy(RandomConfig(pick="uniform", noise=kind, waypoint_noise_m=0.01))
+        devs = []
+        for seed in range(30):
+            policy.reset(np.random.default_rng(seed))
+            raw = policy.select_sequence(obs).astype(np.float64)
+            seq = normalised_to_world(raw)
+            policy.reset(np.random.default_rng(seed))
+            template = grasp_sequence_world(obs.tcp_world_m, policy.pick_point(obs))
+            dev = seq - template
+            if np.all(np.abs(raw) < 1.0):  # nothing clipped at the action bounds
+                assert np.allclose(dev[[7, 15]], 0.0, atol=1e-6)
+            devs.append(dev)
+        devs = np.array(devs)
+        assert 0.004 < np.sqrt((devs[:, :7] ** 2).mean()) < 0.012  # about 1 cm per axis
+        bends[kind] = np.abs(np.diff(devs, n=2, axis=1)).mean()
+    assert bends["smooth"] < 0.5 * bends["iid"]
 
 
 def test_same_seed_same_round():

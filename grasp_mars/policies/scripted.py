@@ -208,8 +208,25 @@ class RandomConfig:
     max_pick_z_m: float = 0.08
     """Highest pick point for the uniform variant (objects are at most ~8 cm tall)."""
     waypoint_noise_m: float = 0.01
-    """Std of Gaussian noise added to every waypoint but the pick and release points, so the
+    """Std of the noise added to the waypoints (never to the pick and release points), so the
     recorded sequences cover more than one path shape."""
+    noise: str = "smooth"
+    """smooth (the approach half and the carry half each bow by one Gaussian offset per axis,
+    shaped as a half sine that vanishes at the start, the pick point and the release) | iid
+    (independent noise on every waypoint, jittery paths)."""
+
+
+def _smooth_noise_shape() -> np.ndarray:
+    """``(HORIZON, 2)``: waypoint weights of the approach-half and carry-half offsets."""
+    shape = np.zeros((HORIZON, 2))
+    half = HORIZON // 2
+    t = (np.arange(half) + 1) / half  # waypoint i of a half sits at t = (i + 1) / half
+    shape[:half, 0] = np.sin(np.pi * t)
+    shape[half:, 1] = np.sin(np.pi * t)
+    return shape
+
+
+SMOOTH_NOISE_SHAPE = _smooth_noise_shape()
 
 
 class RandomPolicy:
@@ -219,6 +236,8 @@ class RandomPolicy:
         self.config = config or RandomConfig()
         if self.config.pick not in ("uniform", "depth"):
             raise ValueError(f"policy.pick must be uniform or depth, got {self.config.pick!r}")
+        if self.config.noise not in ("smooth", "iid"):
+            raise ValueError(f"policy.noise must be smooth or iid, got {self.config.noise!r}")
         self.rng = np.random.default_rng(0)
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -242,6 +261,11 @@ class RandomPolicy:
 
     def select_sequence(self, obs) -> np.ndarray:
         w = grasp_sequence_world(obs.tcp_world_m, self.pick_point(obs))
-        noise = self.rng.normal(0.0, self.config.waypoint_noise_m, size=w.shape)
-        noise[[7, 15]] = 0.0
+        sigma = self.config.waypoint_noise_m
+        if self.config.noise == "iid":
+            noise = self.rng.normal(0.0, sigma, size=w.shape)
+            noise[[7, 15]] = 0.0
+        else:
+            noise = SMOOTH_NOISE_SHAPE[:, :, None] * self.rng.normal(0.0, sigma, size=(1, 2, 3))
+            noise = noise.sum(axis=1)
         return np.clip(world_to_normalised(w + noise), -1.0, 1.0).astype(np.float32)

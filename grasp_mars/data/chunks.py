@@ -1,0 +1,123 @@
+"""Interactions of a grasp_mars dataset as fixed-size action chunks and RL transitions.
+
+An interaction is what followed one fresh observation: the frames with the same
+``episode_index`` and ``interaction_index``. Its executed waypoints are placed at their
+``waypoint_index`` in a ``(HORIZON, 3)`` chunk; waypoints that were never executed (a random
+interval cut the sequence, or the policy masked them) are padding, ``mask`` False, zeros.
+
+Per chunk ``i``:
+
+* ``start[i]``: frame of the fresh observation s_t;
+* ``next_start[i]``: frame of the next fresh observation s_{t+c} in the same round, -1 after the
+  round's last interaction (``done[i]`` True, there is no next observation);
+* ``frames[i, k]``: frame of waypoint ``k`` (the state before it ran), -1 for padding;
+* ``reward[i]``: the interaction's summed ``next.reward``; ``success[i]``: a grasp succeeded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from grasp_mars.constants import ACTION_DIM, HORIZON
+from grasp_mars.data import features as F
+from grasp_mars.data.loading import read_columns, read_info, require_feature
+
+CHUNK_KEYS = [
+    F.ACTION,
+    F.FRESH,
+    F.REWARD,
+    F.DONE,
+    F.SUCCESS,
+    F.INTERACTION_INDEX,
+    F.WAYPOINT_INDEX,
+    "episode_index",
+]
+
+
+@dataclass
+class Chunks:
+    start: np.ndarray
+    next_start: np.ndarray
+    episode: np.ndarray
+    actions: np.ndarray
+    mask: np.ndarray
+    frames: np.ndarray
+    reward: np.ndarray
+    done: np.ndarray
+    success: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.start)
+
+    def subset(self, idx: np.ndarray) -> Chunks:
+        return Chunks(**{k: v[idx] for k, v in self.__dict__.items()})
+
+    def split_by_episode(self, val_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+        """Chunk indices of the first and of the last ``val_fraction`` of episodes."""
+        eps = np.unique(self.episode)
+        n_val = int(round(val_fraction * len(eps))) if len(eps) > 1 else 0
+        if val_fraction > 0 and len(eps) > 1:
+            n_val = max(1, n_val)
+        val = np.isin(self.episode, eps[len(eps) - n_val :]) if n_val else np.zeros(len(self), bool)
+        return np.flatnonzero(~val), np.flatnonzero(val)
+
+
+def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
+    """Chunks from whole columns in frame order (``read_columns`` of ``CHUNK_KEYS``)."""
+    ep = cols["episode_index"].reshape(-1).astype(np.int64)
+    inter = cols[F.INTERACTION_INDEX].reshape(-1).astype(np.int64)
+    way = cols[F.WAYPOINT_INDEX].reshape(-1).astype(np.int64)
+    fresh = cols[F.FRESH].reshape(-1).astype(bool)
+    n = len(ep)
+    if n == 0:
+        raise ValueError("dataset has no frames")
+    if np.any((way < 0) | (way >= HORIZON)):
+        raise ValueError(f"waypoint_index outside 0..{HORIZON - 1}")
+    new = np.ones(n, bool)
+    new[1:] = (ep[1:] != ep[:-1]) | (inter[1:] != inter[:-1])
+    starts = np.flatnonzero(new)
+    if not np.all(fresh[starts]):
+        raise ValueError("an interaction does not start at a fresh observation")
+    chunk_of = np.cumsum(new) - 1
+    m = len(starts)
+    frames = np.full((m, HORIZON), -1, dtype=np.int64)
+    frames[chunk_of, way] = np.arange(n)
+    mask = frames >= 0
+    actions = np.zeros((m, HORIZON, ACTION_DIM), dtype=np.float32)
+    actions[chunk_of, way] = cols[F.ACTION].astype(np.float32)
+    reward = np.zeros(m, dtype=np.float64)
+    np.add.at(reward, chunk_of, cols[F.REWARD].reshape(-1).astype(np.float64))
+    success = np.zeros(m, bool)
+    np.logical_or.at(success, chunk_of, cols[F.SUCCESS].reshape(-1).astype(bool))
+    chunk_ep = ep[starts]
+    last_of_round = np.ones(m, bool)
+    last_of_round[:-1] = chunk_ep[1:] != chunk_ep[:-1]
+    next_start = np.full(m, -1, dtype=np.int64)
+    next_start[:-1] = np.where(last_of_round[:-1], -1, starts[1:])
+    return Chunks(
+        start=starts,
+        next_start=next_start,
+        episode=chunk_ep,
+        actions=actions,
+        mask=mask,
+        frames=frames,
+        reward=reward.astype(np.float32),
+        done=last_of_round,
+        success=success,
+    )
+
+
+def load_chunks(root: str | Path, extra_keys: tuple[str, ...] = (F.STATE,)) -> tuple[Chunks, dict]:
+    """Chunks of dataset ``root`` and its columns ``extra_keys`` (the states, by default)."""
+    info = read_info(root)
+    for key in extra_keys:
+        if key == F.STATE and key not in info["features"]:
+            raise ValueError(
+                f"dataset {root} has no {F.STATE!r}; run grasp-mars-encode on it first"
+            )
+        require_feature(info, key, root)
+    cols = read_columns(root, CHUNK_KEYS + list(extra_keys))
+    return build_chunks(cols), {k: cols[k] for k in extra_keys}

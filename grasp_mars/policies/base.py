@@ -1,0 +1,174 @@
+"""LeRobot base classes for grasp_mars's learned models and policies.
+
+Every learned model (the MARS VAE, the TD3-BC family) is a lerobot ``PreTrainedConfig`` /
+``PreTrainedPolicy`` pair, so it saves and loads like any LeRobot policy (``config.json`` +
+``model.safetensors``, ``--policy.type=...`` on the command line). This module:
+
+* redeclares lerobot's base config fields with help text (our ``--help`` explains every
+  field) and offline defaults (``push_to_hub=False``);
+* implements the abstract hooks our models do not use (delta indices, schedulers);
+* makes :meth:`GraspMarsPolicy.from_pretrained` strict and one-line: a folder of the wrong
+  type, a missing file or a missing tensor raises ``ValueError`` naming the problem, never a
+  half-initialised model (lerobot's default only logs missing keys).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import torch
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.configs.types import PolicyFeature
+from lerobot.optim.optimizers import AdamConfig
+from lerobot.policies.pretrained import PreTrainedPolicy
+from safetensors import SafetensorError
+from safetensors.torch import load_file
+
+CONFIG_FILE = "config.json"
+WEIGHTS_FILE = "model.safetensors"
+
+
+@dataclass
+class GraspMarsPolicyConfig(PreTrainedConfig):
+    """Fields every grasp_mars model shares (lerobot's, documented here)."""
+
+    _choice_registry: ClassVar[dict[str, Any]] = {}
+    """Our own --policy.type registry (lerobot's holds its own policies too)."""
+
+    n_obs_steps: int = 1
+    """Observations per decision (always 1 here; kept for lerobot compatibility)."""
+    input_features: dict[str, PolicyFeature] | None = field(default_factory=dict)
+    """Filled from the dataset when training (lerobot bookkeeping)."""
+    output_features: dict[str, PolicyFeature] | None = field(default_factory=dict)
+    """Filled from the dataset when training (lerobot bookkeeping)."""
+    device: str | None = "cpu"
+    """Torch device, cpu or cuda (falls back to what is available)."""
+    use_amp: bool = False
+    """Automatic mixed precision (unused, our models are small)."""
+    use_peft: bool = False
+    """Parameter-efficient fine-tuning (unused)."""
+    push_to_hub: bool = False
+    """Never pushed, everything is offline."""
+    repo_id: str | None = None
+    """Hub repository id (unused offline)."""
+    private: bool | None = None
+    """Hub visibility (unused offline)."""
+    tags: list[str] | None = None
+    """Hub tags (unused offline)."""
+    license: str | None = None
+    """Hub license (unused offline)."""
+    pretrained_path: Path | None = None
+    """Folder this config was loaded from (set by from_pretrained)."""
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    def get_optimizer_preset(self) -> AdamConfig:
+        return AdamConfig(lr=getattr(self, "optimizer_lr", 1e-3), grad_clip_norm=0.0)
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    def validate_features(self) -> None:
+        return None
+
+
+def register_policy(name: str):
+    """Register a config class as ``--policy.type=name`` for our commands and for lerobot's
+    ``PreTrainedConfig.from_pretrained``."""
+
+    def wrap(cls):
+        GraspMarsPolicyConfig.register_subclass(name, cls)
+        PreTrainedConfig.register_subclass(name, cls)
+        return cls
+
+    return wrap
+
+
+def policy_type_of(path: str | Path) -> str:
+    """The ``type`` recorded in a pretrained folder's config.json; ValueError if there is none."""
+    cfg = Path(path) / CONFIG_FILE
+    if not cfg.is_file():
+        raise ValueError(f"{path} is not a pretrained policy folder (no {CONFIG_FILE})")
+    try:
+        kind = json.loads(cfg.read_text()).get("type")
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{cfg} is not valid JSON ({e})") from None
+    if not kind:
+        raise ValueError(f"{cfg} has no policy type")
+    return kind
+
+
+class GraspMarsPolicy(PreTrainedPolicy):
+    """A lerobot policy whose loading is strict (see the module docstring)."""
+
+    config_class = GraspMarsPolicyConfig
+    name = "grasp_mars_base"
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path, *, config=None, strict: bool = True, **kw):
+        path = Path(pretrained_name_or_path)
+        kind = policy_type_of(path)
+        expected = cls.config_class.get_choice_name(cls.config_class)
+        if kind != expected:
+            raise ValueError(f"{path} holds a {kind!r} policy, expected {expected!r}")
+        weights = path / WEIGHTS_FILE
+        if not weights.is_file():
+            raise ValueError(f"{path} has no {WEIGHTS_FILE}")
+        if config is None:
+            config = GraspMarsPolicyConfig.from_pretrained(path, local_files_only=True)
+            config.pretrained_path = path
+        instance = cls(config, **kw)
+        try:
+            state = load_file(str(weights))
+        except (SafetensorError, OSError) as e:
+            raise ValueError(f"{weights} cannot be read ({e})") from None
+        own = instance.state_dict()
+        missing = sorted(set(own) - set(state))
+        unexpected = sorted(set(state) - set(own))
+        if strict and (missing or unexpected):
+            what = (
+                f"missing tensors {missing[:4]}"
+                if missing
+                else f"unexpected tensors {unexpected[:4]}"
+            )
+            raise ValueError(f"{weights} does not match a {kind!r} policy: {what}")
+        bad = [k for k in own if k in state and own[k].shape != state[k].shape]
+        if bad:
+            raise ValueError(
+                f"{weights}: tensor {bad[0]} has shape {tuple(state[bad[0]].shape)}, "
+                f"the config implies {tuple(own[bad[0]].shape)}"
+            )
+        instance.load_state_dict(state, strict=strict)
+        instance.to(config.device)
+        instance.eval()
+        return instance
+
+    # hooks our offline trainers do not go through
+    def get_optim_params(self) -> dict:
+        return self.parameters()
+
+    def reset(self) -> None:
+        return None
+
+
+def resolve_device(device: str | None) -> str:
+    """``cuda`` when asked and available, else ``cpu`` (with a warning when it was asked)."""
+    if device and device.startswith("cuda"):
+        if torch.cuda.is_available():
+            return device
+        logging.getLogger(__name__).warning("cuda is not available, using the cpu")
+    return "cpu"

@@ -1,0 +1,228 @@
+"""MARS: a conditional VAE over 16-step action sequences (paper section 4.1-4.2, App. B).
+
+Layout (HyAR's, which the paper builds on)::
+
+    encoder q(z | u, s_cond, v):  relu(W_s [s_cond, v]) * relu(W_u [u * mask, mask])
+                                  -> relu(256) -> mean, log_std (clamped to (-4, 15))
+    decoder p(u | z, s_t, v):     relu(W_s [s_t, v]) * relu(W_z z)       (element-wise product)
+                                  -> p_psi0: relu(256) -> relu(256)      (shared trunk)
+                                  -> g_psi1: linear -> u_hat (16 x 3)    (reconstruction)
+                                  -> h_psi2: relu(256) -> linear -> delta_hat (512)
+                                                        (cascaded: fed by the trunk's output)
+
+Loss (Eq. 4, 7, 8): masked MSE(u_hat, u) + kl_weight * KL + beta * MSE(delta_hat, delta), with
+delta = s_{t+c} - s_t in normalised state units. KL and both MSEs are means over their
+dimensions (HyAR's convention). The states are normalised with dataset statistics kept as
+buffers; actions, already normalised to [-1, 1], are standardised per waypoint and coordinate
+with the dataset's mean and std (also buffers) so that the reconstruction error is in standard
+units: a random policy's sequences vary little around their template, and in raw units the KL
+term (weight 0.5) wins and the posterior collapses (measured: under 1 nat of KL).
+
+v (Eq. 3) is ``sum_i |a_{i+1} - a_i| / ((c - 1) * B)`` where ``|.|`` is the mean absolute
+change over the action's dimensions (so each term is at most B and v lies in [0, 1]); only
+pairs of executed waypoints count, padding never does.
+
+The per-dimension latent bounds (the 2nd-98th percentile of encoded z on the training chunks)
+are buffers too: :meth:`MarsPolicy.decode` maps a policy's [-1, 1] output into them.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as Fn
+from torch import Tensor, nn
+
+from grasp_mars.policies.base import GraspMarsPolicy
+from grasp_mars.policies.mars.configuration_mars import MarsConfig
+
+STD_EPS = 1e-3
+
+
+def transition_scale(u: Tensor, mask: Tensor | None = None, bound: float = 2.0) -> Tensor:
+    """Eq. 3: ``(B, c, d)`` sequences (and ``(B, c)`` executed masks) -> v ``(B,)`` in [0, 1]."""
+    c = u.shape[1]
+    step = (u[:, 1:] - u[:, :-1]).abs().mean(dim=-1)  # (B, c-1)
+    if mask is not None:
+        m = mask.to(u.dtype)
+        step = step * (m[:, 1:] * m[:, :-1])
+    return (step.sum(dim=1) / ((c - 1) * bound)).clamp(0.0, 1.0)
+
+
+def kl_divergence(mean: Tensor, log_std: Tensor) -> Tensor:
+    """KL(N(mean, exp(log_std)^2) || N(0, I)) per sample, summed over dimensions."""
+    return 0.5 * (mean.pow(2) + torch.exp(2 * log_std) - 1.0 - 2 * log_std).sum(dim=-1)
+
+
+class MarsPolicy(GraspMarsPolicy):
+    """The MARS VAE as a lerobot PreTrainedPolicy (an action decoder, not a controller: the
+    TD3-BC policy picks z and v, :meth:`decode` turns them into a sequence)."""
+
+    config_class = MarsConfig
+    name = "mars"
+
+    def __init__(self, config: MarsConfig, **kwargs):
+        super().__init__(config)
+        c = self.config = config
+        h, n_v = c.hidden_dim, int(c.use_scale)
+        self.register_buffer("state_mean", torch.zeros(c.state_dim))
+        self.register_buffer("state_std", torch.ones(c.state_dim))
+        self.register_buffer("action_mean", torch.zeros(c.horizon, c.action_dim))
+        self.register_buffer("action_std", torch.ones(c.horizon, c.action_dim))
+        self.register_buffer("latent_low", -torch.ones(c.latent_dim))
+        self.register_buffer("latent_high", torch.ones(c.latent_dim))
+        self.register_buffer("scale_low", torch.zeros(1))
+        self.register_buffer("scale_high", torch.ones(1))
+        # encoder q_phi
+        self.enc_cond = nn.Linear(c.n_encoder_states() * c.state_dim + n_v, h)
+        self.enc_action = nn.Linear(c.horizon * (c.action_dim + 1), h)
+        self.enc_hidden = nn.Linear(h, h)
+        self.enc_mean = nn.Linear(h, c.latent_dim)
+        self.enc_log_std = nn.Linear(h, c.latent_dim)
+        # decoder p_psi
+        self.dec_cond = nn.Linear(c.state_dim + n_v, h)
+        self.dec_latent = nn.Linear(c.latent_dim, h)
+        self.trunk = nn.Sequential(nn.Linear(h, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
+        self.recon_head = nn.Linear(h, c.horizon * c.action_dim)
+        self.dynamics_head = (
+            nn.Sequential(nn.Linear(h, h), nn.ReLU(), nn.Linear(h, c.state_dim))
+            if c.use_dynamics
+            else None
+        )
+
+    # ---- statistics ------------------------------------------------------------------
+    def set_state_normalization(self, mean, std) -> None:
+        self.state_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
+        self.state_std.copy_(torch.as_tensor(std, dtype=torch.float32).clamp_min(STD_EPS))
+
+    def set_action_normalization(self, mean, std) -> None:
+        """Per waypoint and coordinate statistics of the dataset's sequences (used when
+        ``standardize_actions``)."""
+        self.action_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
+        self.action_std.copy_(
+            torch.as_tensor(std, dtype=torch.float32).clamp_min(self.config.action_std_floor)
+        )
+
+    def standardize_action(self, u: Tensor) -> Tensor:
+        if self.config.standardize_actions == "none":
+            return u
+        return (u - self.action_mean) / self.action_std
+
+    def unstandardize_action(self, u: Tensor) -> Tensor:
+        if self.config.standardize_actions == "none":
+            return u
+        return u * self.action_std + self.action_mean
+
+    def set_bounds(self, latent_low, latent_high, scale_low, scale_high) -> None:
+        self.latent_low.copy_(torch.as_tensor(latent_low, dtype=torch.float32))
+        self.latent_high.copy_(torch.as_tensor(latent_high, dtype=torch.float32))
+        self.scale_low.fill_(float(scale_low))
+        self.scale_high.fill_(float(scale_high))
+
+    def normalize_state(self, s: Tensor) -> Tensor:
+        return (s - self.state_mean) / self.state_std
+
+    def _cond(self, s_norm: Tensor, v: Tensor | None) -> Tensor:
+        if not self.config.use_scale:
+            return s_norm
+        if v is None:
+            raise ValueError("this MARS model is conditioned on v; pass the scale")
+        return torch.cat([s_norm, v.reshape(-1, 1).to(s_norm.dtype)], dim=-1)
+
+    # ---- encoder ---------------------------------------------------------------------
+    def encode(
+        self, u: Tensor, mask: Tensor, cond_states: Tensor, v: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        """``u (B, c, d)``, ``mask (B, c)``, ``cond_states (B, n, state_dim)`` raw -> (mean,
+        log_std) of q(z | u, s, v). Padded steps are zeroed, so their values never matter."""
+        m = mask.to(u.dtype)
+        u_in = torch.cat([(self.standardize_action(u) * m.unsqueeze(-1)).flatten(1), m], dim=-1)
+        s = self.normalize_state(cond_states).flatten(1)
+        x = Fn.relu(self.enc_cond(self._cond(s, v))) * Fn.relu(self.enc_action(u_in))
+        x = Fn.relu(self.enc_hidden(x))
+        log_std = self.enc_log_std(x).clamp(self.config.log_std_min, self.config.log_std_max)
+        return self.enc_mean(x), log_std
+
+    # ---- decoder ---------------------------------------------------------------------
+    def decoder_features(self, state: Tensor, z: Tensor, v: Tensor | None = None) -> Tensor:
+        """Output of the shared trunk p_psi0 for raw states ``(B, state_dim)`` and latents."""
+        x = Fn.relu(self.dec_cond(self._cond(self.normalize_state(state), v)))
+        return self.trunk(x * Fn.relu(self.dec_latent(z)))
+
+    def decode_latent(
+        self, state: Tensor, z: Tensor, v: Tensor | None = None
+    ) -> tuple[Tensor, Tensor | None]:
+        """(u_hat ``(B, c, d)`` in action units, delta_hat ``(B, state_dim)`` normalised, or
+        None)."""
+        feat = self.decoder_features(state, z, v)
+        u_hat = self.recon_head(feat).reshape(-1, self.config.horizon, self.config.action_dim)
+        u_hat = self.unstandardize_action(u_hat)
+        delta = self.dynamics_head(feat) if self.dynamics_head is not None else None
+        return u_hat, delta
+
+    def latent_from_unit(self, z_unit: Tensor) -> Tensor:
+        """Map [-1, 1] per dimension onto the stored latent bounds (HyAR's mapping)."""
+        half = (self.latent_high - self.latent_low) / 2
+        return z_unit * half + (self.latent_high + self.latent_low) / 2
+
+    def scale_from_unit(self, v_unit: Tensor) -> Tensor:
+        half = (self.scale_high - self.scale_low) / 2
+        return v_unit * half + (self.scale_high + self.scale_low) / 2
+
+    def decode(self, state: Tensor, z_unit: Tensor, v: Tensor | None = None) -> Tensor:
+        """A policy's output -> the ``(B, c, d)`` sequence in [-1, 1].
+
+        ``z_unit`` in [-1, 1]^latent_dim is mapped into the latent bounds; ``v`` is the raw
+        transition scale in [0, 1] (ignored by a model without the scale condition)."""
+        z = self.latent_from_unit(z_unit.clamp(-1.0, 1.0))
+        if not self.config.use_scale:
+            v = None
+        u_hat, _ = self.decode_latent(state, z, v)
+        return u_hat.clamp(-1.0, 1.0)
+
+    # ---- training --------------------------------------------------------------------
+    def forward(self, batch: dict[str, Tensor], sample: bool = True) -> tuple[Tensor, dict]:
+        """L_MARS of a batch: ``action (B, c, d)``, ``action_mask (B, c)``, ``cond_states (B, n,
+        S)``, ``state (B, S)``, ``next_state (B, S)``, ``has_next (B,)`` (raw states)."""
+        cfg = self.config
+        u, mask = batch["action"], batch["action_mask"].to(batch["action"].dtype)
+        v = transition_scale(u, mask, cfg.scale_bound) if cfg.use_scale else None
+        mean, log_std = self.encode(u, mask, batch["cond_states"], v)
+        z = mean + torch.randn_like(mean) * log_std.exp() if sample else mean
+        u_hat, delta_hat = self.decode_latent(batch["state"], z, v)
+        m3 = mask.unsqueeze(-1).expand_as(u).to(u.dtype)
+        sq = (self.standardize_action(u_hat) - self.standardize_action(u)) ** 2 * m3
+        paper = cfg.loss_reduction == "sum"
+        if paper:  # Eq. 4: squared L2 norm of the sequence error, KL summed over dimensions
+            recon = sq.flatten(1).sum(-1).mean()
+            kl = kl_divergence(mean, log_std).mean()
+        else:  # HyAR: means over dimensions
+            recon = sq.sum() / m3.sum().clamp_min(1.0)
+            kl = kl_divergence(mean, log_std).mean() / cfg.latent_dim
+        loss = recon + cfg.kl_weight * kl
+        dyn = torch.zeros((), device=u.device)
+        if delta_hat is not None:
+            delta = self.normalize_state(batch["next_state"]) - self.normalize_state(batch["state"])
+            has = batch["has_next"].to(u.dtype)
+            err = delta_hat - delta
+            # Eq. 7: L2 norm of the residual error; HyAR: its mean square
+            per = err.norm(dim=-1) if paper else (err**2).mean(dim=-1)
+            dyn = (per * has).sum() / has.sum().clamp_min(1.0)
+            loss = loss + cfg.dynamics_weight * dyn
+        return loss, {
+            "loss": loss.item(),
+            "recon": recon.item(),
+            "kl": kl.item(),
+            "dyn": dyn.item(),
+        }
+
+    # ---- lerobot policy API ----------------------------------------------------------
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """Decode ``batch["latent"]`` (in [-1, 1]) and ``batch["scale"]`` at
+        ``batch["observation.state"]`` into ``(B, c, d)`` sequences."""
+        return self.decode(batch["observation.state"], batch["latent"], batch.get("scale"))
+
+    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        raise NotImplementedError(
+            "MARS is an action decoder; train a mars_td3bc policy on it to act"
+        )
