@@ -26,12 +26,19 @@ from pathlib import Path
 import draccus
 import numpy as np
 import torch
+from safetensors.torch import load_file
 from tqdm import tqdm
 
 from grasp_mars.cli.common import DatasetSpec, UserError, prepare_output_dir, versions, write_json
 from grasp_mars.policies.base import GraspMarsPolicyConfig
 
-TRAINERS = {"mars": "grasp_mars.policies.mars.training:MarsTrainer"}
+TRAINERS = {
+    "mars": "grasp_mars.policies.mars.training:MarsTrainer",
+    **{
+        kind: "grasp_mars.policies.td3bc.training:TD3BCTrainer"
+        for kind in ("td3bc", "dense_td3bc", "frameskip_td3bc", "multistep_td3bc", "mars_td3bc")
+    },
+}
 """policy type -> ``module:Trainer``, imported on demand."""
 
 
@@ -41,7 +48,8 @@ class TrainConfig:
 
     dataset: DatasetSpec = field(default_factory=DatasetSpec)
     policy: GraspMarsPolicyConfig | None = None
-    """The model to train; pick it with --policy.type (mars)."""
+    """The model to train; pick it with --policy.type (mars, td3bc, dense_td3bc, frameskip_td3bc,
+    multistep_td3bc, mars_td3bc)."""
     output_dir: str | None = None
     """Folder to create (must not exist or be empty, unless --resume=true)."""
     steps: int = 5000
@@ -104,7 +112,7 @@ def _comparable(cfg_dict: dict) -> dict:
 
 def train(cfg: TrainConfig) -> dict:
     if cfg.policy is None:
-        raise UserError("--policy.type is required (mars)")
+        raise UserError(f"--policy.type is required ({', '.join(TRAINERS)})")
     if not cfg.dataset.root:
         raise UserError("--dataset.root is required")
     if not cfg.output_dir:
@@ -142,9 +150,8 @@ def train(cfg: TrainConfig) -> dict:
     if state is None:
         out = prepare_output_dir(out)  # only once the data loaded: bad input leaves nothing
     if state is not None:
-        weights = _ckpt_dir(out, start_step) / "pretrained_model"
-        resumed = type(trainer.policy).from_pretrained(weights, config=trainer.policy.config)
-        trainer.policy.load_state_dict(resumed.state_dict())
+        weights = _ckpt_dir(out, start_step) / "pretrained_model" / "model.safetensors"
+        trainer.policy.load_state_dict(load_file(str(weights)), strict=True)
         trainer.load_state_dict(state["trainer"])
         rng.bit_generator.state = state["numpy_rng"]
         torch.set_rng_state(state["torch_rng"])

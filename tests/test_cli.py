@@ -40,7 +40,10 @@ def option_help(text: str) -> dict[str, str]:
 HELP_CASES = [
     (m, [])
     for m in (eval_cli, demo_cli, generate_cli, train_cli, encode_cli, probe_cli, analyze_cli)
-] + [(train_model_cli, ["--policy.type=mars"])]
+] + [
+    (train_model_cli, [f"--policy.type={kind}"])
+    for kind in ("mars", "td3bc", "dense_td3bc", "frameskip_td3bc", "multistep_td3bc", "mars_td3bc")
+]
 
 
 @pytest.mark.parametrize("module,flags", HELP_CASES)

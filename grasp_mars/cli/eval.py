@@ -55,13 +55,14 @@ def evaluate(cfg: EvalConfig) -> dict:
         raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
     cfg.scene.validate()
     policy = make_policy(cfg.policy)
+    name = policy.name if cfg.policy.path else cfg.policy.type
     cell = GraspCell(
         CellConfig(
             scene=cfg.scene, camera=cfg.camera, executor=cfg.executor, interactions=cfg.interactions
         )
     )  # validates the object set before any folder is made
     out_dir = prepare_output_dir(
-        cfg.output_dir or f"outputs/eval/{cfg.policy.type}_{cfg.scene.layout}_seed{cfg.seed}"
+        cfg.output_dir or f"outputs/eval/{name}_{cfg.scene.layout}_seed{cfg.seed}"
     )
     t0 = time.perf_counter()
     results, per_round = [], []
@@ -69,7 +70,7 @@ def evaluate(cfg: EvalConfig) -> dict:
         run_rounds(cell, policy, cfg.rounds, cfg.seed),
         total=cfg.rounds,
         unit="round",
-        desc=f"eval {cfg.policy.type}",
+        desc=f"eval {name}",
     )
     for result, wall_s in bar:
         results.append(result)
@@ -90,7 +91,7 @@ def evaluate(cfg: EvalConfig) -> dict:
         ["policy", "layout", "objects", "rounds", "GSR", "DR", "MSR", "attempts", "successes"],
         [
             [
-                cfg.policy.type,
+                name,
                 cfg.scene.layout,
                 cfg.scene.objects,
                 cfg.rounds,

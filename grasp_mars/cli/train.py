@@ -8,6 +8,7 @@ See :mod:`grasp_mars.training` for the output folder and ``--resume``.
 from __future__ import annotations
 
 import grasp_mars.policies.mars  # noqa: F401  (registers --policy.type=mars)
+import grasp_mars.policies.td3bc  # noqa: F401  (registers the TD3-BC family)
 from grasp_mars.cli.common import run_cli
 from grasp_mars.training import TrainConfig, train
 

@@ -14,6 +14,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from grasp_mars.cell import GraspCell
+from grasp_mars.constants import HORIZON
 from grasp_mars.evaluation.metrics import RoundResult
 
 
@@ -25,16 +26,36 @@ def round_rngs(seed: int, index: int, n: int = 2) -> list[np.random.Generator]:
 
 
 def run_round(cell: GraspCell, policy, seed: int, index: int) -> RoundResult:
+    """One round. A policy with ``observe_every = k`` (dense observation) is observed every k
+    waypoints instead: the round's first observation at the observe pose, the later ones
+    wherever the arm is, each cutting what was left of the previous sequence, for the same
+    ``interactions * 16`` waypoints in all."""
     scene_rng, policy_rng = round_rngs(seed, index)
     cell.reset(scene_rng)
     policy.reset(policy_rng)
     attempts = successes = removed = lost = interactions = 0
     motion_s = 0.0
-    while not cell.done:
-        obs, observe_s = cell.observe()
+    every = getattr(policy, "observe_every", None)
+    budget = cell.config.interactions * HORIZON
+    executed = 0
+
+    def more() -> bool:
+        if every is None:
+            return not cell.done
+        return bool(cell.scene.objects) and executed < budget
+
+    while more():
+        obs, observe_s = cell.observe(move=every is None or interactions == 0)
         out = policy.select_sequence(obs)
         seq, mask = out if isinstance(out, tuple) else (out, None)
-        res = cell.execute(seq, mask, observe_s=observe_s)
+        if every is None:
+            res = cell.execute(seq, mask, observe_s=observe_s)
+        else:
+            j = min(every, budget - executed)
+            cut = np.arange(HORIZON) < j
+            mask = cut if mask is None else (cut & mask)
+            executed += j
+            res = cell.execute(seq, mask, observe_s=observe_s, interrupted=j < HORIZON)
         if hasattr(policy, "feedback"):
             policy.feedback(res)
         interactions += 1

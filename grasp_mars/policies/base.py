@@ -122,8 +122,9 @@ class GraspMarsPolicy(PreTrainedPolicy):
     def from_pretrained(cls, pretrained_name_or_path, *, config=None, strict: bool = True, **kw):
         path = Path(pretrained_name_or_path)
         kind = policy_type_of(path)
+        known = GraspMarsPolicyConfig.get_known_choices()
         expected = cls.config_class.get_choice_name(cls.config_class)
-        if kind != expected:
+        if kind not in known or not issubclass(known[kind], cls.config_class):
             raise ValueError(f"{path} holds a {kind!r} policy, expected {expected!r}")
         weights = path / WEIGHTS_FILE
         if not weights.is_file():

@@ -14,13 +14,20 @@ class PolicySpec:
     """Which policy acts. type: oracle (privileged scripted ceiling) | random (floor)."""
 
     type: str = "oracle"
-    """oracle | random."""
+    """oracle | random (ignored when path is given)."""
+    path: str | None = None
+    """A trained policy folder (grasp-mars-train output, e.g. --policy.type=mars_td3bc);
+    evaluated instead of type."""
     oracle: OracleConfig = field(default_factory=OracleConfig)
     random: RandomConfig = field(default_factory=RandomConfig)
 
 
 def make_policy(spec: PolicySpec):
-    """Raises ValueError for an unknown type."""
+    """Raises ValueError for an unknown type or an unusable folder."""
+    if spec.path:
+        from grasp_mars.policies.learned import LearnedPolicy
+
+        return LearnedPolicy(spec.path)
     if spec.type == "oracle":
         return OraclePolicy(spec.oracle)
     if spec.type == "random":

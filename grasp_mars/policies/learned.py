@@ -1,0 +1,59 @@
+"""Trained policies in the round runner: a pretrained folder -> ``select_sequence(obs)``.
+
+The folder is self-contained (see :mod:`grasp_mars.policies.td3bc.modeling_td3bc`): the policy
+encodes the rendered depth with its own encoder, decides, and returns the ``(16, 3)`` sequence.
+Dense-observation policies also say how often they observe (``observe_every`` waypoints).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from grasp_mars.data import features as F
+from grasp_mars.policies.base import policy_type_of
+
+
+def load_pretrained(path: str | Path):
+    """Any grasp_mars pretrained folder (MARS or a TD3-BC policy), strictly checked."""
+    from grasp_mars.policies.mars import MarsPolicy
+    from grasp_mars.policies.td3bc import TD3BC_TYPES, TD3BCPolicy
+
+    kind = policy_type_of(path)
+    if kind == "mars":
+        return MarsPolicy.from_pretrained(path)
+    if kind in TD3BC_TYPES:
+        return TD3BCPolicy.from_pretrained(path)
+    raise ValueError(f"{path} holds a {kind!r} policy, which grasp_mars cannot run")
+
+
+class LearnedPolicy:
+    """The round runner's interface around a trained TD3-BC policy folder."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        model = load_pretrained(path)
+        if model.name == "mars":
+            raise ValueError(
+                f"{path} is a MARS action decoder, not a policy; train "
+                "--policy.type=mars_td3bc on it and evaluate that"
+            )
+        self.model = model.eval()
+        self.name = model.config.type
+        self.observe_every: int | None = model.config.dense_every_waypoints
+
+    def reset(self, rng: np.random.Generator) -> None:
+        return None  # deterministic
+
+    def select_sequence(self, obs) -> np.ndarray:
+        depth = torch.as_tensor(np.asarray(obs.depth_m, dtype=np.float32))[None]
+        expected = (self.model.encoder.config.height, self.model.encoder.config.width)
+        if tuple(depth.shape[1:]) != expected:
+            raise ValueError(
+                f"the policy's encoder expects {expected} depth images, the camera gives "
+                f"{tuple(depth.shape[1:])}"
+            )
+        seq = self.model.predict_action_chunk({F.DEPTH: depth})[0]
+        return seq.cpu().numpy().astype(np.float32)

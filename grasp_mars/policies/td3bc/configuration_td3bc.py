@@ -1,0 +1,146 @@
+"""Configurations of the TD3-BC family: one code path, five heads (the MARS paper's section 5.2).
+
+* ``td3bc``: one 3-d target per observation, trained on single-step (frame) transitions;
+  executed as: move there and hold still for the rest of the interval (the abrupt stop).
+* ``dense_td3bc``: the same, but observed every 3 s of sim time at evaluation (extra camera).
+* ``frameskip_td3bc``: one 3-d target per interaction (interaction transitions), repeated
+  over the interval.
+* ``multistep_td3bc``: the 16 x 3 sequence (48-d) per interaction.
+* ``mars_td3bc``: (z, v) in a trained MARS latent space per interaction, decoded by MARS.
+
+An interaction transition is s at a fresh observation, the executed sequence's summed reward,
+s' at the next fresh observation, done at the round's end. A frame transition is one executed
+waypoint: the state before it, its action and reward, the state before the next waypoint (every
+frame of our datasets carries a rendered and encoded state).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from grasp_mars.constants import ACTION_DIM, HORIZON
+from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
+
+
+@register_policy("td3bc")
+@dataclass
+class TD3BCConfig(GraspMarsPolicyConfig):
+    """Vanilla TD3-BC: one hand target per observation, trained on single-step transitions."""
+
+    state_dim: int = 512
+    """Size of observation.state (the depth encoder's output)."""
+    hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
+    """Hidden layers of the actor and of each critic (sfujim's 256-256)."""
+    actor_lr: float = 1e-4
+    """Actor learning rate (App. B)."""
+    critic_lr: float = 3e-4
+    """Critic learning rate (App. B)."""
+    discount: float = 0.99
+    """gamma, per transition."""
+    tau: float = 0.005
+    """Polyak averaging rate of the target networks."""
+    policy_noise: float = 0.2
+    """Std of the target policy smoothing noise."""
+    noise_clip: float = 0.5
+    """Clip of the target policy smoothing noise."""
+    policy_freq: int = 2
+    """Critic updates per actor (and target) update."""
+    alpha: float = 2.5
+    """TD3+BC's alpha, lambda = alpha / mean abs Q."""
+    state_eps: float = 1e-3
+    """Added to the state std when normalising (TD3+BC's 1e-3)."""
+    horizon: int = HORIZON
+    """Waypoints of the executed sequence (c)."""
+
+    # what distinguishes the five policies (fixed per type, not flags)
+    @property
+    def head(self) -> str:
+        """single (a 3-d target) | sequence (48-d) | latent (MARS z and v)."""
+        return "single"
+
+    @property
+    def transition(self) -> str:
+        """frame | interaction."""
+        return "frame"
+
+    @property
+    def dense_every_waypoints(self) -> int | None:
+        """Waypoints between observations at evaluation (None = the protocol's interval)."""
+        return None
+
+    def action_dim(self, latent_dim: int | None = None) -> int:
+        if self.head == "single":
+            return ACTION_DIM
+        if self.head == "sequence":
+            return self.horizon * ACTION_DIM
+        return int(latent_dim) + 1
+
+    def validate(self) -> None:
+        if not self.hidden_dims or min(self.hidden_dims) < 1:
+            raise ValueError("policy.hidden_dims must be positive")
+        if self.policy_freq < 1:
+            raise ValueError("policy.policy_freq must be >= 1")
+        if not 0 <= self.tau <= 1:
+            raise ValueError("policy.tau must be in [0, 1]")
+
+
+@register_policy("dense_td3bc")
+@dataclass
+class DenseTD3BCConfig(TD3BCConfig):
+    """Dense-observation TD3-BC: single-step, with a fresh observation every 3 s of sim time
+    at evaluation (an extra camera); the round still starts at the observe pose."""
+
+    dense_period_s: float = 3.0
+    """Sim seconds between observations at evaluation."""
+    seconds_per_waypoint: float = 0.25
+    """Nominal sim seconds per waypoint (the dataset's 4 fps), to turn the period into
+    waypoints."""
+
+    @property
+    def dense_every_waypoints(self) -> int:
+        return max(1, round(self.dense_period_s / self.seconds_per_waypoint))
+
+
+@register_policy("frameskip_td3bc")
+@dataclass
+class FrameskipTD3BCConfig(TD3BCConfig):
+    """Frameskip TD3-BC: one target per interaction, repeated over the whole interval."""
+
+    @property
+    def transition(self) -> str:
+        return "interaction"
+
+
+@register_policy("multistep_td3bc")
+@dataclass
+class MultistepTD3BCConfig(TD3BCConfig):
+    """Multistep TD3-BC: the actor outputs the 16 x 3 sequence (48-d) directly."""
+
+    critic_lr: float = 1e-3
+    """Critic learning rate (App. B, Multistep-TD3)."""
+
+    @property
+    def head(self) -> str:
+        return "sequence"
+
+    @property
+    def transition(self) -> str:
+        return "interaction"
+
+
+@register_policy("mars_td3bc")
+@dataclass
+class MarsTD3BCConfig(TD3BCConfig):
+    """MARS-TD3-BC: the actor picks (z, v) in a trained MARS latent space, the MARS decoder
+    turns them into the sequence."""
+
+    mars_path: str | None = None
+    """Trained MARS folder (grasp-mars-train --policy.type=mars); copied into the policy."""
+
+    @property
+    def head(self) -> str:
+        return "latent"
+
+    @property
+    def transition(self) -> str:
+        return "interaction"

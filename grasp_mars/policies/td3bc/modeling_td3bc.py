@@ -1,0 +1,148 @@
+"""The TD3-BC family as lerobot policies: actor, twin critics, state normalisation, and what a
+folder needs to act on its own (the depth encoder, and for MARS-TD3-BC the MARS decoder).
+
+A saved folder::
+
+    config.json, model.safetensors    the policy (actor, critics, state statistics)
+    encoder/                          the depth encoder it was trained with (its own folder)
+    mars/                             mars_td3bc only: the MARS model it acts through
+
+``predict_action_chunk({"observation.state": s})`` (or ``{"observation.depth": d}``, which the
+policy encodes itself) returns the ``(B, 16, 3)`` sequence the executor runs: the single-step
+heads repeat their target over the sequence (the arm moves there and holds still).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import torch
+from torch import Tensor
+
+from grasp_mars.data import features as F
+from grasp_mars.perception.encoder import DepthEncoder
+from grasp_mars.policies.base import GraspMarsPolicy
+from grasp_mars.policies.mars import MarsPolicy
+from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
+from grasp_mars.policies.td3bc.core import Actor, Critic
+
+ENCODER_DIR = "encoder"
+MARS_DIR = "mars"
+
+
+def _resolve(path: str | None, base: Path | None, what: str) -> Path:
+    if not path:
+        raise ValueError(f"{what} is required")
+    p = Path(path)
+    if not p.is_absolute() and base is not None and (Path(base) / p).exists():
+        p = Path(base) / p
+    if not p.is_dir():
+        raise ValueError(f"{what} {p} is not a folder")
+    return p
+
+
+class TD3BCPolicy(GraspMarsPolicy):
+    config_class = TD3BCConfig
+    name = "td3bc"
+
+    def __init__(self, config: TD3BCConfig, encoder_path: str | None = None, **kwargs):
+        super().__init__(config)
+        config.validate()
+        self.config = config
+        base = Path(config.pretrained_path) if config.pretrained_path else None
+        self.encoder_source = _resolve(
+            encoder_path or ENCODER_DIR, base, "the depth encoder folder"
+        )
+        # the encoder and MARS live in their own folders, not in this state dict
+        self._aux: dict[str, torch.nn.Module | None] = {
+            "encoder": DepthEncoder.from_pretrained(self.encoder_source).requires_grad_(False),
+            "mars": None,
+        }
+        self.mars_source: Path | None = None
+        latent_dim = None
+        if config.head == "latent":
+            self.mars_source = _resolve(config.mars_path, base, "--policy.mars_path")
+            self._aux["mars"] = MarsPolicy.from_pretrained(self.mars_source).requires_grad_(False)
+            latent_dim = self.mars.config.latent_dim
+            if self.mars.config.state_dim != config.state_dim:
+                raise ValueError(
+                    f"MARS at {self.mars_source} expects {self.mars.config.state_dim}-d states, "
+                    f"the policy {config.state_dim}"
+                )
+        self.act_dim = config.action_dim(latent_dim)
+        self.register_buffer("state_mean", torch.zeros(config.state_dim))
+        self.register_buffer("state_std", torch.ones(config.state_dim))
+        self.actor = Actor(config.state_dim, self.act_dim, config.hidden_dims)
+        self.critic = Critic(config.state_dim, self.act_dim, config.hidden_dims)
+
+    @property
+    def encoder(self) -> DepthEncoder:
+        return self._aux["encoder"]
+
+    @property
+    def mars(self) -> MarsPolicy | None:
+        return self._aux["mars"]
+
+    def _apply(self, fn, *args, **kwargs):  # .to(device) moves the encoder and MARS too
+        super()._apply(fn, *args, **kwargs)
+        for m in self._aux.values():
+            if m is not None:
+                m._apply(fn, *args, **kwargs)
+        return self
+
+    def set_state_normalization(self, mean, std) -> None:
+        self.state_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
+        self.state_std.copy_(torch.as_tensor(std, dtype=torch.float32) + self.config.state_eps)
+
+    def normalize_state(self, s: Tensor) -> Tensor:
+        return (s - self.state_mean) / self.state_std
+
+    # ---- acting ----------------------------------------------------------------------
+    def _state(self, batch: dict[str, Tensor]) -> Tensor:
+        if F.STATE in batch:
+            return batch[F.STATE]
+        if F.DEPTH in batch:
+            return self.encoder(batch[F.DEPTH])
+        raise ValueError(f"batch needs {F.STATE!r} or {F.DEPTH!r}")
+
+    def actions_to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
+        """Actor outputs ``(B, act_dim)`` in [-1, 1] -> the ``(B, 16, 3)`` sequence."""
+        c = self.config.horizon
+        if self.config.head == "single":
+            return action.unsqueeze(1).expand(-1, c, -1).clone()
+        if self.config.head == "sequence":
+            return action.reshape(-1, c, 3)
+        z_unit, v_unit = action[:, :-1], action[:, -1]
+        return self.mars.decode(state, z_unit, self.mars.scale_from_unit(v_unit))
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """The actor's raw output ``(B, act_dim)`` in [-1, 1] (target, sequence or z and v)."""
+        return self.actor(self.normalize_state(self._state(batch)))
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        state = self._state(batch)
+        return self.actions_to_sequence(state, self.actor(self.normalize_state(state))).clamp(-1, 1)
+
+    def forward(self, batch: dict[str, Tensor]):
+        raise NotImplementedError("TD3-BC trains through grasp_mars.policies.td3bc.training")
+
+    # ---- saving: the folder carries its encoder (and MARS) -----------------------------
+    def _save_pretrained(self, save_directory: Path) -> None:
+        save_directory = Path(save_directory)
+        for src, name in ((self.encoder_source, ENCODER_DIR), (self.mars_source, MARS_DIR)):
+            if src is None:
+                continue
+            dst = save_directory / name
+            if Path(src).resolve() != dst.resolve():
+                if dst.exists():
+                    shutil.rmtree(dst)
+                shutil.copytree(src, dst)
+        if self.mars_source is not None:
+            self.config.mars_path = MARS_DIR
+        super()._save_pretrained(save_directory)
+
+
+TD3BC_TYPES = ("td3bc", "dense_td3bc", "frameskip_td3bc", "multistep_td3bc", "mars_td3bc")

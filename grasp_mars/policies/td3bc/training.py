@@ -1,0 +1,230 @@
+"""Offline TD3-BC training on an encoded dataset: transitions for each head, one update per
+step. Driven by :mod:`grasp_mars.training` (``grasp-mars-train --policy.type=...``)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from grasp_mars.cli.encode import ENCODER_META
+from grasp_mars.data import features as F
+from grasp_mars.data.chunks import CHUNK_KEYS, Chunks, build_chunks
+from grasp_mars.data.loading import read_columns, read_info
+from grasp_mars.policies.mars.training import MarsData, encode_latents
+from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
+from grasp_mars.policies.td3bc.core import TD3BC
+from grasp_mars.policies.td3bc.modeling_td3bc import TD3BCPolicy
+
+
+@dataclass
+class Transitions:
+    """``(N, ...)`` arrays: state and next-state frame indices, actions in [-1, 1], rewards,
+    done flags, episode of each transition, and an optional BC mask over action dims."""
+
+    state: np.ndarray
+    next_state: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    done: np.ndarray
+    episode: np.ndarray
+    bc_mask: np.ndarray | None = None
+
+
+def frame_transitions(cols: dict[str, np.ndarray]) -> Transitions:
+    """One transition per executed waypoint: s = the frame's state, s' = the next frame's (the
+    same frame at the round's end, where done is True)."""
+    ep = cols["episode_index"].reshape(-1)
+    n = len(ep)
+    idx = np.arange(n)
+    last = np.ones(n, bool)
+    last[:-1] = ep[1:] != ep[:-1]
+    done = last | cols[F.DONE].reshape(-1).astype(bool)
+    nxt = np.where(last, idx, idx + 1)
+    return Transitions(
+        state=idx,
+        next_state=nxt,
+        action=cols[F.ACTION].astype(np.float32),
+        reward=cols[F.REWARD].reshape(-1).astype(np.float32),
+        done=done,
+        episode=ep,
+    )
+
+
+def interaction_transitions(chunks: Chunks, head: str) -> Transitions:
+    """One transition per interaction (s at its fresh observation, summed reward, s' at the next
+    fresh observation). Actions: ``single`` = the first executed waypoint, ``sequence`` = the
+    48-d chunk (padding repeats the last executed waypoint and is masked out of the BC term).
+    ``latent`` actions are filled in by the trainer (they need MARS)."""
+    n = len(chunks)
+    if head == "single":
+        first = chunks.mask.argmax(axis=1)
+        action = chunks.actions[np.arange(n), first]
+        bc_mask = None
+    else:
+        filled = chunks.actions.copy()
+        for k in range(1, filled.shape[1]):
+            pad = ~chunks.mask[:, k]
+            filled[pad, k] = filled[pad, k - 1]
+        action = filled.reshape(n, -1)
+        bc_mask = np.repeat(chunks.mask, 3, axis=1)
+    return Transitions(
+        state=chunks.start,
+        next_state=np.where(chunks.next_start >= 0, chunks.next_start, chunks.start),
+        action=action.astype(np.float32),
+        reward=chunks.reward.astype(np.float32),
+        done=chunks.done.copy(),
+        episode=chunks.episode,
+        bc_mask=bc_mask,
+    )
+
+
+def latent_actions(policy: TD3BCPolicy, chunks: Chunks, states: np.ndarray) -> np.ndarray:
+    """The dataset sequences' own (z, v) from the MARS encoder (its mean), mapped into [-1, 1]
+    through the MARS latent and v bounds (the inverse of the actor's output mapping)."""
+    mars = policy.mars
+    data = MarsData(chunks, states, mars.config, device="cpu")
+    z, v = encode_latents(mars.cpu(), data, np.arange(len(chunks)), sample=False)
+    lo, hi = mars.latent_low.cpu().numpy(), mars.latent_high.cpu().numpy()
+    z_unit = (z - (hi + lo) / 2) / np.maximum((hi - lo) / 2, 1e-6)
+    vlo, vhi = float(mars.scale_low), float(mars.scale_high)
+    v_unit = (v - (vhi + vlo) / 2) / max((vhi - vlo) / 2, 1e-6)
+    return np.clip(np.concatenate([z_unit, v_unit[:, None]], axis=1), -1.0, 1.0).astype(np.float32)
+
+
+def dataset_encoder(root: str | Path) -> Path:
+    """The encoder folder that made the encoded dataset's ``observation.state``."""
+    meta = Path(root) / "meta" / ENCODER_META
+    if not meta.is_file():
+        raise ValueError(
+            f"dataset {root} has no meta/{ENCODER_META}; make it with grasp-mars-encode"
+        )
+    path = Path(json.loads(meta.read_text())["encoder"]["path"])
+    if not path.is_dir():
+        raise ValueError(f"the encoder {path} that encoded {root} is gone")
+    return path
+
+
+class TD3BCTrainer:
+    def __init__(
+        self, config: TD3BCConfig, dataset_root: str, batch_size: int, val_fraction: float
+    ):
+        self.config = config
+        self.batch_size = batch_size
+        device = config.device or "cpu"
+        info = read_info(dataset_root)
+        if F.STATE not in info["features"]:
+            raise ValueError(
+                f"dataset {dataset_root} has no {F.STATE!r}; run grasp-mars-encode on it first"
+            )
+        cols = read_columns(dataset_root, sorted(set(CHUNK_KEYS + [F.STATE])))
+        states = cols[F.STATE].astype(np.float32)
+        if states.shape[1] != config.state_dim:
+            raise ValueError(
+                f"observation.state has {states.shape[1]} dims, --policy.state_dim is "
+                f"{config.state_dim}"
+            )
+        self.policy = TD3BCPolicy(config, encoder_path=str(dataset_encoder(dataset_root)))
+        if config.transition == "frame":
+            tr = frame_transitions(cols)
+        else:
+            chunks = build_chunks(cols)
+            tr = interaction_transitions(
+                chunks, "single" if config.head == "single" else "sequence"
+            )
+            if config.head == "latent":
+                tr.action = latent_actions(self.policy, chunks, states)
+                tr.bc_mask = None
+        self.transitions = tr
+        eps = np.unique(tr.episode)
+        n_val = (
+            max(1, int(round(val_fraction * len(eps)))) if val_fraction > 0 and len(eps) > 1 else 0
+        )
+        val = (
+            np.isin(tr.episode, eps[len(eps) - n_val :])
+            if n_val
+            else np.zeros(len(tr.episode), bool)
+        )
+        self.train_idx, self.val_idx = np.flatnonzero(~val), np.flatnonzero(val)
+        if len(self.train_idx) == 0:
+            raise ValueError(f"dataset {dataset_root} has no training transitions")
+        s_train = states[tr.state[self.train_idx]]
+        self.policy.set_state_normalization(s_train.mean(0), s_train.std(0))
+        self.policy.to(device)
+        t = lambda a, dt=torch.float32: torch.as_tensor(a, dtype=dt, device=device)  # noqa: E731
+        self.states = t(states)
+        self.s_idx, self.s2_idx = t(tr.state, torch.long), t(tr.next_state, torch.long)
+        self.actions = t(tr.action)
+        self.rewards = t(tr.reward).reshape(-1, 1)
+        self.not_done = (1.0 - t(tr.done)).reshape(-1, 1)
+        self.bc_mask = t(tr.bc_mask, torch.bool) if tr.bc_mask is not None else None
+        self.device = device
+        self.algo = TD3BC(
+            self.policy.actor,
+            self.policy.critic,
+            actor_lr=config.actor_lr,
+            critic_lr=config.critic_lr,
+            discount=config.discount,
+            tau=config.tau,
+            policy_noise=config.policy_noise,
+            noise_clip=config.noise_clip,
+            policy_freq=config.policy_freq,
+            alpha=config.alpha,
+        )
+
+    def _batch(self, idx) -> tuple:
+        idx = torch.as_tensor(idx, dtype=torch.long, device=self.device)
+        norm = self.policy.normalize_state
+        return (
+            norm(self.states[self.s_idx[idx]]),
+            self.actions[idx],
+            norm(self.states[self.s2_idx[idx]]),
+            self.rewards[idx],
+            self.not_done[idx],
+            self.bc_mask[idx] if self.bc_mask is not None else None,
+        )
+
+    def step(self, rng: np.random.Generator) -> dict:
+        self.policy.train()
+        idx = rng.choice(
+            self.train_idx, size=min(self.batch_size, len(self.train_idx)), replace=False
+        )
+        info = self.algo.train(*self._batch(idx))
+        info["loss"] = info["critic_loss"]
+        return info
+
+    @torch.no_grad()
+    def validate(self) -> dict:
+        if len(self.val_idx) == 0:
+            return {}
+        self.policy.eval()
+        s, a, s2, r, nd, m = self._batch(self.val_idx[:4096])
+        pi = self.policy.actor(s)
+        err = (pi - a) ** 2
+        bc = (err * m).sum() / m.sum() if m is not None else err.mean()
+        q1, _ = self.policy.critic(s, a)
+        return {
+            "val_bc": bc.item(),
+            "val_q_data": q1.mean().item(),
+            "val_q_policy": self.policy.critic.Q1(s, pi).mean().item(),
+        }
+
+    def finalize(self) -> dict:
+        return {}
+
+    def state_dict(self) -> dict:
+        return {"algo": self.algo.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.algo.load_state_dict(state["algo"])
+
+    def counts(self) -> dict:
+        return {
+            "transitions_train": int(len(self.train_idx)),
+            "transitions_val": int(len(self.val_idx)),
+            "transition": self.config.transition,
+            "head": self.config.head,
+        }

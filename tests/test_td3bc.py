@@ -1,0 +1,233 @@
+"""TD3-BC: the update's pieces on known answers, transitions from hand-made datasets, the five
+policy types trained on a tiny encoded dataset, save/load, seeding, and evaluation."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from grasp_mars.cli import eval as eval_cli
+from grasp_mars.cli import train as train_cli
+from grasp_mars.data import features as F
+from grasp_mars.data.chunks import build_chunks
+from grasp_mars.policies.learned import LearnedPolicy, load_pretrained
+from grasp_mars.policies.td3bc import TD3BC_TYPES, TD3BCPolicy
+from grasp_mars.policies.td3bc.core import (
+    TD3BC,
+    Actor,
+    Critic,
+    bc_lambda,
+    soft_update,
+    target_noise,
+)
+from grasp_mars.policies.td3bc.training import frame_transitions, interaction_transitions
+
+
+# ---- the update ------------------------------------------------------------------------------
+def test_lambda_known_answer():
+    q = torch.tensor([[1.0], [-3.0], [2.0]])  # mean |Q| = 2
+    assert bc_lambda(q, 2.5).item() == pytest.approx(1.25)
+    q.requires_grad_(True)
+    assert not bc_lambda(q, 2.5).requires_grad  # detached
+
+
+def test_polyak_tau_one_copies_and_tau_zero_keeps():
+    torch.manual_seed(0)
+    a, b = Actor(4, 2, [8]), Actor(4, 2, [8])
+    before = [p.clone() for p in a.parameters()]
+    soft_update(a, b, 0.0)
+    assert all(torch.equal(x, y) for x, y in zip(a.parameters(), before, strict=True))
+    soft_update(a, b, 1.0)
+    assert all(torch.equal(x, y) for x, y in zip(a.parameters(), b.parameters(), strict=True))
+    c = Actor(4, 2, [8])
+    mix = [p.clone() for p in c.parameters()]
+    soft_update(c, b, 0.25)
+    for p, m, s in zip(c.parameters(), mix, b.parameters(), strict=True):
+        assert torch.allclose(p, 0.75 * m + 0.25 * s)
+
+
+def test_target_noise_is_clipped():
+    torch.manual_seed(0)
+    n = target_noise(torch.zeros(20000, 3), policy_noise=0.2, noise_clip=0.5)
+    assert n.abs().max().item() == pytest.approx(0.5)
+    assert 0.17 < n.std().item() < 0.21
+    big = target_noise(torch.zeros(1000, 3), policy_noise=10.0, noise_clip=0.5)
+    assert big.abs().max().item() <= 0.5 and (big.abs() == 0.5).float().mean() > 0.9
+
+
+def _random_batch(n=64, s=6, a=2, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return (
+        torch.randn(n, s, generator=g),
+        torch.rand(n, a, generator=g) * 2 - 1,
+        torch.randn(n, s, generator=g),
+        torch.randn(n, 1, generator=g),
+        torch.ones(n, 1),
+    )
+
+
+def test_update_delays_the_actor_and_lowers_the_critic_loss():
+    torch.manual_seed(0)
+    algo = TD3BC(Actor(6, 2, [32, 32]), Critic(6, 2, [32, 32]), actor_lr=1e-3, critic_lr=1e-3)
+    batch = _random_batch()
+    first = algo.train(*batch)
+    assert "actor_loss" not in first  # policy_freq 2: no actor update on the first step
+    second = algo.train(*batch)
+    assert {"actor_loss", "bc_loss", "lambda"} <= set(second)
+    losses = [algo.train(*batch)["critic_loss"] for _ in range(300)]
+    assert np.mean(losses[-20:]) < 0.5 * first["critic_loss"]
+
+
+def test_done_cuts_the_bootstrap():
+    algo = TD3BC(Actor(6, 2, [8]), Critic(6, 2, [8]), actor_lr=1e-3, critic_lr=1e-3)
+    s, a, s2, r, _ = _random_batch()
+    info = algo.train(s, a, s2, r, torch.zeros_like(r))
+    assert info["target_q_mean"] == pytest.approx(r.mean().item(), abs=1e-6)
+
+
+# ---- transitions ---------------------------------------------------------------------------
+def _hand_made():
+    # episode 0: interaction 0 = waypoints 0..2, interaction 1 = 0..1; episode 1: 0..2
+    ep = np.array([0, 0, 0, 0, 0, 1, 1, 1])
+    return {
+        "episode_index": ep,
+        F.INTERACTION_INDEX: np.array([0, 0, 0, 1, 1, 0, 0, 0]).reshape(-1, 1),
+        F.WAYPOINT_INDEX: np.array([0, 1, 2, 0, 1, 0, 1, 2]).reshape(-1, 1),
+        F.FRESH: np.array([1, 0, 0, 1, 0, 1, 0, 0], bool).reshape(-1, 1),
+        F.REWARD: np.array([0.1, 0.2, 1.0, 0.0, 2.0, -0.5, 0.0, 0.5], np.float32).reshape(-1, 1),
+        F.SUCCESS: np.zeros((8, 1), bool),
+        F.DONE: np.array([0, 0, 0, 0, 1, 0, 0, 1], bool).reshape(-1, 1),
+        F.ACTION: (np.arange(24, dtype=np.float32).reshape(8, 3) / 30),
+    }
+
+
+def test_interaction_transitions_have_s_summed_r_next_s_and_done():
+    cols = _hand_made()
+    tr = interaction_transitions(build_chunks(cols), "single")
+    assert tr.state.tolist() == [0, 3, 5]
+    assert tr.next_state.tolist() == [3, 3, 5]  # s' of a round's last interaction is unused
+    assert tr.reward.tolist() == pytest.approx([1.3, 2.0, 0.0])
+    assert tr.done.tolist() == [False, True, True]
+    assert np.array_equal(tr.action, cols[F.ACTION][[0, 3, 5]])
+    seq = interaction_transitions(build_chunks(cols), "sequence")
+    assert seq.action.shape == (3, 48)
+    a = seq.action.reshape(3, 16, 3)
+    assert np.array_equal(a[1, :2], cols[F.ACTION][3:5]) and np.all(a[1, 2:] == a[1, 1])
+    assert seq.bc_mask[1].sum() == 6 and seq.bc_mask[0].sum() == 9
+
+
+def test_frame_transitions_step_one_waypoint():
+    cols = _hand_made()
+    tr = frame_transitions(cols)
+    assert tr.state.tolist() == list(range(8))
+    assert tr.next_state.tolist() == [1, 2, 3, 4, 4, 6, 7, 7]
+    assert tr.done.tolist() == [False, False, False, False, True, False, False, True]
+    assert tr.reward.tolist() == pytest.approx(cols[F.REWARD].reshape(-1).tolist())
+
+
+# ---- the five policies -----------------------------------------------------------------------
+SMALL = ["--policy.hidden_dims=[32,32]", "--batch_size=16", "--log_every=25", "--save_every=0"]
+
+
+@pytest.fixture(scope="module")
+def tiny_mars(encoded_reference, tmp_path_factory):
+    out = tmp_path_factory.mktemp("mars_for_td3bc") / "m"
+    args = [
+        "--policy.type=mars",
+        "--policy.hidden_dim=32",
+        "--policy.encoder_states=endpoints",
+        f"--dataset.root={encoded_reference}",
+        f"--output_dir={out}",
+        "--steps=50",
+        "--batch_size=8",
+        "--log_every=25",
+    ]
+    assert train_cli.main(args) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained(encoded_reference, tiny_mars, tmp_path_factory):
+    root = tmp_path_factory.mktemp("td3bc")
+    out = {}
+    for kind in TD3BC_TYPES:
+        extra = [f"--policy.mars_path={tiny_mars}"] if kind == "mars_td3bc" else []
+        args = [f"--policy.type={kind}", f"--dataset.root={encoded_reference}", *SMALL, *extra]
+        assert train_cli.main([*args, f"--output_dir={root / kind}", "--steps=100"]) == 0, kind
+        out[kind] = root / kind
+    return out
+
+
+def test_each_policy_saves_a_self_contained_folder(trained, tmp_path):
+    for kind, path in trained.items():
+        assert (path / "encoder" / "model.safetensors").is_file(), kind
+        assert (path / "mars").is_dir() == (kind == "mars_td3bc"), kind
+        log = [json.loads(x) for x in (path / "train_log.jsonl").read_text().splitlines()]
+        assert {"critic_loss", "q_mean", "actor_loss", "val_bc"} <= set(log[-1]), kind
+        policy = load_pretrained(path)
+        assert isinstance(policy, TD3BCPolicy) and policy.config.type == kind
+        # the folder still works when moved (paths inside are relative)
+        moved = tmp_path / kind
+        import shutil
+
+        shutil.copytree(path, moved, ignore=shutil.ignore_patterns("checkpoints"))
+        again = load_pretrained(moved)
+        for k, v in policy.state_dict().items():
+            assert torch.equal(v, again.state_dict()[k]), (kind, k)
+        d = torch.rand(2, 64, 64) * 0.3 + 0.5
+        a = policy.predict_action_chunk({F.DEPTH: d})
+        assert a.shape == (2, 16, 3) and torch.all(a.abs() <= 1)
+        assert torch.equal(a, again.predict_action_chunk({F.DEPTH: d}))
+        if policy.config.head == "single":
+            assert torch.all(a == a[:, :1])  # one target held over the sequence
+        # the state path gives the same as the depth path
+        s = policy.encoder(d)
+        assert torch.allclose(policy.predict_action_chunk({F.STATE: s}), a)
+
+
+def test_the_same_seed_gives_the_same_losses(encoded_reference, tmp_path):
+    logs = []
+    for name in ("a", "b"):
+        args = ["--policy.type=multistep_td3bc", f"--dataset.root={encoded_reference}", *SMALL]
+        assert train_cli.main([*args, f"--output_dir={tmp_path / name}", "--steps=50"]) == 0
+        rows = (tmp_path / name / "train_log.jsonl").read_text().splitlines()
+        logs.append([{k: v for k, v in json.loads(r).items() if k != "wall_s"} for r in rows])
+    assert logs[0] == logs[1]
+
+
+def test_mars_td3bc_needs_a_mars_folder(encoded_reference, tmp_path, capsys):
+    args = ["--policy.type=mars_td3bc", f"--dataset.root={encoded_reference}"]
+    assert train_cli.main([*args, f"--output_dir={tmp_path / 'x'}"]) == 2
+    assert "mars_path" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_eval_runs_a_trained_folder_and_refuses_others(trained, tiny_mars, tmp_path, capsys):
+    out = tmp_path / "ev"
+    flags = ["--rounds=1", "--interactions=2", "--scene.num_objects=2"]
+    path = trained["mars_td3bc"]
+    assert eval_cli.main([f"--policy.path={path}", f"--output_dir={out}", *flags]) == 0
+    info = json.loads((out / "eval_info.json").read_text())
+    assert info["per_round"][0]["interactions"] == 2
+    dense = LearnedPolicy(trained["dense_td3bc"])
+    assert dense.observe_every == 12
+    out2 = tmp_path / "ev2"
+    assert (
+        eval_cli.main([f"--policy.path={trained['dense_td3bc']}", f"--output_dir={out2}", *flags])
+        == 0
+    )
+    # 2 interactions x 16 waypoints observed every 12: 3 observations
+    assert json.loads((out2 / "eval_info.json").read_text())["per_round"][0]["interactions"] == 3
+    capsys.readouterr()
+    assert (
+        eval_cli.main([f"--policy.path={tiny_mars}", f"--output_dir={tmp_path / 'e3'}", *flags])
+        == 2
+    )
+    assert "MARS action decoder" in capsys.readouterr().err
+    assert (
+        eval_cli.main([f"--policy.path={tmp_path}", f"--output_dir={tmp_path / 'e4'}", *flags]) == 2
+    )
+    assert "no config.json" in capsys.readouterr().err
