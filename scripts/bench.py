@@ -11,6 +11,10 @@ this same run (the machine is shared and noisy; absolute times drift).
 3. Depth render time at 64, 96 and 128 pixels, arm hidden (as the cell renders) and visible.
 4. Depth-encoder throughput vs rendering throughput (images/s, 64 x 64).
 5. grasp-mars-generate with 1 and 2 workers on the same rounds.
+6. TD3-BC updates/s: our update (grasp_mars.policies.td3bc: TransitionSampler + TD3BC.train)
+   vs a minimal sfujim-style reference (numpy replay buffer sampled with randint, copied to
+   torch each step, the TD3_BC.py update inline), same batch (128), 512-d states, 256-256
+   networks, 3-d and 48-d actions, interleaved in the same run.
 
     python scripts/bench.py [--rounds 5] [--ik-repeats 50] [--out bench_results/bench.json]
 """
@@ -188,6 +192,96 @@ def bench_generate(rounds: int) -> dict:
     return out
 
 
+def _sfujim_reference(state, action, next_state, reward, not_done, actor, critic, batch):
+    """sfujim/TD3_BC's ReplayBuffer.sample + TD3_BC.train, minimal, for the ratio."""
+    import copy
+
+    import torch
+    import torch.nn.functional as Fn
+
+    actor_t, critic_t = copy.deepcopy(actor), copy.deepcopy(critic)
+    a_opt = torch.optim.Adam(actor.parameters(), lr=1e-4)
+    c_opt = torch.optim.Adam(critic.parameters(), lr=3e-4)
+    it = [0]
+
+    def update():
+        it[0] += 1
+        ind = np.random.randint(0, len(state), size=batch)
+        s, a = torch.FloatTensor(state[ind]), torch.FloatTensor(action[ind])
+        s2, r = torch.FloatTensor(next_state[ind]), torch.FloatTensor(reward[ind])
+        nd = torch.FloatTensor(not_done[ind])
+        with torch.no_grad():
+            noise = (torch.randn_like(a) * 0.2).clamp(-0.5, 0.5)
+            a2 = (actor_t(s2) + noise).clamp(-1, 1)
+            tq1, tq2 = critic_t(s2, a2)
+            tq = r + nd * 0.99 * torch.min(tq1, tq2)
+        q1, q2 = critic(s, a)
+        c_loss = Fn.mse_loss(q1, tq) + Fn.mse_loss(q2, tq)
+        c_opt.zero_grad()
+        c_loss.backward()
+        c_opt.step()
+        if it[0] % 2 == 0:
+            pi = actor(s)
+            q = critic.Q1(s, pi)
+            a_loss = -(2.5 / q.abs().mean().detach()) * q.mean() + Fn.mse_loss(pi, a)
+            a_opt.zero_grad()
+            a_loss.backward()
+            a_opt.step()
+            with torch.no_grad():
+                for net, tgt in ((critic, critic_t), (actor, actor_t)):
+                    for p, tp in zip(net.parameters(), tgt.parameters(), strict=True):
+                        tp.data.copy_(0.005 * p.data + 0.995 * tp.data)
+
+    return update
+
+
+def bench_td3bc(updates: int = 300, frames: int = 20000, repeats: int = 3) -> dict:
+    import torch
+
+    from grasp_mars.policies.td3bc.core import TD3BC, Actor, Critic
+    from grasp_mars.policies.td3bc.training import Transitions, TransitionSampler
+
+    torch.set_num_threads(torch.get_num_threads())
+    rng = np.random.default_rng(0)
+    states = rng.normal(size=(frames, 512)).astype(np.float32)
+    mean, std = torch.as_tensor(states.mean(0)), torch.as_tensor(states.std(0) + 1e-3)
+    out = {}
+    for act_dim in (3, 48):
+        actions = rng.uniform(-1, 1, size=(frames, act_dim)).astype(np.float32)
+        reward = rng.normal(size=frames).astype(np.float32)
+        done = rng.random(frames) < 0.01
+        nxt = np.minimum(np.arange(frames) + 1, frames - 1)
+        tr = Transitions(np.arange(frames), nxt, actions, reward, done, np.zeros(frames, int))
+        sampler = TransitionSampler(states, tr, lambda s: (s - mean) / std)
+        torch.manual_seed(0)
+        ours = TD3BC(Actor(512, act_dim, [256, 256]), Critic(512, act_dim, [256, 256]), 1e-4, 3e-4)
+        norm = (states - states.mean(0)) / (states.std(0) + 1e-3)
+        ref = _sfujim_reference(
+            norm, actions, norm[nxt], reward[:, None], (1.0 - done)[:, None].astype(np.float32),
+            Actor(512, act_dim, [256, 256]), Critic(512, act_dim, [256, 256]), 128,
+        )  # fmt: skip
+        for _ in range(20):  # warm-up (allocator, first-call overheads)
+            ours.train(*sampler.batch(rng.integers(0, frames, size=128)))
+            ref()
+        t_ours = t_ref = 0.0
+        for _ in range(repeats):  # interleaved, so drift hits both alike
+            t0 = time.perf_counter()
+            for _ in range(updates):
+                ours.train(*sampler.batch(rng.integers(0, frames, size=128)))
+            t_ours += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            for _ in range(updates):
+                ref()
+            t_ref += time.perf_counter() - t0
+        n = updates * repeats
+        out[f"action_dim_{act_dim}"] = {
+            "ours_updates_per_s": n / t_ours,
+            "reference_updates_per_s": n / t_ref,
+            "ratio_ours_over_reference": t_ref / t_ours,
+        }
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=5, help="oracle rounds to time")
@@ -198,8 +292,10 @@ def main() -> None:
         default=12,
         help="rounds for the 1- vs 2-worker generation benchmark (0 skips it)",
     )
+    ap.add_argument("--td3bc-updates", type=int, default=300, help="TD3-BC updates per repeat")
     ap.add_argument("--out", default="bench_results/bench.json", help="JSON output path")
     args = ap.parse_args()
+    td3bc = bench_td3bc(args.td3bc_updates)
     ik = bench_ik(args.ik_repeats)
     render = bench_render()
     encoder = bench_encoder()
@@ -209,7 +305,14 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
         json.dumps(
-            {"ik": ik, "render": render, "encoder": encoder, "round": rounds, "generate": gen},
+            {
+                "ik": ik,
+                "render": render,
+                "encoder": encoder,
+                "round": rounds,
+                "generate": gen,
+                "td3bc": td3bc,
+            },
             indent=2,
         )
         + "\n"
@@ -258,6 +361,13 @@ def main() -> None:
             f"{w2['bytes_per_round'] / 1e6:.2f} |"
         )
         print(f"| **speed-up 2 workers / 1** (goal >= 1.8) | {gen['speedup_2_over_1']:.2f} | |")
+    print("\n| TD3-BC update, batch 128, 512-d states | ours/s | sfujim-style/s | ratio |")
+    print("|---|---|---|---|")
+    for k, v in td3bc.items():
+        print(
+            f"| {k} | {v['ours_updates_per_s']:.0f} | {v['reference_updates_per_s']:.0f} | "
+            f"**{v['ratio_ours_over_reference']:.2f}** (goal >= 1.0) |"
+        )
     print(f"\nwrote {out}")
 
 

@@ -84,7 +84,18 @@ def test_padded_steps_do_not_change_the_loss(use_scale, use_dynamics):
         assert torch.equal(la, lb)
     # ...while an executed step does change it
     other["action"][0, 0] += 0.5
+    model.eval()
     assert not torch.equal(model(b, sample=False)[0], model(other, sample=False)[0])
+
+
+def test_state_dropout_acts_in_training_only():
+    cfg = small(state_dropout=0.5)
+    model = MarsPolicy(cfg)
+    b = batch(cfg)
+    model.eval()
+    assert torch.equal(model(b, sample=False)[0], model(b, sample=False)[0])
+    model.train()
+    assert not torch.equal(model(b, sample=False)[0], model(b, sample=False)[0])
 
 
 def test_dynamics_loss_ignores_chunks_without_a_next_observation():
@@ -93,7 +104,10 @@ def test_dynamics_loss_ignores_chunks_without_a_next_observation():
     b = batch(cfg)
     other = {k: v.clone() for k, v in b.items()}
     other["next_state"][1] += 100.0  # chunk 1 has has_next False
-    assert torch.equal(model(b, sample=False)[0], model(other, sample=False)[0])
+    torch.manual_seed(0)
+    la = model(b, sample=False)[0]
+    torch.manual_seed(0)
+    assert torch.equal(la, model(other, sample=False)[0])
 
 
 def test_loss_terms_add_up_with_the_paper_weights():

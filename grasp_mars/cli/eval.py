@@ -24,7 +24,9 @@ from grasp_mars.cli.common import (
     write_json,
 )
 from grasp_mars.control.executor import ExecutorConfig
+from grasp_mars.data.recorder import IntervalConfig
 from grasp_mars.evaluation.metrics import aggregate
+from grasp_mars.evaluation.replay import RoundReplay
 from grasp_mars.evaluation.rollout import run_rounds
 from grasp_mars.policies.factory import PolicySpec, make_policy
 from grasp_mars.sim.camera import CameraConfig
@@ -39,15 +41,20 @@ class EvalConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
-    rounds: int = 20
-    """Number of rounds (each with scene.num_objects objects and `interactions` observations)."""
+    rounds: int = 15
+    """Number of rounds (the paper's 15; each with scene.num_objects objects from the test
+    split and `interactions` observations, at most 30 s of sim time per object)."""
     interactions: int = 6
     """Interactions (observations) per round."""
     seed: int = 0
-    """Evaluation seed; round i draws its scene and policy noise from (seed, i)."""
+    """Evaluation seed; round i draws its scene and policy noise from (seed, i, eval stream),
+    never the scenes a dataset with any seed was generated from."""
+    interval: IntervalConfig = field(default_factory=IntervalConfig)
     output_dir: str | None = None
     """Folder for eval_info.json and eval_table.md; must not exist or be empty (default
     outputs/eval/POLICY_LAYOUT_seedSEED)."""
+    rerun: bool = False
+    """Write a Rerun replay of every round to output_dir/replays/round_NNN.rrd."""
 
 
 def evaluate(cfg: EvalConfig) -> dict:
@@ -64,10 +71,28 @@ def evaluate(cfg: EvalConfig) -> dict:
     out_dir = prepare_output_dir(
         cfg.output_dir or f"outputs/eval/{name}_{cfg.scene.layout}_seed{cfg.seed}"
     )
+    cfg.interval.validate()
     t0 = time.perf_counter()
     results, per_round = [], []
+    replays: dict[int, RoundReplay] = {}
+
+    def observer_for(i: int):
+        if not cfg.rerun:
+            return None
+        replays[i] = RoundReplay(
+            cell, out_dir / "replays" / f"round_{i:03d}.rrd", f"{name}_round_{i}"
+        )
+        return replays[i]
+
     bar = tqdm(
-        run_rounds(cell, policy, cfg.rounds, cfg.seed),
+        run_rounds(
+            cell,
+            policy,
+            cfg.rounds,
+            cfg.seed,
+            cfg.interval.max if cfg.interval.kind == "random" else None,
+            observer_for,
+        ),
         total=cfg.rounds,
         unit="round",
         desc=f"eval {name}",
@@ -75,6 +100,9 @@ def evaluate(cfg: EvalConfig) -> dict:
     for result, wall_s in bar:
         results.append(result)
         row = result.to_dict() | {"wall_s": wall_s}
+        if result.index in replays:
+            replays.pop(result.index).close()
+            row["replay"] = str(out_dir / "replays" / f"round_{result.index:03d}.rrd")
         per_round.append(row)
         agg = aggregate(results)
         bar.set_postfix(gsr=f"{agg['gsr']:.2f}", dr=f"{agg['dr']:.2f}")
@@ -106,6 +134,8 @@ def evaluate(cfg: EvalConfig) -> dict:
     (out_dir / "eval_table.md").write_text(table)
     print(table)
     print(f"wrote {out_dir / 'eval_info.json'}")
+    if cfg.rerun:
+        print(f"replays: {out_dir / 'replays'} (rerun FILE.rrd)")
     return info
 
 

@@ -87,6 +87,7 @@ class ExecutionRecord:
     start_time_s: float
     end_time_s: float
     motion_s: float  # sim seconds spent on planned motion (not holds)
+    segment_motion_s: np.ndarray = field(default_factory=lambda: np.zeros(HORIZON))  # (16,)
     path_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     path_world_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
@@ -215,13 +216,15 @@ class Executor:
         closure = np.zeros(HORIZON)
         closed = self.robot.gripper_closure() > 0.5
         motion_s = 0.0
+        segment_s = np.zeros(HORIZON)
         seg = 0
         for i in range(HORIZON):
             if mask[i]:
                 with self.timers("ruckig"):
                     pos, vel = path.sample_segment(seg, self.robot.dt_s)
                 self._follow(pos, vel)
-                motion_s += len(pos) * self.robot.dt_s
+                segment_s[i] = len(pos) * self.robot.dt_s
+                motion_s += segment_s[i]
                 seg += 1
             elif hold_masked:
                 self._hold(cfg.hold_s_per_waypoint)
@@ -263,6 +266,7 @@ class Executor:
             start_time_s=start,
             end_time_s=self.robot.sim_time_s,
             motion_s=motion_s,
+            segment_motion_s=segment_s,
             path_time_s=path_t,
             path_world_m=path_p,
         )

@@ -3,9 +3,13 @@
 * GSR = successful grasps / grasp attempts (over all rounds).
 * DR  = mean over rounds of (objects removed into the box / objects in the round).
 * MSR = grasp time / total time per round, averaged over rounds: grasp time is the sim time the
-  hand spends executing planned motion of a sequence; total time is the whole round's sim time
+  hand spends executing planned motion of a sequence, minus the motion that only undoes the
+  previous one (shaking, :func:`shaking_time_s`); total time is the whole round's sim time
   from the end of scene setup, observe-pose moves, gripper holds and masked-waypoint holds
-  included. Pauses lower it.
+  included. Pauses and shaking lower it.
+* Mean hand jerk: mean norm of the third time derivative of the recorded hand path (m/s^3,
+  finite differences of the 30 Hz path within each sequence).
+* Time per object: a round's sim time over the objects it removed (all rounds pooled).
 """
 
 from __future__ import annotations
@@ -29,13 +33,63 @@ class RoundResult:
     interactions: int
     motion_s: float
     total_s: float
+    shaking_s: float = 0.0
+    jerk_sum: float = 0.0
+    jerk_samples: int = 0
+
+    @property
+    def grasp_s(self) -> float:
+        return max(0.0, self.motion_s - self.shaking_s)
+
+    @property
+    def msr(self) -> float:
+        return self.grasp_s / self.total_s if self.total_s > 0 else 0.0
 
     def to_dict(self) -> dict:
         d = dict(self.__dict__)
         d["gsr"] = self.successes / self.attempts if self.attempts else 0.0
         d["dr"] = self.removed / self.objects if self.objects else 0.0
-        d["msr"] = self.motion_s / self.total_s if self.total_s > 0 else 0.0
+        d["grasp_s"] = self.grasp_s
+        d["msr"] = self.msr
+        d["mean_jerk_m_s3"] = self.jerk_sum / self.jerk_samples if self.jerk_samples else 0.0
         return d
+
+
+def shaking_time_s(
+    commanded_m: np.ndarray,
+    valid: np.ndarray,
+    segment_s: np.ndarray,
+    stops: tuple[int, ...] = (7, 15),
+    min_step_m: float = 0.005,
+) -> float:
+    """Motion time of segments that reverse the previous one (back and forth).
+
+    Over the executed waypoints in order, the segment into waypoint ``k`` reverses when its
+    displacement points against the previous segment's (negative dot product), both move at
+    least ``min_step_m``, and the waypoint between them is not a gripper stop (the arm stops
+    there by design: down to grasp, then up). Its motion time counts as shaking."""
+    idx = np.flatnonzero(valid)
+    total = 0.0
+    for a, b, c in zip(idx[:-2], idx[1:-1], idx[2:], strict=False):
+        d1, d2 = commanded_m[b] - commanded_m[a], commanded_m[c] - commanded_m[b]
+        if b in stops or np.linalg.norm(d1) < min_step_m or np.linalg.norm(d2) < min_step_m:
+            continue
+        if float(d1 @ d2) < 0.0:
+            total += float(segment_s[c])
+    return total
+
+
+def jerk_stats(times_s: np.ndarray, path_m: np.ndarray) -> tuple[float, int]:
+    """(sum of jerk norms, samples) of one recorded path by third finite differences."""
+    if len(times_s) < 4:
+        return 0.0, 0
+    dt = np.diff(times_s)
+    if np.any(dt <= 0):
+        return 0.0, 0
+    v = np.diff(path_m, axis=0) / dt[:, None]
+    a = np.diff(v, axis=0) / dt[1:, None]
+    j = np.diff(a, axis=0) / dt[2:, None]
+    return float(np.linalg.norm(j, axis=1).sum()), int(len(j))
 
 
 def grasp_success_rate(rounds: list[RoundResult]) -> float:
@@ -49,8 +103,22 @@ def declutter_rate(rounds: list[RoundResult]) -> float:
 
 
 def motion_smooth_ratio(rounds: list[RoundResult]) -> float:
-    ratios = [r.motion_s / r.total_s for r in rounds if r.total_s > 0]
+    ratios = [r.msr for r in rounds if r.total_s > 0]
     return float(np.mean(ratios)) if ratios else 0.0
+
+
+def spread(values: list[float]) -> dict:
+    v = np.asarray(values, dtype=float)
+    return (
+        {
+            "mean": float(v.mean()),
+            "std": float(v.std()),
+            "min": float(v.min()),
+            "max": float(v.max()),
+        }
+        if len(v)
+        else {}
+    )
 
 
 def aggregate(rounds: list[RoundResult]) -> dict:
@@ -64,4 +132,17 @@ def aggregate(rounds: list[RoundResult]) -> dict:
         "objects": int(sum(r.objects for r in rounds)),
         "lost": int(sum(r.lost for r in rounds)),
         "rounds": len(rounds),
+        "mean_jerk_m_s3": (
+            sum(r.jerk_sum for r in rounds) / max(1, sum(r.jerk_samples for r in rounds))
+        ),
+        "time_per_object_s": (
+            sum(r.total_s for r in rounds) / sum(r.removed for r in rounds)
+            if sum(r.removed for r in rounds)
+            else None
+        ),
+        "per_round_spread": {
+            "gsr": spread([r.successes / r.attempts if r.attempts else 0.0 for r in rounds]),
+            "dr": spread([r.removed / r.objects if r.objects else 0.0 for r in rounds]),
+            "msr": spread([r.msr for r in rounds]),
+        },
     }

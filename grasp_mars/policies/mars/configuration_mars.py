@@ -41,10 +41,14 @@ class MarsConfig(GraspMarsPolicyConfig):
     """Weight of the KL term."""
     dynamics_weight: float = 5.0
     """beta, the weight of the dynamics loss L_dy (Eq. 8)."""
-    standardize_actions: str = "global"
+    standardize_actions: str = "per_dim"
     """How the VAE standardises sequences (dataset statistics kept with the model; see the
     model's docstring). global (minus the mean sequence, over one std shared by all waypoint
     coordinates) | per_dim (each waypoint coordinate by its own std) | none."""
+    state_dropout: float = 0.5
+    """Dropout on the normalised states that enter the encoder and the decoder, in training
+    only. A regulariser: without it the state pathway memorises the training chunks (see the
+    MARS issue's note)."""
     action_std_floor: float = 0.01
     """Smallest std used to standardise a waypoint coordinate (fixed waypoints have ~0)."""
     loss_reduction: str = "sum"
@@ -75,6 +79,8 @@ class MarsConfig(GraspMarsPolicyConfig):
                 "policy.standardize_actions must be global, per_dim or none, "
                 f"got {self.standardize_actions!r}"
             )
+        if not 0 <= self.state_dropout < 1:
+            raise ValueError("policy.state_dropout must be in [0, 1)")
         if self.loss_reduction not in ("sum", "mean"):
             raise ValueError(
                 f"policy.loss_reduction must be sum or mean, got {self.loss_reduction!r}"

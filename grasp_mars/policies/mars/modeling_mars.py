@@ -121,6 +121,9 @@ class MarsPolicy(GraspMarsPolicy):
     def normalize_state(self, s: Tensor) -> Tensor:
         return (s - self.state_mean) / self.state_std
 
+    def _drop(self, s_norm: Tensor) -> Tensor:
+        return Fn.dropout(s_norm, self.config.state_dropout, self.training)
+
     def _cond(self, s_norm: Tensor, v: Tensor | None) -> Tensor:
         if not self.config.use_scale:
             return s_norm
@@ -136,7 +139,7 @@ class MarsPolicy(GraspMarsPolicy):
         log_std) of q(z | u, s, v). Padded steps are zeroed, so their values never matter."""
         m = mask.to(u.dtype)
         u_in = torch.cat([(self.standardize_action(u) * m.unsqueeze(-1)).flatten(1), m], dim=-1)
-        s = self.normalize_state(cond_states).flatten(1)
+        s = self._drop(self.normalize_state(cond_states).flatten(1))
         x = Fn.relu(self.enc_cond(self._cond(s, v))) * Fn.relu(self.enc_action(u_in))
         x = Fn.relu(self.enc_hidden(x))
         log_std = self.enc_log_std(x).clamp(self.config.log_std_min, self.config.log_std_max)
@@ -145,7 +148,7 @@ class MarsPolicy(GraspMarsPolicy):
     # ---- decoder ---------------------------------------------------------------------
     def decoder_features(self, state: Tensor, z: Tensor, v: Tensor | None = None) -> Tensor:
         """Output of the shared trunk p_psi0 for raw states ``(B, state_dim)`` and latents."""
-        x = Fn.relu(self.dec_cond(self._cond(self.normalize_state(state), v)))
+        x = Fn.relu(self.dec_cond(self._cond(self._drop(self.normalize_state(state)), v)))
         return self.trunk(x * Fn.relu(self.dec_latent(z)))
 
     def decode_latent(

@@ -68,9 +68,11 @@ def target_noise(action: Tensor, policy_noise: float, noise_clip: float) -> Tens
 
 @torch.no_grad()
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """Polyak averaging: ``target <- tau * source + (1 - tau) * target``."""
-    for tp, sp in zip(target.parameters(), source.parameters(), strict=True):
-        tp.mul_(1.0 - tau).add_(sp, alpha=tau)
+    """Polyak averaging: ``target <- tau * source + (1 - tau) * target`` (one fused lerp)."""
+    tps, sps = list(target.parameters()), list(source.parameters())
+    if len(tps) != len(sps):
+        raise ValueError("target and source have different parameters")
+    torch._foreach_lerp_(tps, sps, tau)
 
 
 class TD3BC:
@@ -91,10 +93,13 @@ class TD3BC:
     ):
         self.actor = actor
         self.actor_target = copy.deepcopy(actor).requires_grad_(False)
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=actor_lr)
+        # foreach: one fused kernel per step over all parameters (torch defaults to it on CUDA)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=actor_lr, foreach=True)
         self.critic = critic
         self.critic_target = copy.deepcopy(critic).requires_grad_(False)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=critic_lr)
+        self.critic_optimizer = torch.optim.Adam(
+            self.critic.parameters(), lr=critic_lr, foreach=True
+        )
         self.discount, self.tau = discount, tau
         self.policy_noise, self.noise_clip = policy_noise, noise_clip
         self.policy_freq, self.alpha = policy_freq, alpha
@@ -120,12 +125,10 @@ class TD3BC:
         self.critic_optimizer.zero_grad()
         critic_loss.backward()
         self.critic_optimizer.step()
-        info = {
-            "critic_loss": critic_loss.item(),
-            "q_mean": current_q1.mean().item(),
-            "q_max": current_q1.max().item(),
-            "target_q_mean": target_q.mean().item(),
-        }
+        stats = torch.stack(
+            [critic_loss.detach(), current_q1.mean(), current_q1.max(), target_q.mean()]
+        ).tolist()  # one sync for the log's numbers
+        info = dict(zip(("critic_loss", "q_mean", "q_max", "target_q_mean"), stats, strict=True))
         if self.total_it % self.policy_freq == 0:
             pi = self.actor(state)
             q = self.critic.Q1(state, pi)
@@ -141,7 +144,8 @@ class TD3BC:
             self.actor_optimizer.step()
             soft_update(self.critic_target, self.critic, self.tau)
             soft_update(self.actor_target, self.actor, self.tau)
-            info |= {"actor_loss": actor_loss.item(), "bc_loss": bc.item(), "lambda": lmbda.item()}
+            stats = torch.stack([actor_loss.detach(), bc.detach(), lmbda]).tolist()
+            info |= dict(zip(("actor_loss", "bc_loss", "lambda"), stats, strict=True))
         return info
 
     def state_dict(self) -> dict:

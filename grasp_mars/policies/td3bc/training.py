@@ -108,6 +108,33 @@ def dataset_encoder(root: str | Path) -> Path:
     return path
 
 
+class TransitionSampler:
+    """Transitions as tensors on the device; ``batch(idx)`` gives TD3BC.train's arguments with
+    states normalised by ``normalize``."""
+
+    def __init__(self, states: np.ndarray, tr: Transitions, normalize, device: str = "cpu"):
+        t = lambda a, dt=torch.float32: torch.as_tensor(a, dtype=dt, device=device)  # noqa: E731
+        self.device = device
+        self.normalize = normalize
+        self.states = t(states)
+        self.s_idx, self.s2_idx = t(tr.state, torch.long), t(tr.next_state, torch.long)
+        self.actions = t(tr.action)
+        self.rewards = t(tr.reward).reshape(-1, 1)
+        self.not_done = (1.0 - t(tr.done)).reshape(-1, 1)
+        self.bc_mask = t(tr.bc_mask, torch.bool) if tr.bc_mask is not None else None
+
+    def batch(self, idx) -> tuple:
+        idx = torch.as_tensor(idx, dtype=torch.long, device=self.device)
+        return (
+            self.normalize(self.states[self.s_idx[idx]]),
+            self.actions[idx],
+            self.normalize(self.states[self.s2_idx[idx]]),
+            self.rewards[idx],
+            self.not_done[idx],
+            self.bc_mask[idx] if self.bc_mask is not None else None,
+        )
+
+
 class TD3BCTrainer:
     def __init__(
         self, config: TD3BCConfig, dataset_root: str, batch_size: int, val_fraction: float
@@ -154,14 +181,7 @@ class TD3BCTrainer:
         s_train = states[tr.state[self.train_idx]]
         self.policy.set_state_normalization(s_train.mean(0), s_train.std(0))
         self.policy.to(device)
-        t = lambda a, dt=torch.float32: torch.as_tensor(a, dtype=dt, device=device)  # noqa: E731
-        self.states = t(states)
-        self.s_idx, self.s2_idx = t(tr.state, torch.long), t(tr.next_state, torch.long)
-        self.actions = t(tr.action)
-        self.rewards = t(tr.reward).reshape(-1, 1)
-        self.not_done = (1.0 - t(tr.done)).reshape(-1, 1)
-        self.bc_mask = t(tr.bc_mask, torch.bool) if tr.bc_mask is not None else None
-        self.device = device
+        self.sampler = TransitionSampler(states, tr, self.policy.normalize_state, device)
         self.algo = TD3BC(
             self.policy.actor,
             self.policy.critic,
@@ -175,24 +195,12 @@ class TD3BCTrainer:
             alpha=config.alpha,
         )
 
-    def _batch(self, idx) -> tuple:
-        idx = torch.as_tensor(idx, dtype=torch.long, device=self.device)
-        norm = self.policy.normalize_state
-        return (
-            norm(self.states[self.s_idx[idx]]),
-            self.actions[idx],
-            norm(self.states[self.s2_idx[idx]]),
-            self.rewards[idx],
-            self.not_done[idx],
-            self.bc_mask[idx] if self.bc_mask is not None else None,
-        )
-
     def step(self, rng: np.random.Generator) -> dict:
         self.policy.train()
         idx = rng.choice(
             self.train_idx, size=min(self.batch_size, len(self.train_idx)), replace=False
         )
-        info = self.algo.train(*self._batch(idx))
+        info = self.algo.train(*self.sampler.batch(idx))
         info["loss"] = info["critic_loss"]
         return info
 
@@ -201,7 +209,7 @@ class TD3BCTrainer:
         if len(self.val_idx) == 0:
             return {}
         self.policy.eval()
-        s, a, s2, r, nd, m = self._batch(self.val_idx[:4096])
+        s, a, _, _, _, m = self.sampler.batch(self.val_idx[:4096])
         pi = self.policy.actor(s)
         err = (pi - a) ** 2
         bc = (err * m).sum() / m.sum() if m is not None else err.mean()

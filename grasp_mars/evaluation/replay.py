@@ -1,0 +1,158 @@
+"""Rerun replays (``.rrd``) of evaluated rounds and of dataset episodes.
+
+Entity paths (timeline ``sim_time``, seconds of the round, and ``interaction``):
+
+* ``world/table``, ``world/box``: the static cell;
+* ``world/objects/NAME``: each object's hull points, at every observation and after every
+  interaction (objects that left the table disappear);
+* ``world/plan``: the commanded waypoints of the current sequence (points and line);
+* ``world/hand``: the executed hand path (the 30 Hz TCP path of each sequence);
+* ``camera/depth``: the depth image the policy saw at each observation;
+* ``gripper/closure``: measured closure after each waypoint;
+* ``metrics/reward``, ``metrics/running_gsr``: per interaction.
+
+Tests read the files back with ``rerun.dataframe``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from grasp_mars.constants import (
+    BOX_CENTER_WORLD_M,
+    BOX_INNER_HALF_EXTENT_M,
+    WORKSPACE_ORIGIN_WORLD_M,
+    WORKSPACE_SIZE_M,
+)
+from grasp_mars.control.action_space import normalised_to_world
+from grasp_mars.reward import frame_rewards
+
+
+def _recording(path: Path, name: str):
+    import rerun as rr
+
+    rec = rr.RecordingStream("grasp_mars", recording_id=name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec.save(str(path))
+    lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
+    size = WORKSPACE_SIZE_M
+    rec.log(
+        "world/table",
+        rr.Boxes3D(
+            centers=[[lo[0] + size / 2, lo[1] + size / 2, -0.005]],
+            half_sizes=[[size / 2, size / 2, 0.005]],
+        ),
+        static=True,
+    )
+    h = BOX_INNER_HALF_EXTENT_M
+    rec.log(
+        "world/box",
+        rr.Boxes3D(
+            centers=[[BOX_CENTER_WORLD_M[0], BOX_CENTER_WORLD_M[1], 0.03]],
+            half_sizes=[[h, h, 0.03]],
+        ),
+        static=True,
+    )
+    return rec
+
+
+class RoundReplay:
+    """The round runner's ``observer`` for one round: logs as the round runs, then ``close()``."""
+
+    def __init__(self, cell, path: str | Path, name: str):
+        import rerun as rr
+
+        self.rr = rr
+        self.cell = cell
+        self.path = Path(path)
+        self.rec = _recording(self.path, name)
+        self.attempts = self.successes = 0
+        self.known: set[str] = set()
+        self.i = 0
+        self.t0 = cell.world.sim_time_s - cell.round_time_s
+
+    def _time(self, t_abs: float) -> None:
+        self.rec.set_time("sim_time", duration=float(t_abs - self.t0))
+        self.rec.set_time("interaction", sequence=self.i)
+
+    def _objects(self, objects) -> None:
+        rr = self.rr
+        present = set()
+        for o in objects:
+            present.add(o.name)
+            self.rec.log(f"world/objects/{o.name}", rr.Points3D(o.vertices_world_m, radii=0.002))
+        for gone in self.known - present:
+            self.rec.log(f"world/objects/{gone}", rr.Clear(recursive=True))
+        self.known |= present
+
+    def __call__(self, obs, seq, mask, res) -> None:
+        rr = self.rr
+        self._time(obs.sim_time_s)
+        self.rec.log("camera/depth", rr.DepthImage(np.asarray(obs.depth_m), meter=1.0))
+        self._objects(obs.objects)
+        valid = res.record.valid
+        plan = normalised_to_world(np.asarray(seq, dtype=np.float64))[valid]
+        self.rec.log("world/plan", rr.Points3D(plan, radii=0.004), rr.LineStrips3D([plan]))
+        rec = res.record
+        for t, c in zip(rec.sim_time_s[valid], rec.gripper_closure[valid], strict=True):
+            self._time(t)
+            self.rec.log("gripper/closure", rr.Scalars(float(c)))
+        if len(rec.path_world_m):
+            self._time(rec.path_time_s[-1])
+            self.rec.log("world/hand", rr.LineStrips3D([rec.path_world_m]))
+        self.attempts += res.attempted
+        self.successes += res.success
+        check = self.cell.config.executor.gripper.check_after
+        executed = np.flatnonzero(valid)
+        succ_k = int(np.searchsorted(executed, check)) if res.success else None
+        r = frame_rewards(np.asarray(seq)[executed], succ_k, len(res.removed), len(res.lost))
+        self._time(rec.end_time_s)
+        self.rec.log("metrics/reward", rr.Scalars(float(r.sum())))
+        self.rec.log(
+            "metrics/running_gsr",
+            rr.Scalars(self.successes / self.attempts if self.attempts else 0.0),
+        )
+        self._objects(self.cell.objects_state())
+        self.i += 1
+
+    def close(self) -> None:
+        self.rec.flush()
+        self.rec.disconnect()
+
+
+def episode_replay(root: str | Path, episode: int, path: str | Path) -> Path:
+    """An ``.rrd`` of dataset episode ``episode``: depth at fresh frames, hand path, actions,
+    objects (from the environment state), gripper closure and reward."""
+    import rerun as rr
+
+    from grasp_mars.data import features as F
+    from grasp_mars.data.loading import read_columns
+
+    keys = [F.DEPTH, F.SIM_TIME, F.FRESH, F.EE_POS, F.GRIPPER, F.ENV_STATE, F.ACTION, F.REWARD]
+    cols = read_columns(root, [*keys, "episode_index"])
+    sel = np.flatnonzero(cols["episode_index"] == episode)
+    if len(sel) == 0:
+        raise ValueError(f"dataset {root} has no episode {episode}")
+    path = Path(path)
+    rec = _recording(path, f"episode_{episode}")
+    t = cols[F.SIM_TIME][sel, 0]
+    t = t - t[0]
+    ee = cols[F.EE_POS][sel]
+    for k, f in enumerate(sel):
+        rec.set_time("sim_time", duration=float(t[k]))
+        rec.set_time("frame", sequence=k)
+        if cols[F.FRESH][f, 0]:
+            rec.log("camera/depth", rr.DepthImage(cols[F.DEPTH][f], meter=1.0))
+            env = cols[F.ENV_STATE][f].reshape(-1, 8)
+            pts = env[env[:, 7] > 0.5, :3]
+            rec.log("world/objects", rr.Points3D(pts, radii=0.01))
+        rec.log("world/hand", rr.LineStrips3D([ee[: k + 1]]))
+        target = normalised_to_world(cols[F.ACTION][f].astype(np.float64))
+        rec.log("world/plan", rr.Points3D([target], radii=0.004))
+        rec.log("gripper/closure", rr.Scalars(float(cols[F.GRIPPER][f, 0])))
+        rec.log("metrics/reward", rr.Scalars(float(cols[F.REWARD][f, 0])))
+    rec.flush()
+    rec.disconnect()
+    return path
