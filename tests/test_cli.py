@@ -4,6 +4,8 @@ import re
 import pytest
 
 from grasp_mars.cli import analyze_mars as analyze_cli
+from grasp_mars.cli import compare as compare_cli
+from grasp_mars.cli import replay as replay_cli
 from grasp_mars.cli import demo as demo_cli
 from grasp_mars.cli import encode as encode_cli
 from grasp_mars.cli import eval as eval_cli
@@ -39,7 +41,17 @@ def option_help(text: str) -> dict[str, str]:
 
 HELP_CASES = [
     (m, [])
-    for m in (eval_cli, demo_cli, generate_cli, train_cli, encode_cli, probe_cli, analyze_cli)
+    for m in (
+        eval_cli,
+        demo_cli,
+        generate_cli,
+        train_cli,
+        encode_cli,
+        probe_cli,
+        analyze_cli,
+        replay_cli,
+        compare_cli,
+    )
 ] + [
     (train_model_cli, [f"--policy.type={kind}"])
     for kind in ("mars", "td3bc", "dense_td3bc", "frameskip_td3bc", "multistep_td3bc", "mars_td3bc")

@@ -109,7 +109,10 @@ def main(argv: list[str] | None = None) -> int:
         help="folder for comparison.md/.json/.png; must not exist or be empty "
         "(default: outputs/compare)",
     )
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # --help, or argparse's own one-line error
+        return int(e.code or 0)
     try:
         compare(args.eval_dirs, args.output_dir)
     except (ValueError, FileExistsError, KeyError) as e:
