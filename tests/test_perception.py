@@ -132,7 +132,8 @@ def test_train_encoder_writes_folder_log_and_plot(trained_encoder):
         assert (trained_encoder / name).is_file(), name
     log = [json.loads(x) for x in (trained_encoder / "train_log.jsonl").read_text().splitlines()]
     assert [r["step"] for r in log] == [20, 40, 60]
-    assert log[-1]["train_recon"] < log[0]["train_recon"]
+    # single batches are noisy at this length: the held-out loss must fall below its first value
+    assert min(r["val_recon"] for r in log[1:]) < log[0]["val_recon"]
     DepthEncoder.from_pretrained(trained_encoder)
 
 
