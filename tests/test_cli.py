@@ -5,12 +5,12 @@ import pytest
 
 from grasp_mars.cli import analyze_mars as analyze_cli
 from grasp_mars.cli import compare as compare_cli
-from grasp_mars.cli import replay as replay_cli
 from grasp_mars.cli import demo as demo_cli
 from grasp_mars.cli import encode as encode_cli
 from grasp_mars.cli import eval as eval_cli
 from grasp_mars.cli import generate as generate_cli
 from grasp_mars.cli import probe_encoder as probe_cli
+from grasp_mars.cli import replay as replay_cli
 from grasp_mars.cli import train as train_model_cli
 from grasp_mars.cli import train_encoder as train_cli
 
