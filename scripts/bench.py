@@ -15,6 +15,8 @@ this same run (the machine is shared and noisy; absolute times drift).
    vs a minimal sfujim-style reference (numpy replay buffer sampled with randint, copied to
    torch each step, the TD3_BC.py update inline), same batch (128), 512-d states, 256-256
    networks, 3-d and 48-d actions, interleaved in the same run.
+7. Wall time of one 15-round evaluation (oracle, the protocol's defaults) and of the whole
+   ``grasp-mars-demo`` in a fresh folder (skip with --no-demo).
 
     python scripts/bench.py [--rounds 5] [--ik-repeats 50] [--out bench_results/bench.json]
 """
@@ -282,6 +284,35 @@ def bench_td3bc(updates: int = 300, frames: int = 20000, repeats: int = 3) -> di
     return out
 
 
+def bench_eval(rounds: int = 15) -> dict:
+    import tempfile
+
+    from grasp_mars.cli.eval import EvalConfig, evaluate
+
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        info = evaluate(EvalConfig(rounds=rounds, output_dir=f"{d}/ev"))
+        wall = time.perf_counter() - t0
+    return {"rounds": rounds, "wall_s": wall, "gsr": info["aggregated"]["gsr"]}
+
+
+def bench_demo() -> dict:
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "grasp_mars.cli.demo", f"--output_dir={d}/demo"],
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        wall = time.perf_counter() - t0
+    return {"wall_s": wall}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=5, help="oracle rounds to time")
@@ -293,9 +324,13 @@ def main() -> None:
         help="rounds for the 1- vs 2-worker generation benchmark (0 skips it)",
     )
     ap.add_argument("--td3bc-updates", type=int, default=300, help="TD3-BC updates per repeat")
+    ap.add_argument("--eval-rounds", type=int, default=15, help="rounds of the timed evaluation")
+    ap.add_argument("--no-demo", action="store_true", help="do not time grasp-mars-demo")
     ap.add_argument("--out", default="bench_results/bench.json", help="JSON output path")
     args = ap.parse_args()
     td3bc = bench_td3bc(args.td3bc_updates)
+    evaluation = bench_eval(args.eval_rounds)
+    demo = None if args.no_demo else bench_demo()
     ik = bench_ik(args.ik_repeats)
     render = bench_render()
     encoder = bench_encoder()
@@ -312,6 +347,8 @@ def main() -> None:
                 "round": rounds,
                 "generate": gen,
                 "td3bc": td3bc,
+                "evaluation": evaluation,
+                "demo": demo,
             },
             indent=2,
         )
@@ -368,6 +405,12 @@ def main() -> None:
             f"| {k} | {v['ours_updates_per_s']:.0f} | {v['reference_updates_per_s']:.0f} | "
             f"**{v['ratio_ours_over_reference']:.2f}** (goal >= 1.0) |"
         )
+    print(
+        f"\n| wall time | s |\n|---|---|\n| one {evaluation['rounds']}-round evaluation (oracle) "
+        f"(goal <= 300) | {evaluation['wall_s']:.0f} |"
+    )
+    if demo is not None:
+        print(f"| grasp-mars-demo, fresh folder (goal <= 900) | {demo['wall_s']:.0f} |")
     print(f"\nwrote {out}")
 
 
