@@ -231,3 +231,20 @@ def test_eval_runs_a_trained_folder_and_refuses_others(trained, tiny_mars, tmp_p
         eval_cli.main([f"--policy.path={tmp_path}", f"--output_dir={tmp_path / 'e4'}", *flags]) == 2
     )
     assert "no config.json" in capsys.readouterr().err
+
+
+def test_a_policy_folder_with_a_missing_tensor_is_one_line(trained, tmp_path, capsys):
+    import shutil
+
+    from safetensors.torch import load_file, save_file
+
+    broken = tmp_path / "broken"
+    shutil.copytree(trained["td3bc"], broken, ignore=shutil.ignore_patterns("checkpoints"))
+    w = load_file(str(broken / "model.safetensors"))
+    w.pop("actor.net.0.weight")
+    save_file(w, str(broken / "model.safetensors"))
+    flags = ["--rounds=1", "--interactions=1", "--scene.num_objects=1"]
+    assert eval_cli.main([f"--policy.path={broken}", f"--output_dir={tmp_path / 'e'}", *flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "missing tensors" in err[0] and "actor.net.0.weight" in err[0]
+    assert not (tmp_path / "e").exists()
