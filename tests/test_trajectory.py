@@ -49,3 +49,22 @@ def test_via_velocities_are_faster_than_stopping(kin):
     through = planner.plan(OBSERVE_Q_RAD, wps).duration_s
     stopping = planner.plan(OBSERVE_Q_RAD, wps, stop=np.ones(len(wps), dtype=bool)).duration_s
     assert through < 0.9 * stopping
+
+
+def test_repeated_waypoints_plan_as_holds():
+    """A single-step policy repeats one target over the sequence: after the first segment the
+    arm is at rest on the waypoint, and ruckig's refusal of a zero-length segment must not
+    break the plan."""
+    import numpy as np
+
+    from grasp_mars.control.trajectory import TrajectoryPlanner
+
+    planner = TrajectoryPlanner(6)
+    q0 = np.zeros(6)
+    target = np.full(6, 0.3)
+    path = planner.plan(q0, np.repeat(target[None], 16, axis=0), stop=np.zeros(16, bool))
+    assert len(path.segments) == 16
+    assert np.allclose(path.at_time(path.duration_s)[0], target, atol=1e-6)
+    assert path.segment_end_s[1] - path.segment_end_s[0] < 1e-6  # the repeats take no time
+    pos, vel = path.sample_segment(5, 1 / 240)
+    assert np.allclose(pos, target, atol=1e-6) and np.allclose(vel, 0.0)

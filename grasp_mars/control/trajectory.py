@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from ruckig import InputParameter, Result, Ruckig, Trajectory
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 
 @dataclass
@@ -70,6 +70,19 @@ class JointPath:
         return times, pos, vel, acc
 
 
+class _Still:
+    """A zero-length segment: the arm is already at the waypoint, at rest (ruckig refuses a
+    segment whose start and target states coincide, as when a policy repeats a target)."""
+
+    def __init__(self, q: np.ndarray):
+        self.q = [float(x) for x in q]
+        self.duration = 0.0
+
+    def at_time(self, t: float):
+        zeros = [0.0] * len(self.q)
+        return list(self.q), zeros, list(zeros)
+
+
 class TrajectoryPlanner:
     """Plans :class:`JointPath` chains for a ``dof``-joint arm."""
 
@@ -78,7 +91,15 @@ class TrajectoryPlanner:
         self.limits = limits or JointLimits()
         self._otg = Ruckig(dof)
 
-    def _segment(self, q0, v0, a0, q1, v1) -> Trajectory | None:
+    def _segment(self, q0, v0, a0, q1, v1) -> Trajectory | _Still | None:
+        still = 1e-9
+        if (
+            np.all(np.abs(np.asarray(q1) - np.asarray(q0)) < still)
+            and np.all(np.abs(v0) < still)
+            and np.all(np.abs(v1) < still)
+            and np.all(np.abs(a0) < still)
+        ):
+            return _Still(np.asarray(q1))
         inp = InputParameter(self.dof)
         inp.current_position = list(q0)
         inp.current_velocity = list(v0)
@@ -90,7 +111,10 @@ class TrajectoryPlanner:
         inp.max_acceleration = [self.limits.max_acceleration_rad_s2] * self.dof
         inp.max_jerk = [self.limits.max_jerk_rad_s3] * self.dof
         traj = Trajectory(self.dof)
-        result = self._otg.calculate(inp, traj)
+        try:
+            result = self._otg.calculate(inp, traj)
+        except RuckigError:  # ruckig raises on degenerate inputs instead of returning an error
+            return None
         if result not in (Result.Working, Result.Finished):
             return None
         return traj
