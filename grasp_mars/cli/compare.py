@@ -46,9 +46,11 @@ def compare(dirs: list[str], output_dir: str) -> dict:
         raise ValueError("give at least one evaluation folder")
     rows = [load_eval(d) for d in dirs]
     names = [r["name"] for r in rows]
-    if len(set(names)) != len(names):  # disambiguate by folder
+    if len(set(names)) != len(names):  # disambiguate by folder (and its parent if needed)
+        depth = 1 if len({Path(r["dir"]).name for r in rows}) == len(rows) else 2
         for r in rows:
-            r["name"] = f"{r['name']} ({Path(r['dir']).name})"
+            where = "/".join(Path(r["dir"]).resolve().parts[-depth:])
+            r["name"] = f"{r['name']} ({where})"
     out = prepare_output_dir(output_dir)
     table = markdown_table(
         ["policy", "rounds", "GSR", "DR", "MSR", "jerk (m/s^3)", "s per object"],
