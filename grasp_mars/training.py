@@ -177,8 +177,9 @@ def train(cfg: TrainConfig) -> dict:
         for h in history:
             log.write(json.dumps(h) + "\n")
         for step in bar:
-            info = trainer.step(rng)
-            if step % cfg.log_every == 0 or step == cfg.steps:
+            log_now = step % cfg.log_every == 0 or step == cfg.steps
+            info = trainer.step(rng, want_info=log_now)
+            if log_now:
                 row = {"step": step, **info, **trainer.validate()}
                 row["wall_s"] = wall0 + time.perf_counter() - t0
                 history.append(row)

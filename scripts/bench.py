@@ -263,13 +263,13 @@ def bench_td3bc(updates: int = 300, frames: int = 20000, repeats: int = 3) -> di
             Actor(512, act_dim, [256, 256]), Critic(512, act_dim, [256, 256]), 128,
         )  # fmt: skip
         for _ in range(20):  # warm-up (allocator, first-call overheads)
-            ours.train(*sampler.batch(rng.integers(0, frames, size=128)))
+            ours.train(*sampler.batch(rng.integers(0, frames, size=128)), stats=False)
             ref()
         t_ours = t_ref = 0.0
         for _ in range(repeats):  # interleaved, so drift hits both alike
             t0 = time.perf_counter()
-            for _ in range(updates):
-                ours.train(*sampler.batch(rng.integers(0, frames, size=128)))
+            for _ in range(updates):  # as in training: statistics only on log lines
+                ours.train(*sampler.batch(rng.integers(0, frames, size=128)), stats=False)
             t_ours += time.perf_counter() - t0
             t0 = time.perf_counter()
             for _ in range(updates):
@@ -323,12 +323,12 @@ def main() -> None:
         default=12,
         help="rounds for the 1- vs 2-worker generation benchmark (0 skips it)",
     )
-    ap.add_argument("--td3bc-updates", type=int, default=300, help="TD3-BC updates per repeat")
+    ap.add_argument("--td3bc-updates", type=int, default=200, help="TD3-BC updates per repeat (8)")
     ap.add_argument("--eval-rounds", type=int, default=15, help="rounds of the timed evaluation")
     ap.add_argument("--no-demo", action="store_true", help="do not time grasp-mars-demo")
     ap.add_argument("--out", default="bench_results/bench.json", help="JSON output path")
     args = ap.parse_args()
-    td3bc = bench_td3bc(args.td3bc_updates)
+    td3bc = bench_td3bc(args.td3bc_updates, repeats=8)
     evaluation = bench_eval(args.eval_rounds)
     demo = None if args.no_demo else bench_demo()
     ik = bench_ik(args.ik_repeats)

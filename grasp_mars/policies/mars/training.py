@@ -119,7 +119,7 @@ class MarsTrainer:
         self.policy.set_action_normalization(a_mean, a_std)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=config.optimizer_lr)
 
-    def step(self, rng: np.random.Generator) -> dict:
+    def step(self, rng: np.random.Generator, want_info: bool = True) -> dict:
         self.policy.train()
         idx = rng.choice(
             self.train_idx, size=min(self.batch_size, len(self.train_idx)), replace=False

@@ -113,7 +113,10 @@ class TD3BC:
         reward: Tensor,
         not_done: Tensor,
         bc_mask: Tensor | None = None,
+        stats: bool = True,
     ) -> dict:
+        """One update; returns losses and Q statistics when ``stats`` (off between log lines:
+        reading numbers back costs a sync per step)."""
         self.total_it += 1
         with torch.no_grad():
             noise = target_noise(action, self.policy_noise, self.noise_clip)
@@ -125,10 +128,12 @@ class TD3BC:
         self.critic_optimizer.zero_grad()
         critic_loss.backward()
         self.critic_optimizer.step()
-        stats = torch.stack(
-            [critic_loss.detach(), current_q1.mean(), current_q1.max(), target_q.mean()]
-        ).tolist()  # one sync for the log's numbers
-        info = dict(zip(("critic_loss", "q_mean", "q_max", "target_q_mean"), stats, strict=True))
+        info: dict = {}
+        if stats:
+            vals = torch.stack(
+                [critic_loss.detach(), current_q1.mean(), current_q1.max(), target_q.mean()]
+            ).tolist()  # one sync for the log's numbers
+            info = dict(zip(("critic_loss", "q_mean", "q_max", "target_q_mean"), vals, strict=True))
         if self.total_it % self.policy_freq == 0:
             pi = self.actor(state)
             q = self.critic.Q1(state, pi)
@@ -144,8 +149,9 @@ class TD3BC:
             self.actor_optimizer.step()
             soft_update(self.critic_target, self.critic, self.tau)
             soft_update(self.actor_target, self.actor, self.tau)
-            stats = torch.stack([actor_loss.detach(), bc.detach(), lmbda]).tolist()
-            info |= dict(zip(("actor_loss", "bc_loss", "lambda"), stats, strict=True))
+            if stats:
+                vals = torch.stack([actor_loss.detach(), bc.detach(), lmbda]).tolist()
+                info |= dict(zip(("actor_loss", "bc_loss", "lambda"), vals, strict=True))
         return info
 
     def state_dict(self) -> dict:

@@ -110,13 +110,15 @@ def dataset_encoder(root: str | Path) -> Path:
 
 class TransitionSampler:
     """Transitions as tensors on the device; ``batch(idx)`` gives TD3BC.train's arguments with
-    states normalised by ``normalize``."""
+    states normalised by ``normalize`` (once, here: the statistics are fixed, as in sfujim's
+    buffer)."""
 
     def __init__(self, states: np.ndarray, tr: Transitions, normalize, device: str = "cpu"):
         t = lambda a, dt=torch.float32: torch.as_tensor(a, dtype=dt, device=device)  # noqa: E731
         self.device = device
         self.normalize = normalize
-        self.states = t(states)
+        with torch.no_grad():
+            self.states = normalize(t(states))
         self.s_idx, self.s2_idx = t(tr.state, torch.long), t(tr.next_state, torch.long)
         self.actions = t(tr.action)
         self.rewards = t(tr.reward).reshape(-1, 1)
@@ -126,9 +128,9 @@ class TransitionSampler:
     def batch(self, idx) -> tuple:
         idx = torch.as_tensor(idx, dtype=torch.long, device=self.device)
         return (
-            self.normalize(self.states[self.s_idx[idx]]),
+            self.states[self.s_idx[idx]],
             self.actions[idx],
-            self.normalize(self.states[self.s2_idx[idx]]),
+            self.states[self.s2_idx[idx]],
             self.rewards[idx],
             self.not_done[idx],
             self.bc_mask[idx] if self.bc_mask is not None else None,
