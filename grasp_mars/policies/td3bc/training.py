@@ -197,13 +197,14 @@ class TD3BCTrainer:
             alpha=config.alpha,
         )
 
-    def step(self, rng: np.random.Generator) -> dict:
+    def step(self, rng: np.random.Generator, want_info: bool = True) -> dict:
         self.policy.train()
         idx = rng.choice(
             self.train_idx, size=min(self.batch_size, len(self.train_idx)), replace=False
         )
-        info = self.algo.train(*self.sampler.batch(idx))
-        info["loss"] = info["critic_loss"]
+        info = self.algo.train(*self.sampler.batch(idx), stats=want_info)
+        if want_info:
+            info["loss"] = info["critic_loss"]
         return info
 
     @torch.no_grad()
