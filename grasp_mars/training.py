@@ -66,6 +66,13 @@ class TrainConfig:
     """Updates between checkpoints (0 = only the final one)."""
     resume: bool = False
     """Continue the run in output_dir from its last checkpoint (same flags)."""
+    eval_every: int = 0
+    """TD3-BC types, evaluate the policy in the cell every this many updates (0 = never); the
+    log gets eval_gsr, eval_dr, eval_msr."""
+    eval_rounds: int = 3
+    """Rounds of each such evaluation (pile, 6 test objects, the evaluation seed stream)."""
+    eval_seed: int = 0
+    """Seed of those evaluation rounds."""
 
 
 def _trainer_class(kind: str):
@@ -103,9 +110,43 @@ def _save_checkpoint(out: Path, step: int, trainer, rng: np.random.Generator) ->
     (out / "checkpoints" / "last").write_text(f"{step}\n")
 
 
+class _InTrainingEval:
+    """A few evaluation rounds of the policy being trained (one cell, reused)."""
+
+    def __init__(self, rounds: int, seed: int):
+        from grasp_mars.cell import CellConfig, GraspCell
+
+        self.cell = GraspCell(CellConfig())
+        self.rounds, self.seed = rounds, seed
+
+    def __call__(self, model) -> dict:
+        from grasp_mars.evaluation.metrics import aggregate
+        from grasp_mars.evaluation.rollout import run_rounds
+        from grasp_mars.policies.learned import LearnedPolicy
+
+        was_training = model.training
+        model.eval()
+        policy = LearnedPolicy(model=model)
+        results = [r for r, _ in run_rounds(self.cell, policy, self.rounds, self.seed)]
+        model.train(was_training)
+        agg = aggregate(results)
+        return {"eval_gsr": agg["gsr"], "eval_dr": agg["dr"], "eval_msr": agg["msr"]}
+
+    def close(self) -> None:
+        self.cell.close()
+
+
 def _comparable(cfg_dict: dict) -> dict:
     d = dict(cfg_dict)
-    for k in ("resume", "steps", "log_every", "save_every"):
+    for k in (
+        "resume",
+        "steps",
+        "log_every",
+        "save_every",
+        "eval_every",
+        "eval_rounds",
+        "eval_seed",
+    ):
         d.pop(k, None)
     return d
 
@@ -121,7 +162,11 @@ def train(cfg: TrainConfig) -> dict:
         raise UserError("steps, batch_size and log_every must be >= 1, save_every >= 0")
     if not 0 <= cfg.val_fraction < 1:
         raise UserError("--val_fraction must be in [0, 1)")
+    if cfg.eval_every < 0 or cfg.eval_rounds < 1:
+        raise UserError("--eval_every must be >= 0 and --eval_rounds >= 1")
     kind = cfg.policy.type
+    if cfg.eval_every and kind == "mars":
+        raise UserError("--eval_every needs a policy; MARS is an action decoder (train mars_td3bc)")
     trainer_cls = _trainer_class(kind)
     out = Path(cfg.output_dir).expanduser().resolve()
     cfg_dict = json.loads(json.dumps(draccus.encode(cfg), default=str))
@@ -173,14 +218,18 @@ def train(cfg: TrainConfig) -> dict:
         initial=start_step,
         total=cfg.steps,
     )
+    evaluator = _InTrainingEval(cfg.eval_rounds, cfg.eval_seed) if cfg.eval_every else None
     with log_path.open("w") as log:
         for h in history:
             log.write(json.dumps(h) + "\n")
         for step in bar:
-            log_now = step % cfg.log_every == 0 or step == cfg.steps
+            eval_now = evaluator is not None and step % cfg.eval_every == 0
+            log_now = step % cfg.log_every == 0 or step == cfg.steps or eval_now
             info = trainer.step(rng, want_info=log_now)
             if log_now:
                 row = {"step": step, **info, **trainer.validate()}
+                if eval_now:
+                    row |= evaluator(trainer.policy)
                 row["wall_s"] = wall0 + time.perf_counter() - t0
                 history.append(row)
                 log.write(json.dumps(row) + "\n")
@@ -188,6 +237,8 @@ def train(cfg: TrainConfig) -> dict:
                 bar.set_postfix(loss=f"{info.get('loss', float('nan')):.4f}")
             if cfg.save_every and step % cfg.save_every == 0 and step != cfg.steps:
                 _save_checkpoint(out, step, trainer, rng)
+    if evaluator is not None:
+        evaluator.close()
     _save_checkpoint(out, cfg.steps, trainer, rng)
     final = trainer.finalize()
     trainer.policy.save_pretrained(out)
@@ -221,9 +272,25 @@ def plot_history(history: list[dict], path: Path, title: str) -> None:
     if not history:
         return
     keys = [
-        k for k in history[0] if k not in ("step", "wall_s") and isinstance(history[0][k], float)
+        k
+        for k in history[0]
+        if k not in ("step", "wall_s")
+        and not k.startswith("eval_")
+        and isinstance(history[0][k], float)
     ]
-    fig, ax = plt.subplots(figsize=(7, 4))
+    evals = [h for h in history if "eval_gsr" in h]
+    if evals:
+        fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4))
+        for k in ("eval_gsr", "eval_dr", "eval_msr"):
+            ax2.plot(
+                [h["step"] for h in evals], [h[k] for h in evals], marker="o", label=k[5:].upper()
+            )
+        ax2.set_ylim(0, 1.05)
+        ax2.set_xlabel("step")
+        ax2.set_title("evaluation rounds during training")
+        ax2.legend(fontsize=7)
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4))
     steps = [h["step"] for h in history]
     for k in keys:
         vals = np.array([h.get(k, np.nan) for h in history], dtype=float)

@@ -248,3 +248,16 @@ def test_a_policy_folder_with_a_missing_tensor_is_one_line(trained, tmp_path, ca
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "missing tensors" in err[0] and "actor.net.0.weight" in err[0]
     assert not (tmp_path / "e").exists()
+
+
+def test_evaluation_during_training_is_logged(encoded_reference, tmp_path):
+    out = tmp_path / "ev_train"
+    args = ["--policy.type=td3bc", f"--dataset.root={encoded_reference}", *SMALL]
+    flags = ["--steps=40", "--eval_every=20", "--eval_rounds=1", f"--output_dir={out}"]
+    assert train_cli.main([*args, *flags]) == 0
+    rows = [json.loads(x) for x in (out / "train_log.jsonl").read_text().splitlines()]
+    evals = [r for r in rows if "eval_gsr" in r]
+    assert [r["step"] for r in evals] == [20, 40]
+    assert all(0 <= r["eval_gsr"] <= 1 and 0 < r["eval_msr"] <= 1 for r in evals)
+    mars = ["--policy.type=mars", f"--dataset.root={encoded_reference}", "--eval_every=5"]
+    assert train_cli.main([*mars, f"--output_dir={tmp_path / 'm'}"]) == 2

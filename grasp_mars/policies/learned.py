@@ -32,9 +32,11 @@ def load_pretrained(path: str | Path):
 class LearnedPolicy:
     """The round runner's interface around a trained TD3-BC policy folder."""
 
-    def __init__(self, path: str | Path):
-        self.path = Path(path)
-        model = load_pretrained(path)
+    def __init__(self, path: str | Path | None = None, model=None):
+        """From a folder, or (``model=``) from a policy in memory (evaluation while training)."""
+        self.path = Path(path) if path is not None else None
+        if model is None:
+            model = load_pretrained(path)
         if model.name == "mars":
             raise ValueError(
                 f"{path} is a MARS action decoder, not a policy; train "
