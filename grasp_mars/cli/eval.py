@@ -57,17 +57,20 @@ class EvalConfig:
     """Write a Rerun replay of every round to output_dir/replays/round_NNN.rrd."""
 
 
+def cell_config(cfg: EvalConfig) -> CellConfig:
+    """The cell an evaluation config describes (also used by grasp-mars-replay)."""
+    return CellConfig(
+        scene=cfg.scene, camera=cfg.camera, executor=cfg.executor, interactions=cfg.interactions
+    )
+
+
 def evaluate(cfg: EvalConfig) -> dict:
     if cfg.rounds < 1:
         raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
     cfg.scene.validate()
     policy = make_policy(cfg.policy)
     name = policy.name if cfg.policy.path else cfg.policy.type
-    cell = GraspCell(
-        CellConfig(
-            scene=cfg.scene, camera=cfg.camera, executor=cfg.executor, interactions=cfg.interactions
-        )
-    )  # validates the object set before any folder is made
+    cell = GraspCell(cell_config(cfg))  # validates the object set before any folder is made
     out_dir = prepare_output_dir(
         cfg.output_dir or f"outputs/eval/{name}_{cfg.scene.layout}_seed{cfg.seed}"
     )

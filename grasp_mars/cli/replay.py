@@ -48,8 +48,8 @@ def replay(cfg: ReplayConfig) -> Path:
         path = episode_replay(cfg.dataset.root, cfg.episode, out)
         print(f"wrote {path}")
         return path
-    from grasp_mars.cell import CellConfig, GraspCell
-    from grasp_mars.cli.eval import EvalConfig
+    from grasp_mars.cell import GraspCell
+    from grasp_mars.cli.eval import EvalConfig, cell_config
     from grasp_mars.evaluation.replay import RoundReplay
     from grasp_mars.evaluation.rollout import run_round
     from grasp_mars.policies.factory import make_policy
@@ -62,14 +62,7 @@ def replay(cfg: ReplayConfig) -> Path:
     if not 0 <= cfg.round < ecfg.rounds:
         raise UserError(f"round must be in 0..{ecfg.rounds - 1}, got {cfg.round}")
     policy = make_policy(ecfg.policy)
-    cell = GraspCell(
-        CellConfig(
-            scene=ecfg.scene,
-            camera=ecfg.camera,
-            executor=ecfg.executor,
-            interactions=ecfg.interactions,
-        )
-    )
+    cell = GraspCell(cell_config(ecfg))
     observer = RoundReplay(cell, out, f"round_{cfg.round}")
     rmax = ecfg.interval.max if ecfg.interval.kind == "random" else None
     result = run_round(cell, policy, ecfg.seed, cfg.round, rmax, observer)

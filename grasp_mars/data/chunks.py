@@ -57,12 +57,18 @@ class Chunks:
 
     def split_by_episode(self, val_fraction: float) -> tuple[np.ndarray, np.ndarray]:
         """Chunk indices of the first and of the last ``val_fraction`` of episodes."""
-        eps = np.unique(self.episode)
-        n_val = int(round(val_fraction * len(eps))) if len(eps) > 1 else 0
-        if val_fraction > 0 and len(eps) > 1:
-            n_val = max(1, n_val)
-        val = np.isin(self.episode, eps[len(eps) - n_val :]) if n_val else np.zeros(len(self), bool)
-        return np.flatnonzero(~val), np.flatnonzero(val)
+        return split_by_episode(self.episode, val_fraction)
+
+
+def split_by_episode(episode: np.ndarray, val_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the items whose episode is among the first, and among the last
+    ``val_fraction`` (at least one when > 0 and there are two or more), of the episodes."""
+    eps = np.unique(episode)
+    n_val = int(round(val_fraction * len(eps))) if len(eps) > 1 else 0
+    if val_fraction > 0 and len(eps) > 1:
+        n_val = max(1, n_val)
+    val = np.isin(episode, eps[len(eps) - n_val :]) if n_val else np.zeros(len(episode), bool)
+    return np.flatnonzero(~val), np.flatnonzero(val)
 
 
 def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
@@ -111,7 +117,8 @@ def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
 
 
 def load_chunks(root: str | Path, extra_keys: tuple[str, ...] = (F.STATE,)) -> tuple[Chunks, dict]:
-    """Chunks of dataset ``root`` and its columns ``extra_keys`` (the states, by default)."""
+    """Chunks of dataset ``root``, and every column read (``CHUNK_KEYS`` and ``extra_keys``, the
+    states by default, which must exist)."""
     info = read_info(root)
     for key in extra_keys:
         if key == F.STATE and key not in info["features"]:
@@ -120,4 +127,4 @@ def load_chunks(root: str | Path, extra_keys: tuple[str, ...] = (F.STATE,)) -> t
             )
         require_feature(info, key, root)
     cols = read_columns(root, CHUNK_KEYS + list(extra_keys))
-    return build_chunks(cols), {k: cols[k] for k in extra_keys}
+    return build_chunks(cols), cols

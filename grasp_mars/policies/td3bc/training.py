@@ -12,8 +12,7 @@ import torch
 
 from grasp_mars.cli.encode import ENCODER_META
 from grasp_mars.data import features as F
-from grasp_mars.data.chunks import CHUNK_KEYS, Chunks, build_chunks
-from grasp_mars.data.loading import read_columns, read_info
+from grasp_mars.data.chunks import Chunks, load_chunks, split_by_episode
 from grasp_mars.policies.mars.training import MarsData, encode_latents
 from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
 from grasp_mars.policies.td3bc.core import TD3BC
@@ -144,12 +143,7 @@ class TD3BCTrainer:
         self.config = config
         self.batch_size = batch_size
         device = config.device or "cpu"
-        info = read_info(dataset_root)
-        if F.STATE not in info["features"]:
-            raise ValueError(
-                f"dataset {dataset_root} has no {F.STATE!r}; run grasp-mars-encode on it first"
-            )
-        cols = read_columns(dataset_root, sorted(set(CHUNK_KEYS + [F.STATE])))
+        chunks, cols = load_chunks(dataset_root, (F.STATE,))
         states = cols[F.STATE].astype(np.float32)
         if states.shape[1] != config.state_dim:
             raise ValueError(
@@ -160,7 +154,6 @@ class TD3BCTrainer:
         if config.transition == "frame":
             tr = frame_transitions(cols)
         else:
-            chunks = build_chunks(cols)
             tr = interaction_transitions(
                 chunks, "single" if config.head == "single" else "sequence"
             )
@@ -168,16 +161,7 @@ class TD3BCTrainer:
                 tr.action = latent_actions(self.policy, chunks, states)
                 tr.bc_mask = None
         self.transitions = tr
-        eps = np.unique(tr.episode)
-        n_val = (
-            max(1, int(round(val_fraction * len(eps)))) if val_fraction > 0 and len(eps) > 1 else 0
-        )
-        val = (
-            np.isin(tr.episode, eps[len(eps) - n_val :])
-            if n_val
-            else np.zeros(len(tr.episode), bool)
-        )
-        self.train_idx, self.val_idx = np.flatnonzero(~val), np.flatnonzero(val)
+        self.train_idx, self.val_idx = split_by_episode(tr.episode, val_fraction)
         if len(self.train_idx) == 0:
             raise ValueError(f"dataset {dataset_root} has no training transitions")
         s_train = states[tr.state[self.train_idx]]
