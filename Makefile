@@ -4,7 +4,7 @@ STAMP := .venv/.installed
 export HF_HUB_OFFLINE := 1
 export HF_DATASETS_OFFLINE := 1
 
-.PHONY: install test test-slow demo bench lint assets clean
+.PHONY: install test test-slow demo reproduce bench lint assets clean
 
 install: $(STAMP)
 
@@ -22,6 +22,10 @@ test-slow: install
 
 demo: install
 	.venv/bin/grasp-mars-demo
+
+# the paper's comparison at scale (about 2 h on 2 cores); flags: make reproduce ARGS="--seeds=[0]"
+reproduce: install
+	.venv/bin/grasp-mars-reproduce $(ARGS)
 
 bench: install
 	$(PY) scripts/bench.py

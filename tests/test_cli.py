@@ -11,6 +11,7 @@ from grasp_mars.cli import eval as eval_cli
 from grasp_mars.cli import generate as generate_cli
 from grasp_mars.cli import probe_encoder as probe_cli
 from grasp_mars.cli import replay as replay_cli
+from grasp_mars.cli import reproduce as reproduce_cli
 from grasp_mars.cli import train as train_model_cli
 from grasp_mars.cli import train_encoder as train_cli
 
@@ -44,6 +45,7 @@ HELP_CASES = [
     for m in (
         eval_cli,
         demo_cli,
+        reproduce_cli,
         generate_cli,
         train_cli,
         encode_cli,

@@ -261,3 +261,73 @@ def test_evaluation_during_training_is_logged(encoded_reference, tmp_path):
     assert all(0 <= r["eval_gsr"] <= 1 and 0 < r["eval_msr"] <= 1 for r in evals)
     mars = ["--policy.type=mars", f"--dataset.root={encoded_reference}", "--eval_every=5"]
     assert train_cli.main([*mars, f"--output_dir={tmp_path / 'm'}"]) == 2
+
+
+def test_a_mars_td3bc_folder_carries_mars_without_its_checkpoints(trained):
+    mars_copy = trained["mars_td3bc"] / "mars"
+    assert (mars_copy / "model.safetensors").is_file()
+    assert not (mars_copy / "checkpoints").exists()
+
+
+def test_candidates_execute_the_latent_the_critic_values_most(trained):
+    policy = load_pretrained(trained["mars_td3bc"])
+    d = torch.rand(3, 64, 64) * 0.3 + 0.5
+    s = policy.encoder(d)
+    s_n = policy.normalize_state(s)
+    a = policy.actor(s_n)
+    policy.reseed_candidates(7)
+    best = policy.best_candidate(s_n, a, 16)
+    # recompute the 17 candidates of each row with the same draws and check the choice
+    gen = torch.Generator().manual_seed(7)
+    z = torch.randn(3, 16, a.shape[1] - 1, generator=gen)
+    mars = policy.mars
+    half = (mars.latent_high - mars.latent_low) / 2
+    z_unit = ((z - (mars.latent_high + mars.latent_low) / 2) / half).clamp(-1, 1)
+    cand = torch.cat([a[:, None], torch.cat([z_unit, a[:, None, -1:].expand(3, 16, 1)], -1)], 1)
+    for i in range(3):
+        q1, q2 = policy.critic(s_n[i].expand(17, -1), cand[i])
+        q = torch.minimum(q1, q2)[:, 0]
+        assert torch.allclose(best[i], cand[i, int(q.argmax())])
+        assert torch.minimum(*policy.critic(s_n[i : i + 1], best[i : i + 1])) >= q.max() - 1e-6
+    # 0 candidates = the actor's own output; the chunk follows the choice
+    assert torch.equal(
+        policy.predict_action_chunk({F.STATE: s}), policy.actions_to_sequence(s, a).clamp(-1, 1)
+    )
+    policy.config.candidates = 16
+    policy.reseed_candidates(7)
+    chunk = policy.predict_action_chunk({F.STATE: s})
+    assert torch.allclose(chunk, policy.actions_to_sequence(s, best).clamp(-1, 1))
+
+
+def test_eval_candidates_flag_applies_to_mars_td3bc_only(trained, tmp_path, capsys):
+    flags = ["--rounds=1", "--interactions=1", "--scene.num_objects=1"]
+    out = tmp_path / "c"
+    path = trained["mars_td3bc"]
+    assert (
+        eval_cli.main(
+            [f"--policy.path={path}", "--policy.candidates=8", f"--output_dir={out}", *flags]
+        )
+        == 0
+    )
+    assert json.loads((out / "eval_info.json").read_text())["config"]["policy"]["candidates"] == 8
+    capsys.readouterr()
+    bad = tmp_path / "bad"
+    assert (
+        eval_cli.main(
+            [
+                f"--policy.path={trained['td3bc']}",
+                "--policy.candidates=8",
+                f"--output_dir={bad}",
+                *flags,
+            ]
+        )
+        == 2
+    )
+    assert "mars_td3bc" in capsys.readouterr().err and not bad.exists()
+    assert (
+        eval_cli.main(
+            ["--policy.type=oracle", "--policy.candidates=8", f"--output_dir={bad}", *flags]
+        )
+        == 2
+    )
+    assert not bad.exists()

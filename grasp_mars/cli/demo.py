@@ -9,30 +9,31 @@
 6. print the comparison table, the bar chart's path and the replays' folder.
 
 ``--full=true`` runs the real experiment's scale instead (300 rounds, 2,000 encoder and MARS
-steps, 10,000 TD3-BC steps, 15 evaluation rounds; hours on 2 CPU cores). Every stage writes into
-a folder named after its settings (and those of the stages it reads), and a stage whose folder
-is complete is skipped, so an interrupted demo resumes where it stopped and a changed flag only
-reruns what depends on it.
+steps, 10,000 TD3-BC steps, 15 evaluation rounds; hours on 2 CPU cores); ``grasp-mars-reproduce``
+runs the paper's whole comparison (ablations, three seeds, the report). Every stage is cached
+by its settings (:mod:`grasp_mars.cli.pipeline`), so an interrupted demo resumes where it
+stopped and a changed flag only reruns what depends on it.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from grasp_mars.cli.common import DatasetSpec, run_cli
+from grasp_mars.cli.common import run_cli
 from grasp_mars.cli.compare import compare
-from grasp_mars.cli.encode import ENCODER_META, EncodeConfig, EncoderPath, encode
-from grasp_mars.cli.eval import EvalConfig, PolicySpec, evaluate
-from grasp_mars.cli.generate import GenerateConfig, generate
-from grasp_mars.cli.probe_encoder import ProbeEncoderConfig, probe_encoder
-from grasp_mars.cli.train_encoder import TrainEncoderConfig, train_encoder
-from grasp_mars.data import writer
-from grasp_mars.perception.encoder import WEIGHTS_FILE
+from grasp_mars.cli.eval import PolicySpec
+from grasp_mars.cli.pipeline import (
+    Timings,
+    dataset_stage,
+    encoder_stage,
+    eval_stage,
+    fresh,
+    key,
+    train_stage,
+)
 
 BASELINES = ("td3bc", "multistep_td3bc", "dense_td3bc", "frameskip_td3bc")
 FULL = {
@@ -74,37 +75,6 @@ class DemoConfig:
     """Write a Rerun replay of every evaluated round."""
 
 
-def _key(**params) -> str:
-    return hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:8]
-
-
-def _done(out: Path, marker: str) -> bool:
-    if (out / marker).exists():
-        print(f"[cached] {out}")
-        return True
-    return False
-
-
-def _fresh(out: Path) -> None:
-    """Remove an interrupted stage's partial folder (only this demo's own output)."""
-    if out.exists():
-        print(f"removing the interrupted stage {out}")
-        shutil.rmtree(out)
-
-
-def _train(out: Path, argv: list[str]) -> None:
-    from grasp_mars.cli.train import main as train_main
-
-    if _done(out, "train_summary.json"):
-        return
-    resume = (out / "checkpoints" / "last").is_file()
-    if not resume:
-        _fresh(out)
-    code = train_main([*argv, f"--output_dir={out}"] + (["--resume=true"] if resume else []))
-    if code != 0:
-        raise RuntimeError(f"training into {out} failed (exit {code})")
-
-
 def demo(cfg: DemoConfig) -> dict:
     if cfg.full:
         for k, v in FULL.items():
@@ -117,118 +87,55 @@ def demo(cfg: DemoConfig) -> dict:
         f"per policy, {cfg.rounds} evaluation rounds per policy"
         + ("" if cfg.full else " (small: the numbers only show the pipeline works; --full=true)")
     )
-    timings: dict[str, float] = {}
-
-    def timed(name: str, t0: float) -> None:
-        timings[name] = timings.get(name, 0.0) + time.perf_counter() - t0
+    timings = Timings()
 
     # 1. dataset
     t0 = time.perf_counter()
-    data_dir = root / f"dataset_{_key(r=cfg.dataset_rounds, s=cfg.dataset_seed)}"
-    if writer.is_complete(data_dir):
-        print(f"[cached] dataset {data_dir}")
-    else:
-        gen = GenerateConfig(
-            output_dir=str(data_dir),
-            rounds=cfg.dataset_rounds,
-            workers=cfg.workers,
-            seed=cfg.dataset_seed,
-            resume=data_dir.exists(),
-        )
-        gen.policy.random.pick = "depth"
-        generate(gen)
-    timed("dataset", t0)
+    data_dir = dataset_stage(root, cfg.dataset_rounds, cfg.dataset_seed, cfg.workers)
+    timings.add("dataset", time.perf_counter() - t0)
 
     # 2. encoder, encoded dataset, probe
     t0 = time.perf_counter()
-    enc_dir = root / f"encoder_{_key(d=data_dir.name, steps=cfg.encoder_steps, seed=cfg.seed)}"
-    if not _done(enc_dir, WEIGHTS_FILE):
-        _fresh(enc_dir)
-        train_encoder(
-            TrainEncoderConfig(
-                dataset=DatasetSpec(root=str(data_dir)),
-                output_dir=str(enc_dir),
-                steps=cfg.encoder_steps,
-                log_every=max(1, cfg.encoder_steps // 10),
-                seed=cfg.seed,
-            )
-        )
-    encoded = root / f"encoded_{_key(d=data_dir.name, e=enc_dir.name)}"
-    if not _done(encoded, f"meta/{ENCODER_META}"):
-        _fresh(encoded)
-        encode(
-            EncodeConfig(
-                dataset=DatasetSpec(root=str(data_dir)),
-                encoder=EncoderPath(path=str(enc_dir)),
-                output_dir=str(encoded),
-            )
-        )
-    probe_dir = root / f"probe_{enc_dir.name}"
-    if _done(probe_dir, "probe_table.md"):
-        print((probe_dir / "probe_table.md").read_text())
-    else:
-        _fresh(probe_dir)
-        probe_encoder(
-            ProbeEncoderConfig(
-                dataset=DatasetSpec(root=str(data_dir)),
-                encoder=EncoderPath(path=str(enc_dir)),
-                output_dir=str(probe_dir),
-                frames="all",
-                test_fraction=0.25,
-            )
-        )
-    timed("encoder", t0)
+    _, encoded, _ = encoder_stage(root, data_dir, cfg.encoder_steps, cfg.seed)
+    timings.add("encoder", time.perf_counter() - t0)
 
     # 3. MARS, 4. the TD3-BC family
     t0 = time.perf_counter()
     common = [f"--dataset.root={encoded}", f"--seed={cfg.seed}", "--save_every=0"]
-    mars_dir = root / f"mars_{_key(d=encoded.name, steps=cfg.mars_steps, seed=cfg.seed)}"
-    _train(mars_dir, ["--policy.type=mars", *common, f"--steps={cfg.mars_steps}"])
-    timed("mars", t0)
+    mars_dir = root / f"mars_{key(d=encoded.name, steps=cfg.mars_steps, seed=cfg.seed)}"
+    train_stage(mars_dir, ["--policy.type=mars", *common, f"--steps={cfg.mars_steps}"])
+    timings.add("mars", time.perf_counter() - t0)
     t0 = time.perf_counter()
     policies = {}
     for kind in ["mars_td3bc", *cfg.baselines]:
         upstream = mars_dir.name if kind == "mars_td3bc" else encoded.name
-        out = root / f"{kind}_{_key(u=upstream, steps=cfg.td3bc_steps, seed=cfg.seed)}"
+        out = root / f"{kind}_{key(u=upstream, steps=cfg.td3bc_steps, seed=cfg.seed)}"
         extra = [f"--policy.mars_path={mars_dir}"] if kind == "mars_td3bc" else []
-        _train(out, [f"--policy.type={kind}", *common, f"--steps={cfg.td3bc_steps}", *extra])
+        train_stage(out, [f"--policy.type={kind}", *common, f"--steps={cfg.td3bc_steps}", *extra])
         policies[kind] = out
-    timed("td3bc", t0)
+    timings.add("td3bc", time.perf_counter() - t0)
 
     # 5. evaluations, 6. comparison
     t0 = time.perf_counter()
-    evals = []
     specs = [(k, PolicySpec(path=str(p))) for k, p in policies.items()]
     specs += [("oracle", PolicySpec(type="oracle")), ("random", PolicySpec(type="random"))]
+    specs[-1][1].random.pick = "depth"
+    evals = []
     for name, spec in specs:
         ident = policies[name].name if name in policies else name
-        out = root / f"eval_{_key(p=ident, r=cfg.rounds, s=cfg.seed)}_{name}"
-        if not _done(out, "eval_table.md"):
-            _fresh(out)
-            if name == "random":
-                spec.random.pick = "depth"
-            evaluate(
-                EvalConfig(
-                    policy=spec,
-                    rounds=cfg.rounds,
-                    seed=cfg.seed,
-                    output_dir=str(out),
-                    rerun=cfg.rerun,
-                )
-            )
-        evals.append(out)
-    timed("evaluate", t0)
-    cmp_dir = root / f"comparison_{_key(e=[e.name for e in evals])}"
-    _fresh(cmp_dir)
+        evals.append(eval_stage(root, name, spec, ident, cfg.rounds, cfg.seed, cfg.rerun))
+    timings.add("evaluate", time.perf_counter() - t0)
+    cmp_dir = root / f"comparison_{key(e=[e.name for e in evals])}"
+    fresh(cmp_dir)
     print("\n== comparison ==")
     result = compare([str(e) for e in evals], str(cmp_dir))
-    timings["total"] = time.perf_counter() - t_start
+    timings.add("total", time.perf_counter() - t_start)
     print(f"bar chart: {cmp_dir / 'comparison.png'}")
     if cfg.rerun:
         print(f"replays: {root}/eval_*/replays/round_NNN.rrd  (open with: rerun FILE.rrd)")
-    print("wall time (s): " + ", ".join(f"{k} {v:.0f}" for k, v in timings.items()))
-    (cmp_dir / "demo_timings.json").write_text(json.dumps(timings, indent=2) + "\n")
-    return result | {"timings": timings}
+    print("wall time (s): " + ", ".join(f"{k} {v:.0f}" for k, v in timings.values.items()))
+    (cmp_dir / "demo_timings.json").write_text(json.dumps(timings.values, indent=2) + "\n")
+    return result | {"timings": timings.values}
 
 
 def main(argv: list[str] | None = None) -> int:

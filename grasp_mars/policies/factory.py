@@ -18,6 +18,9 @@ class PolicySpec:
     path: str | None = None
     """A trained policy folder (grasp-mars-train output, e.g. --policy.type=mars_td3bc);
     evaluated instead of type."""
+    candidates: int | None = None
+    """With path to a mars_td3bc folder, override its candidates (prior latents the critic
+    ranks against the actor's, 0 = the actor's alone); default the folder's own."""
     oracle: OracleConfig = field(default_factory=OracleConfig)
     random: RandomConfig = field(default_factory=RandomConfig)
 
@@ -27,7 +30,9 @@ def make_policy(spec: PolicySpec):
     if spec.path:
         from grasp_mars.policies.learned import LearnedPolicy
 
-        return LearnedPolicy(spec.path)
+        return LearnedPolicy(spec.path, candidates=spec.candidates)
+    if spec.candidates is not None:
+        raise ValueError("policy.candidates needs --policy.path to a mars_td3bc folder")
     if spec.type == "oracle":
         return OraclePolicy(spec.oracle)
     if spec.type == "random":

@@ -32,8 +32,9 @@ def load_pretrained(path: str | Path):
 class LearnedPolicy:
     """The round runner's interface around a trained TD3-BC policy folder."""
 
-    def __init__(self, path: str | Path | None = None, model=None):
-        """From a folder, or (``model=``) from a policy in memory (evaluation while training)."""
+    def __init__(self, path: str | Path | None = None, model=None, candidates: int | None = None):
+        """From a folder, or (``model=``) from a policy in memory (evaluation while training).
+        ``candidates`` overrides a mars_td3bc policy's ``candidates``."""
         self.path = Path(path) if path is not None else None
         if model is None:
             model = load_pretrained(path)
@@ -42,12 +43,23 @@ class LearnedPolicy:
                 f"{path} is a MARS action decoder, not a policy; train "
                 "--policy.type=mars_td3bc on it and evaluate that"
             )
+        if candidates is not None:
+            if model.config.type != "mars_td3bc":
+                raise ValueError(
+                    f"policy.candidates applies to mars_td3bc policies, {path} is "
+                    f"{model.config.type}"
+                )
+            if candidates < 0:
+                raise ValueError(f"policy.candidates must be >= 0, got {candidates}")
+            model.config.candidates = candidates
         self.model = model.eval()
         self.name = model.config.type
         self.observe_every: int | None = model.config.dense_every_waypoints
 
     def reset(self, rng: np.random.Generator) -> None:
-        return None  # deterministic
+        # deterministic, except candidate latents: drawn from the round's generator
+        if getattr(self.model.config, "candidates", 0) > 0:
+            self.model.reseed_candidates(int(rng.integers(2**31)))
 
     def select_sequence(self, obs) -> np.ndarray:
         depth = torch.as_tensor(np.asarray(obs.depth_m, dtype=np.float32))[None]

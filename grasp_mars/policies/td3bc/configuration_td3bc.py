@@ -136,6 +136,16 @@ class MarsTD3BCConfig(TD3BCConfig):
 
     mars_path: str | None = None
     """Trained MARS folder (grasp-mars-train --policy.type=mars); copied into the policy."""
+    candidates: int = 0
+    """Acting only. 0 = execute the actor's (z, v) (the paper's MARS-TD3-BC). K > 0 = also decode
+    K latents drawn from MARS's prior N(0, I) (with the actor's v) and execute whichever of the
+    K + 1 the critic values most (min of the twin Q), as BCQ selects among generative samples.
+    grasp-mars-eval --policy.candidates=K overrides it for a trained folder."""
+
+    def validate(self) -> None:
+        super().validate()
+        if self.candidates < 0:
+            raise ValueError(f"policy.candidates must be >= 0, got {self.candidates}")
 
     @property
     def head(self) -> str:

@@ -121,10 +121,37 @@ class TD3BCPolicy(GraspMarsPolicy):
         """The actor's raw output ``(B, act_dim)`` in [-1, 1] (target, sequence or z and v)."""
         return self.actor(self.normalize_state(self._state(batch)))
 
+    def reseed_candidates(self, seed: int) -> None:
+        """Seed the draws of ``candidates`` (the round runner does it per round)."""
+        self._candidate_gen = torch.Generator().manual_seed(int(seed))
+
+    def best_candidate(self, state_n: Tensor, action: Tensor, k: int) -> Tensor:
+        """Of the actor's ``action`` and ``k`` prior latents per row (normalised states
+        ``state_n``), the one with the highest min(Q1, Q2); ``(B, act_dim)``."""
+        mars = self.mars
+        b, d = action.shape
+        gen = getattr(self, "_candidate_gen", None)
+        if gen is None:
+            self.reseed_candidates(0)
+            gen = self._candidate_gen
+        z = torch.randn(b, k, d - 1, generator=gen).to(action)
+        half = (mars.latent_high - mars.latent_low) / 2
+        z_unit = ((z - (mars.latent_high + mars.latent_low) / 2) / half).clamp(-1.0, 1.0)
+        v_unit = action[:, None, -1:].expand(b, k, 1)
+        cand = torch.cat([action[:, None], torch.cat([z_unit, v_unit], -1)], 1)  # (B, k+1, d)
+        q1, q2 = self.critic(state_n.repeat_interleave(k + 1, 0), cand.reshape(-1, d))
+        q = torch.minimum(q1, q2).reshape(b, k + 1)
+        return cand[torch.arange(b), q.argmax(1)]
+
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         state = self._state(batch)
-        return self.actions_to_sequence(state, self.actor(self.normalize_state(state))).clamp(-1, 1)
+        state_n = self.normalize_state(state)
+        action = self.actor(state_n)
+        k = getattr(self.config, "candidates", 0)
+        if self.config.head == "latent" and k > 0:
+            action = self.best_candidate(state_n, action, k)
+        return self.actions_to_sequence(state, action).clamp(-1, 1)
 
     def forward(self, batch: dict[str, Tensor]):
         raise NotImplementedError("TD3-BC trains through grasp_mars.policies.td3bc.training")
@@ -139,7 +166,8 @@ class TD3BCPolicy(GraspMarsPolicy):
             if Path(src).resolve() != dst.resolve():
                 if dst.exists():
                     shutil.rmtree(dst)
-                shutil.copytree(src, dst)
+                # the model files only: a training folder's checkpoints stay behind
+                shutil.copytree(src, dst, ignore=shutil.ignore_patterns("checkpoints"))
         if self.mars_source is not None:
             self.config.mars_path = MARS_DIR
         super()._save_pretrained(save_directory)

@@ -1,0 +1,161 @@
+"""Cached, resumable pipeline stages shared by ``grasp-mars-demo`` and ``grasp-mars-reproduce``.
+
+Every stage writes into a folder named after its settings (and the folders of the stages it
+reads), and a stage whose folder is complete is skipped, so an interrupted run resumes where it
+stopped and a changed flag only reruns what depends on it. A stage's partial folder (no
+completion marker) belongs to the pipeline and is removed before the stage reruns; training
+stages resume from their last checkpoint instead.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import time
+from pathlib import Path
+
+from grasp_mars.cli.common import DatasetSpec, write_json
+from grasp_mars.cli.encode import ENCODER_META, EncodeConfig, EncoderPath, encode
+from grasp_mars.cli.eval import EvalConfig, PolicySpec, evaluate
+from grasp_mars.cli.generate import GenerateConfig, generate
+from grasp_mars.cli.probe_encoder import ProbeEncoderConfig, probe_encoder
+from grasp_mars.cli.train_encoder import TrainEncoderConfig, train_encoder
+from grasp_mars.data import writer
+from grasp_mars.perception.encoder import WEIGHTS_FILE
+
+
+def key(**params) -> str:
+    """8 hex digits naming a stage's settings."""
+    return hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:8]
+
+
+def done(out: Path, marker: str) -> bool:
+    if (out / marker).exists():
+        print(f"[cached] {out}")
+        return True
+    return False
+
+
+def fresh(out: Path) -> None:
+    """Remove an interrupted stage's partial folder (only the pipeline's own output)."""
+    if out.exists():
+        print(f"removing the interrupted stage {out}")
+        shutil.rmtree(out)
+
+
+class Timings:
+    """Wall seconds per stage; with a path, kept across runs (a cached stage adds nothing)."""
+
+    def __init__(self, path: Path | None = None):
+        self.path = path
+        self.values: dict[str, float] = {}
+        if path is not None and path.is_file():
+            self.values = json.loads(path.read_text())
+
+    def add(self, name: str, seconds: float) -> None:
+        self.values[name] = self.values.get(name, 0.0) + seconds
+        if self.path is not None:
+            write_json(self.path, self.values)
+
+
+def train_stage(out: Path, argv: list[str], timings: Timings | None = None, name: str = "") -> None:
+    """``grasp-mars-train ARGV --output_dir=OUT`` unless done; resumes a checkpointed run."""
+    from grasp_mars.cli.train import main as train_main
+
+    if done(out, "train_summary.json"):
+        return
+    t0 = time.perf_counter()
+    resume = (out / "checkpoints" / "last").is_file()
+    if not resume:
+        fresh(out)
+    code = train_main([*argv, f"--output_dir={out}"] + (["--resume=true"] if resume else []))
+    if code != 0:
+        raise RuntimeError(f"training into {out} failed (exit {code})")
+    if timings is not None:
+        timings.add(name or "train", time.perf_counter() - t0)
+
+
+def dataset_stage(root: Path, rounds: int, seed: int, workers: int) -> Path:
+    """A random-policy (depth-pixel pick) dataset of training-object pile rounds."""
+    data_dir = root / f"dataset_{key(r=rounds, s=seed)}"
+    if writer.is_complete(data_dir):
+        print(f"[cached] dataset {data_dir}")
+        return data_dir
+    gen = GenerateConfig(
+        output_dir=str(data_dir),
+        rounds=rounds,
+        workers=workers,
+        seed=seed,
+        resume=data_dir.exists(),
+    )
+    gen.policy.random.pick = "depth"
+    generate(gen)
+    return data_dir
+
+
+def encoder_stage(root: Path, data_dir: Path, steps: int, seed: int) -> tuple[Path, Path, Path]:
+    """Train the depth encoder, encode the dataset, probe the encoder.
+
+    Returns (encoder folder, encoded dataset, probe folder)."""
+    enc_dir = root / f"encoder_{key(d=data_dir.name, steps=steps, seed=seed)}"
+    if not done(enc_dir, WEIGHTS_FILE):
+        fresh(enc_dir)
+        train_encoder(
+            TrainEncoderConfig(
+                dataset=DatasetSpec(root=str(data_dir)),
+                output_dir=str(enc_dir),
+                steps=steps,
+                log_every=max(1, steps // 10),
+                seed=seed,
+            )
+        )
+    encoded = root / f"encoded_{key(d=data_dir.name, e=enc_dir.name)}"
+    if not done(encoded, f"meta/{ENCODER_META}"):
+        fresh(encoded)
+        encode(
+            EncodeConfig(
+                dataset=DatasetSpec(root=str(data_dir)),
+                encoder=EncoderPath(path=str(enc_dir)),
+                output_dir=str(encoded),
+            )
+        )
+    probe_dir = root / f"probe_{enc_dir.name}"
+    if done(probe_dir, "probe_table.md"):
+        print((probe_dir / "probe_table.md").read_text())
+    else:
+        fresh(probe_dir)
+        probe_encoder(
+            ProbeEncoderConfig(
+                dataset=DatasetSpec(root=str(data_dir)),
+                encoder=EncoderPath(path=str(enc_dir)),
+                output_dir=str(probe_dir),
+                frames="all",
+                test_fraction=0.25,
+            )
+        )
+    return enc_dir, encoded, probe_dir
+
+
+def eval_stage(
+    root: Path,
+    name: str,
+    spec: PolicySpec,
+    ident: str,
+    rounds: int,
+    seed: int,
+    rerun: bool,
+    timings: Timings | None = None,
+) -> Path:
+    """Evaluate ``spec`` on the protocol's pile rounds into ``root/eval_KEY_NAME``.
+
+    ``ident`` names what is evaluated (a policy folder's name, or the scripted type)."""
+    out = root / f"eval_{key(p=ident, r=rounds, s=seed)}_{name}"
+    if done(out, "eval_table.md"):
+        return out
+    fresh(out)
+    t0 = time.perf_counter()
+    evaluate(EvalConfig(policy=spec, rounds=rounds, seed=seed, output_dir=str(out), rerun=rerun))
+    if timings is not None:
+        timings.add("evaluate", time.perf_counter() - t0)
+    return out

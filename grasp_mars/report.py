@@ -1,0 +1,669 @@
+"""The reproduction report: ``REPORT.md``, ``summary.json``, figures and ``pretrained/``.
+
+Everything here is computed from the folders ``grasp-mars-reproduce`` wrote: evaluation
+folders (``eval_info.json``), training folders (``train_log.jsonl``, ``train_summary.json``),
+MARS analyses (``mars_analysis.json``, ``tsne.png``) and Rerun replays (``.rrd``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from grasp_mars.cli.common import markdown_table, write_json
+
+METRICS = ("gsr", "dr", "msr")
+LABELS = {
+    "mars_td3bc": "MARS-TD3-BC",
+    "mars_td3bc_no_v": "MARS-TD3-BC, no v (ablation)",
+    "mars_td3bc_no_dynamics": "MARS-TD3-BC, no dynamics (ablation)",
+    "mars_td3bc_plain_vae": "MARS-TD3-BC, plain c-VAE (ablation)",
+    "td3bc": "TD3-BC (vanilla)",
+    "multistep_td3bc": "Multistep TD3-BC",
+    "dense_td3bc": "Dense-observation TD3-BC",
+    "frameskip_td3bc": "Frameskip TD3-BC",
+    "oracle": "oracle (privileged, ceiling)",
+    "random": "random depth pick (floor; recorded the data)",
+}
+BASELINE_METHODS = ("td3bc", "multistep_td3bc", "dense_td3bc", "frameskip_td3bc")
+PRETRAINED_LIMIT_MB = 20.0
+
+
+def label(method: str) -> str:
+    if method in LABELS:
+        return LABELS[method]
+    if method.startswith("mars_td3bc_c"):
+        return f"MARS-TD3-BC + {method.removeprefix('mars_td3bc_c')} critic-ranked latents"
+    return method
+
+
+def mean_std(values: list[float]) -> dict:
+    """Mean and sample std (ddof 1; 0 for a single value) of per-seed values."""
+    a = np.asarray(values, dtype=float)
+    return {
+        "mean": float(a.mean()),
+        "std": float(a.std(ddof=1)) if len(a) > 1 else 0.0,
+        "per_seed": [float(x) for x in a],
+    }
+
+
+def aggregate_methods(evals: list[dict]) -> dict[str, dict]:
+    """``evals``: rows with method, seed, eval (folder) -> per method, mean / std over seeds."""
+    by: dict[str, list[dict]] = {}
+    for e in evals:
+        info = json.loads((Path(e["eval"]) / "eval_info.json").read_text())
+        by.setdefault(e["method"], []).append(e | {"agg": info["aggregated"]})
+    out = {}
+    for method, rows in by.items():
+        res = {"label": label(method), "seeds": [r["seed"] for r in rows]}
+        for m in METRICS:
+            res[m] = mean_std([r["agg"][m] for r in rows])
+        jerk = [r["agg"].get("mean_jerk_m_s3") for r in rows]
+        res["mean_jerk_m_s3"] = mean_std([j for j in jerk if j is not None]) if any(jerk) else None
+        tpo = [r["agg"].get("time_per_object_s") for r in rows]
+        tpo = [t for t in tpo if t]
+        res["time_per_object_s"] = mean_std(tpo) if tpo else None
+        res["rounds"] = int(rows[0]["agg"]["rounds"])
+        res["eval_s"] = float(sum(r["agg"].get("eval_s", 0.0) for r in rows))
+        res["eval_dirs"] = [r["eval"] for r in rows]
+        res["policy_dirs"] = [r["dir"] for r in rows if r["dir"]]
+        out[method] = res
+    return out
+
+
+def goal_check(methods: dict[str, dict], goal: float = 0.90, margin: float = 0.10) -> dict:
+    """MARS-TD3-BC against the issue's goal: each metric >= goal and >= margin ahead of every
+    baseline (the TD3-BC baselines and the MARS ablations)."""
+    if "mars_td3bc" not in methods:
+        return {}
+    mars = methods["mars_td3bc"]
+    others = [
+        k for k in methods if k in BASELINE_METHODS or (k.startswith("mars_td3bc_") and k in LABELS)
+    ]
+    res = {}
+    for m in METRICS:
+        best = max(others, key=lambda k: methods[k][m]["mean"]) if others else None
+        best_v = methods[best][m]["mean"] if best else float("nan")
+        v = mars[m]["mean"]
+        res[m] = {
+            "mars_td3bc": v,
+            "goal": goal,
+            "reaches_goal": bool(v >= goal),
+            "short_of_goal": float(max(0.0, goal - v)),
+            "best_baseline": best,
+            "best_baseline_value": best_v,
+            "lead": float(v - best_v),
+            "leads_by_margin": bool(v - best_v >= margin),
+        }
+    res["met"] = all(res[m]["reaches_goal"] and res[m]["leads_by_margin"] for m in METRICS)
+    return res
+
+
+def hardware() -> dict:
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem_gb = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal"):
+                mem_gb = round(int(line.split()[1]) / 1024**2, 1)
+    except OSError:
+        pass
+    return {
+        "cpu": cpu,
+        "cpu_count": os.cpu_count(),
+        "memory_gb": mem_gb,
+        "platform": platform.platform(),
+        "gpu": "none (CPU only)",
+    }
+
+
+def _dir_mb(p: Path) -> float:
+    return sum(f.stat().st_size for f in p.rglob("*") if f.is_file()) / 1e6
+
+
+def copy_pretrained(src: Path, dst: Path) -> None:
+    """Copy a pretrained folder without its training checkpoints and logs."""
+    if dst.exists():
+        shutil.rmtree(dst)
+    shutil.copytree(
+        src,
+        dst,
+        ignore=shutil.ignore_patterns(
+            "checkpoints", "train_log.jsonl", "loss.png", "train_summary.json"
+        ),
+    )
+
+
+# ---- figures -------------------------------------------------------------------------------
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_comparison(methods: dict[str, dict], path: Path) -> None:
+    """Bars: mean over seeds, error bars: std over seeds, dots: each seed."""
+    plt = _plt()
+    names = list(methods)
+    x = np.arange(len(METRICS))
+    w = 0.8 / len(names)
+    fig, ax = plt.subplots(figsize=(max(8, 1.0 * len(names) + 4), 4.5))
+    for k, n in enumerate(names):
+        pos = x + (k - (len(names) - 1) / 2) * w
+        r = methods[n]
+        ax.bar(
+            pos,
+            [r[m]["mean"] for m in METRICS],
+            w,
+            yerr=[r[m]["std"] for m in METRICS],
+            capsize=2,
+            label=r["label"],
+        )
+        for j, m in enumerate(METRICS):
+            vals = r[m]["per_seed"]
+            ax.plot([pos[j]] * len(vals), vals, "k.", ms=3)
+    ax.axhline(0.9, color="grey", ls="--", lw=0.8)
+    ax.set_xticks(x, [m.upper() for m in METRICS])
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("rate (bar: mean over seeds, error: std, dots: seeds)")
+    ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.08))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _log(folder: str) -> list[dict]:
+    p = Path(folder) / "train_log.jsonl"
+    if not p.is_file():
+        return []
+    return [json.loads(x) for x in p.read_text().splitlines() if x.strip()]
+
+
+def plot_learning_curves(
+    runs: dict[str, list[str]], keys: list[str], path: Path, title: str
+) -> None:
+    """One panel per log key; one line per method (mean over seeds, band = min..max)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(keys), figsize=(4.2 * len(keys), 3.6))
+    axes = np.atleast_1d(axes)
+    for method, folders in runs.items():
+        logs = [_log(f) for f in folders]
+        logs = [lg for lg in logs if lg]
+        if not logs:
+            continue
+        for ax, k in zip(axes, keys, strict=True):
+            series = [[(h["step"], h[k]) for h in lg if k in h] for lg in logs]
+            series = [s for s in series if s]
+            if not series:
+                continue
+            n = min(len(s) for s in series)
+            steps = np.array([p[0] for p in series[0][:n]])
+            vals = np.array([[p[1] for p in s[:n]] for s in series], dtype=float)
+            line = ax.plot(steps, vals.mean(0), label=label(method), lw=1.2)[0]
+            ax.fill_between(steps, vals.min(0), vals.max(0), color=line.get_color(), alpha=0.2)
+    for ax, k in zip(axes, keys, strict=True):
+        ax.set_title(k)
+        ax.set_xlabel("update")
+        if k in ("q_mean", "critic_loss", "loss", "recon_loss"):
+            ax.set_yscale("symlog", linthresh=1.0)
+    axes[0].legend(fontsize=6)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def hand_paths(rrd: str | Path) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """(executed hand path per sequence, commanded waypoints per sequence) of a round replay."""
+    import rerun as rr
+
+    rec = rr.dataframe.load_recording(str(rrd))
+
+    def read(entity: str, comp: str) -> list[np.ndarray]:
+        table = rec.view(index="sim_time", contents=entity).select().read_all()
+        cols = [c for c in table.column_names if c.startswith(entity) and c.endswith(comp)]
+        if not cols:
+            return []
+        out = []
+        for cell in table.column(cols[0]).to_pylist():
+            if not cell:
+                continue
+            for item in cell:
+                arr = np.asarray(item, dtype=float)
+                if arr.ndim == 2 and len(arr):
+                    out.append(arr)
+                elif arr.ndim == 1 and arr.size == 3:
+                    out.append(arr[None])
+        return out
+
+    hand = read("/world/hand", "strips")
+    plan = read("/world/plan", "strips")
+    return hand, plan
+
+
+def plot_paths(replays: dict[str, str], path: Path) -> None:
+    """Top (x-y) and side (x-z) views of round 0's hand paths, one column per method."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, len(replays), figsize=(3.2 * len(replays), 6), squeeze=False)
+    for j, (method, rrd) in enumerate(replays.items()):
+        hand, plan = hand_paths(rrd)
+        for seg in hand:
+            axes[0, j].plot(seg[:, 0], seg[:, 1], lw=0.8)
+            axes[1, j].plot(seg[:, 0], seg[:, 2], lw=0.8)
+        for seg in plan:
+            axes[0, j].plot(seg[:, 0], seg[:, 1], "k.", ms=2)
+            axes[1, j].plot(seg[:, 0], seg[:, 2], "k.", ms=2)
+        axes[0, j].set_title(label(method), fontsize=8)
+        axes[0, j].set_xlabel("x (m)")
+        axes[0, j].set_ylabel("y (m)")
+        axes[1, j].set_xlabel("x (m)")
+        axes[1, j].set_ylabel("z (m)")
+        axes[0, j].set_aspect("equal", adjustable="datalim")
+    fig.suptitle(
+        "evaluation round 0: executed hand path (lines, one colour per sequence), "
+        "commanded waypoints (dots)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ---- the report ----------------------------------------------------------------------------
+def _fmt(d: dict | None, nd: int = 3) -> str:
+    if not d:
+        return "-"
+    return f"{d['mean']:.{nd}f} ± {d['std']:.{nd}f}"
+
+
+def write_report(
+    cfg,
+    results_dir: Path,
+    data_dir: Path,
+    enc_dir: Path,
+    encoded: Path,
+    probe_dir: Path,
+    mars_runs: list[dict],
+    evals: list[dict],
+    timings: dict,
+) -> dict:
+    results_dir.mkdir(parents=True, exist_ok=True)
+    fig_dir = results_dir / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    methods = aggregate_methods(evals)
+    goal = goal_check(methods)
+
+    # MARS analyses: mean / std over seeds per variant
+    ablation = {}
+    for v in dict.fromkeys(r["variant"] for r in mars_runs):
+        rows = [r for r in mars_runs if r["variant"] == v]
+        an = [json.loads((Path(r["analysis"]) / "mars_analysis.json").read_text()) for r in rows]
+        ablation[v] = {
+            "recon_error_cm": mean_std([a["recon_error_cm"] for a in an]),
+            "latent_delta_spearman": mean_std([a["latent_delta_spearman"] for a in an]),
+            "mars_dirs": [r["dir"] for r in rows],
+        }
+        shutil.copyfile(Path(rows[0]["analysis"]) / "tsne.png", fig_dir / f"tsne_{v}.png")
+
+    # figures
+    plot_comparison(methods, fig_dir / "comparison.png")
+    td_runs = {m: r["policy_dirs"] for m, r in methods.items() if r["policy_dirs"]}
+    td_runs = {m: d for m, d in td_runs.items() if not m.startswith("mars_td3bc_c")}
+    plot_learning_curves(
+        td_runs,
+        ["q_mean", "critic_loss", "bc_loss"],
+        fig_dir / "learning_curves.png",
+        "TD3-BC training (mean over seeds; band = min..max)",
+    )
+    mars_curves = {f"MARS {v}": a["mars_dirs"] for v, a in ablation.items()}
+    mars_keys = [
+        k
+        for k in ("loss", "recon_loss", "kl", "dyn_loss", "val_recon_loss")
+        if any(k in h for d in mars_runs[:1] for h in _log(d["dir"]))
+    ]
+    if mars_keys:
+        plot_learning_curves(
+            mars_curves,
+            mars_keys,
+            fig_dir / "mars_learning_curves.png",
+            "MARS training (mean over seeds; band = min..max)",
+        )
+    first_seed = cfg.seeds[0]
+    replays = {}
+    for m in ("mars_td3bc", "multistep_td3bc", "td3bc", "dense_td3bc", "oracle", "random"):
+        for e in evals:
+            if e["method"] == m and e["seed"] in (first_seed, None):
+                rrd = Path(e["eval"]) / "replays" / "round_000.rrd"
+                if rrd.is_file():
+                    replays[m] = str(rrd)
+    if replays:
+        plot_paths(replays, fig_dir / "replay_paths.png")
+
+    # pretrained
+    pre = results_dir / "pretrained"
+    mars0 = next(
+        (r for r in evals if r["method"] == "mars_td3bc" and r["seed"] == first_seed), None
+    )
+    pretrained = {}
+    if mars0 is not None:
+        src = Path(mars0["dir"])
+        staging = results_dir / "pretrained.tmp"
+        if staging.exists():
+            shutil.rmtree(staging)
+        copy_pretrained(enc_dir, staging / "encoder")
+        copy_pretrained(src / "mars", staging / "mars")
+        copy_pretrained(src, staging / "mars_td3bc")
+        total = _dir_mb(staging)
+        if total <= PRETRAINED_LIMIT_MB:
+            if pre.exists():
+                shutil.rmtree(pre)
+            staging.rename(pre)
+            pretrained = {k: round(_dir_mb(pre / k), 2) for k in ("encoder", "mars", "mars_td3bc")}
+        else:
+            shutil.rmtree(staging)
+            pretrained = {"skipped": f"{total:.1f} MB > {PRETRAINED_LIMIT_MB} MB"}
+
+    gen = json.loads((data_dir / "generate_stats.json").read_text())["stats"]
+    probe = json.loads((probe_dir / "probe.json").read_text())
+    first_info = json.loads((Path(evals[0]["eval"]) / "eval_info.json").read_text())
+    summary = {
+        "methods": {
+            m: {
+                k: r[k]
+                for k in (
+                    "label",
+                    "seeds",
+                    *METRICS,
+                    "mean_jerk_m_s3",
+                    "time_per_object_s",
+                    "rounds",
+                )
+            }
+            for m, r in methods.items()
+        },
+        "goal": goal,
+        "ablation": {
+            v: {k: a[k] for k in ("recon_error_cm", "latent_delta_spearman")}
+            for v, a in ablation.items()
+        },
+        "dataset": {
+            "rounds": gen["rounds"],
+            "frames": gen["frames"],
+            "attempts": gen["attempts"],
+            "successes": gen["successes"],
+            "gsr": gen["gsr"],
+            "mb": gen["bytes"] / 1e6,
+        },
+        "encoder_probe": {k: probe.get(k) for k in ("trained_xy_error_m", "random_xy_error_m")},
+        "pretrained_mb": pretrained,
+        "config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
+        "wall_s": timings,
+        "hardware": hardware(),
+        "versions": first_info.get("versions", {}),
+    }
+    write_json(results_dir / "summary.json", summary)
+    text = render(summary, methods, ablation, probe_dir, results_dir, replays, cfg)
+    (results_dir / "REPORT.md").write_text(text)
+    print(f"wrote {results_dir / 'REPORT.md'} and {results_dir / 'summary.json'}")
+    return summary
+
+
+def _order(methods: dict) -> list[str]:
+    first = ["mars_td3bc", *[m for m in methods if m.startswith("mars_td3bc_c")]]
+    rest = [
+        *BASELINE_METHODS,
+        "mars_td3bc_no_v",
+        "mars_td3bc_no_dynamics",
+        "mars_td3bc_plain_vae",
+        "oracle",
+        "random",
+    ]
+    seen = [m for m in first + rest if m in methods]
+    return seen + [m for m in methods if m not in seen]
+
+
+def _command(cfg) -> str:
+    from grasp_mars.cli.reproduce import ReproduceConfig
+
+    default = ReproduceConfig()
+
+    def fmt(v) -> str:
+        if isinstance(v, list):
+            return json.dumps(v).replace(" ", "")
+        return str(v).lower() if isinstance(v, bool) else str(v)
+
+    flags = [
+        f"--{k}={fmt(v)}"
+        for k in cfg.__dataclass_fields__
+        if (v := getattr(cfg, k)) != getattr(default, k) and k != "overwrite_results"
+    ]
+    return "grasp-mars-reproduce " + " ".join(flags)
+
+
+def _stage_commands(cfg) -> list[str]:
+    """The per-stage commands ``grasp-mars-reproduce`` runs (paths relative to output_dir)."""
+    lr = f"--steps={cfg.td3bc_steps} --seed=S --policy.alpha={cfg.alpha}"
+    ev = f"--rounds={cfg.rounds} --seed={cfg.eval_seed}"
+    return [
+        f"grasp-mars-generate --output_dir=dataset_KEY --rounds={cfg.dataset_rounds} "
+        f"--workers={cfg.workers} --seed={cfg.dataset_seed} --policy.random.pick=depth",
+        "grasp-mars-train-encoder --dataset.root=dataset_KEY --output_dir=encoder_KEY "
+        f"--steps={cfg.encoder_steps} --seed=0",
+        "grasp-mars-encode --dataset.root=dataset_KEY --encoder.path=encoder_KEY "
+        "--output_dir=encoded_KEY",
+        "grasp-mars-probe-encoder --dataset.root=dataset_KEY --encoder.path=encoder_KEY "
+        "--output_dir=probe_KEY --frames=all --test_fraction=0.25",
+        "grasp-mars-train --policy.type=mars --dataset.root=encoded_KEY "
+        f"--steps={cfg.mars_steps} --seed=S --policy.encoder_states={cfg.mars_encoder_states} "
+        "[ABLATION FLAGS] --output_dir=mars_VARIANT_KEY",
+        "grasp-mars-analyze-mars --policy.path=mars_VARIANT_KEY --dataset.root=encoded_KEY "
+        "--output_dir=analysis_mars_VARIANT_KEY",
+        "grasp-mars-train --policy.type=mars_td3bc --policy.mars_path=mars_VARIANT_KEY "
+        f"--dataset.root=encoded_KEY {lr} --output_dir=mars_td3bc_VARIANT_KEY",
+        f"grasp-mars-train --policy.type=BASELINE --dataset.root=encoded_KEY {lr} "
+        "--output_dir=BASELINE_KEY",
+        f"grasp-mars-eval --policy.path=POLICY {ev} --output_dir=eval_KEY_METHOD",
+        f"grasp-mars-eval --policy.type=oracle {ev} --output_dir=eval_KEY_oracle",
+        f"grasp-mars-eval --policy.type=random --policy.random.pick=depth {ev} "
+        "--output_dir=eval_KEY_random",
+    ]
+
+
+def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg) -> str:
+    g = summary["goal"]
+    d = summary["dataset"]
+    rows = []
+    for m in _order(methods):
+        r = methods[m]
+        rows.append(
+            [
+                r["label"],
+                len(r["seeds"]) if r["seeds"][0] is not None else "-",
+                r["rounds"],
+                _fmt(r["gsr"]),
+                _fmt(r["dr"]),
+                _fmt(r["msr"]),
+                _fmt(r["mean_jerk_m_s3"], 1),
+                _fmt(r["time_per_object_s"], 1),
+            ]
+        )
+    main_table = markdown_table(
+        ["method", "seeds", "rounds", "GSR", "DR", "MSR", "jerk (m/s^3)", "s per object"], rows
+    )
+    abl_rows = []
+    for v, a in ablation.items():
+        method = "mars_td3bc" if v == "mars" else f"mars_td3bc_{v}"
+        r = methods.get(method)
+        abl_rows.append(
+            [
+                v,
+                _fmt(a["recon_error_cm"], 2),
+                _fmt(a["latent_delta_spearman"], 3),
+                _fmt(r["gsr"]) if r else "-",
+                _fmt(r["dr"]) if r else "-",
+                _fmt(r["msr"]) if r else "-",
+            ]
+        )
+    abl_table = markdown_table(
+        [
+            "MARS latent space",
+            "held-out recon error (cm)",
+            "latent-delta Spearman",
+            "MARS-TD3-BC GSR",
+            "DR",
+            "MSR",
+        ],
+        abl_rows,
+    )
+    goal_rows = (
+        [
+            [
+                m.upper(),
+                f"{g[m]['mars_td3bc']:.3f}",
+                "yes" if g[m]["reaches_goal"] else f"no (short by {g[m]['short_of_goal']:.3f})",
+                f"{label(g[m]['best_baseline'])} {g[m]['best_baseline_value']:.3f}",
+                f"{g[m]['lead']:+.3f}",
+                "yes" if g[m]["leads_by_margin"] else "no",
+            ]
+            for m in METRICS
+        ]
+        if g
+        else []
+    )
+    goal_table = (
+        markdown_table(
+            ["metric", "MARS-TD3-BC", ">= 0.90", "best baseline", "lead", ">= +0.10"], goal_rows
+        )
+        if g
+        else ""
+    )
+    wall = summary["wall_s"]
+    wall_table = markdown_table(
+        ["stage", "wall (min)"], [[k, f"{v / 60:.1f}"] for k, v in wall.items()]
+    )
+    hw = summary["hardware"]
+    vers = ", ".join(f"{k} {v}" for k, v in summary["versions"].items())
+    probe_md = (
+        (probe_dir / "probe_table.md").read_text()
+        if (probe_dir / "probe_table.md").is_file()
+        else ""
+    )
+    analysis = results_dir / "analysis.md"
+    analysis_md = analysis.read_text() if analysis.is_file() else "(no results/analysis.md yet)\n"
+    pre = summary["pretrained_mb"]
+    pre_md = (
+        "\n".join(f"- `results/pretrained/{k}/` ({v} MB)" for k, v in pre.items() if k != "skipped")
+        if "skipped" not in pre
+        else f"not copied: {pre['skipped']}"
+    )
+    seeds = cfg.seeds
+    lines = [
+        "# Reproducing the MARS paper's grasping comparison",
+        "",
+        "Generated by `grasp-mars-reproduce` (`make reproduce`) from the folders it trained and "
+        "evaluated; every number below comes from the committed code. Figures are in "
+        "`results/figures/`, every aggregated number in `results/summary.json`.",
+        "",
+        "## Setup",
+        "",
+        f"- Dataset: {d['rounds']} random-policy rounds (depth-pixel picks, smooth waypoint noise, "
+        f"pile of 6 training objects, 6 interactions per round): {d['frames']:,} frames, "
+        f"{d['attempts']:,} grasp attempts, {d['successes']:,} successes (the recording policy's "
+        f"GSR {d['gsr']:.3f}), {d['mb']:.0f} MB.",
+        f"- Encoder: {cfg.encoder_steps} steps; probe below. MARS: {cfg.mars_steps} steps, "
+        f"encoder condition `{cfg.mars_encoder_states}`. TD3-BC: {cfg.td3bc_steps} steps, batch "
+        f"128, alpha {cfg.alpha}. Training seeds {seeds} (MARS and TD3-BC alike).",
+        f"- Evaluation: {cfg.rounds} pile rounds of 6 test objects, evaluation seed "
+        f"{cfg.eval_seed} (the same scenes for every method), observation every 16 waypoints.",
+        "",
+        "## Results (mean ± std over training seeds)",
+        "",
+        main_table,
+        "![comparison](figures/comparison.png)",
+        "",
+        "## Goal check",
+        "",
+        "Goal: MARS-TD3-BC GSR, DR and MSR >= 0.90 and >= 0.10 ahead of every baseline "
+        "(TD3-BC baselines and MARS ablations).",
+        "",
+        goal_table,
+        f"Goal met: **{'yes' if g.get('met') else 'no'}**.",
+        "",
+        "## Ablation of the latent space (mean ± std over seeds)",
+        "",
+        abl_table,
+        "t-SNE of held-out latents (first seed; colour: transition scale): "
+        + ", ".join(f"[{v}](figures/tsne_{v}.png)" for v in ablation),
+        "",
+        f"![t-SNE MARS](figures/tsne_{next(iter(ablation))}.png)",
+        "",
+        "## Learning curves",
+        "",
+        "![TD3-BC](figures/learning_curves.png)",
+        "",
+        "![MARS](figures/mars_learning_curves.png)",
+        "",
+        "## Sample replay paths",
+        "",
+        (
+            "![paths](figures/replay_paths.png)\n\nFull replays (first seed, every round): "
+            "`outputs/reproduce/eval_*/replays/round_NNN.rrd` (`rerun FILE.rrd`)."
+            if replays
+            else "(no replays)"
+        ),
+        "",
+        "## Encoder probe",
+        "",
+        probe_md,
+        "## Analysis",
+        "",
+        analysis_md,
+        "## Pretrained models",
+        "",
+        pre_md,
+        "",
+        "Re-evaluate without retraining: `grasp-mars-eval "
+        "--policy.path=results/pretrained/mars_td3bc --output_dir=outputs/eval_pretrained` "
+        "(the folder carries its encoder and MARS).",
+        "",
+        "## Commands",
+        "",
+        "```",
+        _command(cfg),
+        "```",
+        "",
+        "which runs, per stage (paths under `outputs/reproduce/`, KEY = a hash of the settings):",
+        "",
+        "```",
+        *_stage_commands(cfg),
+        "```",
+        "",
+        "ABLATION FLAGS: no_v `--policy.use_scale=false`, no_dynamics "
+        "`--policy.use_dynamics=false`, plain_vae both.",
+        "",
+        "## Hardware, wall time, versions",
+        "",
+        f"- {hw['cpu']}, {hw['cpu_count']} cores, {hw['memory_gb']} GB RAM, {hw['gpu']}; "
+        f"{hw['platform']}.",
+        f"- Versions: {vers}.",
+        "",
+        "Wall time per stage, summed over every run that computed it (cached stages add nothing):",
+        "",
+        wall_table,
+    ]
+    return "\n".join(lines) + "\n"
