@@ -378,6 +378,19 @@ def write_report(
             shutil.rmtree(staging)
             pretrained = {"skipped": f"{total:.1f} MB > {PRETRAINED_LIMIT_MB} MB"}
 
+    diagnostics = {}
+    for e in evals:
+        if (
+            e["seed"] == first_seed
+            and e["dir"]
+            and (
+                e["method"] in LABELS
+                and e["method"].startswith("mars_td3bc")
+                or e["method"] == "multistep_td3bc"
+            )
+        ):
+            diagnostics[e["method"]] = policy_diagnostics(e["dir"], encoded)
+
     gen = json.loads((data_dir / "generate_stats.json").read_text())["stats"]
     probe = json.loads((probe_dir / "probe.json").read_text())
     first_info = json.loads((Path(evals[0]["eval"]) / "eval_info.json").read_text())
@@ -410,6 +423,7 @@ def write_report(
             "mb": gen["bytes"] / 1e6,
         },
         "encoder_probe": {k: probe.get(k) for k in ("trained_xy_error_m", "random_xy_error_m")},
+        "diagnostics_first_seed": diagnostics,
         "pretrained_mb": pretrained,
         "config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
         "wall_s": timings,
@@ -417,7 +431,7 @@ def write_report(
         "versions": first_info.get("versions", {}),
     }
     write_json(results_dir / "summary.json", summary)
-    text = render(summary, methods, ablation, probe_dir, results_dir, replays, cfg)
+    text = render(summary, methods, ablation, probe_dir, results_dir, replays, cfg, diagnostics)
     (results_dir / "REPORT.md").write_text(text)
     print(f"wrote {results_dir / 'REPORT.md'} and {results_dir / 'summary.json'}")
     return summary
@@ -484,7 +498,7 @@ def _stage_commands(cfg) -> list[str]:
     ]
 
 
-def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg) -> str:
+def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg, diagnostics) -> str:
     g = summary["goal"]
     d = summary["dataset"]
     rows = []
@@ -552,6 +566,29 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg) -> 
         if g
         else ""
     )
+    diag_rows = [
+        [
+            label(m),
+            f"{d['critic_auc']:.3f}",
+            f"{d['grasp_point_error_cm']:.1f} / {d['grasp_point_xy_error_cm']:.1f}",
+            f"{d['grasp_point_error_constant_cm']:.1f}",
+            f"{d['actor_saturated']:.3f}",
+            f"{d['bc_target_clipped']:.3f}" if "bc_target_clipped" in d else "-",
+        ]
+        for m, d in diagnostics.items()
+    ]
+    diag_table = markdown_table(
+        [
+            "policy (first seed)",
+            "critic AUC (success vs failure)",
+            "grasp point error, 3-d / xy (cm)",
+            "same, constant mean pick (cm)",
+            "actor outputs saturated",
+            "BC targets outside the MARS bounds",
+        ],
+        diag_rows,
+    )
+    n_diag = next(iter(diagnostics.values()))["held_out_interactions"] if diagnostics else 0
     wall = summary["wall_s"]
     wall_table = markdown_table(
         ["stage", "wall (min)"], [[k, f"{v / 60:.1f}"] for k, v in wall.items()]
@@ -627,6 +664,15 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg) -> 
             else "(no replays)"
         ),
         "",
+        "## Diagnostics on the held-out episodes",
+        "",
+        f"{n_diag} held-out interactions (the last 10 % of episodes, unseen in training). "
+        "Critic AUC: how often min(Q1, Q2) of a recorded sequence ranks a successful grasp above "
+        "a failed one (0.5 = chance). Grasp point error: distance from the policy's grasp "
+        "waypoint (waypoint 7) to the recorded one, over recorded successes; the constant "
+        "column is the error of always picking the training data's mean grasp point.",
+        "",
+        diag_table,
         "## Encoder probe",
         "",
         probe_md,
@@ -667,3 +713,92 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg) -> 
         wall_table,
     ]
     return "\n".join(lines) + "\n"
+
+
+# ---- diagnostics of an interaction-level policy on the held-out episodes ----------------------
+GRASP_WAYPOINT = 7
+"""The waypoint the gripper closes after (the pick point of the 4-phase sequences)."""
+
+
+def auc(scores: np.ndarray, positive: np.ndarray) -> float:
+    """Probability that a random positive scores above a random negative (ties count half)."""
+    from scipy.stats import rankdata
+
+    pos = np.asarray(positive, dtype=bool)
+    n_pos, n_neg = int(pos.sum()), int((~pos).sum())
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    ranks = rankdata(scores)
+    return float((ranks[pos].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def policy_diagnostics(policy_dir: str | Path, encoded_root: str | Path) -> dict:
+    """For a mars_td3bc or multistep_td3bc folder, on its held-out episodes' interactions:
+
+    * ``critic_auc``: does min(Q1, Q2) of the recorded sequence rank successful grasps above
+      failed ones (0.5 = no better than chance);
+    * ``grasp_point_error_cm``: distance from the policy's grasp waypoint to the recorded one,
+      over successful recorded interactions (the data's own good picks for that scene);
+    * ``actor_saturated``: share of actor outputs with |a| > 0.99 (pressed against its bounds);
+    * ``bc_target_clipped`` (mars_td3bc): share of the data's encoded (z, v) outside the MARS
+      bounds before clipping."""
+    import torch
+
+    from grasp_mars.control.action_space import normalised_to_world
+    from grasp_mars.data import features as F
+    from grasp_mars.data.chunks import load_chunks, split_by_episode
+    from grasp_mars.policies.learned import load_pretrained
+    from grasp_mars.policies.mars.training import MarsData, encode_latents
+    from grasp_mars.policies.td3bc.training import interaction_transitions
+
+    policy = load_pretrained(policy_dir).eval()
+    cfg = policy.config
+    if cfg.transition != "interaction" or cfg.head == "single":
+        raise ValueError(f"{policy_dir}: diagnostics need an interaction-level sequence policy")
+    chunks, cols = load_chunks(encoded_root, (F.STATE,))
+    states = cols[F.STATE].astype(np.float32)
+    train_cfg = json.loads((Path(policy_dir) / "train_config.json").read_text())
+    _, val = split_by_episode(chunks.episode, float(train_cfg.get("val_fraction", 0.1)))
+    s = torch.as_tensor(states[chunks.start[val]])
+    out: dict = {"held_out_interactions": int(len(val))}
+    with torch.no_grad():
+        s_n = policy.normalize_state(s)
+        if cfg.head == "latent":
+            mars = policy.mars
+            data = MarsData(chunks, states, mars.config, device="cpu")
+            z, v = encode_latents(mars, data, val, sample=False)
+            lo, hi = mars.latent_low.numpy(), mars.latent_high.numpy()
+            z_unit = (z - (hi + lo) / 2) / np.maximum((hi - lo) / 2, 1e-6)
+            vlo, vhi = float(mars.scale_low), float(mars.scale_high)
+            v_unit = (v - (vhi + vlo) / 2) / max((vhi - vlo) / 2, 1e-6)
+            target = np.concatenate([z_unit, v_unit[:, None]], axis=1)
+            out["bc_target_clipped"] = float((np.abs(target) > 1).mean())
+            data_action = torch.as_tensor(np.clip(target, -1, 1), dtype=torch.float32)
+        else:
+            tr = interaction_transitions(chunks, "sequence")
+            data_action = torch.as_tensor(tr.action[val])
+        q1, q2 = policy.critic(s_n, data_action)
+        q = torch.minimum(q1, q2)[:, 0].numpy()
+        out["critic_auc"] = auc(q, chunks.success[val])
+        a = policy.actor(s_n)
+        out["actor_saturated"] = float((a.abs() > 0.99).float().mean())
+        seq = policy.actions_to_sequence(s, a).clamp(-1, 1).numpy()
+    ok = chunks.success[val].astype(bool)
+    mine = normalised_to_world(seq[:, GRASP_WAYPOINT])
+    recorded = normalised_to_world(chunks.actions[val, GRASP_WAYPOINT])
+    err = np.linalg.norm(mine - recorded, axis=1) * 100
+    out["grasp_point_error_cm"] = float(err[ok].mean()) if ok.any() else float("nan")
+    out["grasp_point_xy_error_cm"] = (
+        float((np.linalg.norm((mine - recorded)[:, :2], axis=1) * 100)[ok].mean())
+        if ok.any()
+        else float("nan")
+    )
+    train = np.setdiff1d(np.arange(len(chunks)), val)
+    centre = normalised_to_world(chunks.actions[train, GRASP_WAYPOINT]).mean(0)
+    out["grasp_point_error_constant_cm"] = (
+        float((np.linalg.norm(recorded - centre, axis=1) * 100)[ok].mean())
+        if ok.any()
+        else float("nan")
+    )
+    out["held_out_success_rate"] = float(ok.mean())
+    return out
