@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from grasp_mars import report
@@ -98,3 +99,12 @@ def test_reproduce_refuses_bad_flags_before_any_work(tmp_path, capsys, flag):
     code = reproduce_cli.main([flag, f"--results_dir={tmp_path / 'r'}", f"--output_dir={out}"])
     assert code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_auc_known_answers():
+    assert report.auc(np.array([0.1, 0.2, 0.8, 0.9]), np.array([0, 0, 1, 1])) == 1.0
+    assert report.auc(np.array([0.9, 0.8, 0.2, 0.1]), np.array([0, 0, 1, 1])) == 0.0
+    assert report.auc(np.array([0.5, 0.5, 0.5, 0.5]), np.array([0, 1, 0, 1])) == 0.5
+    # one of the two positives above both negatives, the other between them
+    assert report.auc(np.array([0.1, 0.3, 0.2, 0.9]), np.array([0, 0, 1, 1])) == 0.75
+    assert np.isnan(report.auc(np.array([0.1, 0.2]), np.array([1, 1])))

@@ -331,3 +331,20 @@ def test_eval_candidates_flag_applies_to_mars_td3bc_only(trained, tmp_path, caps
         == 2
     )
     assert not bad.exists()
+
+
+def test_policy_diagnostics_on_held_out_interactions(trained, encoded_reference):
+    from grasp_mars.data.chunks import load_chunks
+    from grasp_mars.report import policy_diagnostics
+
+    chunks, _ = load_chunks(encoded_reference)
+    _, val = chunks.split_by_episode(0.1)
+    for kind in ("mars_td3bc", "multistep_td3bc"):
+        d = policy_diagnostics(trained[kind], encoded_reference)
+        assert d["held_out_interactions"] == len(val), kind
+        assert 0.0 <= d["actor_saturated"] <= 1.0 and d["grasp_point_error_cm"] >= 0.0
+        assert np.isnan(d["critic_auc"]) or 0.0 <= d["critic_auc"] <= 1.0
+        assert d["held_out_success_rate"] == pytest.approx(chunks.success[val].mean())
+        assert ("bc_target_clipped" in d) == (kind == "mars_td3bc")
+    with pytest.raises(ValueError, match="interaction-level"):
+        policy_diagnostics(trained["td3bc"], encoded_reference)
