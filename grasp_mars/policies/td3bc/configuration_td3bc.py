@@ -46,7 +46,7 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     policy_freq: int = 2
     """Critic updates per actor (and target) update."""
     alpha: float = 2.5
-    """TD3+BC's alpha, lambda = alpha / mean abs Q."""
+    """TD3+BC's alpha, lambda = alpha / mean abs Q (0 = pure behaviour cloning)."""
     state_eps: float = 1e-3
     """Added to the state std when normalising (TD3+BC's 1e-3)."""
     horizon: int = HORIZON
@@ -78,6 +78,8 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     def validate(self) -> None:
         if not self.hidden_dims or min(self.hidden_dims) < 1:
             raise ValueError("policy.hidden_dims must be positive")
+        if self.alpha < 0:
+            raise ValueError(f"policy.alpha must be >= 0, got {self.alpha}")
         if self.policy_freq < 1:
             raise ValueError("policy.policy_freq must be >= 1")
         if not 0 <= self.tau <= 1:
