@@ -4,7 +4,7 @@
 # own small report under outputs/experiments/NAME/ (REPORT.md, summary.json).
 set -euo pipefail
 export HF_HUB_OFFLINE=1
-R=".venv/bin/grasp-mars-reproduce --seeds=[0] --variants=[mars] --baselines=[] --rerun=false"
+R=".venv/bin/grasp-mars-reproduce --seeds=[0] --variants=[mars] --baselines=[] --rerun=false --candidates=0"
 run() { name=$1; shift; [ -f "outputs/experiments/$name/REPORT.md" ] || $R --results_dir="outputs/experiments/$name" "$@"; }
 run bc_only --alpha=0.0                 # lambda = 0: pure behaviour cloning in the latent space
 run alpha10 --alpha=10.0                # 4x the paper's weight on Q

@@ -77,9 +77,9 @@ class ReproduceConfig:
     """MARS latent spaces to train MARS-TD3-BC on (mars, no_v, no_dynamics, plain_vae)."""
     baselines: list[str] = field(default_factory=lambda: list(BASELINES))
     """TD3-BC baselines (td3bc, multistep_td3bc, dense_td3bc, frameskip_td3bc)."""
-    candidates: int = 0
+    candidates: int = 16
     """Also evaluate each MARS-TD3-BC (full MARS) with this many critic-ranked prior latents
-    (0 = skip that row)."""
+    (--policy.candidates; 0 = skip that row)."""
     rounds: int = 15
     """Evaluation rounds per policy (the protocol's 15)."""
     eval_seed: int = 0
