@@ -569,22 +569,30 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg, dia
     diag_rows = [
         [
             label(m),
-            f"{d['critic_auc']:.3f}",
-            f"{d['grasp_point_error_cm']:.1f} / {d['grasp_point_xy_error_cm']:.1f}",
-            f"{d['grasp_point_error_constant_cm']:.1f}",
+            f"{d['critic_auc']:.3f} / {d['critic_advantage_auc']:.3f}",
+            f"{d['grasp_point_error_cm']:.1f} ({d['grasp_point_error_constant_cm']:.1f})",
+            "{policy:.1f} / {recorded:.1f} / {constant:.1f}".format(**d["nearest_object_xy_cm"]),
             f"{d['actor_saturated']:.3f}",
             f"{d['bc_target_clipped']:.3f}" if "bc_target_clipped" in d else "-",
+            f"{d['decoder_state_sensitivity_cm']:.1f}"
+            if "decoder_state_sensitivity_cm" in d
+            else "-",
+            f"{d['nearest_object_xy_cm']['prior_samples']:.1f}"
+            if "prior_samples" in d["nearest_object_xy_cm"]
+            else "-",
         ]
         for m, d in diagnostics.items()
     ]
     diag_table = markdown_table(
         [
             "policy (first seed)",
-            "critic AUC (success vs failure)",
-            "grasp point error, 3-d / xy (cm)",
-            "same, constant mean pick (cm)",
+            "critic AUC, Q / advantage",
+            "grasp point error (constant pick) (cm)",
+            "nearest object xy, policy / recorded / constant (cm)",
             "actor outputs saturated",
             "BC targets outside the MARS bounds",
+            "decoder state sensitivity (cm)",
+            "nearest object xy, MARS prior samples (cm)",
         ],
         diag_rows,
     )
@@ -668,9 +676,14 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg, dia
         "",
         f"{n_diag} held-out interactions (the last 10 % of episodes, unseen in training). "
         "Critic AUC: how often min(Q1, Q2) of a recorded sequence ranks a successful grasp above "
-        "a failed one (0.5 = chance). Grasp point error: distance from the policy's grasp "
-        "waypoint (waypoint 7) to the recorded one, over recorded successes; the constant "
-        "column is the error of always picking the training data's mean grasp point.",
+        "a failed one (0.5 = chance); advantage: the same after subtracting the mean Q of 16 "
+        "other recorded sequences in that state, so only the action's value counts. Grasp point "
+        "error: distance from the policy's grasp waypoint (waypoint 7) to the recorded one, over "
+        "recorded successes (in brackets: always picking the training data's mean grasp point). "
+        "Nearest object: xy distance from the grasp point to the nearest object centre on the "
+        "table (privileged state), for the policy, the recorded picks and the constant pick. "
+        "Decoder state sensitivity: how far the decoded grasp point moves when the actor's "
+        "latents are decoded in shuffled states (0 = MARS ignores the scene).",
         "",
         diag_table,
         "## Encoder probe",
@@ -739,6 +752,15 @@ def policy_diagnostics(policy_dir: str | Path, encoded_root: str | Path) -> dict
       failed ones (0.5 = no better than chance);
     * ``grasp_point_error_cm``: distance from the policy's grasp waypoint to the recorded one,
       over successful recorded interactions (the data's own good picks for that scene);
+    * ``critic_advantage_auc``: the same for Q of the recorded sequence minus the mean Q of 16
+      other recorded sequences in the same state (the action's value, the state's removed);
+    * ``nearest_object_xy_cm``: xy distance from the grasp waypoint to the nearest object on
+      the table (privileged ``observation.environment_state``), for the policy, the recorded
+      picks and a constant mean pick;
+    * ``decoder_state_sensitivity_cm`` (mars_td3bc): how far the decoded grasp point moves when
+      the actor's latents are decoded in shuffled states (0 = the decoder ignores the scene),
+      and ``nearest_object_xy_cm["prior_samples"]``: the nearest-object distance of latents
+      drawn from MARS's prior N(0, I);
     * ``actor_saturated``: share of actor outputs with |a| > 0.99 (pressed against its bounds);
     * ``bc_target_clipped`` (mars_td3bc): share of the data's encoded (z, v) outside the MARS
       bounds before clipping."""
@@ -755,7 +777,9 @@ def policy_diagnostics(policy_dir: str | Path, encoded_root: str | Path) -> dict
     cfg = policy.config
     if cfg.transition != "interaction" or cfg.head == "single":
         raise ValueError(f"{policy_dir}: diagnostics need an interaction-level sequence policy")
-    chunks, cols = load_chunks(encoded_root, (F.STATE,))
+    from grasp_mars.perception.probe import objects_xy
+
+    chunks, cols = load_chunks(encoded_root, (F.STATE, F.ENV_STATE))
     states = cols[F.STATE].astype(np.float32)
     train_cfg = json.loads((Path(policy_dir) / "train_config.json").read_text())
     _, val = split_by_episode(chunks.episode, float(train_cfg.get("val_fraction", 0.1)))
@@ -780,9 +804,30 @@ def policy_diagnostics(policy_dir: str | Path, encoded_root: str | Path) -> dict
         q1, q2 = policy.critic(s_n, data_action)
         q = torch.minimum(q1, q2)[:, 0].numpy()
         out["critic_auc"] = auc(q, chunks.success[val])
+        gen = torch.Generator().manual_seed(0)
+        others = []
+        for _ in range(16):
+            perm = torch.randperm(len(val), generator=gen)
+            q1o, q2o = policy.critic(s_n, data_action[perm])
+            others.append(torch.minimum(q1o, q2o)[:, 0])
+        adv = q - torch.stack(others).mean(0).numpy()
+        out["critic_advantage_auc"] = auc(adv, chunks.success[val])
         a = policy.actor(s_n)
         out["actor_saturated"] = float((a.abs() > 0.99).float().mean())
         seq = policy.actions_to_sequence(s, a).clamp(-1, 1).numpy()
+        prior = None
+        if cfg.head == "latent":
+            # does the decoder read the scene? the same latents decoded in shuffled states
+            perm = torch.randperm(len(val), generator=gen)
+            shuffled = policy.actions_to_sequence(s[perm], a).clamp(-1, 1).numpy()
+            moved = normalised_to_world(shuffled[:, GRASP_WAYPOINT]) - normalised_to_world(
+                seq[:, GRASP_WAYPOINT]
+            )
+            out["decoder_state_sensitivity_cm"] = float(np.linalg.norm(moved, axis=1).mean() * 100)
+            z = torch.randn(len(val), a.shape[1] - 1, generator=gen)
+            v = mars.scale_from_unit(a[:, -1]) if mars.config.use_scale else None
+            u_hat, _ = mars.decode_latent(s, z, v)
+            prior = normalised_to_world(u_hat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT])
     ok = chunks.success[val].astype(bool)
     mine = normalised_to_world(seq[:, GRASP_WAYPOINT])
     recorded = normalised_to_world(chunks.actions[val, GRASP_WAYPOINT])
@@ -800,5 +845,19 @@ def policy_diagnostics(policy_dir: str | Path, encoded_root: str | Path) -> dict
         if ok.any()
         else float("nan")
     )
+    objs = objects_xy(cols[F.ENV_STATE][chunks.start[val]], max_z_m=0.12)
+
+    def nearest(points: np.ndarray) -> float:
+        pairs = zip(points, objs, strict=True)
+        d = [np.linalg.norm(o - p[:2], axis=1).min() for p, o in pairs if len(o)]
+        return float(np.mean(d) * 100) if d else float("nan")
+
+    out["nearest_object_xy_cm"] = {
+        "policy": nearest(mine),
+        "recorded": nearest(recorded),
+        "constant": nearest(np.broadcast_to(centre, mine.shape)),
+    }
+    if prior is not None:
+        out["nearest_object_xy_cm"]["prior_samples"] = nearest(prior)
     out["held_out_success_rate"] = float(ok.mean())
     return out

@@ -346,5 +346,11 @@ def test_policy_diagnostics_on_held_out_interactions(trained, encoded_reference)
         assert np.isnan(d["critic_auc"]) or 0.0 <= d["critic_auc"] <= 1.0
         assert d["held_out_success_rate"] == pytest.approx(chunks.success[val].mean())
         assert ("bc_target_clipped" in d) == (kind == "mars_td3bc")
+        assert ("decoder_state_sensitivity_cm" in d) == (kind == "mars_td3bc")
+        near = d["nearest_object_xy_cm"]
+        assert all(v >= 0 for v in near.values()) and ("prior_samples" in near) == (
+            kind == "mars_td3bc"
+        )
+        assert 0.0 <= d["critic_advantage_auc"] <= 1.0 or np.isnan(d["critic_advantage_auc"])
     with pytest.raises(ValueError, match="interaction-level"):
         policy_diagnostics(trained["td3bc"], encoded_reference)
