@@ -23,6 +23,7 @@ LABELS = {
     "mars_td3bc_no_v": "MARS-TD3-BC, no v (ablation)",
     "mars_td3bc_no_dynamics": "MARS-TD3-BC, no dynamics (ablation)",
     "mars_td3bc_plain_vae": "MARS-TD3-BC, plain c-VAE (ablation)",
+    "mars_td3bc_gf": "MARS-TD3-BC, grasp-feature critic (ours)",
     "td3bc": "TD3-BC (vanilla)",
     "multistep_td3bc": "Multistep TD3-BC",
     "dense_td3bc": "Dense-observation TD3-BC",
@@ -37,8 +38,9 @@ PRETRAINED_LIMIT_MB = 20.0
 def label(method: str) -> str:
     if method in LABELS:
         return LABELS[method]
-    if method.startswith("mars_td3bc_c"):
-        return f"MARS-TD3-BC + {method.removeprefix('mars_td3bc_c')} critic-ranked latents"
+    base, _, k = method.rpartition("_c")
+    if base in ("mars_td3bc", "mars_td3bc_gf") and k.isdigit():
+        return f"{label(base)} + {k} critic-ranked latents"
     return method
 
 
@@ -76,22 +78,23 @@ def aggregate_methods(evals: list[dict]) -> dict[str, dict]:
     return out
 
 
-def goal_check(methods: dict[str, dict], goal: float = 0.90, margin: float = 0.10) -> dict:
-    """MARS-TD3-BC against the issue's goal: each metric >= goal and >= margin ahead of every
-    baseline (the TD3-BC baselines and the MARS ablations)."""
-    if "mars_td3bc" not in methods:
+def goal_check(
+    methods: dict[str, dict], goal: float = 0.90, margin: float = 0.10, method: str = "mars_td3bc"
+) -> dict:
+    """``method`` (MARS-TD3-BC) against the issue's goal: each metric >= goal and >= margin
+    ahead of every baseline (the TD3-BC baselines and the MARS ablations)."""
+    if method not in methods:
         return {}
-    mars = methods["mars_td3bc"]
-    others = [
-        k for k in methods if k in BASELINE_METHODS or (k.startswith("mars_td3bc_") and k in LABELS)
-    ]
+    mars = methods[method]
+    ablations = ("mars_td3bc_no_v", "mars_td3bc_no_dynamics", "mars_td3bc_plain_vae")
+    others = [k for k in methods if k in BASELINE_METHODS or k in ablations]
     res = {}
     for m in METRICS:
         best = max(others, key=lambda k: methods[k][m]["mean"]) if others else None
         best_v = methods[best][m]["mean"] if best else float("nan")
         v = mars[m]["mean"]
         res[m] = {
-            "mars_td3bc": v,
+            "value": v,
             "goal": goal,
             "reaches_goal": bool(v >= goal),
             "short_of_goal": float(max(0.0, goal - v)),
@@ -306,7 +309,12 @@ def write_report(
     fig_dir = results_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
     methods = aggregate_methods(evals)
-    goal = goal_check(methods)
+    ablations = ("mars_td3bc_no_v", "mars_td3bc_no_dynamics", "mars_td3bc_plain_vae")
+    goal = {
+        m: goal_check(methods, method=m)
+        for m in methods
+        if m.startswith("mars_td3bc") and m not in ablations
+    }
 
     # MARS analyses: mean / std over seeds per variant
     ablation = {}
@@ -323,7 +331,7 @@ def write_report(
     # figures
     plot_comparison(methods, fig_dir / "comparison.png")
     td_runs = {m: r["policy_dirs"] for m, r in methods.items() if r["policy_dirs"]}
-    td_runs = {m: d for m, d in td_runs.items() if not m.startswith("mars_td3bc_c")}
+    td_runs = {m: d for m, d in td_runs.items() if "_c" not in m.removeprefix("mars_td3bc")}
     plot_learning_curves(
         td_runs,
         ["q_mean", "critic_loss", "bc_loss"],
@@ -439,6 +447,7 @@ def write_report(
 
 def _order(methods: dict) -> list[str]:
     first = ["mars_td3bc", *[m for m in methods if m.startswith("mars_td3bc_c")]]
+    first += ["mars_td3bc_gf", *[m for m in methods if m.startswith("mars_td3bc_gf_c")]]
     rest = [
         *BASELINE_METHODS,
         "mars_td3bc_no_v",
@@ -544,28 +553,23 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg, dia
         ],
         abl_rows,
     )
-    goal_rows = (
+    goal_rows = [
         [
-            [
-                m.upper(),
-                f"{g[m]['mars_td3bc']:.3f}",
-                "yes" if g[m]["reaches_goal"] else f"no (short by {g[m]['short_of_goal']:.3f})",
-                f"{label(g[m]['best_baseline'])} {g[m]['best_baseline_value']:.3f}",
-                f"{g[m]['lead']:+.3f}",
-                "yes" if g[m]["leads_by_margin"] else "no",
-            ]
-            for m in METRICS
+            label(name),
+            m.upper(),
+            f"{r[m]['value']:.3f}",
+            "yes" if r[m]["reaches_goal"] else f"no (short by {r[m]['short_of_goal']:.3f})",
+            f"{label(r[m]['best_baseline'])} {r[m]['best_baseline_value']:.3f}",
+            f"{r[m]['lead']:+.3f}",
+            "yes" if r[m]["leads_by_margin"] else "no",
         ]
-        if g
-        else []
+        for name, r in g.items()
+        for m in METRICS
+    ]
+    goal_table = markdown_table(
+        ["method", "metric", "value", ">= 0.90", "best baseline", "lead", ">= +0.10"], goal_rows
     )
-    goal_table = (
-        markdown_table(
-            ["metric", "MARS-TD3-BC", ">= 0.90", "best baseline", "lead", ">= +0.10"], goal_rows
-        )
-        if g
-        else ""
-    )
+    met = ", ".join(f"{label(n)}: {'yes' if r['met'] else 'no'}" for n, r in g.items())
     diag_rows = [
         [
             label(m),
@@ -647,7 +651,7 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg, dia
         "(TD3-BC baselines and MARS ablations).",
         "",
         goal_table,
-        f"Goal met: **{'yes' if g.get('met') else 'no'}**.",
+        f"Goal met: **{met}**.",
         "",
         "## Ablation of the latent space (mean ± std over seeds)",
         "",

@@ -6,6 +6,7 @@ set -euo pipefail
 export HF_HUB_OFFLINE=1
 R=".venv/bin/grasp-mars-reproduce --seeds=[0] --variants=[mars] --baselines=[] --rerun=false --candidates=0"
 run() { name=$1; shift; [ -f "outputs/experiments/$name/REPORT.md" ] || $R --results_dir="outputs/experiments/$name" "$@"; }
+run grasp_features --grasp_features=true --candidates=16   # critic sees the features under the grasp point
 run bc_only --alpha=0.0                 # lambda = 0: pure behaviour cloning in the latent space
 run alpha10 --alpha=10.0                # 4x the paper's weight on Q
 run steps10k --td3bc_steps=10000        # train 3.3x longer (the critic's Q drifts up)

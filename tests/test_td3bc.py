@@ -354,3 +354,84 @@ def test_policy_diagnostics_on_held_out_interactions(trained, encoded_reference)
         assert 0.0 <= d["critic_advantage_auc"] <= 1.0 or np.isnan(d["critic_advantage_auc"])
     with pytest.raises(ValueError, match="interaction-level"):
         policy_diagnostics(trained["td3bc"], encoded_reference)
+
+
+def test_grasp_uv_projects_the_grasp_waypoint_into_the_depth_image(trained):
+    import copy
+
+    from grasp_mars.control.action_space import world_to_normalised
+    from grasp_mars.geometry import depth_to_points_world
+    from grasp_mars.policies.td3bc.configuration_td3bc import MultistepTD3BCConfig
+    from grasp_mars.policies.td3bc.modeling_td3bc import GraspUV
+    from grasp_mars.sim.camera import CameraConfig, camera_intrinsics, camera_pose
+
+    cfg = MultistepTD3BCConfig(grasp_features=True, hidden_dims=[32, 32])
+    policy = TD3BCPolicy(cfg, encoder_path=str(trained["multistep_td3bc"] / "encoder"))
+    cam = CameraConfig()
+    pts = depth_to_points_world(
+        np.full((64, 64), 0.55, dtype=np.float32), camera_intrinsics(cam), camera_pose(cam)
+    )
+    for r, c in [(40, 5), (30, 30), (50, 40)]:
+        seq = np.zeros((16, 3))
+        seq[7] = world_to_normalised(pts[r, c])
+        assert np.all(np.abs(seq[7]) < 1)  # inside the action volume: no clamping
+        a = torch.as_tensor(seq.reshape(1, -1), dtype=torch.float32)
+        uv = GraspUV(policy)(torch.zeros(1, 512), a)[0].numpy()
+        assert np.allclose(uv, [(c + 0.5) / 32 - 1, (r + 0.5) / 32 - 1], atol=1e-4)
+    # the target copy shares the projector; nothing of MARS or the encoder enters the weights
+    target = copy.deepcopy(policy.critic)
+    assert target._grasp["uv"] is policy.critic._grasp["uv"]
+    assert all(
+        k.split(".")[0] in ("actor", "critic", "state_mean", "state_std")
+        for k in policy.state_dict()
+    )
+    # the sampled window follows the feature map: a bump under the grasp point raises the input
+    s = torch.zeros(1, 512)
+    uv = GraspUV(policy)(s, a)[0]
+    col, row = int((uv[0] + 1) / 2 * 16), int((uv[1] + 1) / 2 * 16)
+    s.view(1, 2, 16, 16)[0, :, row, col] = 1.0
+    assert (
+        policy.critic.local(s, a).abs().sum() > 0
+        and policy.critic.local(torch.zeros(1, 512), a).abs().sum() == 0
+    )
+
+
+def test_grasp_features_train_save_and_reload(encoded_reference, tiny_mars, tmp_path):
+    out = tmp_path / "gf"
+    args = [
+        "--policy.type=mars_td3bc",
+        f"--policy.mars_path={tiny_mars}",
+        "--policy.grasp_features=true",
+    ]
+    assert (
+        train_cli.main(
+            [
+                *args,
+                f"--dataset.root={encoded_reference}",
+                *SMALL,
+                f"--output_dir={out}",
+                "--steps=30",
+            ]
+        )
+        == 0
+    )
+    policy = load_pretrained(out)
+    assert policy.config.grasp_features and type(policy.critic).__name__ == "GraspFeatureCritic"
+    d = torch.rand(2, 64, 64) * 0.3 + 0.5
+    assert torch.equal(
+        policy.predict_action_chunk({F.DEPTH: d}),
+        load_pretrained(out).predict_action_chunk({F.DEPTH: d}),
+    )
+    bad = tmp_path / "bad"
+    assert (
+        train_cli.main(
+            [
+                "--policy.type=td3bc",
+                "--policy.grasp_features=true",
+                f"--dataset.root={encoded_reference}",
+                f"--output_dir={bad}",
+            ]
+        )
+        == 2
+    )
+    assert not bad.exists()

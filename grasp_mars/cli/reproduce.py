@@ -80,6 +80,9 @@ class ReproduceConfig:
     candidates: int = 16
     """Also evaluate each MARS-TD3-BC (full MARS) with this many critic-ranked prior latents
     (--policy.candidates; 0 = skip that row)."""
+    grasp_features: bool = False
+    """Also train MARS-TD3-BC (full MARS) with --policy.grasp_features=true, a critic that sees
+    the encoder's features under the grasp point (rows mars_td3bc_gf, and _gf_cK)."""
     rounds: int = 15
     """Evaluation rounds per policy (the protocol's 15)."""
     eval_seed: int = 0
@@ -146,9 +149,9 @@ def reproduce(cfg: ReproduceConfig) -> dict:
         train_stage(out, argv, timings, "td3bc")
         rerun = cfg.rerun and seed == cfg.seeds[0]
         evaluate_as(method, seed, PolicySpec(path=str(out)), out.name, rerun)
-        if cfg.candidates > 0 and method == "mars_td3bc":
+        if cfg.candidates > 0 and method in ("mars_td3bc", "mars_td3bc_gf"):
             spec = PolicySpec(path=str(out), candidates=cfg.candidates)
-            c = f"mars_td3bc_c{cfg.candidates}"
+            c = f"{method}_c{cfg.candidates}"
             evaluate_as(c, seed, spec, f"{out.name}_c{cfg.candidates}", False)
 
     mars_runs: list[dict] = []
@@ -186,12 +189,13 @@ def reproduce(cfg: ReproduceConfig) -> dict:
             k = key(u=m.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
             method = "mars_td3bc" if variant == "mars" else f"mars_td3bc_{variant}"
             argv = ["--policy.type=mars_td3bc", f"--policy.mars_path={m}", *common]
-            train_and_evaluate(
-                method,
-                seed,
-                root / f"mars_td3bc_{variant}_{k}",
-                [*argv, f"--steps={cfg.td3bc_steps}"],
-            )
+            argv.append(f"--steps={cfg.td3bc_steps}")
+            train_and_evaluate(method, seed, root / f"mars_td3bc_{variant}_{k}", argv)
+            if cfg.grasp_features and variant == "mars":
+                out = root / f"mars_td3bc_gf_{k}"
+                train_and_evaluate(
+                    "mars_td3bc_gf", seed, out, [*argv, "--policy.grasp_features=true"]
+                )
         for kind in cfg.baselines:
             k = key(u=encoded.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
             argv = [f"--policy.type={kind}", *common, f"--steps={cfg.td3bc_steps}"]

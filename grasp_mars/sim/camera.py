@@ -46,15 +46,43 @@ class CameraConfig:
     """Far clipping plane in metres; empty pixels read this depth."""
 
 
+def camera_eye_world_m(cfg: CameraConfig) -> np.ndarray:
+    """The camera's position: on the +x side of the workspace centre, opposite the base."""
+    return np.asarray(WORKSPACE_CENTER_WORLD_M) + cfg.radius_m * np.array(
+        [np.sin(cfg.polar_rad), 0.0, np.cos(cfg.polar_rad)]
+    )
+
+
+def camera_intrinsics(cfg: CameraConfig) -> np.ndarray:
+    """``K (3, 3)``: fx = fy = (H / 2) / tan(fov / 2), principal point at the centre.
+
+    Pixel centres are at +0.5; TinyRenderer's rows sit half a pixel lower than that
+    convention (measured: with cy = H/2 - 0.5 the table plane's depth matches ray casting
+    to 2e-6 m), hence the -0.5 on cy."""
+    f = 0.5 * cfg.height / np.tan(np.deg2rad(cfg.fov_deg) / 2.0)
+    return np.array([[f, 0.0, cfg.width / 2.0], [0.0, f, cfg.height / 2.0 - 0.5], [0.0, 0.0, 1.0]])
+
+
+def camera_pose(cfg: CameraConfig) -> np.ndarray:
+    """``T_world_cam (4, 4)``: the camera pose in the world, OpenCV axes (z forward, y down)."""
+    eye = camera_eye_world_m(cfg)
+    z = np.asarray(WORKSPACE_CENTER_WORLD_M) - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    t = np.eye(4)
+    t[:3, :3] = np.stack([x, y, z], axis=1)
+    t[:3, 3] = eye
+    return t
+
+
 class Camera:
     def __init__(self, world: World, config: CameraConfig | None = None):
         self.world = world
         self.config = cfg = config or CameraConfig()
         self.target_world_m = np.asarray(WORKSPACE_CENTER_WORLD_M)
-        # on the +x side, opposite the base at the origin
-        self.eye_world_m = self.target_world_m + cfg.radius_m * np.array(
-            [np.sin(cfg.polar_rad), 0.0, np.cos(cfg.polar_rad)]
-        )
+        self.eye_world_m = camera_eye_world_m(cfg)
         p = world.p
         self._view = p.computeViewMatrix(
             self.eye_world_m.tolist(), self.target_world_m.tolist(), [0, 0, 1]
@@ -65,29 +93,13 @@ class Camera:
 
     @property
     def intrinsics(self) -> np.ndarray:
-        """``K (3, 3)``: fx = fy = (H / 2) / tan(fov / 2), principal point at the centre.
-
-        Pixel centres are at +0.5; TinyRenderer's rows sit half a pixel lower than that
-        convention (measured: with cy = H/2 - 0.5 the table plane's depth matches ray casting
-        to 2e-6 m), hence the -0.5 on cy."""
-        cfg = self.config
-        f = 0.5 * cfg.height / np.tan(np.deg2rad(cfg.fov_deg) / 2.0)
-        return np.array(
-            [[f, 0.0, cfg.width / 2.0], [0.0, f, cfg.height / 2.0 - 0.5], [0.0, 0.0, 1.0]]
-        )
+        """``K (3, 3)``, see :func:`camera_intrinsics`."""
+        return camera_intrinsics(self.config)
 
     @property
     def T_world_cam(self) -> np.ndarray:
-        """``(4, 4)`` camera pose in the world, OpenCV axes (z forward, y down)."""
-        z = self.target_world_m - self.eye_world_m
-        z /= np.linalg.norm(z)
-        x = np.cross(z, [0.0, 0.0, 1.0])
-        x /= np.linalg.norm(x)
-        y = np.cross(z, x)
-        t = np.eye(4)
-        t[:3, :3] = np.stack([x, y, z], axis=1)
-        t[:3, 3] = self.eye_world_m
-        return t
+        """``(4, 4)`` camera pose in the world, see :func:`camera_pose`."""
+        return camera_pose(self.config)
 
     def render_depth(self) -> np.ndarray:
         """``depth_m (H, W)`` float32, metres along the optical axis (far plane where empty)."""

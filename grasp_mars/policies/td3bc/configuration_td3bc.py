@@ -49,6 +49,12 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     """TD3+BC's alpha, lambda = alpha / mean abs Q (0 = pure behaviour cloning)."""
     state_eps: float = 1e-3
     """Added to the state std when normalising (TD3+BC's 1e-3)."""
+    grasp_features: bool = False
+    """Sequence and latent heads only. The critic also sees the encoder's feature map around
+    the action's grasp point (waypoint 7 projected into the depth image, window x window
+    cells), so the value of a grasp can depend on what lies under it."""
+    grasp_window: int = 3
+    """Cells per side of that window (odd)."""
     horizon: int = HORIZON
     """Waypoints of the executed sequence (c)."""
 
@@ -78,6 +84,10 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     def validate(self) -> None:
         if not self.hidden_dims or min(self.hidden_dims) < 1:
             raise ValueError("policy.hidden_dims must be positive")
+        if self.grasp_features and self.head == "single":
+            raise ValueError("policy.grasp_features needs a sequence (multistep or MARS) policy")
+        if self.grasp_window < 1 or self.grasp_window % 2 == 0:
+            raise ValueError(f"policy.grasp_window must be odd and >= 1, got {self.grasp_window}")
         if self.alpha < 0:
             raise ValueError(f"policy.alpha must be >= 0, got {self.alpha}")
         if self.policy_freq < 1:

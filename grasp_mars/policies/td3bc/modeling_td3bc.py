@@ -17,6 +17,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -25,7 +26,7 @@ from grasp_mars.perception.encoder import DepthEncoder
 from grasp_mars.policies.base import GraspMarsPolicy
 from grasp_mars.policies.mars import MarsPolicy
 from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
-from grasp_mars.policies.td3bc.core import Actor, Critic
+from grasp_mars.policies.td3bc.core import Actor, Critic, GraspFeatureCritic
 
 ENCODER_DIR = "encoder"
 MARS_DIR = "mars"
@@ -40,6 +41,55 @@ def _resolve(path: str | None, base: Path | None, what: str) -> Path:
     if not p.is_dir():
         raise ValueError(f"{what} {p} is not a folder")
     return p
+
+
+GRASP_WAYPOINT = 7
+"""The waypoint after which the gripper closes (the 4-phase sequences' pick point)."""
+
+
+def feature_map_shape(enc_config) -> tuple[int, int, int]:
+    """``(C, gh, gw)`` of a spatial encoder's state."""
+    if enc_config.head != "spatial":
+        raise ValueError("policy.grasp_features needs an encoder with head=spatial")
+    gh, gw = enc_config.grid()
+    return enc_config.state_dim // (gh * gw), gh, gw
+
+
+class GraspUV:
+    """``(normalised state, action) -> (B, 2)`` the grasp waypoint's position in the depth
+    image, in grid_sample coordinates ([-1, 1], x = column, y = row), differentiable in the
+    action. Shared (not copied) by a critic's target copy."""
+
+    def __init__(self, policy: TD3BCPolicy):
+        from grasp_mars.constants import ACTION_HIGH_WS_M, ACTION_LOW_WS_M
+        from grasp_mars.constants import WORKSPACE_ORIGIN_WORLD_M as ORIGIN
+        from grasp_mars.sim.camera import CameraConfig, camera_intrinsics, camera_pose
+
+        self.policy = policy
+        cam = CameraConfig(height=policy.encoder.config.height, width=policy.encoder.config.width)
+        t = camera_pose(cam)
+
+        def f32(x):
+            return torch.as_tensor(np.asarray(x), dtype=torch.float32)
+
+        self.low = f32(np.asarray(ACTION_LOW_WS_M) + np.asarray(ORIGIN))
+        self.span = f32(np.asarray(ACTION_HIGH_WS_M) - np.asarray(ACTION_LOW_WS_M))
+        self.k = f32(camera_intrinsics(cam))
+        self.r, self.t = f32(t[:3, :3]), f32(t[:3, 3])
+        self.size = f32([cam.width, cam.height])
+
+    def __deepcopy__(self, memo):
+        return self
+
+    def __call__(self, state_n: Tensor, action: Tensor) -> Tensor:
+        p = self.policy
+        state = state_n * p.state_std + p.state_mean
+        g = p.actions_to_sequence(state, action)[:, GRASP_WAYPOINT].clamp(-1.0, 1.0)
+        world = self.low.to(g) + (g + 1.0) * 0.5 * self.span.to(g)
+        cam = (world - self.t.to(g)) @ self.r.to(g)  # R^T (p - t), row vectors
+        z = cam[:, 2:3].clamp_min(1e-3)
+        uv = cam[:, :2] / z * self.k[[0, 1], [0, 1]].to(g) + self.k[:2, 2].to(g)
+        return uv / self.size.to(g) * 2.0 - 1.0
 
 
 class TD3BCPolicy(GraspMarsPolicy):
@@ -74,7 +124,17 @@ class TD3BCPolicy(GraspMarsPolicy):
         self.register_buffer("state_mean", torch.zeros(config.state_dim))
         self.register_buffer("state_std", torch.ones(config.state_dim))
         self.actor = Actor(config.state_dim, self.act_dim, config.hidden_dims)
-        self.critic = Critic(config.state_dim, self.act_dim, config.hidden_dims)
+        if config.grasp_features:
+            self.critic = GraspFeatureCritic(
+                config.state_dim,
+                self.act_dim,
+                config.hidden_dims,
+                feature_map_shape(self.encoder.config),
+                config.grasp_window,
+                GraspUV(self),
+            )
+        else:
+            self.critic = Critic(config.state_dim, self.act_dim, config.hidden_dims)
 
     @property
     def encoder(self) -> DepthEncoder:
