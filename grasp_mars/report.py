@@ -559,7 +559,9 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg, dia
             m.upper(),
             f"{r[m]['value']:.3f}",
             "yes" if r[m]["reaches_goal"] else f"no (short by {r[m]['short_of_goal']:.3f})",
-            f"{label(r[m]['best_baseline'])} {r[m]['best_baseline_value']:.3f}",
+            f"{label(r[m]['best_baseline'])} {r[m]['best_baseline_value']:.3f}"
+            if r[m]["best_baseline"]
+            else "- (none run)",
             f"{r[m]['lead']:+.3f}",
             "yes" if r[m]["leads_by_margin"] else "no",
         ]

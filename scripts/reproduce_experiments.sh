@@ -9,6 +9,4 @@ run() { name=$1; shift; [ -f "outputs/experiments/$name/REPORT.md" ] || $R --res
 run grasp_features --grasp_features=true --candidates=16   # critic sees the features under the grasp point
 run bc_only --alpha=0.0                 # lambda = 0: pure behaviour cloning in the latent space
 run alpha10 --alpha=10.0                # 4x the paper's weight on Q
-run steps10k --td3bc_steps=10000        # train 3.3x longer (the critic's Q drifts up)
 run candidates64 --candidates=64        # more critic-ranked prior latents
-run mars_sequence --mars_encoder_states=sequence   # the paper's s_t..t+c encoder condition

@@ -108,3 +108,16 @@ def test_auc_known_answers():
     # one of the two positives above both negatives, the other between them
     assert report.auc(np.array([0.1, 0.3, 0.2, 0.9]), np.array([0, 0, 1, 1])) == 0.75
     assert np.isnan(report.auc(np.array([0.1, 0.2]), np.array([1, 1])))
+
+
+def test_goal_check_without_baselines_has_no_lead(tmp_path):
+    evals = [
+        {
+            "method": "mars_td3bc",
+            "seed": 0,
+            "dir": "p",
+            "eval": _eval(tmp_path, "m", 0.95, 0.95, 0.95),
+        }
+    ]
+    g = report.goal_check(report.aggregate_methods(evals))
+    assert g["gsr"]["best_baseline"] is None and not g["met"]
