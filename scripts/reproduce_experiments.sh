@@ -10,3 +10,4 @@ run grasp_features --grasp_features=true --candidates=16   # critic sees the fea
 run bc_only --alpha=0.0                 # lambda = 0: pure behaviour cloning in the latent space
 run alpha10 --alpha=10.0                # 4x the paper's weight on Q
 run candidates64 --candidates=64        # more critic-ranked prior latents
+.venv/bin/python scripts/experiments_table.py outputs/experiments results/summary.json
