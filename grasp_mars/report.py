@@ -176,6 +176,7 @@ def plot_comparison(methods: dict[str, dict], path: Path) -> None:
             yerr=[r[m]["std"] for m in METRICS],
             capsize=2,
             label=r["label"],
+            color=plt.cm.tab20(k % 20),
         )
         for j, m in enumerate(METRICS):
             vals = r[m]["per_seed"]
@@ -429,6 +430,7 @@ def write_report(
             "successes": gen["successes"],
             "gsr": gen["gsr"],
             "mb": gen["bytes"] / 1e6,
+            "generate_wall_s": gen["wall_s_this_run"],
         },
         "encoder_probe": {k: probe.get(k) for k in ("trained_xy_error_m", "random_xy_error_m")},
         "diagnostics_first_seed": diagnostics,
@@ -604,9 +606,20 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg, dia
     )
     n_diag = next(iter(diagnostics.values()))["held_out_interactions"] if diagnostics else 0
     wall = summary["wall_s"]
-    wall_table = markdown_table(
-        ["stage", "wall (min)"], [[k, f"{v / 60:.1f}"] for k, v in wall.items()]
+    names = {
+        "dataset": "dataset (inside grasp-mars-reproduce)",
+        "encoder": "encoder training, encoding, probe",
+        "mars": "MARS training (all variants and seeds)",
+        "mars_analysis": "MARS analyses",
+        "td3bc": "TD3-BC training (all policies and seeds)",
+        "evaluate": "evaluations",
+        "last_run_total": "sum of completed grasp-mars-reproduce runs",
+    }
+    wall_rows = [[names.get(k, k), f"{v / 60:.1f}"] for k, v in wall.items()]
+    wall_rows.insert(
+        0, ["dataset generation (generate_stats.json)", f"{d['generate_wall_s'] / 60:.1f}"]
     )
+    wall_table = markdown_table(["stage", "wall (min)"], wall_rows)
     hw = summary["hardware"]
     vers = ", ".join(f"{k} {v}" for k, v in summary["versions"].items())
     probe_md = (
@@ -727,7 +740,9 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg, dia
         f"{hw['platform']}.",
         f"- Versions: {vers}.",
         "",
-        "Wall time per stage, summed over every run that computed it (cached stages add nothing):",
+        "Wall time per stage, summed over every grasp-mars-reproduce run that used this output "
+        "folder (here also the one-seed experiments of the analysis; cached stages add nothing; "
+        "the dataset's generation excludes its final merge):",
         "",
         wall_table,
     ]
