@@ -477,7 +477,7 @@ def _command(cfg) -> str:
         for k in cfg.__dataclass_fields__
         if (v := getattr(cfg, k)) != getattr(default, k) and k != "overwrite_results"
     ]
-    return "grasp-mars-reproduce " + " ".join(flags)
+    return " ".join(["grasp-mars-reproduce", *flags]) + ("" if flags else "   # = make reproduce")
 
 
 def _stage_commands(cfg) -> list[str]:
