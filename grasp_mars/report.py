@@ -7,6 +7,7 @@ MARS analyses (``mars_analysis.json``, ``tsne.png``) and Rerun replays (``.rrd``
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -109,20 +110,16 @@ def goal_check(
 
 def hardware() -> dict:
     cpu = platform.processor() or ""
-    try:
+    with contextlib.suppress(OSError):  # not Linux: keep platform.processor()
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
                 cpu = line.split(":", 1)[1].strip()
                 break
-    except OSError:
-        pass
     mem_gb = None
-    try:
+    with contextlib.suppress(OSError):
         for line in Path("/proc/meminfo").read_text().splitlines():
             if line.startswith("MemTotal"):
                 mem_gb = round(int(line.split()[1]) / 1024**2, 1)
-    except OSError:
-        pass
     return {
         "cpu": cpu,
         "cpu_count": os.cpu_count(),
@@ -791,8 +788,7 @@ def policy_diagnostics(policy_dir: str | Path, encoded_root: str | Path) -> dict
     from grasp_mars.data import features as F
     from grasp_mars.data.chunks import load_chunks, split_by_episode
     from grasp_mars.policies.learned import load_pretrained
-    from grasp_mars.policies.mars.training import MarsData, encode_latents
-    from grasp_mars.policies.td3bc.training import interaction_transitions
+    from grasp_mars.policies.td3bc.training import interaction_transitions, latent_targets
 
     policy = load_pretrained(policy_dir).eval()
     cfg = policy.config
@@ -810,13 +806,7 @@ def policy_diagnostics(policy_dir: str | Path, encoded_root: str | Path) -> dict
         s_n = policy.normalize_state(s)
         if cfg.head == "latent":
             mars = policy.mars
-            data = MarsData(chunks, states, mars.config, device="cpu")
-            z, v = encode_latents(mars, data, val, sample=False)
-            lo, hi = mars.latent_low.numpy(), mars.latent_high.numpy()
-            z_unit = (z - (hi + lo) / 2) / np.maximum((hi - lo) / 2, 1e-6)
-            vlo, vhi = float(mars.scale_low), float(mars.scale_high)
-            v_unit = (v - (vhi + vlo) / 2) / max((vhi - vlo) / 2, 1e-6)
-            target = np.concatenate([z_unit, v_unit[:, None]], axis=1)
+            target = latent_targets(mars, chunks, states, val)
             out["bc_target_clipped"] = float((np.abs(target) > 1).mean())
             data_action = torch.as_tensor(np.clip(target, -1, 1), dtype=torch.float32)
         else:

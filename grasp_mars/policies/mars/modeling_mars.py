@@ -167,6 +167,16 @@ class MarsPolicy(GraspMarsPolicy):
         half = (self.latent_high - self.latent_low) / 2
         return z_unit * half + (self.latent_high + self.latent_low) / 2
 
+    def unit_from_latent(self, z: Tensor) -> Tensor:
+        """Inverse of :meth:`latent_from_unit` (not clipped: outside the bounds is beyond +-1)."""
+        half = (self.latent_high - self.latent_low) / 2
+        return (z - (self.latent_high + self.latent_low) / 2) / half.clamp_min(1e-6)
+
+    def unit_from_scale(self, v: Tensor) -> Tensor:
+        """Inverse of :meth:`scale_from_unit` (not clipped)."""
+        half = (self.scale_high - self.scale_low) / 2
+        return (v - (self.scale_high + self.scale_low) / 2) / half.clamp_min(1e-6)
+
     def scale_from_unit(self, v_unit: Tensor) -> Tensor:
         half = (self.scale_high - self.scale_low) / 2
         return v_unit * half + (self.scale_high + self.scale_low) / 2

@@ -195,8 +195,7 @@ class TD3BCPolicy(GraspMarsPolicy):
             self.reseed_candidates(0)
             gen = self._candidate_gen
         z = torch.randn(b, k, d - 1, generator=gen).to(action)
-        half = (mars.latent_high - mars.latent_low) / 2
-        z_unit = ((z - (mars.latent_high + mars.latent_low) / 2) / half).clamp(-1.0, 1.0)
+        z_unit = mars.unit_from_latent(z).clamp(-1.0, 1.0)
         v_unit = action[:, None, -1:].expand(b, k, 1)
         cand = torch.cat([action[:, None], torch.cat([z_unit, v_unit], -1)], 1)  # (B, k+1, d)
         q1, q2 = self.critic(state_n.repeat_interleave(k + 1, 0), cand.reshape(-1, d))

@@ -81,17 +81,21 @@ def interaction_transitions(chunks: Chunks, head: str) -> Transitions:
     )
 
 
-def latent_actions(policy: TD3BCPolicy, chunks: Chunks, states: np.ndarray) -> np.ndarray:
-    """The dataset sequences' own (z, v) from the MARS encoder (its mean), mapped into [-1, 1]
-    through the MARS latent and v bounds (the inverse of the actor's output mapping)."""
-    mars = policy.mars
+def latent_targets(mars, chunks: Chunks, states: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """The sequences' own (z, v) of chunks ``idx`` from the MARS encoder (its mean), in the
+    actor's [-1, 1] units through the MARS latent and v bounds, not clipped."""
     data = MarsData(chunks, states, mars.config, device="cpu")
-    z, v = encode_latents(mars.cpu(), data, np.arange(len(chunks)), sample=False)
-    lo, hi = mars.latent_low.cpu().numpy(), mars.latent_high.cpu().numpy()
-    z_unit = (z - (hi + lo) / 2) / np.maximum((hi - lo) / 2, 1e-6)
-    vlo, vhi = float(mars.scale_low), float(mars.scale_high)
-    v_unit = (v - (vhi + vlo) / 2) / max((vhi - vlo) / 2, 1e-6)
-    return np.clip(np.concatenate([z_unit, v_unit[:, None]], axis=1), -1.0, 1.0).astype(np.float32)
+    z, v = encode_latents(mars.cpu(), data, idx, sample=False)
+    with torch.no_grad():
+        z_unit = mars.unit_from_latent(torch.as_tensor(z)).numpy()
+        v_unit = mars.unit_from_scale(torch.as_tensor(v)).numpy()
+    return np.concatenate([z_unit, v_unit[:, None]], axis=1).astype(np.float32)
+
+
+def latent_actions(policy: TD3BCPolicy, chunks: Chunks, states: np.ndarray) -> np.ndarray:
+    """BC targets of a mars_td3bc policy: :func:`latent_targets` of every chunk, clipped to the
+    actor's range (the inverse of its output mapping)."""
+    return np.clip(latent_targets(policy.mars, chunks, states, np.arange(len(chunks))), -1.0, 1.0)
 
 
 def dataset_encoder(root: str | Path) -> Path:
