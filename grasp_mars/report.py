@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_mars.cli.common import markdown_table, write_json
+from grasp_mars.io import markdown_table, write_json
 
 METRICS = ("gsr", "dr", "msr")
 LABELS = {
@@ -188,6 +188,11 @@ def plot_comparison(methods: dict[str, dict], path: Path) -> None:
     plt.close(fig)
 
 
+MARS_CURVE_KEYS = ("loss", "recon", "kl", "dyn", "val_recon")
+"""The MARS log's keys (MarsPolicy.forward's info, ``val_`` from the held-out episodes) that
+``mars_learning_curves.png`` plots."""
+
+
 def _log(folder: str) -> list[dict]:
     p = Path(folder) / "train_log.jsonl"
     if not p.is_file():
@@ -220,7 +225,7 @@ def plot_learning_curves(
     for ax, k in zip(axes, keys, strict=True):
         ax.set_title(k)
         ax.set_xlabel("update")
-        if k in ("q_mean", "critic_loss", "loss", "recon_loss"):
+        if k in ("q_mean", "critic_loss", "loss", "recon"):
             ax.set_yscale("symlog", linthresh=1.0)
     axes[0].legend(fontsize=6)
     fig.suptitle(title)
@@ -338,9 +343,7 @@ def write_report(
     )
     mars_curves = {f"MARS {v}": a["mars_dirs"] for v, a in ablation.items()}
     mars_keys = [
-        k
-        for k in ("loss", "recon_loss", "kl", "dyn_loss", "val_recon_loss")
-        if any(k in h for d in mars_runs[:1] for h in _log(d["dir"]))
+        k for k in MARS_CURVE_KEYS if any(k in h for d in mars_runs[:1] for h in _log(d["dir"]))
     ]
     if mars_keys:
         plot_learning_curves(
@@ -460,9 +463,8 @@ def _order(methods: dict) -> list[str]:
 
 
 def _command(cfg) -> str:
-    from grasp_mars.cli.reproduce import ReproduceConfig
-
-    default = ReproduceConfig()
+    """The reproduce command line that gives ``cfg`` (its non-default flags)."""
+    default = type(cfg)()
 
     def fmt(v) -> str:
         if isinstance(v, list):
@@ -752,10 +754,23 @@ GRASP_WAYPOINT = 7
 
 
 def auc(scores: np.ndarray, positive: np.ndarray) -> float:
-    """Probability that a random positive scores above a random negative (ties count half)."""
+    """Probability that a random positive scores above a random negative (ties count half).
+
+    NaN when one class is empty; ValueError on NaN or infinite scores (a diverged critic: its
+    ranks would be meaningless), on labels other than 0/1 (NaN included) and on mismatched
+    lengths."""
     from scipy.stats import rankdata
 
-    pos = np.asarray(positive, dtype=bool)
+    scores = np.asarray(scores, dtype=np.float64).reshape(-1)
+    labels = np.asarray(positive).reshape(-1)
+    if scores.shape != labels.shape:
+        raise ValueError(f"auc: {len(scores)} scores but {len(labels)} labels")
+    bad = int((~np.isfinite(scores)).sum())
+    if bad:
+        raise ValueError(f"auc: {bad} of {len(scores)} scores are NaN or infinite")
+    if labels.dtype != bool and not np.isin(labels, (0, 1)).all():
+        raise ValueError("auc: labels must be 0/1 or booleans (got NaN or other values)")
+    pos = labels.astype(bool)
     n_pos, n_neg = int(pos.sum()), int((~pos).sum())
     if n_pos == 0 or n_neg == 0:
         return float("nan")

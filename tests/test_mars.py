@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from grasp_mars.cli import analyze_mars as analyze_cli
+from grasp_mars.evaluation import mars_analysis
 from grasp_mars.cli import train as train_cli
 from grasp_mars.data import features as F
 from grasp_mars.data.chunks import build_chunks
@@ -327,7 +328,7 @@ def test_latent_delta_spearman_known_answers():
     rng = np.random.default_rng(0)
     delta = rng.normal(size=(40, 6))
     z_same = delta[:, :3] * 2.0 + delta[:, 3:] * 0.0  # partial copy: positive
-    assert analyze_cli.latent_delta_spearman(delta * 3.0, delta) == pytest.approx(1.0)
-    assert analyze_cli.latent_delta_spearman(z_same, delta) > 0.3
-    assert abs(analyze_cli.latent_delta_spearman(rng.normal(size=(40, 4)), delta)) < 0.15
-    assert np.isnan(analyze_cli.latent_delta_spearman(delta[:2], delta[:2]))
+    assert mars_analysis.latent_delta_spearman(delta * 3.0, delta) == pytest.approx(1.0)
+    assert mars_analysis.latent_delta_spearman(z_same, delta) > 0.3
+    assert abs(mars_analysis.latent_delta_spearman(rng.normal(size=(40, 4)), delta)) < 0.15
+    assert np.isnan(mars_analysis.latent_delta_spearman(delta[:2], delta[:2]))

@@ -121,3 +121,25 @@ def test_goal_check_without_baselines_has_no_lead(tmp_path):
     ]
     g = report.goal_check(report.aggregate_methods(evals))
     assert g["gsr"]["best_baseline"] is None and not g["met"]
+
+
+def test_mars_curve_keys_are_what_mars_logs():
+    """mars_learning_curves.png asks for keys MARS's training log really has (forward's info,
+    and val_ of it): a renamed loss term would silently drop a panel."""
+    import torch
+
+    from grasp_mars.policies.mars import MarsConfig, MarsPolicy
+
+    cfg = MarsConfig(state_dim=12, hidden_dim=16, latent_dim=4)
+    n = 3
+    b = {
+        "action": torch.zeros(n, cfg.horizon, cfg.action_dim),
+        "action_mask": torch.ones(n, cfg.horizon, dtype=torch.bool),
+        "cond_states": torch.zeros(n, cfg.n_encoder_states(), cfg.state_dim),
+        "state": torch.zeros(n, cfg.state_dim),
+        "next_state": torch.zeros(n, cfg.state_dim),
+        "has_next": torch.ones(n, dtype=torch.bool),
+    }
+    _, info = MarsPolicy(cfg)(b, sample=False)
+    logged = set(info) | {f"val_{k}" for k in info}
+    assert set(report.MARS_CURVE_KEYS) <= logged

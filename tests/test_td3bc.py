@@ -14,7 +14,8 @@ from grasp_mars.cli import train as train_cli
 from grasp_mars.data import features as F
 from grasp_mars.data.chunks import build_chunks
 from grasp_mars.policies.learned import LearnedPolicy, load_pretrained
-from grasp_mars.policies.td3bc import TD3BC_TYPES, TD3BCPolicy
+from grasp_mars.policies.registry import TD3BC_TYPES
+from grasp_mars.policies.td3bc import TD3BCPolicy
 from grasp_mars.policies.td3bc.core import (
     TD3BC,
     Actor,

@@ -10,13 +10,14 @@ with ``rerun FILE.rrd``; the entities are listed in :mod:`grasp_mars.evaluation.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import draccus
 
-from grasp_mars.cli.common import DatasetSpec, UserError, run_cli
+from grasp_mars.cli.common import run_cli
+from grasp_mars.data.loading import DatasetSpec
+from grasp_mars.io import UserError, read_json_dict
 
 
 @dataclass
@@ -57,15 +58,17 @@ def replay(cfg: ReplayConfig) -> Path:
     info_path = Path(cfg.eval_dir) / "eval_info.json"
     if not info_path.is_file():
         raise UserError(f"{cfg.eval_dir} has no eval_info.json")
-    info = json.loads(info_path.read_text())
-    ecfg = draccus.decode(EvalConfig, info["config"])
+    info = read_json_dict(info_path, "evaluation")
+    try:
+        ecfg = draccus.decode(EvalConfig, info["config"])
+    except Exception as e:  # draccus raises its own decoding errors
+        raise UserError(f"{info_path} has no usable config ({str(e).splitlines()[-1]})") from None
     if not 0 <= cfg.round < ecfg.rounds:
         raise UserError(f"round must be in 0..{ecfg.rounds - 1}, got {cfg.round}")
     policy = make_policy(ecfg.policy)
     cell = GraspCell(cell_config(ecfg))
     observer = RoundReplay(cell, out, f"round_{cfg.round}")
-    rmax = ecfg.interval.max if ecfg.interval.kind == "random" else None
-    result = run_round(cell, policy, ecfg.seed, cfg.round, rmax, observer)
+    result = run_round(cell, policy, ecfg.seed, cfg.round, ecfg.interval, [observer])
     observer.close()
     cell.close()
     recorded = info["per_round"][cfg.round]

@@ -6,22 +6,37 @@ the probes want every depth frame at once, which pyarrow gives without per-item 
 
 from __future__ import annotations
 
-import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from grasp_mars.io import read_json_dict
+
 LEROBOT_DEFAULT_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 
 
 def read_info(root: str | Path) -> dict:
-    """``meta/info.json`` of a finalized LeRobot dataset; ValueError if there is none."""
+    """``meta/info.json`` of a finalized LeRobot dataset, checked: ValueError naming the file
+    when it is missing, not JSON or has no ``features``, or when the episode metadata that
+    ``LeRobotDataset`` needs (``meta/episodes/*.parquet``) is missing or unreadable."""
     path = Path(root) / "meta" / "info.json"
     if not path.is_file():
         raise ValueError(f"{root} is not a finalized LeRobot dataset (no meta/info.json)")
-    return json.loads(path.read_text())
+    info = read_json_dict(path, "dataset info")
+    if not isinstance(info.get("features"), dict) or not info["features"]:
+        raise ValueError(f"{path} has no 'features': not a LeRobot dataset's info")
+    episodes = sorted((Path(root) / "meta" / "episodes").rglob("*.parquet"))
+    if not episodes:
+        raise ValueError(f"{root} has no episode metadata (meta/episodes/*.parquet)")
+    for f in episodes:
+        try:
+            pq.read_metadata(f)
+        except (pa.ArrowException, OSError) as e:
+            raise ValueError(f"{f} cannot be read ({str(e).splitlines()[0][:100]})") from None
+    return info
 
 
 def require_feature(info: dict, key: str, root: str | Path) -> dict:
@@ -63,3 +78,21 @@ def read_columns(root: str | Path, keys: list[str]) -> dict[str, np.ndarray]:
         feat = require_feature(info, key, root)
         out[key] = _to_numpy(table.column(key), tuple(feat["shape"]), feat["dtype"])[order]
     return out
+
+
+def require_finite(root: str | Path, columns: dict[str, np.ndarray]) -> None:
+    """ValueError naming the first column (and frame) of ``columns`` with NaN or infinity:
+    a model trained on them would be non-finite too."""
+    for key, values in columns.items():
+        v = np.asarray(values)
+        if v.dtype.kind == "f" and not np.all(np.isfinite(v)):
+            frame = int(np.argwhere(~np.isfinite(v.reshape(len(v), -1)))[0, 0])
+            raise ValueError(f"dataset {root}: {key} has NaN or infinite values (frame {frame})")
+
+
+@dataclass
+class DatasetSpec:
+    """A local LeRobot dataset."""
+
+    root: str | None = None
+    """Dataset folder (required)."""

@@ -1,23 +1,13 @@
-"""Record one round of the cell as LeRobot frames, with intermittent-control semantics.
+"""Record one round of the cell as LeRobot frames: an observer of the one round loop
+(:func:`grasp_mars.evaluation.rollout.run_round`, which owns intervals, budgets and limits).
 
 Frame ``t`` is one executed waypoint: its observation is the cell's state *before* the waypoint
 runs (depth rendered with the arm hidden, at every frame), ``action`` is that waypoint's
-normalised hand target, ``next.*`` what followed.
-
-Intervals (``IntervalConfig``)
-------------------------------
-* ``fixed``: every interaction executes ``max`` waypoints of its sequence (16 by default); the
-  arm parks at the observe pose before each observation (a camera that needs the arm out of
-  the way). A round has ``interactions`` interactions.
-* ``random``: after each observation the next one arrives after ``j ~ U{1..max}`` waypoints and
-  its sequence replaces what was left of the old one (the paper's execution flags: the rest is
-  never executed and never recorded). Observations arrive wherever the arm is (a link that
-  drops out, not a camera park); only the round's first observation is taken at the observe
-  pose. A round executes ``interactions * 16`` waypoints in all. ``interaction_index`` tells
-  which sequence each executed action came from, ``waypoint_index`` its place in it.
-
-A round also ends when the table is clear. ``next.done`` is True on its last frame;
-``next.success`` on the frame where a grasp was judged successful.
+normalised hand target, ``next.*`` what followed. With random intervals a sequence cut by the
+next observation is recorded up to the cut (the paper's execution flags: the rest never ran);
+``interaction_index`` tells which sequence each executed action came from, ``waypoint_index``
+its place in it. ``next.done`` is True on a round's last frame; ``next.success`` on the frame
+where a grasp was judged successful.
 """
 
 from __future__ import annotations
@@ -27,28 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from grasp_mars.cell import GraspCell
-from grasp_mars.constants import HORIZON
 from grasp_mars.data import features as F
-from grasp_mars.evaluation.rollout import round_rngs
+from grasp_mars.evaluation.rollout import IntervalConfig, RoundObserver, run_round
 from grasp_mars.reward import RewardConfig, frame_rewards
-
-INTERVAL_KINDS = ("fixed", "random")
-
-
-@dataclass
-class IntervalConfig:
-    """When the next observation reaches the policy."""
-
-    kind: str = "fixed"
-    """fixed (every `max` waypoints, arm parked to observe) | random (after U{1..max})."""
-    max: int = HORIZON
-    """Longest interval in waypoints, 1-16 (the sequence length is 16)."""
-
-    def validate(self) -> None:
-        if self.kind not in INTERVAL_KINDS:
-            raise ValueError(f"interval.kind must be one of {INTERVAL_KINDS}, got {self.kind!r}")
-        if not 1 <= self.max <= HORIZON:
-            raise ValueError(f"interval.max must be in 1..{HORIZON}, got {self.max}")
 
 
 @dataclass
@@ -82,6 +53,51 @@ def _state(cell: GraspCell, fresh: bool, depth: np.ndarray | None = None) -> dic
     }
 
 
+class FrameRecorder(RoundObserver):
+    """Collects a round's frames as the round loop runs it."""
+
+    def __init__(self, cell: GraspCell, reward: RewardConfig | None = None):
+        self.cell = cell
+        self.reward = reward
+        self.frames: list[dict[str, np.ndarray]] = []
+        self.interactions = 0
+
+    def on_sequence(self, obs, seq, mask) -> None:
+        self.executed = np.flatnonzero(mask)
+        self.states = [_state(self.cell, fresh=True, depth=obs.depth_m)]
+        self.success_at: int | None = None
+
+    def on_waypoint(self, i: int, success: bool) -> None:
+        if success and self.success_at is None:
+            self.success_at = i
+        if i in self.executed and i != self.executed[-1]:  # the state before the next one
+            self.states.append(_state(self.cell, fresh=False))
+
+    def on_interaction(self, obs, seq, mask, res) -> None:
+        executed = self.executed
+        succ_k = (
+            int(np.searchsorted(executed, self.success_at)) if self.success_at is not None else None
+        )
+        r = frame_rewards(seq[executed], succ_k, len(res.removed), len(res.lost), self.reward)
+        for k, i in enumerate(executed):
+            self.frames.append(
+                self.states[k]
+                | {
+                    F.ACTION: np.asarray(seq[i], dtype=np.float32),
+                    F.REWARD: np.array([r[k]], dtype=np.float32),
+                    F.DONE: np.array([False]),
+                    F.SUCCESS: np.array([succ_k == k]),
+                    F.INTERACTION_INDEX: np.array([self.interactions], dtype=np.int64),
+                    F.WAYPOINT_INDEX: np.array([i], dtype=np.int64),
+                }
+            )
+        self.interactions += 1
+
+    def on_round_end(self, result) -> None:
+        if self.frames:
+            self.frames[-1][F.DONE] = np.array([True])
+
+
 def record_round(
     cell: GraspCell,
     policy,
@@ -90,74 +106,17 @@ def record_round(
     interval: IntervalConfig,
     reward: RewardConfig | None = None,
 ) -> RoundRecord:
-    """Run round ``index`` of a run seeded ``seed`` and return its frames."""
-    interval.validate()
-    scene_rng, policy_rng, interval_rng = round_rngs(seed, index, 3)
-    cell.reset(scene_rng)
-    policy.reset(policy_rng)
-    rec = RoundRecord(index=index, objects=cell.objects_at_start)
-    fixed = interval.kind == "fixed"
-    budget = cell.config.interactions * HORIZON  # waypoints, for random intervals
-    executed_total = 0
-    while cell.scene.objects:
-        if fixed and rec.interactions >= cell.config.interactions:
-            break
-        if not fixed and executed_total >= budget:
-            break
-        obs, observe_s = cell.observe(move=fixed or rec.interactions == 0)
-        out = policy.select_sequence(obs)
-        seq, policy_mask = out if isinstance(out, tuple) else (out, None)
-        j = interval.max if fixed else int(interval_rng.integers(1, interval.max + 1))
-        if not fixed:
-            j = min(j, budget - executed_total)
-        mask = np.arange(HORIZON) < j
-        if policy_mask is not None:
-            mask &= policy_mask
-        executed = np.flatnonzero(mask)
-        states = [_state(cell, fresh=True, depth=obs.depth_m)]
-        success_at: list[int] = []
-
-        def on_waypoint(
-            i: int,
-            success: bool,
-            mask=mask,
-            executed=executed,
-            states=states,
-            success_at=success_at,
-        ) -> None:
-            if success and not success_at:
-                success_at.append(i)
-            if mask[i] and i != executed[-1]:  # the state before the next executed waypoint
-                states.append(_state(cell, fresh=False))
-
-        # the next observation cuts the sequence after waypoint j: no hold for the rest
-        res = cell.execute(
-            seq,
-            mask,
-            observe_s=observe_s,
-            on_waypoint=on_waypoint,
-            interrupted=not fixed or j < HORIZON,
-        )
-        succ_k = int(np.searchsorted(executed, success_at[0])) if success_at else None
-        r = frame_rewards(seq[executed], succ_k, len(res.removed), len(res.lost), reward)
-        for k, i in enumerate(executed):
-            rec.frames.append(
-                states[k]
-                | {
-                    F.ACTION: np.asarray(seq[i], dtype=np.float32),
-                    F.REWARD: np.array([r[k]], dtype=np.float32),
-                    F.DONE: np.array([False]),
-                    F.SUCCESS: np.array([succ_k == k]),
-                    F.INTERACTION_INDEX: np.array([rec.interactions], dtype=np.int64),
-                    F.WAYPOINT_INDEX: np.array([i], dtype=np.int64),
-                }
-            )
-        executed_total += len(executed)
-        rec.interactions += 1
-        rec.attempts += res.attempted
-        rec.successes += res.success
-        rec.removed += len(res.removed)
-        rec.lost += len(res.lost)
-    if rec.frames:
-        rec.frames[-1][F.DONE] = np.array([True])
-    return rec
+    """Run round ``index`` of a dataset seeded ``seed`` (the generation stream) and return its
+    frames."""
+    recorder = FrameRecorder(cell, reward)
+    result = run_round(cell, policy, seed, index, interval, [recorder], stream=None)
+    return RoundRecord(
+        index=index,
+        frames=recorder.frames,
+        attempts=result.attempts,
+        successes=result.successes,
+        removed=result.removed,
+        lost=result.lost,
+        objects=result.objects,
+        interactions=result.interactions,
+    )

@@ -27,6 +27,7 @@ from grasp_mars.constants import (
     WORKSPACE_SIZE_M,
 )
 from grasp_mars.control.action_space import normalised_to_world
+from grasp_mars.evaluation.rollout import RoundObserver
 from grasp_mars.reward import frame_rewards
 
 
@@ -58,8 +59,8 @@ def _recording(path: Path, name: str):
     return rec
 
 
-class RoundReplay:
-    """The round runner's ``observer`` for one round: logs as the round runs, then ``close()``."""
+class RoundReplay(RoundObserver):
+    """A round loop observer for one round: logs as the round runs, then ``close()``."""
 
     def __init__(self, cell, path: str | Path, name: str):
         import rerun as rr
@@ -87,7 +88,7 @@ class RoundReplay:
             self.rec.log(f"world/objects/{gone}", rr.Clear(recursive=True))
         self.known |= present
 
-    def __call__(self, obs, seq, mask, res) -> None:
+    def on_interaction(self, obs, seq, mask, res) -> None:
         rr = self.rr
         self._time(obs.sim_time_s)
         self.rec.log("camera/depth", rr.DepthImage(np.asarray(obs.depth_m), meter=1.0))

@@ -1,103 +1,159 @@
-"""The round runner: any policy through one small interface, rounds of the grasping cell.
+"""The one round loop: any :class:`Policy` in the grasping cell, watched by observers.
 
-A policy is any object with ``reset(rng)`` and ``select_sequence(obs) -> (16, 3)`` (optionally
-a ``(sequence, mask)`` tuple). Round ``i`` of a run with seed ``S`` draws its scene and its
-policy randomness from ``np.random.SeedSequence([S, i])``, so a round does not depend on which
-rounds ran before it.
+Evaluation (``grasp-mars-eval``), dataset generation (``grasp-mars-generate``, whose recorder is
+an observer), Rerun replays (an observer) and the evaluation rounds during training all run
+rounds through :func:`run_round`, so intervals, budgets, cut sequences and the time limit are
+written once.
+
+Round ``i`` of a run with seed ``S`` draws its scene, its policy randomness and its intervals
+from ``np.random.SeedSequence([S, i, stream])`` (:mod:`grasp_mars.seeding`), so a round does not
+depend on which rounds ran before it.
+
+When observations arrive (:class:`IntervalConfig`, or the policy's own ``observe_every``):
+
+* ``fixed`` (the protocol): every observation is taken with the arm parked at the observe pose
+  (a camera that needs the arm out of the way) and ``max`` waypoints of each sequence run
+  (16 by default: the whole sequence); a round has ``interactions`` interactions;
+* ``random`` (a link that drops out): the next observation arrives after ``U{1..max}``
+  waypoints and its sequence replaces what was left of the previous one; a policy with
+  ``observe_every = k`` (dense observation) is observed every k waypoints. Observations then
+  arrive wherever the arm is (only the round's first at the observe pose) and a round executes
+  ``interactions * 16`` waypoints in all.
+
+A round also ends when the table is clear, or once its sim time reaches
+``SECONDS_PER_OBJECT`` per object (the MARS authors' protocol).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from grasp_mars.cell import GraspCell
+from grasp_mars.cell import GraspCell, InteractionResult, Observation
 from grasp_mars.constants import HORIZON
 from grasp_mars.evaluation.metrics import RoundResult, jerk_stats, shaking_time_s
-
-EVAL_STREAM = 1
-"""Evaluation rounds draw from ``SeedSequence([seed, index, EVAL_STREAM])``, dataset rounds from
-``SeedSequence([seed, index])``: different entropy, so no evaluation scene repeats a generated
-one whatever seeds the two use."""
+from grasp_mars.seeding import EVAL_STREAM, round_rngs
 
 SECONDS_PER_OBJECT = 30.0
 """Sim-time limit of a round per object in it (the MARS authors' protocol: 30 s per object)."""
 
+INTERVAL_KINDS = ("fixed", "random")
 
-def round_rngs(
-    seed: int, index: int, n: int = 2, stream: int | None = None
-) -> list[np.random.Generator]:
-    """Independent generators for round ``index`` of a run seeded ``seed``: scene, policy and
-    (for datasets) interval. Child k of the round's ``SeedSequence`` does not depend on ``n``,
-    so asking for more streams leaves the first ones unchanged. ``stream`` separates
-    evaluation from generation (``EVAL_STREAM``)."""
-    entropy = [seed, index] if stream is None else [seed, index, stream]
-    return [np.random.default_rng(ss) for ss in np.random.SeedSequence(entropy).spawn(n)]
+
+@dataclass
+class IntervalConfig:
+    """When the next observation reaches the policy."""
+
+    kind: str = "fixed"
+    """fixed (every `max` waypoints, arm parked to observe) | random (after U{1..max})."""
+    max: int = HORIZON
+    """Longest interval in waypoints, 1-16 (the sequence length is 16)."""
+
+    def validate(self) -> None:
+        if self.kind not in INTERVAL_KINDS:
+            raise ValueError(f"interval.kind must be one of {INTERVAL_KINDS}, got {self.kind!r}")
+        if not 1 <= self.max <= HORIZON:
+            raise ValueError(f"interval.max must be in 1..{HORIZON}, got {self.max}")
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What the round loop needs of a policy (scripted or learned).
+
+    Optional: ``observe_every: int | None`` (waypoints between observations of a
+    dense-observation policy) and ``feedback(result: InteractionResult)`` (called after each
+    interaction)."""
+
+    name: str
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start a round; ``rng`` is the round's own policy stream."""
+
+    def select_sequence(self, obs: Observation) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """``(16, 3)`` normalised hand targets, optionally with a ``(16,)`` bool mask."""
+
+
+class RoundObserver:
+    """Hooks into one round (each a no-op here; override what you need)."""
+
+    def on_sequence(self, obs: Observation, seq: np.ndarray, mask: np.ndarray) -> None:
+        """The policy chose ``seq``; ``mask`` marks the waypoints that will run."""
+
+    def on_waypoint(self, i: int, success: bool) -> None:
+        """Waypoint ``i`` ran and was judged (``success``: a grasp succeeded so far)."""
+
+    def on_interaction(
+        self, obs: Observation, seq: np.ndarray, mask: np.ndarray, res: InteractionResult
+    ) -> None:
+        """The sequence ran; ``res`` is the cell's verdict."""
+
+    def on_round_end(self, result: RoundResult) -> None:
+        """The round is over."""
 
 
 def run_round(
     cell: GraspCell,
-    policy,
+    policy: Policy,
     seed: int,
     index: int,
-    random_interval_max: int | None = None,
-    observer=None,
+    interval: IntervalConfig | None = None,
+    observers: Sequence[RoundObserver] = (),
+    stream: int | None = EVAL_STREAM,
 ) -> RoundResult:
-    """One round at the fixed interval: every observation at the observe pose, 16 waypoints
-    each, ``interactions`` of them.
-
-    Intermittent variants, for the same ``interactions * 16`` waypoints in all, the round's
-    first observation at the observe pose and the later ones wherever the arm is, each cutting
-    what was left of the previous sequence: a policy with ``observe_every = k`` (dense
-    observation) is observed every k waypoints; with ``random_interval_max = m`` the next
-    observation comes after ``U{1..m}`` waypoints (the round's own interval stream).
-
-    A round also ends once its sim time reaches ``SECONDS_PER_OBJECT`` per object.
-    ``observer(obs, seq, mask, result)``, if given, sees every interaction (replays)."""
-    scene_rng, policy_rng, interval_rng = round_rngs(seed, index, 3, stream=EVAL_STREAM)
+    """Round ``index`` of a run seeded ``seed`` (``stream``: ``EVAL_STREAM`` for evaluation,
+    None for datasets), timed and judged; ``observers`` see every step."""
+    interval = interval or IntervalConfig()
+    interval.validate()
+    scene_rng, policy_rng, interval_rng = round_rngs(seed, index, 3, stream=stream)
     cell.reset(scene_rng)
     policy.reset(policy_rng)
-    attempts = successes = removed = lost = interactions = 0
+    every = getattr(policy, "observe_every", None)
+    intermittent = every is not None or interval.kind == "random"
+    budget = cell.config.interactions * HORIZON  # waypoints, when intermittent
+    time_limit_s = SECONDS_PER_OBJECT * cell.objects_at_start
+    stops = (cell.config.executor.gripper.close_after, cell.config.executor.gripper.open_after)
+    feedback = getattr(policy, "feedback", None)
+    attempts = successes = removed = lost = interactions = executed = 0
     motion_s = shaking_s = jerk_sum = 0.0
     jerk_n = 0
-    stops = (cell.config.executor.gripper.close_after, cell.config.executor.gripper.open_after)
-    every = getattr(policy, "observe_every", None)
-    intermittent = every is not None or random_interval_max is not None
-    budget = cell.config.interactions * HORIZON
-    executed = 0
 
-    time_limit_s = SECONDS_PER_OBJECT * cell.objects_at_start
+    def on_waypoint(i: int, success: bool) -> None:
+        for o in observers:
+            o.on_waypoint(i, success)
 
-    def more() -> bool:
-        if cell.round_time_s >= time_limit_s:
-            return False
-        if not intermittent:
-            return not cell.done
-        return bool(cell.scene.objects) and executed < budget
-
-    while more():
+    while cell.round_time_s < time_limit_s and (
+        (bool(cell.scene.objects) and executed < budget) if intermittent else not cell.done
+    ):
         obs, observe_s = cell.observe(move=not intermittent or interactions == 0)
         out = policy.select_sequence(obs)
-        seq, mask = out if isinstance(out, tuple) else (out, None)
-        if not intermittent:
-            res = cell.execute(seq, mask, observe_s=observe_s)
-        else:
-            j = (
-                every
-                if every is not None
-                else int(interval_rng.integers(1, random_interval_max + 1))
-            )
+        seq, policy_mask = out if isinstance(out, tuple) else (out, None)
+        if intermittent:
+            j = every if every is not None else int(interval_rng.integers(1, interval.max + 1))
             j = min(j, budget - executed)
-            cut = np.arange(HORIZON) < j
-            mask = cut if mask is None else (cut & mask)
-            executed += j
-            res = cell.execute(seq, mask, observe_s=observe_s, interrupted=j < HORIZON)
-        if hasattr(policy, "feedback"):
-            policy.feedback(res)
-        if observer is not None:
-            observer(obs, seq, mask, res)
+        else:
+            j = interval.max
+        mask = np.arange(HORIZON) < j
+        if policy_mask is not None:
+            mask &= np.asarray(policy_mask, dtype=bool)
+        for o in observers:
+            o.on_sequence(obs, seq, mask)
+        # a cut sequence is interrupted by the next observation: no hold for the rest
+        res = cell.execute(
+            seq,
+            mask,
+            observe_s=observe_s,
+            on_waypoint=on_waypoint if observers else None,
+            interrupted=intermittent or j < HORIZON,
+        )
+        if feedback is not None:
+            feedback(res)
+        for o in observers:
+            o.on_interaction(obs, seq, mask, res)
+        executed += int(mask.sum())
         interactions += 1
         attempts += res.attempted
         successes += res.success
@@ -108,7 +164,7 @@ def run_round(
         shaking_s += shaking_time_s(rec.commanded_world_m, rec.valid, rec.segment_motion_s, stops)
         js, jn = jerk_stats(rec.path_time_s, rec.path_world_m)
         jerk_sum, jerk_n = jerk_sum + js, jerk_n + jn
-    return RoundResult(
+    result = RoundResult(
         seed=seed,
         index=index,
         objects=cell.objects_at_start,
@@ -123,20 +179,23 @@ def run_round(
         jerk_sum=jerk_sum,
         jerk_samples=jerk_n,
     )
+    for o in observers:
+        o.on_round_end(result)
+    return result
 
 
 def run_rounds(
     cell: GraspCell,
-    policy,
+    policy: Policy,
     rounds: int,
     seed: int,
-    random_interval_max: int | None = None,
-    observer_for=None,
+    interval: IntervalConfig | None = None,
+    observers_for: Callable[[int], Sequence[RoundObserver]] | None = None,
 ) -> Iterator[tuple[RoundResult, float]]:
-    """Yield ``(result, wall_s)`` for rounds ``0..rounds-1``; ``observer_for(i)`` gives round
-    i's observer (or None)."""
+    """Yield ``(result, wall_s)`` for evaluation rounds ``0..rounds-1``; ``observers_for(i)``
+    gives round i's observers."""
     for i in range(rounds):
         t0 = time.perf_counter()
-        observer = observer_for(i) if observer_for is not None else None
-        result = run_round(cell, policy, seed, i, random_interval_max, observer)
+        observers = observers_for(i) if observers_for is not None else ()
+        result = run_round(cell, policy, seed, i, interval, observers)
         yield result, time.perf_counter() - t0

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
@@ -160,12 +161,37 @@ class DepthEncoder(nn.Module):
         ]
         if missing:
             raise ValueError(f"encoder folder {path} is missing {', '.join(missing)}")
-        raw = json.loads((path / CONFIG_FILE).read_text())
-        if raw.get("type") != "grasp_mars_depth_encoder":
+        try:
+            raw = json.loads((path / CONFIG_FILE).read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise ValueError(f"{path / CONFIG_FILE} is not valid JSON ({e})") from None
+        if not isinstance(raw, dict) or raw.get("type") != "grasp_mars_depth_encoder":
             raise ValueError(f"{path / CONFIG_FILE} is not a grasp_mars depth encoder config")
         fields = EncoderConfig.__dataclass_fields__
-        model = cls(EncoderConfig(**{k: v for k, v in raw.items() if k in fields}))
-        state = load_file(path / WEIGHTS_FILE)
+        unknown = sorted(set(raw) - set(fields) - {"type", "training"})
+        if unknown:
+            raise ValueError(f"{path / CONFIG_FILE} has unknown fields {unknown}")
+        config = EncoderConfig(**{k: v for k, v in raw.items() if k in fields})
+        defaults = EncoderConfig()
+        for name in fields:
+            default = getattr(defaults, name)
+            value = getattr(config, name)
+            if type(default) is not type(value) and not (
+                isinstance(default, float) and isinstance(value, int)
+            ):
+                raise ValueError(
+                    f"{path / CONFIG_FILE}: {name} should be a {type(default).__name__}, "
+                    f"got {value!r}"
+                )
+        try:
+            config.validate()
+            model = cls(config)
+        except (ValueError, TypeError, RuntimeError) as e:
+            raise ValueError(f"{path / CONFIG_FILE} does not describe an encoder ({e})") from None
+        try:
+            state = load_file(path / WEIGHTS_FILE)
+        except (SafetensorError, OSError) as e:
+            raise ValueError(f"{path / WEIGHTS_FILE} cannot be read ({e})") from None
         absent = sorted(set(model.state_dict()) - set(state))
         if absent:
             raise ValueError(f"{path / WEIGHTS_FILE} lacks tensors: {', '.join(absent)}")

@@ -112,6 +112,20 @@ def policy_type_of(path: str | Path) -> str:
     return kind
 
 
+def load_config(path: str | Path) -> GraspMarsPolicyConfig:
+    """A pretrained folder's config.json as its config class; ValueError naming the file and the
+    field when it has an unknown field or a value of the wrong type."""
+    path = Path(path)
+    try:
+        config = GraspMarsPolicyConfig.from_pretrained(path, local_files_only=True)
+    except Exception as e:  # draccus raises its own (and argparse's) error types
+        lines = [x for x in str(e).strip().splitlines() if x.strip()]
+        msg = lines[-1].strip() if lines else type(e).__name__
+        raise ValueError(f"{path / CONFIG_FILE} is not a valid config ({msg[:160]})") from None
+    config.pretrained_path = path
+    return config
+
+
 class GraspMarsPolicy(PreTrainedPolicy):
     """A lerobot policy whose loading is strict (see the module docstring)."""
 
@@ -130,9 +144,12 @@ class GraspMarsPolicy(PreTrainedPolicy):
         if not weights.is_file():
             raise ValueError(f"{path} has no {WEIGHTS_FILE}")
         if config is None:
-            config = GraspMarsPolicyConfig.from_pretrained(path, local_files_only=True)
-            config.pretrained_path = path
-        instance = cls(config, **kw)
+            config = load_config(path)
+        try:
+            instance = cls(config, **kw)
+        except (SafetensorError, OSError, KeyError, TypeError, RuntimeError) as e:
+            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise ValueError(f"{path} cannot be loaded ({first[:160]})") from None
         try:
             state = load_file(str(weights))
         except (SafetensorError, OSError) as e:

@@ -14,19 +14,16 @@ import torch
 
 from grasp_mars.data import features as F
 from grasp_mars.policies.base import policy_type_of
+from grasp_mars.policies.registry import POLICIES, model_class, register_all
 
 
 def load_pretrained(path: str | Path):
     """Any grasp_mars pretrained folder (MARS or a TD3-BC policy), strictly checked."""
-    from grasp_mars.policies.mars import MarsPolicy
-    from grasp_mars.policies.td3bc import TD3BC_TYPES, TD3BCPolicy
-
     kind = policy_type_of(path)
-    if kind == "mars":
-        return MarsPolicy.from_pretrained(path)
-    if kind in TD3BC_TYPES:
-        return TD3BCPolicy.from_pretrained(path)
-    raise ValueError(f"{path} holds a {kind!r} policy, which grasp_mars cannot run")
+    if kind not in POLICIES:
+        raise ValueError(f"{path} holds a {kind!r} policy, which grasp_mars cannot run")
+    register_all()
+    return model_class(kind).from_pretrained(path)
 
 
 class LearnedPolicy:

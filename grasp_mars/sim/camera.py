@@ -9,6 +9,7 @@ z forward).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,29 @@ class CameraConfig:
     """Near clipping plane in metres."""
     far_m: float = CAMERA_FAR_M
     """Far clipping plane in metres; empty pixels read this depth."""
+
+    def validate(self) -> None:
+        """Refuse a camera that cannot render (one-line ValueError naming the flag): PyBullet
+        returns no image for a non-positive size (a cryptic reshape error later), and a field
+        of view outside (0, 180) deg, clipping planes out of order or a camera on the vertical
+        through the workspace centre (whose view has no defined "right") give NaN intrinsics,
+        depth or pose."""
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if value < 1:
+                raise ValueError(f"camera.{name} must be >= 1 pixel, got {value}")
+        if not (math.isfinite(self.fov_deg) and 0.0 < self.fov_deg < 180.0):
+            raise ValueError(f"camera.fov_deg must be in (0, 180) degrees, got {self.fov_deg}")
+        if not (math.isfinite(self.radius_m) and self.radius_m > 0.0):
+            raise ValueError(f"camera.radius_m must be > 0, got {self.radius_m}")
+        if not (math.isfinite(self.polar_rad) and 0.0 < self.polar_rad < math.pi):
+            raise ValueError(f"camera.polar_rad must be in (0, pi), got {self.polar_rad}")
+        if not (math.isfinite(self.near_m) and self.near_m > 0.0):
+            raise ValueError(f"camera.near_m must be > 0, got {self.near_m}")
+        if not (math.isfinite(self.far_m) and self.far_m > self.near_m):
+            raise ValueError(
+                f"camera.far_m must be > camera.near_m ({self.near_m}), got {self.far_m}"
+            )
 
 
 def camera_eye_world_m(cfg: CameraConfig) -> np.ndarray:
@@ -81,6 +105,7 @@ class Camera:
     def __init__(self, world: World, config: CameraConfig | None = None):
         self.world = world
         self.config = cfg = config or CameraConfig()
+        cfg.validate()
         self.target_world_m = np.asarray(WORKSPACE_CENTER_WORLD_M)
         self.eye_world_m = camera_eye_world_m(cfg)
         p = world.p

@@ -20,6 +20,9 @@ from __future__ import annotations
 
 import glob
 import json
+import math
+import os
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -63,19 +66,90 @@ def _resolve_urdf(entry: str) -> str:
 def load_object_set(objects: str, scale: float = 1.0) -> list[ObjectSpec]:
     """``train`` | ``test`` | a folder of URDFs | a glob of URDFs -> object specs.
 
-    Raises ValueError when nothing matches."""
+    Every URDF is checked up front (:func:`validate_urdf`) so that a bad file is a one-line
+    error naming it before any output folder exists, not a PyBullet traceback mid-run. Raises
+    ValueError when nothing matches or a URDF is malformed, FileNotFoundError when the path or
+    a mesh a URDF refers to does not exist."""
     if objects in ("train", "test"):
         sets = json.loads(OBJECT_SETS_JSON.read_text())
-        return [ObjectSpec(e["name"], _resolve_urdf(e["urdf"]), e["scale"]) for e in sets[objects]]
-    path = Path(objects).expanduser()
-    if path.is_dir():
-        files = sorted(str(f) for f in path.rglob("*.urdf"))
+        specs = [ObjectSpec(e["name"], _resolve_urdf(e["urdf"]), e["scale"]) for e in sets[objects]]
     else:
-        files = sorted(glob.glob(str(path), recursive=True))
-        files = [f for f in files if f.endswith(".urdf")]
-    if not files:
-        raise ValueError(f"object set {objects!r} matches no URDF file")
-    return [ObjectSpec(Path(f).stem, f, scale) for f in files]
+        path = Path(objects).expanduser()
+        if path.is_dir():
+            files = sorted(str(f) for f in path.rglob("*.urdf"))
+        elif not glob.has_magic(str(path)) and not path.exists():
+            raise FileNotFoundError(f"scene.objects {objects!r}: no such file or folder")
+        else:
+            files = sorted(glob.glob(str(path), recursive=True))
+            files = [f for f in files if f.endswith(".urdf")]
+        if not files:
+            raise ValueError(f"object set {objects!r} matches no URDF file")
+        specs = [ObjectSpec(Path(f).stem, f, scale) for f in files]
+    for spec in specs:
+        validate_urdf(spec.urdf_path)
+    return specs
+
+
+MESH_EXTENSIONS = (".obj", ".stl", ".dae", ".cdf", ".vtk")
+"""The mesh formats PyBullet's URDF importer reads; it refuses a URDF naming any other."""
+
+
+def _mesh_candidates(urdf_path: Path, filename: str) -> list[Path]:
+    """Where PyBullet looks for a URDF's mesh (UrdfFindMeshFile): next to the URDF and in its
+    parent folders, relative to the working directory and pybullet_data, after dropping a
+    ``package://`` or ``model://`` prefix. Erring on the lenient side keeps every URDF that
+    PyBullet loads accepted."""
+    for prefix in ("package://", "model://"):
+        if filename.startswith(prefix):
+            filename = filename[len(prefix) :]
+            break
+    if Path(filename).is_absolute():
+        return [Path(filename)]
+    here = Path(urdf_path).resolve().parent
+    cwd = Path.cwd()
+    bases = [here, *here.parents, cwd, *list(cwd.parents)[:5], Path(pybullet_data.getDataPath())]
+    return [b / filename for b in bases]
+
+
+def validate_urdf(urdf_path: str) -> None:
+    """Parse one object URDF the way PyBullet will need it, and say what is wrong in one line:
+    not XML, no ``<robot>`` root or ``<link>``, a mesh of a format PyBullet cannot read, or a
+    mesh file that is not there (PyBullet itself only prints a warning and fails later with
+    "Cannot load URDF file", which names neither the file nor the reason)."""
+    where = f"scene.objects: {urdf_path}"
+    try:
+        key = (urdf_path, os.stat(urdf_path).st_mtime_ns)
+        if key in _VALID_URDFS:
+            return
+        root = ET.parse(urdf_path).getroot()
+    except ET.ParseError as e:
+        raise ValueError(f"{where} is not valid XML ({' '.join(str(e).split())})") from None
+    except OSError as e:
+        raise FileNotFoundError(f"{where} cannot be read ({e.strerror or e})") from None
+    if root.tag != "robot":
+        raise ValueError(f"{where} is not a URDF (root element <{root.tag}>, expected <robot>)")
+    if not root.findall("link"):
+        raise ValueError(f"{where} has no <link>")
+    for mesh in root.iter("mesh"):
+        filename = (mesh.get("filename") or "").strip()
+        if not filename:
+            raise ValueError(f"{where} has a <mesh> without a filename")
+        if os.path.splitext(filename)[1].lower() not in MESH_EXTENSIONS:
+            raise ValueError(
+                f"{where} refers to mesh {filename!r}, whose format PyBullet cannot read "
+                f"(use one of {', '.join(MESH_EXTENSIONS)})"
+            )
+        if not any(c.is_file() for c in _mesh_candidates(Path(urdf_path), filename)):
+            raise FileNotFoundError(
+                f"{where} refers to mesh {filename!r}, which does not exist "
+                "(looked next to the URDF and in its parent folders)"
+            )
+    _VALID_URDFS.add(key)
+
+
+_VALID_URDFS: set[tuple[str, int]] = set()
+"""(URDF, mtime) pairs already validated: the generate CLI checks the set, then each (forked)
+worker's cell loads it again."""
 
 
 @dataclass
@@ -92,10 +166,18 @@ class SceneConfig:
     """globalScaling for URDFs given by folder or glob (train/test carry their own scale)."""
 
     def validate(self) -> None:
+        """Refuse a scene the cell cannot build faithfully (one-line ValueError naming the
+        flag), before any output folder is made."""
         if self.layout not in LAYOUTS:
             raise ValueError(f"scene.layout must be one of {LAYOUTS}, got {self.layout!r}")
-        if self.num_objects < 1:
-            raise ValueError(f"scene.num_objects must be >= 1, got {self.num_objects}")
+        if not 1 <= self.num_objects <= OBJECTS_PER_ROUND:
+            # observation.environment_state keeps OBJECTS_PER_ROUND slots: further objects
+            # would be in the scene (and graspable) but missing from the privileged state
+            raise ValueError(
+                f"scene.num_objects must be in 1..{OBJECTS_PER_ROUND}, got {self.num_objects}"
+            )
+        if not (math.isfinite(self.object_scale) and self.object_scale > 0):
+            raise ValueError(f"scene.object_scale must be > 0, got {self.object_scale}")
 
 
 @dataclass

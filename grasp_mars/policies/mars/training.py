@@ -154,10 +154,14 @@ class MarsTrainer:
             "scale_high": float(self.policy.scale_high),
         }
 
+    def save_pretrained(self, path, summary: dict | None = None) -> None:
+        self.policy.save_pretrained(path)
+
     def state_dict(self) -> dict:
-        return {"optimizer": self.optimizer.state_dict()}
+        return {"model": self.policy.state_dict(), "optimizer": self.optimizer.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
+        self.policy.load_state_dict(state["model"], strict=True)
         self.optimizer.load_state_dict(state["optimizer"])
 
     def counts(self) -> dict:

@@ -7,10 +7,9 @@ from grasp_mars.policies.td3bc.configuration_td3bc import (
     MultistepTD3BCConfig,
     TD3BCConfig,
 )
-from grasp_mars.policies.td3bc.modeling_td3bc import TD3BC_TYPES, TD3BCPolicy
+from grasp_mars.policies.td3bc.modeling_td3bc import TD3BCPolicy
 
 __all__ = [
-    "TD3BC_TYPES",
     "DenseTD3BCConfig",
     "FrameskipTD3BCConfig",
     "MarsTD3BCConfig",

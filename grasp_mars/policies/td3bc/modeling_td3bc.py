@@ -232,4 +232,3 @@ class TD3BCPolicy(GraspMarsPolicy):
         super()._save_pretrained(save_directory)
 
 
-TD3BC_TYPES = ("td3bc", "dense_td3bc", "frameskip_td3bc", "multistep_td3bc", "mars_td3bc")

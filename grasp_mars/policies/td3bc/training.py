@@ -3,16 +3,15 @@ step. Driven by :mod:`grasp_mars.training` (``grasp-mars-train --policy.type=...
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 
-from grasp_mars.cli.encode import ENCODER_META
 from grasp_mars.data import features as F
 from grasp_mars.data.chunks import Chunks, load_chunks, split_by_episode
+from grasp_mars.data.loading import require_finite
+from grasp_mars.perception.encoded import dataset_encoder
 from grasp_mars.policies.mars.training import MarsData, encode_latents
 from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
 from grasp_mars.policies.td3bc.core import TD3BC
@@ -98,19 +97,6 @@ def latent_actions(policy: TD3BCPolicy, chunks: Chunks, states: np.ndarray) -> n
     return np.clip(latent_targets(policy.mars, chunks, states, np.arange(len(chunks))), -1.0, 1.0)
 
 
-def dataset_encoder(root: str | Path) -> Path:
-    """The encoder folder that made the encoded dataset's ``observation.state``."""
-    meta = Path(root) / "meta" / ENCODER_META
-    if not meta.is_file():
-        raise ValueError(
-            f"dataset {root} has no meta/{ENCODER_META}; make it with grasp-mars-encode"
-        )
-    path = Path(json.loads(meta.read_text())["encoder"]["path"])
-    if not path.is_dir():
-        raise ValueError(f"the encoder {path} that encoded {root} is gone")
-    return path
-
-
 class TransitionSampler:
     """Transitions as tensors on the device; ``batch(idx)`` gives TD3BC.train's arguments with
     states normalised by ``normalize`` (once, here: the statistics are fixed, as in sfujim's
@@ -149,6 +135,8 @@ class TD3BCTrainer:
         device = config.device or "cpu"
         chunks, cols = load_chunks(dataset_root, (F.STATE,))
         states = cols[F.STATE].astype(np.float32)
+        require_finite(dataset_root, {F.STATE: states, F.ACTION: cols[F.ACTION],
+                                      F.REWARD: cols[F.REWARD]})  # fmt: skip
         if states.shape[1] != config.state_dim:
             raise ValueError(
                 f"observation.state has {states.shape[1]} dims, --policy.state_dim is "
@@ -214,10 +202,14 @@ class TD3BCTrainer:
     def finalize(self) -> dict:
         return {}
 
+    def save_pretrained(self, path, summary: dict | None = None) -> None:
+        self.policy.save_pretrained(path)
+
     def state_dict(self) -> dict:
-        return {"algo": self.algo.state_dict()}
+        return {"model": self.policy.state_dict(), "algo": self.algo.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
+        self.policy.load_state_dict(state["model"], strict=True)
         self.algo.load_state_dict(state["algo"])
 
     def counts(self) -> dict:

@@ -15,14 +15,19 @@ import shutil
 import time
 from pathlib import Path
 
-from grasp_mars.cli.common import DatasetSpec, write_json
-from grasp_mars.cli.encode import ENCODER_META, EncodeConfig, EncoderPath, encode
-from grasp_mars.cli.eval import EvalConfig, PolicySpec, evaluate
-from grasp_mars.cli.generate import GenerateConfig, generate
-from grasp_mars.cli.probe_encoder import ProbeEncoderConfig, probe_encoder
-from grasp_mars.cli.train_encoder import TrainEncoderConfig, train_encoder
 from grasp_mars.data import writer
-from grasp_mars.perception.encoder import WEIGHTS_FILE
+from grasp_mars.data.encode import EncodeConfig, EncoderPath, encode
+from grasp_mars.data.generate import GenerateConfig, generate
+from grasp_mars.data.loading import DatasetSpec
+from grasp_mars.evaluation.encoder_probe import ProbeEncoderConfig, probe_encoder
+from grasp_mars.evaluation.evaluate import EvalConfig, evaluate
+from grasp_mars.io import write_json
+from grasp_mars.perception.encoded import ENCODER_META
+from grasp_mars.policies.factory import PolicySpec
+from grasp_mars.policies.registry import register_all
+from grasp_mars.training.encoder import TrainEncoderConfig, train_encoder
+from grasp_mars.training.loop import SUMMARY_FILE
+from grasp_mars.training.train import TrainConfig, train
 
 
 def key(**params) -> str:
@@ -59,21 +64,28 @@ class Timings:
             write_json(self.path, self.values)
 
 
-def train_stage(out: Path, argv: list[str], timings: Timings | None = None, name: str = "") -> None:
-    """``grasp-mars-train ARGV --output_dir=OUT`` unless done; resumes a checkpointed run."""
-    from grasp_mars.cli.train import main as train_main
-
-    if done(out, "train_summary.json"):
+def train_stage(
+    out: Path, cfg: TrainConfig, timings: Timings | None = None, name: str = ""
+) -> None:
+    """``train(cfg)`` into ``out`` unless done; resumes a checkpointed run."""
+    if done(out, SUMMARY_FILE):
         return
     t0 = time.perf_counter()
-    resume = (out / "checkpoints" / "last").is_file()
-    if not resume:
+    cfg.resume = (out / "checkpoints" / "last").is_file()
+    if not cfg.resume:
         fresh(out)
-    code = train_main([*argv, f"--output_dir={out}"] + (["--resume=true"] if resume else []))
-    if code != 0:
-        raise RuntimeError(f"training into {out} failed (exit {code})")
+    cfg.output_dir = str(out)
+    train(cfg)
     if timings is not None:
         timings.add(name or "train", time.perf_counter() - t0)
+
+
+def policy_config(kind: str, **fields):
+    """The registered config class of ``--policy.type=kind`` with ``fields`` set."""
+    from grasp_mars.policies.base import GraspMarsPolicyConfig
+
+    register_all()
+    return GraspMarsPolicyConfig.get_choice_class(kind)(**fields)
 
 
 def dataset_stage(root: Path, rounds: int, seed: int, workers: int) -> Path:
@@ -99,8 +111,10 @@ def encoder_stage(root: Path, data_dir: Path, steps: int, seed: int) -> tuple[Pa
 
     Returns (encoder folder, encoded dataset, probe folder)."""
     enc_dir = root / f"encoder_{key(d=data_dir.name, steps=steps, seed=seed)}"
-    if not done(enc_dir, WEIGHTS_FILE):
-        fresh(enc_dir)
+    if not done(enc_dir, SUMMARY_FILE):
+        resume = (enc_dir / "checkpoints" / "last").is_file()
+        if not resume:
+            fresh(enc_dir)
         train_encoder(
             TrainEncoderConfig(
                 dataset=DatasetSpec(root=str(data_dir)),
@@ -108,6 +122,7 @@ def encoder_stage(root: Path, data_dir: Path, steps: int, seed: int) -> tuple[Pa
                 steps=steps,
                 log_every=max(1, steps // 10),
                 seed=seed,
+                resume=resume,
             )
         )
     encoded = root / f"encoded_{key(d=data_dir.name, e=enc_dir.name)}"

@@ -1,0 +1,234 @@
+"""Dataset generation (``grasp-mars-generate``): policy rounds as a LeRobot v3 dataset,
+crash-safe and parallel.
+
+    grasp-mars-generate --output_dir=datasets/random_pile --rounds=500 --policy.type=random \\
+        --workers=2 --seed=0
+
+Round ``i`` always draws its scene, policy noise and intervals from ``(seed, i)``, so the dataset
+does not depend on ``--workers``. Every finished round is durable (see
+:mod:`grasp_mars.data.writer`); ``--resume=true`` finishes a run that was interrupted and gives
+the same dataset an uninterrupted run would. Load the result offline with
+``LeRobotDataset(repo_id, root=output_dir)`` (``HF_HUB_OFFLINE=1``).
+"""
+
+from __future__ import annotations
+
+import atexit
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+
+from tqdm import tqdm
+
+from grasp_mars.cell import CellConfig, GraspCell
+from grasp_mars.control.executor import ExecutorConfig
+from grasp_mars.data import features as F
+from grasp_mars.data import writer
+from grasp_mars.data.recorder import record_round
+from grasp_mars.evaluation.rollout import IntervalConfig
+from grasp_mars.io import UserError, config_to_dict, versions, write_json
+from grasp_mars.policies.factory import PolicySpec, make_policy
+from grasp_mars.reward import RewardConfig
+from grasp_mars.sim.camera import CameraConfig
+from grasp_mars.sim.scene import SceneConfig, load_object_set
+
+
+# Defaults that differ from the shared configs are class defaults, not default_factory lambdas:
+# draccus rebuilds a nested config from its class as soon as one of its fields is on the command
+# line, so `--policy.random.pick=depth` would otherwise silently reset the type to oracle.
+@dataclass
+class GeneratePolicySpec(PolicySpec):
+    """Which policy records the rounds. type: random (default) | oracle."""
+
+    type: str = "random"
+    """random | oracle."""
+
+
+@dataclass
+class GenerateSceneConfig(SceneConfig):
+    """The scenes of the recorded rounds (training objects by default)."""
+
+    objects: str = "train"
+    """train | test | a folder or glob of URDFs."""
+
+
+@dataclass
+class GenerateConfig:
+    """Record rounds of a policy in the cell as a LeRobot dataset."""
+
+    output_dir: str | None = None
+    """Dataset folder (required), e.g. datasets/random_pile. Must not exist unless --resume."""
+    rounds: int = 8
+    """Rounds (episodes) to record."""
+    workers: int = 1
+    """Worker processes recording rounds in parallel (the content does not depend on it)."""
+    seed: int = 0
+    """Generation seed; round i uses seeds derived from (seed, i)."""
+    resume: bool = False
+    """Finish an interrupted run in output_dir (its saved config must match this one)."""
+    repo_id: str | None = None
+    """LeRobot repo id recorded in the dataset (default grasp_mars/DIRNAME)."""
+    interactions: int = 6
+    """Interactions per round (with random intervals, the round executes interactions x 16
+    waypoints in all)."""
+    policy: GeneratePolicySpec = field(default_factory=GeneratePolicySpec)
+    scene: GenerateSceneConfig = field(default_factory=GenerateSceneConfig)
+    interval: IntervalConfig = field(default_factory=IntervalConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+
+START_METHOD = "fork"
+"""Workers are forked, which saves each of them re-importing torch and lerobot (~5 s of a short
+run); each makes its own physics client and limits torch to one thread."""
+
+# fields that may differ between a run and its resume
+RESUME_FREE_FIELDS = ("resume", "workers")
+
+_worker: dict = {}
+
+
+def _content_config(cfg_dict: dict) -> dict:
+    return {k: v for k, v in cfg_dict.items() if k not in RESUME_FREE_FIELDS}
+
+
+def _init_worker(cfg: GenerateConfig, output_dir: str) -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker: IK batches are tiny
+    _worker["cfg"] = cfg
+    _worker["out"] = Path(output_dir)
+    _worker["cell"] = GraspCell(
+        CellConfig(
+            scene=cfg.scene, camera=cfg.camera, executor=cfg.executor, interactions=cfg.interactions
+        )
+    )
+    atexit.register(_worker["cell"].close)
+    _worker["policy"] = make_policy(cfg.policy)
+    _worker["features"] = F.dataset_features(cfg.camera.height, cfg.camera.width)
+
+
+def _record(index: int) -> dict:
+    cfg = _worker["cfg"]
+    t0 = time.perf_counter()
+    timers = _worker["cell"].timers
+    timers.reset()
+    rec = record_round(
+        _worker["cell"], _worker["policy"], cfg.seed, index, cfg.interval, cfg.reward
+    )
+    sim_wall = timers.snapshot()
+    summary = rec.summary() | {
+        "record_wall_s": time.perf_counter() - t0,
+        "physics_s": sim_wall.get("physics", 0.0),
+        "render_s": sim_wall.get("render", 0.0),
+    }
+    t1 = time.perf_counter()
+    writer.write_round_shard(_worker["out"], index, rec.frames, _worker["features"], summary)
+    summary["write_wall_s"] = time.perf_counter() - t1
+    return summary
+
+
+def validate(cfg: GenerateConfig) -> None:
+    """Every check on the flags, before the output folder exists: a folder left by a run that
+    failed here could not be resumed."""
+    if not cfg.output_dir:
+        raise UserError("--output_dir is required (e.g. --output_dir=datasets/random_pile)")
+    if cfg.rounds < 1:
+        raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
+    if cfg.workers < 1:
+        raise UserError(f"workers must be >= 1, got {cfg.workers}")
+    if cfg.interactions < 1:
+        raise UserError(f"interactions must be >= 1, got {cfg.interactions}")
+    cfg.scene.validate()
+    cfg.camera.validate()
+    cfg.interval.validate()
+    make_policy(cfg.policy)
+    load_object_set(cfg.scene.objects, cfg.scene.object_scale)  # parses every URDF
+
+
+def generate(cfg: GenerateConfig) -> dict:
+    validate(cfg)
+    out = Path(cfg.output_dir).expanduser().resolve()
+    cfg.repo_id = cfg.repo_id or f"grasp_mars/{out.name}"
+    cfg_dict = config_to_dict(cfg)
+    if out.exists():
+        if not cfg.resume:
+            raise UserError(
+                f"output_dir {out} already exists; pass --resume=true to finish an "
+                "interrupted run, or choose another folder"
+            )
+        saved_path = out / writer.CONFIG_FILE
+        if not saved_path.exists():
+            raise UserError(f"{out} is not a grasp-mars-generate run (no {writer.CONFIG_FILE})")
+        saved = json.loads(saved_path.read_text())["config"]
+        if _content_config(saved) != _content_config(cfg_dict):
+            diff = sorted(k for k in _content_config(cfg_dict) if saved.get(k) != cfg_dict.get(k))
+            raise UserError(
+                f"--resume with a different config than the run in {out} "
+                f"(differs in: {', '.join(diff)})"
+            )
+        if writer.is_complete(out):
+            print(f"{out} is already complete ({cfg.rounds} rounds); nothing to do")
+            return json.loads(saved_path.read_text())
+        dropped = writer.remove_unfinished(out)
+        if dropped:
+            print(f"removed {len(dropped)} unfinished round(s): {', '.join(dropped)}")
+    else:
+        (out / writer.ROUNDS_DIR).mkdir(parents=True)
+        write_json(out / writer.CONFIG_FILE, {"config": cfg_dict, "versions": versions()})
+
+    done = writer.finished_rounds(out)
+    todo = [i for i in range(cfg.rounds) if i not in done]
+    summaries = dict(done)
+    bar = tqdm(total=cfg.rounds, initial=len(done), unit="round", desc="generate")
+    successes = sum(s["successes"] for s in done.values())
+    t0 = time.perf_counter()
+
+    def on_done(summary: dict) -> None:
+        nonlocal successes
+        summaries[summary["index"]] = summary
+        successes += summary["successes"]
+        bar.set_postfix(successes=successes)
+        bar.update(1)
+
+    if cfg.workers == 1 or len(todo) <= 1:
+        _init_worker(cfg, str(out))
+        for i in todo:
+            on_done(_record(i))
+    else:
+        with ProcessPoolExecutor(
+            max_workers=min(cfg.workers, len(todo)),
+            mp_context=get_context(START_METHOD),
+            initializer=_init_worker,
+            initargs=(cfg, str(out)),
+        ) as pool:
+            for summary in pool.map(_record, todo):
+                on_done(summary)
+    bar.close()
+    gen_wall = time.perf_counter() - t0
+    writer.merge_rounds(out, cfg.repo_id, cfg.rounds)
+    rows = [summaries[i] for i in range(cfg.rounds)]
+    attempts = sum(r["attempts"] for r in rows)
+    stats = {
+        "rounds": cfg.rounds,
+        "frames": sum(r["frames"] for r in rows),
+        "attempts": attempts,
+        "successes": sum(r["successes"] for r in rows),
+        "gsr": sum(r["successes"] for r in rows) / attempts if attempts else 0.0,
+        "removed": sum(r["removed"] for r in rows),
+        "objects": sum(r["objects"] for r in rows),
+        "wall_s_this_run": gen_wall,
+        "bytes": sum(f.stat().st_size for f in out.rglob("*") if f.is_file()),
+    }
+    stats["bytes_per_round"] = stats["bytes"] / cfg.rounds
+    write_json(out / "generate_stats.json", {"stats": stats, "per_round": rows})
+    print(
+        f"wrote {cfg.rounds} rounds ({stats['frames']} frames, "
+        f"{stats['bytes_per_round'] / 1e6:.2f} MB/round) to {out}; {cfg.policy.type} policy "
+        f"grasp success {stats['successes']}/{attempts}"
+    )
+    return stats

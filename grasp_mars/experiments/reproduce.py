@@ -1,0 +1,224 @@
+"""``grasp-mars-reproduce`` (``make reproduce``): the paper's grasping comparison, end to end.
+
+1. a random-policy dataset (depth-pixel picks, training objects) of ``dataset_rounds`` rounds;
+2. the depth encoder, the encoded dataset and the encoder probe;
+3. for every training seed: MARS and its three ablations (no v, no dynamics, plain c-VAE),
+   each analysed on the held-out episodes (reconstruction error, latent smoothness, t-SNE);
+4. for every training seed: MARS-TD3-BC on each of those four latent spaces, and the vanilla,
+   multistep, dense-observation and frameskip TD3-BC baselines;
+5. every policy evaluated on the 15-round test protocol, plus the oracle (ceiling) and the
+   random depth-pick policy (floor);
+6. ``results_dir``: REPORT.md, summary.json, the figures, and the seed-0 encoder, MARS and
+   MARS-TD3-BC under ``pretrained/``.
+
+Every stage is cached by its settings in ``output_dir`` (:mod:`grasp_mars.experiments.stages`),
+so an interrupted run resumes where it stopped, and a changed flag reruns only what depends on it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from grasp_mars.data.loading import DatasetSpec
+from grasp_mars.evaluation.mars_analysis import AnalyzeMarsConfig, PolicyPath, analyze_mars
+from grasp_mars.experiments.stages import (
+    Timings,
+    dataset_stage,
+    done,
+    encoder_stage,
+    eval_stage,
+    fresh,
+    key,
+    policy_config,
+    train_stage,
+)
+from grasp_mars.io import UserError
+from grasp_mars.policies.factory import PolicySpec
+from grasp_mars.policies.mars.configuration_mars import ENCODER_STATES, MarsConfig
+from grasp_mars.policies.registry import BASELINES
+from grasp_mars.training.encoder import TrainEncoderConfig
+from grasp_mars.training.train import DEFAULT_STEPS, TrainConfig
+
+VARIANTS: dict[str, dict] = {
+    "mars": {},
+    "no_v": {"use_scale": False},
+    "no_dynamics": {"use_dynamics": False},
+    "plain_vae": {"use_scale": False, "use_dynamics": False},
+}
+"""MARS and its ablations: MarsConfig fields that differ from MARS's."""
+
+
+@dataclass
+class ReproduceConfig:
+    """Reproduce the MARS paper's grasping comparison: every method, several seeds, a report."""
+
+    output_dir: str = "outputs/reproduce"
+    """Folder of every stage's results (one subfolder per stage and settings; reused)."""
+    results_dir: str = "results"
+    """Where REPORT.md, summary.json, the figures and pretrained/ are written."""
+    overwrite_results: bool = False
+    """Replace an existing results_dir/REPORT.md (and what the report writes next to it)."""
+    dataset_rounds: int = 500
+    """Rounds of the random-policy dataset (about 3.3 s each with 2 workers on 2 cores)."""
+    dataset_seed: int = 0
+    """Generation seed of the dataset (evaluation scenes never repeat generated ones)."""
+    workers: int = 2
+    """Worker processes for the dataset."""
+    encoder_steps: int = TrainEncoderConfig.steps
+    """Training steps of the depth encoder (grasp-mars-train-encoder's default)."""
+    mars_steps: int = DEFAULT_STEPS["mars"]
+    """Training steps of each MARS model (grasp-mars-train's default for mars)."""
+    mars_encoder_states: str = MarsConfig.encoder_states
+    """MARS's encoder condition (MarsConfig's default), sequence (s_t..s_t+c, the paper's) |
+    endpoints | start (s_t only; smaller, 4x faster, and the lowest held-out reconstruction
+    error on our data)."""
+    td3bc_steps: int = DEFAULT_STEPS["mars_td3bc"]
+    """Training steps of each TD3-BC policy (grasp-mars-train's default for the TD3-BC family,
+    the interaction-level critics diverge later)."""
+    alpha: float = 2.5
+    """TD3-BC's alpha for every policy."""
+    seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
+    """Training seeds (MARS and TD3-BC); tables give mean and std over them."""
+    variants: list[str] = field(default_factory=lambda: list(VARIANTS))
+    """MARS latent spaces to train MARS-TD3-BC on (mars, no_v, no_dynamics, plain_vae)."""
+    baselines: list[str] = field(default_factory=lambda: list(BASELINES))
+    """TD3-BC baselines (td3bc, multistep_td3bc, dense_td3bc, frameskip_td3bc)."""
+    candidates: int = 16
+    """Also evaluate each MARS-TD3-BC (full MARS) with this many critic-ranked prior latents
+    (--policy.candidates; 0 = skip that row)."""
+    grasp_features: bool = False
+    """Also train MARS-TD3-BC (full MARS) with --policy.grasp_features=true, a critic that sees
+    the encoder's features under the grasp point (rows mars_td3bc_gf, and _gf_cK)."""
+    rounds: int = 15
+    """Evaluation rounds per policy (the protocol's 15)."""
+    eval_seed: int = 0
+    """Seed of the evaluation rounds (the same scenes for every policy)."""
+    rerun: bool = True
+    """Write Rerun replays of the first training seed's evaluation rounds."""
+
+
+def _check(cfg: ReproduceConfig) -> None:
+    if cfg.dataset_rounds < 2 or cfg.rounds < 1 or not cfg.seeds:
+        raise UserError("dataset_rounds >= 2, rounds >= 1 and at least one seed are needed")
+    if len(set(cfg.seeds)) != len(cfg.seeds):
+        raise UserError(f"seeds must differ, got {cfg.seeds}")
+    bad = [v for v in cfg.variants if v not in VARIANTS]
+    if bad or not cfg.variants:
+        raise UserError(f"variants must be among {list(VARIANTS)}, got {cfg.variants}")
+    bad = [b for b in cfg.baselines if b not in BASELINES]
+    if bad:
+        raise UserError(f"baselines must be among {list(BASELINES)}, got {cfg.baselines}")
+    if cfg.mars_encoder_states not in ENCODER_STATES:
+        raise UserError("mars_encoder_states must be sequence | endpoints | start")
+    report = Path(cfg.results_dir) / "REPORT.md"
+    if report.exists() and not cfg.overwrite_results:
+        raise UserError(
+            f"{report} exists; pass --overwrite_results=true to replace it, or another "
+            "--results_dir"
+        )
+
+
+def reproduce(cfg: ReproduceConfig) -> dict:
+    from grasp_mars.report import write_report
+
+    _check(cfg)
+    t_start = time.perf_counter()
+    root = Path(cfg.output_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    timings = Timings(root / "timings.json")
+    print(
+        f"grasp_mars reproduce -> {root}, report -> {cfg.results_dir}\n  "
+        f"{cfg.dataset_rounds}-round dataset, seeds {cfg.seeds}, MARS variants {cfg.variants}, "
+        f"baselines {cfg.baselines}, "
+        f"{cfg.rounds} evaluation rounds per policy"
+    )
+
+    t0 = time.perf_counter()
+    data_dir = dataset_stage(root, cfg.dataset_rounds, cfg.dataset_seed, cfg.workers)
+    timings.add("dataset", time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    enc_dir, encoded, probe_dir = encoder_stage(root, data_dir, cfg.encoder_steps, 0)
+    timings.add("encoder", time.perf_counter() - t0)
+
+    evals: list[dict] = []  # one per evaluation: method, seed, policy folder, eval folder
+
+    def evaluate_as(method: str, seed: int | None, spec: PolicySpec, ident: str, rerun: bool):
+        e = eval_stage(root, method, spec, ident, cfg.rounds, cfg.eval_seed, rerun, timings)
+        evals.append({"method": method, "seed": seed, "dir": spec.path, "eval": str(e)})
+
+    oracle, random = PolicySpec(type="oracle"), PolicySpec(type="random")
+    random.random.pick = "depth"
+    for name, spec in (("oracle", oracle), ("random", random)):
+        evaluate_as(name, None, spec, name, cfg.rerun)
+
+    def train_and_evaluate(method: str, seed: int, out: Path, tcfg: TrainConfig) -> None:
+        train_stage(out, tcfg, timings, "td3bc")
+        rerun = cfg.rerun and seed == cfg.seeds[0]
+        evaluate_as(method, seed, PolicySpec(path=str(out)), out.name, rerun)
+        if cfg.candidates > 0 and method in ("mars_td3bc", "mars_td3bc_gf"):
+            spec = PolicySpec(path=str(out), candidates=cfg.candidates)
+            c = f"{method}_c{cfg.candidates}"
+            evaluate_as(c, seed, spec, f"{out.name}_c{cfg.candidates}", False)
+
+    def train_cfg(kind: str, seed: int, steps: int, **fields) -> TrainConfig:
+        if kind != "mars":
+            fields["alpha"] = cfg.alpha
+        return TrainConfig(
+            dataset=DatasetSpec(root=str(encoded)),
+            policy=policy_config(kind, **fields),
+            steps=steps,
+            seed=seed,
+            save_every=1000,
+        )
+
+    mars_runs: list[dict] = []
+    for seed in cfg.seeds:  # seed by seed, so a partial run has whole seeds
+        for variant in cfg.variants:
+            fields = {"encoder_states": cfg.mars_encoder_states, **VARIANTS[variant]}
+            k = key(d=encoded.name, steps=cfg.mars_steps, seed=seed, f=fields)
+            m = root / f"mars_{variant}_{k}"
+            train_stage(m, train_cfg("mars", seed, cfg.mars_steps, **fields), timings, "mars")
+            a = root / f"analysis_{m.name}"
+            if not done(a, "mars_analysis.json"):
+                fresh(a)
+                t0 = time.perf_counter()
+                analyze_mars(
+                    AnalyzeMarsConfig(
+                        policy=PolicyPath(path=str(m)),
+                        dataset=DatasetSpec(root=str(encoded)),
+                        output_dir=str(a),
+                    )
+                )
+                timings.add("mars_analysis", time.perf_counter() - t0)
+            mars_runs.append({"variant": variant, "seed": seed, "dir": str(m), "analysis": str(a)})
+            k = key(u=m.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
+            method = "mars_td3bc" if variant == "mars" else f"mars_td3bc_{variant}"
+            out = root / f"mars_td3bc_{variant}_{k}"
+            train_and_evaluate(
+                method, seed, out, train_cfg("mars_td3bc", seed, cfg.td3bc_steps, mars_path=str(m))
+            )
+            if cfg.grasp_features and variant == "mars":
+                gf = train_cfg(
+                    "mars_td3bc", seed, cfg.td3bc_steps, mars_path=str(m), grasp_features=True
+                )
+                train_and_evaluate("mars_td3bc_gf", seed, root / f"mars_td3bc_gf_{k}", gf)
+        for kind in cfg.baselines:
+            k = key(u=encoded.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
+            train_and_evaluate(
+                kind, seed, root / f"{kind}_{k}", train_cfg(kind, seed, cfg.td3bc_steps)
+            )
+    timings.add("last_run_total", time.perf_counter() - t_start)
+
+    return write_report(
+        cfg,
+        results_dir=Path(cfg.results_dir),
+        data_dir=data_dir,
+        enc_dir=enc_dir,
+        encoded=encoded,
+        probe_dir=probe_dir,
+        mars_runs=mars_runs,
+        evals=evals,
+        timings=timings.values,
+    )

@@ -1,0 +1,111 @@
+"""Files and errors shared by the library and the console scripts: the user-facing error type,
+JSON that names its file when it is bad, output folders that are never overwritten, versions.
+
+Imports nothing of grasp_mars: every layer may use it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+from importlib import metadata
+from pathlib import Path
+
+
+class UserError(ValueError):
+    """Bad input: reported by the console scripts as one line and a non-zero exit."""
+
+
+def read_json(path: str | os.PathLike, what: str = "") -> dict | list:
+    """The JSON in ``path``; a missing or unreadable file, or one that is not JSON, is a
+    :class:`UserError` naming the file (``what`` says what the file should have been)."""
+    path = Path(path)
+    label = f"{what} {path}" if what else str(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise UserError(f"{label} does not exist") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise UserError(f"{label} cannot be read ({type(e).__name__})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise UserError(f"{label} is not valid JSON ({e})") from None
+
+
+def read_json_dict(path: str | os.PathLike, what: str = "") -> dict:
+    """:func:`read_json` of a file that must hold a JSON object."""
+    obj = read_json(path, what)
+    if not isinstance(obj, dict):
+        raise UserError(f"{what + ' ' if what else ''}{path} holds a JSON {type(obj).__name__}, "
+                        "not an object")  # fmt: skip
+    return obj
+
+
+def write_json(path: Path, obj) -> None:
+    path.write_text(json.dumps(obj, indent=2, default=float) + "\n")
+
+
+def finite_json(obj) -> str:
+    """``obj`` as one line of strict JSON (ValueError on NaN or infinity, which ``json``
+    would otherwise write as the bare, invalid tokens ``NaN`` / ``Infinity``)."""
+    return json.dumps(obj, allow_nan=False)
+
+
+def non_finite(row: dict) -> str | None:
+    """The first key of ``row`` whose value is a non-finite float, else None."""
+    for k, v in row.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            return k
+    return None
+
+
+def prepare_output_dir(path: str | os.PathLike) -> Path:
+    """Create ``path``; refuse one that exists and is not empty (never overwrite results)."""
+    out = Path(path).expanduser().resolve()
+    refuse_existing(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def refuse_existing(out: Path) -> None:
+    """FileExistsError if ``out`` exists and is not an empty folder."""
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise FileExistsError(
+            f"output_dir {out} already exists and is not empty; "
+            "choose another or remove it yourself"
+        )
+
+
+def config_to_dict(cfg) -> dict:
+    return dataclasses.asdict(cfg)
+
+
+def versions() -> dict[str, str]:
+    out = {"python": sys.version.split()[0]}
+    for pkg in (
+        "grasp_mars",
+        "lerobot",
+        "pybullet",
+        "pytorch-kinematics",
+        "ruckig",
+        "torch",
+        "numpy",
+    ):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def markdown_table(header: list[str], rows: list[list]) -> str:
+    def fmt(x):
+        return f"{x:.3f}" if isinstance(x, float) else str(x)
+
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(fmt(x) for x in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"

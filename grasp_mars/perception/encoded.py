@@ -1,0 +1,39 @@
+"""Which encoder made an encoded dataset's ``observation.state``: the record written beside
+the data by ``grasp-mars-encode`` and read back by every trainer that needs the encoder."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+from grasp_mars.io import UserError, read_json_dict
+from grasp_mars.perception.encoder import CONFIG_FILE, WEIGHTS_FILE
+
+ENCODER_META = "grasp_mars_encoder.json"
+"""``meta/ENCODER_META`` of an encoded dataset."""
+
+
+def encoder_identity(path: str | Path) -> dict:
+    """An encoder folder's path, weights digest and config, as recorded in ENCODER_META."""
+    path = Path(path).resolve()
+    return {
+        "path": str(path),
+        "weights_sha256": hashlib.sha256((path / WEIGHTS_FILE).read_bytes()).hexdigest(),
+        "config": read_json_dict(path / CONFIG_FILE, "encoder config"),
+    }
+
+
+def dataset_encoder(root: str | Path) -> Path:
+    """The encoder folder that made the encoded dataset's ``observation.state``."""
+    meta = Path(root) / "meta" / ENCODER_META
+    if not meta.is_file():
+        raise UserError(
+            f"dataset {root} has no meta/{ENCODER_META}; make it with grasp-mars-encode"
+        )
+    try:
+        path = Path(read_json_dict(meta)["encoder"]["path"])
+    except (KeyError, TypeError):
+        raise UserError(f"{meta} does not name an encoder (encoder.path)") from None
+    if not path.is_dir():
+        raise UserError(f"the encoder {path} that encoded {root} is gone")
+    return path
