@@ -61,6 +61,14 @@ GRIPPER_MAX_OPENING_M = 0.089
 FINGER_LATERAL_FRICTION = 2.0
 """Default PyBullet friction (0.5) grasped ~45 % in a prototype; 2.0 mattered most."""
 
+# ---- gripper schedule (the default of control.executor.GripperSchedule) -----------------------
+GRIPPER_CLOSE_AFTER = 7
+"""The gripper closes once waypoint 7 is reached: the grasp waypoint of every sequence."""
+GRIPPER_CHECK_AFTER = 11
+"""End of the carry, where a grasp is judged."""
+GRIPPER_OPEN_AFTER = 15
+"""The gripper opens once waypoint 15 is reached (over the box)."""
+
 # ---- grasp outcome ------------------------------------------------------------------------
 LIFT_SUCCESS_M = 0.05
 """A grasp succeeds when the object rose at least this much and is still held after carry."""

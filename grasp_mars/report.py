@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from grasp_mars.constants import GRIPPER_CLOSE_AFTER
 from grasp_mars.io import markdown_table, write_json
 
 METRICS = ("gsr", "dr", "msr")
@@ -749,7 +750,7 @@ def render(summary, methods, ablation, probe_dir, results_dir, replays, cfg, dia
 
 
 # ---- diagnostics of an interaction-level policy on the held-out episodes ----------------------
-GRASP_WAYPOINT = 7
+GRASP_WAYPOINT = GRIPPER_CLOSE_AFTER  # the gripper schedule's grasp waypoint
 """The waypoint the gripper closes after (the pick point of the 4-phase sequences)."""
 
 

@@ -10,10 +10,10 @@ import pytest
 import torch
 
 from grasp_mars.cli import analyze_mars as analyze_cli
-from grasp_mars.evaluation import mars_analysis
 from grasp_mars.cli import train as train_cli
 from grasp_mars.data import features as F
 from grasp_mars.data.chunks import build_chunks
+from grasp_mars.evaluation import mars_analysis
 from grasp_mars.policies.mars import MarsConfig, MarsPolicy, kl_divergence, transition_scale
 from grasp_mars.policies.mars.training import encoder_state_frames
 

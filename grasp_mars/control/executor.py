@@ -16,7 +16,13 @@ from typing import Protocol
 
 import numpy as np
 
-from grasp_mars.constants import ACTION_DIM, HORIZON
+from grasp_mars.constants import (
+    ACTION_DIM,
+    GRIPPER_CHECK_AFTER,
+    GRIPPER_CLOSE_AFTER,
+    GRIPPER_OPEN_AFTER,
+    HORIZON,
+)
 from grasp_mars.control.action_space import normalised_to_world
 from grasp_mars.control.kinematics import ARM_DOF, ArmKinematics
 from grasp_mars.control.trajectory import JointLimits, TrajectoryPlanner
@@ -45,11 +51,11 @@ class GripperSchedule:
     """Gripper actions by waypoint index (0-based), default four phases of four waypoints:
     approach (open) 0-3, descend 4-7 then close, lift and carry 8-11, place 12-15 then open."""
 
-    close_after: int = 7
+    close_after: int = GRIPPER_CLOSE_AFTER
     """Close the gripper once this waypoint is reached (the arm stops there)."""
-    check_after: int = 11
+    check_after: int = GRIPPER_CHECK_AFTER
     """End of the carry, where the grasp outcome is judged."""
-    open_after: int = 15
+    open_after: int = GRIPPER_OPEN_AFTER
     """Open the gripper once this waypoint is reached (the arm stops there)."""
     settle_before_close_s: float = 0.1
     """Sim seconds the arm holds at the grasp waypoint before the fingers start closing."""

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grasp_mars.constants import GRIPPER_CLOSE_AFTER, GRIPPER_OPEN_AFTER
+
 
 @dataclass
 class RoundResult:
@@ -59,7 +61,7 @@ def shaking_time_s(
     commanded_m: np.ndarray,
     valid: np.ndarray,
     segment_s: np.ndarray,
-    stops: tuple[int, ...] = (7, 15),
+    stops: tuple[int, ...] = (GRIPPER_CLOSE_AFTER, GRIPPER_OPEN_AFTER),
     min_step_m: float = 0.005,
 ) -> float:
     """Motion time of segments that reverse the previous one (back and forth).

@@ -21,12 +21,14 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from grasp_mars.constants import GRIPPER_CLOSE_AFTER
 from grasp_mars.data import features as F
 from grasp_mars.perception.encoder import DepthEncoder
 from grasp_mars.policies.base import GraspMarsPolicy
 from grasp_mars.policies.mars import MarsPolicy
 from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
-from grasp_mars.policies.td3bc.core import Actor, Critic, GraspFeatureCritic
+from grasp_mars.policies.td3bc.core import Actor, Critic
+from grasp_mars.policies.td3bc.grasp_features import GraspFeatureCritic
 
 ENCODER_DIR = "encoder"
 MARS_DIR = "mars"
@@ -43,7 +45,7 @@ def _resolve(path: str | None, base: Path | None, what: str) -> Path:
     return p
 
 
-GRASP_WAYPOINT = 7
+GRASP_WAYPOINT = GRIPPER_CLOSE_AFTER  # the gripper schedule's grasp waypoint
 """The waypoint after which the gripper closes (the 4-phase sequences' pick point)."""
 
 
