@@ -63,6 +63,24 @@ def non_finite(row: dict) -> str | None:
     return None
 
 
+def flat(d: dict, prefix: str = "") -> dict:
+    """``{"policy": {"alpha": 2.5}}`` -> ``{"policy.alpha": 2.5}`` (flag names)."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and v:
+            out |= flat(v, f"{prefix}{k}.")
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def config_diff(saved: dict, now: dict, free: tuple[str, ...]) -> list[str]:
+    """Flags (``section.field``) whose values differ, ignoring ``free`` top-level fields."""
+    a = {k: v for k, v in flat(saved).items() if k.split(".")[0] not in free}
+    b = {k: v for k, v in flat(now).items() if k.split(".")[0] not in free}
+    return sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+
+
 def prepare_output_dir(path: str | os.PathLike) -> Path:
     """Create ``path``; refuse one that exists and is not empty (never overwrite results)."""
     out = Path(path).expanduser().resolve()

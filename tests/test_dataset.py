@@ -198,3 +198,20 @@ def test_generate_defaults_survive_partial_flags():
     )
     assert (cfg.policy.type, cfg.policy.random.pick) == ("random", "depth")
     assert (cfg.scene.objects, cfg.scene.layout) == ("train", "packed")
+
+
+def test_a_moved_dataset_run_resumes(reference, tmp_path, capsys):
+    """A run copied elsewhere under another name passes the resume check (its location and
+    default repo id are not part of its identity) and keeps its repo id."""
+    import shutil
+
+    from grasp_mars.data import writer
+
+    moved = tmp_path / "elsewhere" / "renamed"
+    shutil.copytree(reference, moved)
+    assert run_generate(moved, "--rounds=3", "--resume=true") == 0
+    assert "already complete" in capsys.readouterr().out
+    saved = json.loads((moved / writer.CONFIG_FILE).read_text())["config"]
+    assert saved["repo_id"] == f"grasp_mars/{reference.name}"
+    assert run_generate(moved, "--rounds=4", "--resume=true") == 2
+    assert "differs in: rounds" in capsys.readouterr().err

@@ -14,7 +14,6 @@ the same dataset an uninterrupted run would. Load the result offline with
 from __future__ import annotations
 
 import atexit
-import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -29,7 +28,14 @@ from grasp_mars.data import features as F
 from grasp_mars.data import writer
 from grasp_mars.data.recorder import record_round
 from grasp_mars.evaluation.rollout import IntervalConfig
-from grasp_mars.io import UserError, config_to_dict, versions, write_json
+from grasp_mars.io import (
+    UserError,
+    config_diff,
+    config_to_dict,
+    read_json_dict,
+    versions,
+    write_json,
+)
 from grasp_mars.policies.factory import PolicySpec, make_policy
 from grasp_mars.reward import RewardConfig
 from grasp_mars.sim.camera import CameraConfig
@@ -87,13 +93,10 @@ START_METHOD = "fork"
 run); each makes its own physics client and limits torch to one thread."""
 
 # fields that may differ between a run and its resume
-RESUME_FREE_FIELDS = ("resume", "workers")
+RESUME_FREE_FIELDS = ("resume", "workers", "output_dir")
+"""The location of a run is not part of it: a moved or copied folder resumes."""
 
 _worker: dict = {}
-
-
-def _content_config(cfg_dict: dict) -> dict:
-    return {k: v for k, v in cfg_dict.items() if k not in RESUME_FREE_FIELDS}
 
 
 def _init_worker(cfg: GenerateConfig, output_dir: str) -> None:
@@ -153,6 +156,15 @@ def validate(cfg: GenerateConfig) -> None:
 def generate(cfg: GenerateConfig) -> dict:
     validate(cfg)
     out = Path(cfg.output_dir).expanduser().resolve()
+    if out.exists() and cfg.resume:
+        saved_path = out / writer.CONFIG_FILE
+        if not saved_path.exists():
+            raise UserError(f"{out} is not a grasp-mars-generate run (no {writer.CONFIG_FILE})")
+        saved = read_json_dict(saved_path, "generation config").get("config")
+        if not isinstance(saved, dict):
+            raise UserError(f"{saved_path} has no 'config'")
+        # a moved or renamed run keeps the repo id it was started with
+        cfg.repo_id = cfg.repo_id or saved.get("repo_id")
     cfg.repo_id = cfg.repo_id or f"grasp_mars/{out.name}"
     cfg_dict = config_to_dict(cfg)
     if out.exists():
@@ -161,19 +173,15 @@ def generate(cfg: GenerateConfig) -> dict:
                 f"output_dir {out} already exists; pass --resume=true to finish an "
                 "interrupted run, or choose another folder"
             )
-        saved_path = out / writer.CONFIG_FILE
-        if not saved_path.exists():
-            raise UserError(f"{out} is not a grasp-mars-generate run (no {writer.CONFIG_FILE})")
-        saved = json.loads(saved_path.read_text())["config"]
-        if _content_config(saved) != _content_config(cfg_dict):
-            diff = sorted(k for k in _content_config(cfg_dict) if saved.get(k) != cfg_dict.get(k))
+        diff = config_diff(saved, cfg_dict, RESUME_FREE_FIELDS)
+        if diff:
             raise UserError(
                 f"--resume with a different config than the run in {out} "
                 f"(differs in: {', '.join(diff)})"
             )
         if writer.is_complete(out):
             print(f"{out} is already complete ({cfg.rounds} rounds); nothing to do")
-            return json.loads(saved_path.read_text())
+            return read_json_dict(saved_path)
         dropped = writer.remove_unfinished(out)
         if dropped:
             print(f"removed {len(dropped)} unfinished round(s): {', '.join(dropped)}")

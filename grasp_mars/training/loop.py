@@ -38,6 +38,7 @@ from tqdm import tqdm
 
 from grasp_mars.io import (
     UserError,
+    config_diff,
     finite_json,
     non_finite,
     read_json_dict,
@@ -107,24 +108,6 @@ class LoopConfig:
 
 RESUME_FREE = ("output_dir", "resume", "steps", "log_every", "save_every")
 """Fields a resume may change: where the run lives and how long, how often, it logs and saves."""
-
-
-def flat(d: dict, prefix: str = "") -> dict:
-    """``{"policy": {"alpha": 2.5}}`` -> ``{"policy.alpha": 2.5}`` (flag names)."""
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict) and v:
-            out |= flat(v, f"{prefix}{k}.")
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
-def config_diff(saved: dict, now: dict, free: tuple[str, ...]) -> list[str]:
-    """Flags (``section.field``) whose values differ, ignoring ``free`` top-level fields."""
-    a = {k: v for k, v in flat(saved).items() if k.split(".")[0] not in free}
-    b = {k: v for k, v in flat(now).items() if k.split(".")[0] not in free}
-    return sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
 
 
 def ckpt_dir(out: Path, step: int) -> Path:

@@ -10,11 +10,15 @@ Layout (HyAR's, which the paper builds on)::
                                   -> h_psi2: relu(256) -> linear -> delta_hat (512)
                                                         (cascaded: fed by the trunk's output)
 
-Loss (Eq. 4, 7, 8): masked MSE(u_hat, u) + kl_weight * KL + beta * MSE(delta_hat, delta), with
-delta = s_{t+c} - s_t in normalised state units. KL and both MSEs are means over their
-dimensions (HyAR's convention). The states are normalised with dataset statistics kept as
-buffers; actions, already normalised to [-1, 1], are standardised per waypoint and coordinate
-with the dataset's mean and std (also buffers) so that the reconstruction error is in standard
+Loss (Eq. 8 = Eq. 4 + beta * Eq. 7), per sample and averaged over the batch, in one of two
+conventions (``loss_reduction``). ``sum``, the default and the paper's: the squared L2 norm of
+the masked sequence error ||u_hat - u||^2 + kl_weight * KL summed over the latent dimensions +
+beta * ||delta_hat - delta|| (the L2 norm, not squared: Eq. 7). ``mean``, HyAR's code: the same
+three terms as means over their dimensions, the last one a mean square. delta = s_{t+c} - s_t
+in normalised state units; ``info`` holds the unweighted terms (recon, kl, dyn).
+
+The states are normalised with dataset statistics kept as buffers; actions, already normalised
+to [-1, 1], are standardised per waypoint and coordinate with the dataset's mean and std (also buffers) so that the reconstruction error is in standard
 units: a random policy's sequences vary little around their template, and in raw units the KL
 term (weight 0.5) wins and the posterior collapses (measured: under 1 nat of KL).
 
