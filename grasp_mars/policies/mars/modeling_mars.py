@@ -18,9 +18,10 @@ three terms as means over their dimensions, the last one a mean square. delta = 
 in normalised state units; ``info`` holds the unweighted terms (recon, kl, dyn).
 
 The states are normalised with dataset statistics kept as buffers; actions, already normalised
-to [-1, 1], are standardised per waypoint and coordinate with the dataset's mean and std (also buffers) so that the reconstruction error is in standard
-units: a random policy's sequences vary little around their template, and in raw units the KL
-term (weight 0.5) wins and the posterior collapses (measured: under 1 nat of KL).
+to [-1, 1], are standardised per waypoint and coordinate with the dataset's mean and std (also
+buffers) so that the reconstruction error is in standard units: a random policy's sequences vary
+little around their template, and in raw units the KL term (weight 0.5) wins and the posterior
+collapses (measured: under 1 nat of KL).
 
 v (Eq. 3) is ``sum_i |a_{i+1} - a_i| / ((c - 1) * B)`` where ``|.|`` is the mean absolute
 change over the action's dimensions (so each term is at most B and v lies in [0, 1]); only
