@@ -388,7 +388,8 @@ def write_report(
             shutil.rmtree(staging)
             pretrained = {"skipped": f"{total:.1f} MB > {PRETRAINED_LIMIT_MB} MB"}
 
-    diagnostics = {}
+    diagnostics: dict[str, dict] = {}
+    diagnostic_errors: dict[str, str] = {}
     for e in evals:
         if (
             e["seed"] == first_seed
@@ -399,7 +400,11 @@ def write_report(
                 or e["method"] == "multistep_td3bc"
             )
         ):
-            diagnostics[e["method"]] = policy_diagnostics(e["dir"], encoded)
+            try:
+                diagnostics[e["method"]] = policy_diagnostics(e["dir"], encoded)
+            except ValueError as err:  # e.g. a diverged critic's NaN values: no ranking to give
+                diagnostic_errors[e["method"]] = str(err)
+                print(f"diagnostics of {e['method']} skipped: {err}")
 
     gen = json.loads((data_dir / "generate_stats.json").read_text())["stats"]
     probe = json.loads((probe_dir / "probe.json").read_text())
@@ -435,6 +440,7 @@ def write_report(
         },
         "encoder_probe": {k: probe.get(k) for k in ("trained_xy_error_m", "random_xy_error_m")},
         "diagnostics_first_seed": diagnostics,
+        "diagnostics_skipped": diagnostic_errors,
         "pretrained_mb": pretrained,
         "config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
         "wall_s": timings,
