@@ -19,6 +19,13 @@ class UserError(ValueError):
     """Bad input: reported by the console scripts as one line and a non-zero exit."""
 
 
+def first_line(e: BaseException, limit: int = 160) -> str:
+    """An exception's first message line (or its type's name), cut to ``limit`` characters:
+    what a one-line error can quote of a library's multi-line message."""
+    text = str(e).strip()
+    return (text.splitlines()[0] if text else type(e).__name__)[:limit]
+
+
 def read_json(path: str | os.PathLike, what: str = "") -> dict | list:
     """The JSON in ``path``; a missing or unreadable file, or one that is not JSON, is a
     :class:`UserError` naming the file (``what`` says what the file should have been)."""

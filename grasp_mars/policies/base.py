@@ -28,6 +28,8 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from safetensors import SafetensorError
 from safetensors.torch import load_file
 
+from grasp_mars.io import first_line
+
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
 
@@ -148,8 +150,7 @@ class GraspMarsPolicy(PreTrainedPolicy):
         try:
             instance = cls(config, **kw)
         except (SafetensorError, OSError, KeyError, TypeError, RuntimeError) as e:
-            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-            raise ValueError(f"{path} cannot be loaded ({first[:160]})") from None
+            raise ValueError(f"{path} cannot be loaded ({first_line(e)})") from None
         try:
             state = load_file(str(weights))
         except (SafetensorError, OSError) as e:

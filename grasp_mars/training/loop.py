@@ -40,6 +40,7 @@ from grasp_mars.io import (
     UserError,
     config_diff,
     finite_json,
+    first_line,
     non_finite,
     read_json_dict,
     refuse_existing,
@@ -169,11 +170,9 @@ def load_training_state(path: Path) -> dict:
     try:
         state = torch.load(path, weights_only=True, map_location="cpu")
     except pickle.UnpicklingError as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else "unpickling error"
-        raise UserError(f"{path} is refused: it holds more than weights ({first[:120]})") from None
+        raise UserError(f"{path} is refused, it holds more than weights ({first_line(e)})") from None
     except (RuntimeError, EOFError, OSError, ValueError) as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise UserError(f"{path} cannot be read ({first[:120]})") from None
+        raise UserError(f"{path} cannot be read ({first_line(e)})") from None
     if not isinstance(state, dict) or not {"step", "trainer", "numpy_rng", "torch_rng"} <= set(
         state
     ):
@@ -227,10 +226,7 @@ def run(
             rng.bit_generator.state = state["numpy_rng"]
             torch.set_rng_state(state["torch_rng"])
         except (KeyError, RuntimeError, TypeError, ValueError) as e:
-            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-            raise UserError(
-                f"{state_path} does not fit this model ({first[:120]})"
-            ) from None
+            raise UserError(f"{state_path} does not fit this model ({first_line(e)})") from None
 
     log_path = out / "train_log.jsonl"
     history = []
