@@ -170,7 +170,7 @@ def load_training_state(path: Path) -> dict:
     try:
         state = torch.load(path, weights_only=True, map_location="cpu")
     except pickle.UnpicklingError as e:
-        raise UserError(f"{path} is refused, it holds more than weights ({first_line(e)})") from None
+        raise UserError(f"{path} is refused: more than weights ({first_line(e)})") from None
     except (RuntimeError, EOFError, OSError, ValueError) as e:
         raise UserError(f"{path} cannot be read ({first_line(e)})") from None
     if not isinstance(state, dict) or not {"step", "trainer", "numpy_rng", "torch_rng"} <= set(
