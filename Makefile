@@ -4,7 +4,7 @@ STAMP := .venv/.installed
 export HF_HUB_OFFLINE := 1
 export HF_DATASETS_OFFLINE := 1
 
-.PHONY: install test test-slow demo reproduce bench lint assets clean
+.PHONY: install test test-slow demo reproduce experiments bench lint assets clean
 
 install: $(STAMP)
 
@@ -26,6 +26,10 @@ demo: install
 # the paper's comparison at scale (about 2 h 20 min on 2 cores); flags: make reproduce ARGS="--seeds=[0]"
 reproduce: install
 	.venv/bin/grasp-mars-reproduce $(ARGS)
+
+# the one-seed pipeline changes of results/analysis.md, on the cached stages of `make reproduce`
+experiments: install
+	$(PY) -m grasp_mars.experiments.experiments_table --run=true $(ARGS)
 
 bench: install
 	$(PY) scripts/bench.py

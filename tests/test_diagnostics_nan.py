@@ -1,5 +1,5 @@
-"""The report's diagnostics reject NaN: ``report.auc`` on NaN scores or labels, and
-``report.policy_diagnostics`` when a held-out state is NaN (its critic's Q becomes NaN)."""
+"""The report's diagnostics reject NaN: ``diagnostics.auc`` on NaN scores or labels, and
+``diagnostics.policy_diagnostics`` when a held-out state is NaN (its critic's Q becomes NaN)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from grasp_mars import report
+from grasp_mars.evaluation import diagnostics
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
@@ -19,29 +19,29 @@ def test_auc_rejects_non_finite_scores(bad):
     """A NaN or infinite score raises ValueError (rankdata would give all-NaN ranks)."""
     scores = np.array([0.1, bad, 0.8, 0.9])
     with pytest.raises(ValueError, match="NaN"):
-        report.auc(scores, np.array([0, 0, 1, 1]))
+        diagnostics.auc(scores, np.array([0, 0, 1, 1]))
 
 
 def test_auc_rejects_nan_scores_even_with_one_class():
     """NaN scores raise even where an empty class would otherwise give NaN."""
     with pytest.raises(ValueError, match="NaN"):
-        report.auc(np.array([np.nan, 0.2]), np.array([1, 1]))
+        diagnostics.auc(np.array([np.nan, 0.2]), np.array([1, 1]))
 
 
 def test_auc_rejects_nan_labels_and_mismatched_lengths():
     """NaN labels (which bool() would call positive) and length mismatches raise."""
     with pytest.raises(ValueError, match="NaN"):
-        report.auc(np.array([0.1, 0.2, 0.3]), np.array([0.0, np.nan, 1.0]))
+        diagnostics.auc(np.array([0.1, 0.2, 0.3]), np.array([0.0, np.nan, 1.0]))
     with pytest.raises(ValueError):
-        report.auc(np.array([0.1, 0.2, 0.3]), np.array([0, 1]))
+        diagnostics.auc(np.array([0.1, 0.2, 0.3]), np.array([0, 1]))
 
 
 def test_auc_finite_contract_unchanged():
     """Finite inputs: same answers as before (ties half, empty class NaN, bool labels)."""
-    assert report.auc(np.array([0.1, 0.3, 0.2, 0.9]), np.array([0, 0, 1, 1])) == 0.75
-    assert report.auc([0.5, 0.5], [True, False]) == 0.5
-    assert report.auc(np.array([0.1, 0.2, 0.8]), np.array([0.0, 0.0, 1.0])) == 1.0
-    assert np.isnan(report.auc(np.array([0.1, 0.2]), np.array([0, 0])))
+    assert diagnostics.auc(np.array([0.1, 0.3, 0.2, 0.9]), np.array([0, 0, 1, 1])) == 0.75
+    assert diagnostics.auc([0.5, 0.5], [True, False]) == 0.5
+    assert diagnostics.auc(np.array([0.1, 0.2, 0.8]), np.array([0.0, 0.0, 1.0])) == 1.0
+    assert np.isnan(diagnostics.auc(np.array([0.1, 0.2]), np.array([0, 0])))
 
 
 def _nan_state_copy(src: Path, dst: Path, frames: list[int]) -> None:
@@ -79,7 +79,7 @@ def test_policy_diagnostics_rejects_nan_states(encoded_reference, tmp_path):
         f"--output_dir={pol}",
     ]
     assert train_cli.main(args) == 0
-    clean = report.policy_diagnostics(pol, encoded_reference)
+    clean = diagnostics.policy_diagnostics(pol, encoded_reference)
     assert np.isnan(clean["critic_auc"]) or 0.0 <= clean["critic_auc"] <= 1.0
     chunks, _ = load_chunks(encoded_reference)
     _, val = chunks.split_by_episode(0.1)  # the policy's held-out episodes (default fraction)
@@ -87,4 +87,4 @@ def test_policy_diagnostics_rejects_nan_states(encoded_reference, tmp_path):
     bad = tmp_path / "nan_data"
     _nan_state_copy(Path(encoded_reference), bad, [int(chunks.start[val[0]])])
     with pytest.raises(ValueError, match="NaN"):
-        report.policy_diagnostics(pol, bad)
+        diagnostics.policy_diagnostics(pol, bad)

@@ -163,12 +163,14 @@ def test_the_check_tells_means_from_other_latents(reports, encoded_reference):
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_reported_dynamics_mse_is_the_held_out_residual_error(reports, kind, encoded_reference):
-    """dynamics_mse is the mean square of delta_hat - delta over chunks with a next state."""
+def test_reported_dynamics_error_is_the_held_out_loss_term(reports, kind, encoded_reference):
+    """dynamics_error is the training loss's dyn term (Eq. 7): the mean L2 norm of
+    delta_hat - delta over the held-out chunks with a next state."""
     path, res = reports[kind]
     model = MarsPolicy.from_pretrained(path).eval()
     chunks, states, held = _held_out(encoded_reference)
     _, _, delta, d_hat = _decode_errors(model, chunks, states, held)
     has = chunks.next_start[held] >= 0
-    want = float(((d_hat - delta) ** 2).mean(-1)[has].mean())
-    assert res["dynamics_mse"] == pytest.approx(want, rel=1e-5)
+    want = float(np.linalg.norm(d_hat - delta, axis=-1)[has].mean())
+    assert res["dynamics_error"] == pytest.approx(want, rel=1e-5)
+    assert want != pytest.approx(float(((d_hat - delta) ** 2).mean(-1)[has].mean()), rel=1e-3)

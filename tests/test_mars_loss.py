@@ -33,8 +33,8 @@ HAS_NEXT = [True, False]
 SQ = (0.36, 4.35)
 # KL = 0.5 * sum(mu^2 + sigma^2 - 1 - log sigma^2) = 0.5 * (0.25 + (1 + 4 - 1 - 2 ln 2))
 KL = 0.5 * (0.25 + 4.0 - 2.0 * math.log(2.0))
-# sample 0: delta_hat - delta = [-3, -4] (L2 norm 5, mean square 12.5); sample 1 has no s'
-DYN_L2, DYN_MS = 5.0, 12.5
+# sample 0: delta_hat - delta = [-3, -4], L2 norm 5 (Eq. 7, not its square); sample 1 has no s'
+DYN_L2 = 5.0
 
 
 def _config(**kw) -> MarsConfig:
@@ -76,7 +76,7 @@ def _check(info: dict, loss: torch.Tensor, want: dict) -> None:
 
 
 def test_known_answer_paper_sums():
-    """loss_reduction=sum: per-sample squared L2 recon, summed KL, L2 norm of the residual."""
+    """The paper's sums: per-sample squared L2 recon, summed KL, L2 norm of the residual."""
     cfg = _config(standardize_actions="none")
     model = _known_model(cfg)
     loss, info = model(_batch(cfg), sample=False)
@@ -84,15 +84,6 @@ def test_known_answer_paper_sums():
     want = dict(recon=recon, kl=KL, dyn=dyn, loss=recon + 0.5 * KL + 5.0 * dyn)
     _check(info, loss, want)
     assert info["loss"] == pytest.approx(2.355 + 0.5 * 1.4318528 + 25.0, rel=1e-6)
-
-
-def test_known_answer_hyar_means():
-    """loss_reduction=mean: recon over executed coordinates, KL / latent_dim, mean square."""
-    cfg = _config(standardize_actions="none", loss_reduction="mean")
-    model = _known_model(cfg)
-    loss, info = model(_batch(cfg), sample=False)
-    recon, kl, dyn = sum(SQ) / 10, KL / L, DYN_MS
-    _check(info, loss, dict(recon=recon, kl=kl, dyn=dyn, loss=recon + 0.5 * kl + 5.0 * dyn))
 
 
 def test_weights_and_ablations():
@@ -121,11 +112,10 @@ def test_reconstruction_is_in_standard_units():
     _check(info, loss, dict(recon=recon, kl=KL, dyn=DYN_L2, loss=recon + 0.5 * KL + 5 * DYN_L2))
 
 
-@pytest.mark.parametrize("reduction", ["sum", "mean"])
 @pytest.mark.parametrize("sample", [False, True])
-def test_random_weights_match_the_formulas_on_sub_outputs(reduction, sample):
+def test_random_weights_match_the_formulas_on_sub_outputs(sample):
     """Random weights: forward's terms equal Eq. 4/7/8 computed here from encode/decode_latent."""
-    cfg = _config(state_dim=5, latent_dim=3, hidden_dim=16, loss_reduction=reduction)
+    cfg = _config(state_dim=5, latent_dim=3, hidden_dim=16)
     torch.manual_seed(0)
     model = MarsPolicy(cfg).eval()
     model.set_state_normalization(torch.randn(5), torch.rand(5) + 0.5)
@@ -162,14 +152,9 @@ def test_random_weights_match_the_formulas_on_sub_outputs(reduction, sample):
         s2_n = (b["next_state"].double() - model.state_mean) / model.state_std
         err = d_hat.double() - (s2_n - s_n)
         has = b["has_next"]
-        if reduction == "sum":
-            recon = e.sum((1, 2)).mean()
-            kl = kl_each.mean()
-            dyn = err.pow(2).sum(-1).sqrt()[has].mean()
-        else:
-            recon = e.sum() / (m.sum() * D)
-            kl = kl_each.mean() / cfg.latent_dim
-            dyn = err.pow(2).mean(-1)[has].mean()
+        recon = e.sum((1, 2)).mean()
+        kl = kl_each.mean()
+        dyn = err.pow(2).sum(-1).sqrt()[has].mean()
     want = dict(recon=recon.item(), kl=kl.item(), dyn=dyn.item())
     want["loss"] = want["recon"] + 0.5 * want["kl"] + 5.0 * want["dyn"]
     for key, val in want.items():

@@ -48,6 +48,33 @@ def test_depth_pick_lands_on_the_object(one_object_cell):
         assert verts[:, 1].min() - 0.01 < p[1] < verts[:, 1].max() + 0.01
 
 
+def test_mix_picks_uniformly_in_its_share_and_jitters_depth_picks(one_object_cell):
+    """pick=mix: about uniform_fraction of the picks land off the object (uniform), the rest on
+    it; pick_jitter_m spreads depth picks around the object by about that std."""
+    obs, _ = one_object_cell.observe()
+    verts = obs.objects[0].vertices_world_m
+    lo, hi = verts[:, :2].min(0) - 0.01, verts[:, :2].max(0) + 0.01
+
+    def picks(**kw) -> np.ndarray:
+        policy = RandomPolicy(RandomConfig(**kw))
+        policy.reset(np.random.default_rng(1))
+        return np.array([policy.pick_point(obs) for _ in range(300)])
+
+    on = lambda p: np.all((p[:, :2] > lo) & (p[:, :2] < hi), axis=1)  # noqa: E731
+    mixed = picks(pick="mix", uniform_fraction=0.4)
+    off = 1.0 - on(mixed).mean()
+    assert 0.28 < off < 0.45  # 0.4 uniform, of which a few land on the object by chance
+    assert on(picks(pick="mix", uniform_fraction=0.0)).all()
+    assert 1.0 - on(picks(pick="mix", uniform_fraction=1.0)).mean() > 0.85
+    plain, jittered = picks(pick="depth"), picks(pick="depth", pick_jitter_m=0.02)
+    spread = jittered[:, :2].std(0) ** 2 - plain[:, :2].std(0) ** 2
+    assert np.all(np.sqrt(np.clip(spread, 0, None)) == pytest.approx(0.02, abs=0.006))
+    with pytest.raises(ValueError, match="uniform_fraction"):
+        RandomPolicy(RandomConfig(pick="mix", uniform_fraction=1.5))
+    with pytest.raises(ValueError, match="pick_jitter_m"):
+        RandomPolicy(RandomConfig(pick_jitter_m=-0.01))
+
+
 def test_oracle_targets_the_object(one_object_cell):
     """The oracle's waypoint 7 is within the object's footprint, below its top."""
     obs, _ = one_object_cell.observe()

@@ -24,6 +24,7 @@ from grasp_mars.policies.td3bc.core import (
     soft_update,
     target_noise,
 )
+from grasp_mars.policies.td3bc.heads import SequenceHead, SingleHead
 from grasp_mars.policies.td3bc.training import frame_transitions, interaction_transitions
 
 
@@ -107,13 +108,13 @@ def _hand_made():
 
 def test_interaction_transitions_have_s_summed_r_next_s_and_done():
     cols = _hand_made()
-    tr = interaction_transitions(build_chunks(cols), "single")
+    tr = interaction_transitions(build_chunks(cols), SingleHead())
     assert tr.state.tolist() == [0, 3, 5]
     assert tr.next_state.tolist() == [3, 3, 5]  # s' of a round's last interaction is unused
     assert tr.reward.tolist() == pytest.approx([1.3, 2.0, 0.0])
     assert tr.done.tolist() == [False, True, True]
     assert np.array_equal(tr.action, cols[F.ACTION][[0, 3, 5]])
-    seq = interaction_transitions(build_chunks(cols), "sequence")
+    seq = interaction_transitions(build_chunks(cols), SequenceHead())
     assert seq.action.shape == (3, 48)
     a = seq.action.reshape(3, 16, 3)
     assert np.array_equal(a[1, :2], cols[F.ACTION][3:5]) and np.all(a[1, 2:] == a[1, 1])
@@ -182,7 +183,7 @@ def test_each_policy_saves_a_self_contained_folder(trained, tmp_path):
         a = policy.predict_action_chunk({F.DEPTH: d})
         assert a.shape == (2, 16, 3) and torch.all(a.abs() <= 1)
         assert torch.equal(a, again.predict_action_chunk({F.DEPTH: d}))
-        if policy.config.head == "single":
+        if policy.head.name == "single":
             assert torch.all(a == a[:, :1])  # one target held over the sequence
         # the state path gives the same as the depth path
         s = policy.encoder(d)
@@ -336,7 +337,7 @@ def test_eval_candidates_flag_applies_to_mars_td3bc_only(trained, tmp_path, caps
 
 def test_policy_diagnostics_on_held_out_interactions(trained, encoded_reference):
     from grasp_mars.data.chunks import load_chunks
-    from grasp_mars.report import policy_diagnostics
+    from grasp_mars.evaluation.diagnostics import policy_diagnostics
 
     chunks, _ = load_chunks(encoded_reference)
     _, val = chunks.split_by_episode(0.1)
@@ -353,6 +354,15 @@ def test_policy_diagnostics_on_held_out_interactions(trained, encoded_reference)
             kind == "mars_td3bc"
         )
         assert 0.0 <= d["critic_advantage_auc"] <= 1.0 or np.isnan(d["critic_advantage_auc"])
+        g = d["gates"]
+        assert g["critic_auc"] == d["critic_auc"] or np.isnan(g["critic_auc"])
+        assert 0.0 <= g["policy_within_1_5cm"] <= 1.0 and "candidates_within_1_5cm" not in g
+        assert 0 <= g["near_object_interactions"] <= len(val)
+    c = policy_diagnostics(trained["mars_td3bc"], encoded_reference, candidates=8)["gates"]
+    assert 0.0 <= c["candidates_within_1_5cm"] <= 1.0
+    assert np.isnan(c["candidate_ranking_auc"]) or 0.0 <= c["candidate_ranking_auc"] <= 1.0
+    with pytest.raises(ValueError, match="candidates"):
+        policy_diagnostics(trained["multistep_td3bc"], encoded_reference, candidates=8)
     with pytest.raises(ValueError, match="interaction-level"):
         policy_diagnostics(trained["td3bc"], encoded_reference)
 

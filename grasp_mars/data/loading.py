@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from grasp_mars.io import read_json_dict
@@ -60,16 +61,35 @@ def _to_numpy(column: pa.ChunkedArray, shape: tuple[int, ...], dtype: str) -> np
     )
 
 
-def read_columns(root: str | Path, keys: list[str]) -> dict[str, np.ndarray]:
-    """Columns ``keys`` of every frame, in frame (``index``) order, shaped as the features say."""
+def read_columns(
+    root: str | Path, keys: list[str], frames: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
+    """Columns ``keys`` of every frame, in frame (``index``) order, shaped as the features say;
+    with ``frames``, only those frames (global indices), in that order, read file by file so
+    that a large column (the depth images) is never held whole."""
     root = Path(root)
     info = read_info(root)
     files = sorted((root / "data").rglob("*.parquet"))
     if not files:
         raise ValueError(f"dataset {root} has no data files")
     wanted = list(dict.fromkeys([*keys, "index"]))
-    table = pa.concat_tables([pq.read_table(f, columns=wanted) for f in files])
-    order = np.argsort(table.column("index").to_numpy())
+    if frames is None:
+        table = pa.concat_tables([pq.read_table(f, columns=wanted) for f in files])
+        order = np.argsort(table.column("index").to_numpy())
+    else:
+        frames = np.asarray(frames, dtype=np.int64).reshape(-1)
+        keep = pa.array(np.unique(frames))
+        parts = []
+        for f in files:
+            t = pq.read_table(f, columns=wanted)
+            parts.append(t.filter(pc.is_in(t.column("index"), value_set=keep)))
+        table = pa.concat_tables(parts)
+        index = table.column("index").to_numpy()
+        pos = {int(i): k for k, i in enumerate(index)}
+        missing = [int(f) for f in frames if int(f) not in pos]
+        if missing:
+            raise ValueError(f"dataset {root} has no frame {missing[0]}")
+        order = np.array([pos[int(f)] for f in frames], dtype=np.int64)
     out = {}
     for key in keys:
         if key in LEROBOT_DEFAULT_KEYS:

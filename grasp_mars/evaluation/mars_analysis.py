@@ -11,6 +11,9 @@ was trained with):
   ``|z_i - z_j|`` and pairwise effect distances ``|delta_i - delta_j|`` (delta = s_{t+c} - s_t,
   normalised), over chunks that have a next observation: do sequences with similar effects
   sit close in z?
+* ``dynamics_error``: the dynamics loss term (Eq. 7, the mean L2 norm of delta_hat - delta in
+  normalised state units, as in training's ``dyn``), over chunks with a next observation;
+  None for a model without the dynamics head;
 * ``tsne.png``: a t-SNE of the latents coloured by ``|delta|`` (the paper's Fig. 6).
 
 Writes ``mars_analysis.json``, ``mars_analysis.md`` and ``tsne.png``.
@@ -29,6 +32,7 @@ from grasp_mars.control.action_space import normalised_to_world
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.io import UserError, markdown_table, prepare_output_dir, versions, write_json
 from grasp_mars.policies.mars import MarsPolicy
+from grasp_mars.policies.mars.modeling_mars import dynamics_error
 from grasp_mars.policies.mars.training import encode_latents, load_mars_data
 
 
@@ -119,9 +123,11 @@ def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
             np.all((z >= policy.latent_low.numpy()) & (z <= policy.latent_high.numpy()), axis=1)
         )
     )
-    dyn_mse = None
-    if delta_hat is not None:
-        dyn_mse = float(((delta_hat.numpy() - delta) ** 2).mean(-1)[has_next].mean())
+    dyn_err = None
+    if delta_hat is not None:  # the loss's dyn term (Eq. 7) on the held-out chunks
+        dyn_err = float(
+            dynamics_error(delta_hat, torch.as_tensor(delta), torch.as_tensor(has_next))
+        )
     result = {
         "policy_path": str(Path(cfg.policy.path).resolve()),
         "variant": policy.config.variant,
@@ -135,7 +141,7 @@ def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
         "recon_error_per_waypoint_cm": per_step,
         "latent_delta_spearman": rho,
         "spearman_chunks": int(len(pick)),
-        "dynamics_mse": dyn_mse,
+        "dynamics_error": dyn_err,
         "held_out_latents_inside_bounds": inside,
         "scale_v": {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())},
         "config": asdict(cfg) | {"val_fraction": val_fraction},

@@ -8,6 +8,12 @@
    of test objects, each round replayed to ``.rrd``;
 6. print the comparison table, the bar chart's path and the replays' folder.
 
+The demo is ``grasp-mars-reproduce``'s small preset (:func:`reproduce_config`): one training
+seed, full MARS only, no critic-ranked latents, run by the same
+:func:`~grasp_mars.experiments.reproduce.run_stages`. What differs is the end: no MARS analyses,
+no report, diagnostics or ``pretrained/`` (at this scale their numbers mean nothing, and a
+report would refuse to overwrite ``results/``), but a ``grasp-mars-compare`` table and bar chart.
+
 ``--full=true`` runs the real experiment's scale instead (300 rounds, 2,000 encoder and MARS
 steps, 3,000 TD3-BC steps, 15 evaluation rounds; hours on 2 CPU cores); ``grasp-mars-reproduce``
 runs the paper's whole comparison (ablations, three seeds, the report). Every stage is cached
@@ -22,22 +28,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.evaluation.compare import compare
-from grasp_mars.experiments.stages import (
-    Timings,
-    dataset_stage,
-    encoder_stage,
-    eval_stage,
-    fresh,
-    key,
-    policy_config,
-    train_stage,
-)
-from grasp_mars.policies.factory import PolicySpec
+from grasp_mars.experiments.reproduce import ReproduceConfig, check, run_stages
+from grasp_mars.experiments.stages import Timings, fresh, key
 from grasp_mars.policies.registry import BASELINES
 from grasp_mars.training.encoder import TrainEncoderConfig
-from grasp_mars.training.train import DEFAULT_STEPS, TrainConfig
+from grasp_mars.training.train import DEFAULT_STEPS
 
 FULL = {
     "dataset_rounds": 300,
@@ -79,10 +75,33 @@ class DemoConfig:
     """Write a Rerun replay of every evaluated round."""
 
 
+def reproduce_config(cfg: DemoConfig) -> ReproduceConfig:
+    """The reproduce settings the demo runs: its sizes and seeds, one training seed, full MARS
+    only, no critic-ranked latents (``--full=true`` already applied to ``cfg``)."""
+    return ReproduceConfig(
+        output_dir=cfg.output_dir,
+        dataset_rounds=cfg.dataset_rounds,
+        dataset_seed=cfg.dataset_seed,
+        workers=cfg.workers,
+        encoder_steps=cfg.encoder_steps,
+        mars_steps=cfg.mars_steps,
+        td3bc_steps=cfg.td3bc_steps,
+        seeds=[cfg.seed],
+        variants=["mars"],
+        baselines=list(cfg.baselines),
+        candidates=0,
+        rounds=cfg.rounds,
+        eval_seed=cfg.seed,
+        rerun=cfg.rerun,
+    )
+
+
 def demo(cfg: DemoConfig) -> dict:
     if cfg.full:
         for k, v in FULL.items():
             setattr(cfg, k, v)
+    rcfg = reproduce_config(cfg)
+    check(rcfg)
     t_start = time.perf_counter()
     root = Path(cfg.output_dir)
     print(
@@ -92,55 +111,14 @@ def demo(cfg: DemoConfig) -> dict:
         + ("" if cfg.full else " (small: the numbers only show the pipeline works; --full=true)")
     )
     timings = Timings()
-
-    # 1. dataset
-    t0 = time.perf_counter()
-    data_dir = dataset_stage(root, cfg.dataset_rounds, cfg.dataset_seed, cfg.workers)
-    timings.add("dataset", time.perf_counter() - t0)
-
-    # 2. encoder, encoded dataset, probe
-    t0 = time.perf_counter()
-    _, encoded, _ = encoder_stage(root, data_dir, cfg.encoder_steps, cfg.seed)
-    timings.add("encoder", time.perf_counter() - t0)
-
-    # 3. MARS, 4. the TD3-BC family
-    t0 = time.perf_counter()
-    def train_cfg(kind: str, steps: int, **fields) -> TrainConfig:
-        return TrainConfig(
-            dataset=DatasetSpec(root=str(encoded)),
-            policy=policy_config(kind, **fields),
-            steps=steps,
-            seed=cfg.seed,
-            save_every=0,
-        )
-
-    mars_dir = root / f"mars_{key(d=encoded.name, steps=cfg.mars_steps, seed=cfg.seed)}"
-    train_stage(mars_dir, train_cfg("mars", cfg.mars_steps))
-    timings.add("mars", time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    policies = {}
-    for kind in ["mars_td3bc", *cfg.baselines]:
-        upstream = mars_dir.name if kind == "mars_td3bc" else encoded.name
-        out = root / f"{kind}_{key(u=upstream, steps=cfg.td3bc_steps, seed=cfg.seed)}"
-        extra = {"mars_path": str(mars_dir)} if kind == "mars_td3bc" else {}
-        train_stage(out, train_cfg(kind, cfg.td3bc_steps, **extra))
-        policies[kind] = out
-    timings.add("td3bc", time.perf_counter() - t0)
-
-    # 5. evaluations, 6. comparison
-    t0 = time.perf_counter()
-    specs = [(k, PolicySpec(path=str(p))) for k, p in policies.items()]
-    specs += [("oracle", PolicySpec(type="oracle")), ("random", PolicySpec(type="random"))]
-    specs[-1][1].random.pick = "depth"
-    evals = []
-    for name, spec in specs:
-        ident = policies[name].name if name in policies else name
-        evals.append(eval_stage(root, name, spec, ident, cfg.rounds, cfg.seed, cfg.rerun))
-    timings.add("evaluate", time.perf_counter() - t0)
-    cmp_dir = root / f"comparison_{key(e=[e.name for e in evals])}"
+    runs = run_stages(rcfg, timings, encoder_seed=cfg.seed, analyse=False)
+    # the learned policies first, then the ceiling and the floor
+    evals = [e["eval"] for e in runs.evals if e["seed"] is not None]
+    evals += [e["eval"] for e in runs.evals if e["seed"] is None]
+    cmp_dir = root / f"comparison_{key(e=[Path(e).name for e in evals])}"
     fresh(cmp_dir)
     print("\n== comparison ==")
-    result = compare([str(e) for e in evals], str(cmp_dir))
+    result = compare(evals, str(cmp_dir))
     timings.add("total", time.perf_counter() - t_start)
     print(f"bar chart: {cmp_dir / 'comparison.png'}")
     if cfg.rerun:

@@ -13,6 +13,8 @@
 
 Every stage is cached by its settings in ``output_dir`` (:mod:`grasp_mars.experiments.stages`),
 so an interrupted run resumes where it stopped, and a changed flag reruns only what depends on it.
+Steps 1-5 are :func:`run_stages`, which ``grasp-mars-demo`` runs too, as this command's small
+preset (:mod:`grasp_mars.experiments.demo`); step 6 is :mod:`grasp_mars.experiments.report`.
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ from pathlib import Path
 
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.evaluation.mars_analysis import AnalyzeMarsConfig, PolicyPath, analyze_mars
+from grasp_mars.experiments.report import write_report
 from grasp_mars.experiments.stages import (
+    Runs,
     Timings,
     dataset_stage,
     done,
@@ -99,7 +103,8 @@ class ReproduceConfig:
     """Write Rerun replays of the first training seed's evaluation rounds."""
 
 
-def _check(cfg: ReproduceConfig) -> None:
+def check(cfg: ReproduceConfig) -> None:
+    """UserError on settings no stage could run (before any folder is made)."""
     if cfg.dataset_rounds < 2 or cfg.rounds < 1 or not cfg.seeds:
         raise UserError("dataset_rounds >= 2, rounds >= 1 and at least one seed are needed")
     if len(set(cfg.seeds)) != len(cfg.seeds):
@@ -112,41 +117,29 @@ def _check(cfg: ReproduceConfig) -> None:
         raise UserError(f"baselines must be among {list(BASELINES)}, got {cfg.baselines}")
     if cfg.mars_encoder_states not in ENCODER_STATES:
         raise UserError("mars_encoder_states must be sequence | endpoints | start")
-    report = Path(cfg.results_dir) / "REPORT.md"
-    if report.exists() and not cfg.overwrite_results:
-        raise UserError(
-            f"{report} exists; pass --overwrite_results=true to replace it, or another "
-            "--results_dir"
-        )
 
 
-def reproduce(cfg: ReproduceConfig) -> dict:
-    from grasp_mars.report import write_report
-
-    _check(cfg)
-    t_start = time.perf_counter()
+def run_stages(
+    cfg: ReproduceConfig, timings: Timings, *, encoder_seed: int = 0, analyse: bool = True
+) -> Runs:
+    """Every stage of ``cfg`` into ``cfg.output_dir`` (each cached): the dataset, the encoder,
+    then seed by seed the MARS variants (with their analyses when ``analyse``), MARS-TD3-BC on
+    each, the baselines, and each policy's evaluation right after its training; the oracle and
+    the random policy first. ``encoder_seed``: the encoder's training seed (shared by all
+    training seeds). Returns the folders, for the report (or the demo's comparison)."""
     root = Path(cfg.output_dir)
     root.mkdir(parents=True, exist_ok=True)
-    timings = Timings(root / "timings.json")
-    print(
-        f"grasp_mars reproduce -> {root}, report -> {cfg.results_dir}\n  "
-        f"{cfg.dataset_rounds}-round dataset, seeds {cfg.seeds}, MARS variants {cfg.variants}, "
-        f"baselines {cfg.baselines}, "
-        f"{cfg.rounds} evaluation rounds per policy"
-    )
-
     t0 = time.perf_counter()
     data_dir = dataset_stage(root, cfg.dataset_rounds, cfg.dataset_seed, cfg.workers)
     timings.add("dataset", time.perf_counter() - t0)
     t0 = time.perf_counter()
-    enc_dir, encoded, probe_dir = encoder_stage(root, data_dir, cfg.encoder_steps, 0)
+    enc_dir, encoded, probe_dir = encoder_stage(root, data_dir, cfg.encoder_steps, encoder_seed)
     timings.add("encoder", time.perf_counter() - t0)
-
-    evals: list[dict] = []  # one per evaluation: method, seed, policy folder, eval folder
+    runs = Runs(data_dir, enc_dir, encoded, probe_dir)
 
     def evaluate_as(method: str, seed: int | None, spec: PolicySpec, ident: str, rerun: bool):
         e = eval_stage(root, method, spec, ident, cfg.rounds, cfg.eval_seed, rerun, timings)
-        evals.append({"method": method, "seed": seed, "dir": spec.path, "eval": str(e)})
+        runs.evals.append({"method": method, "seed": seed, "dir": spec.path, "eval": str(e)})
 
     oracle, random = PolicySpec(type="oracle"), PolicySpec(type="random")
     random.random.pick = "depth"
@@ -173,15 +166,14 @@ def reproduce(cfg: ReproduceConfig) -> dict:
             save_every=1000,
         )
 
-    mars_runs: list[dict] = []
     for seed in cfg.seeds:  # seed by seed, so a partial run has whole seeds
         for variant in cfg.variants:
             fields = {"encoder_states": cfg.mars_encoder_states, **VARIANTS[variant]}
             k = key(d=encoded.name, steps=cfg.mars_steps, seed=seed, f=fields)
             m = root / f"mars_{variant}_{k}"
             train_stage(m, train_cfg("mars", seed, cfg.mars_steps, **fields), timings, "mars")
-            a = root / f"analysis_{m.name}"
-            if not done(a, "mars_analysis.json"):
+            a = root / f"analysis_{m.name}" if analyse else None
+            if a is not None and not done(a, "mars_analysis.json"):
                 fresh(a)
                 t0 = time.perf_counter()
                 analyze_mars(
@@ -192,7 +184,9 @@ def reproduce(cfg: ReproduceConfig) -> dict:
                     )
                 )
                 timings.add("mars_analysis", time.perf_counter() - t0)
-            mars_runs.append({"variant": variant, "seed": seed, "dir": str(m), "analysis": str(a)})
+            runs.mars_runs.append(
+                {"variant": variant, "seed": seed, "dir": str(m), "analysis": str(a) if a else None}
+            )
             k = key(u=m.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
             method = "mars_td3bc" if variant == "mars" else f"mars_td3bc_{variant}"
             out = root / f"mars_td3bc_{variant}_{k}"
@@ -209,16 +203,27 @@ def reproduce(cfg: ReproduceConfig) -> dict:
             train_and_evaluate(
                 kind, seed, root / f"{kind}_{k}", train_cfg(kind, seed, cfg.td3bc_steps)
             )
-    timings.add("last_run_total", time.perf_counter() - t_start)
+    return runs
 
-    return write_report(
-        cfg,
-        results_dir=Path(cfg.results_dir),
-        data_dir=data_dir,
-        enc_dir=enc_dir,
-        encoded=encoded,
-        probe_dir=probe_dir,
-        mars_runs=mars_runs,
-        evals=evals,
-        timings=timings.values,
+
+def reproduce(cfg: ReproduceConfig) -> dict:
+    check(cfg)
+    report = Path(cfg.results_dir) / "REPORT.md"
+    if report.exists() and not cfg.overwrite_results:
+        raise UserError(
+            f"{report} exists; pass --overwrite_results=true to replace it, or another "
+            "--results_dir"
+        )
+    t_start = time.perf_counter()
+    root = Path(cfg.output_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    timings = Timings(root / "timings.json")
+    print(
+        f"grasp_mars reproduce -> {root}, report -> {cfg.results_dir}\n  "
+        f"{cfg.dataset_rounds}-round dataset, seeds {cfg.seeds}, MARS variants {cfg.variants}, "
+        f"baselines {cfg.baselines}, "
+        f"{cfg.rounds} evaluation rounds per policy"
     )
+    runs = run_stages(cfg, timings)
+    timings.add("last_run_total", time.perf_counter() - t_start)
+    return write_report(cfg, Path(cfg.results_dir), runs, timings.values)

@@ -13,6 +13,7 @@ import hashlib
 import json
 import shutil
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from grasp_mars.data import writer
@@ -47,6 +48,22 @@ def fresh(out: Path) -> None:
     if out.exists():
         print(f"removing the interrupted stage {out}")
         shutil.rmtree(out)
+
+
+@dataclass
+class Runs:
+    """The folders one pipeline run trained and evaluated: what the report and the demo read."""
+
+    data_dir: Path
+    enc_dir: Path
+    encoded: Path
+    probe_dir: Path
+    mars_runs: list[dict] = field(default_factory=list)
+    """One per MARS model: variant, seed, dir (its folder), analysis (its analysis folder, or
+    None when not analysed)."""
+    evals: list[dict] = field(default_factory=list)
+    """One per evaluation, in the order run: method, seed (None: a scripted policy), dir (the
+    policy folder, None: scripted), eval (the evaluation folder)."""
 
 
 class Timings:

@@ -9,7 +9,8 @@ the box, place (12-15) at the release point (the gripper opens after 15).
   closing direction of a fixed top-down hand) and whose closing sweep is clear of other
   objects; the pick point is the centre of that slab's vertices.
 * :class:`RandomPolicy` draws the pick point uniformly over the workspace floor region, or
-  (``pick="depth"``) among depth pixels above the table, back-projected with the camera.
+  (``pick="depth"``) among depth pixels above the table, back-projected with the camera
+  (optionally jittered in xy), or (``pick="mix"``) one of the two per interaction.
 
 No PyBullet here: policies see only an :class:`~grasp_mars.cell.Observation`-like object.
 """
@@ -202,9 +203,17 @@ class RandomConfig:
     """The random policy that records datasets."""
 
     pick: str = "uniform"
-    """uniform | depth. uniform picks (x, y) uniformly over the workspace and z in
+    """uniform | depth | mix. uniform picks (x, y) uniformly over the workspace and z in
     [MIN_TCP_Z_M, max_pick_z_m]; depth picks among depth pixels above the table, with the TCP
-    GRASP_DEPTH_M below that surface."""
+    GRASP_DEPTH_M below that surface; mix picks uniformly in a share uniform_fraction of the
+    interactions and by depth (with pick_jitter_m) in the others, so that the data holds
+    misses near and far from objects next to the depth picks' mostly good grasps (a critic
+    learns what a grasp point is worth only from both)."""
+    uniform_fraction: float = 0.3
+    """Probability that an interaction picks uniformly (pick=mix only)."""
+    pick_jitter_m: float = 0.0
+    """Std of a Gaussian xy offset added to each depth pick (depth and mix), so near misses are
+    recorded too; 0 = none (and no random draw)."""
     max_pick_z_m: float = 0.08
     """Highest pick point for the uniform variant (objects are at most ~8 cm tall)."""
     waypoint_noise_m: float = 0.01
@@ -234,8 +243,14 @@ class RandomPolicy:
 
     def __init__(self, config: RandomConfig | None = None):
         self.config = config or RandomConfig()
-        if self.config.pick not in ("uniform", "depth"):
-            raise ValueError(f"policy.pick must be uniform or depth, got {self.config.pick!r}")
+        if self.config.pick not in ("uniform", "depth", "mix"):
+            raise ValueError(f"policy.pick must be uniform, depth or mix, got {self.config.pick!r}")
+        if not 0.0 <= self.config.uniform_fraction <= 1.0:
+            raise ValueError(
+                f"policy.uniform_fraction must be in [0, 1], got {self.config.uniform_fraction}"
+            )
+        if not self.config.pick_jitter_m >= 0.0:
+            raise ValueError(f"policy.pick_jitter_m must be >= 0, got {self.config.pick_jitter_m}")
         if self.config.noise not in ("smooth", "iid"):
             raise ValueError(f"policy.noise must be smooth or iid, got {self.config.noise!r}")
         self.rng = np.random.default_rng(0)
@@ -245,7 +260,10 @@ class RandomPolicy:
 
     def pick_point(self, obs) -> np.ndarray:
         lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
-        if self.config.pick == "depth":
+        by_depth = self.config.pick == "depth"
+        if self.config.pick == "mix":
+            by_depth = self.rng.random() >= self.config.uniform_fraction
+        if by_depth:
             pts = depth_to_points_world(obs.depth_m, obs.intrinsics, obs.T_world_cam).reshape(-1, 3)
             inside = (
                 (pts[:, 2] > TABLE_TOP_Z_M + 0.01)
@@ -255,6 +273,9 @@ class RandomPolicy:
             if inside.any():
                 p = pts[self.rng.choice(np.flatnonzero(inside))].copy()
                 p[2] = max(p[2] - GRASP_DEPTH_M, MIN_TCP_Z_M)
+                if self.config.pick_jitter_m > 0:
+                    p[:2] += self.rng.normal(0.0, self.config.pick_jitter_m, size=2)
+                    p[:2] = np.clip(p[:2], lo[:2], lo[:2] + WORKSPACE_SIZE_M)
                 return p
         xy = lo[:2] + self.rng.uniform(0.0, WORKSPACE_SIZE_M, size=2)
         return np.array([xy[0], xy[1], self.rng.uniform(MIN_TCP_Z_M, self.config.max_pick_z_m)])

@@ -52,10 +52,6 @@ class MarsConfig(GraspMarsPolicyConfig):
     MARS issue's note)."""
     action_std_floor: float = 0.01
     """Smallest std used to standardise a waypoint coordinate (fixed waypoints have ~0)."""
-    loss_reduction: str = "sum"
-    """sum (the paper's Eq. 4 and 7, squared L2 norm of the sequence error, KL summed over
-    latent dimensions, L2 norm of the residual error) | mean (HyAR's code, means over
-    dimensions)."""
     log_std_min: float = -4.0
     """Lower clamp of the encoder's log sigma."""
     log_std_max: float = 15.0
@@ -82,10 +78,6 @@ class MarsConfig(GraspMarsPolicyConfig):
             )
         if not 0 <= self.state_dropout < 1:
             raise ValueError("policy.state_dropout must be in [0, 1)")
-        if self.loss_reduction not in ("sum", "mean"):
-            raise ValueError(
-                f"policy.loss_reduction must be sum or mean, got {self.loss_reduction!r}"
-            )
         for name in ("horizon", "action_dim", "state_dim", "latent_dim", "hidden_dim"):
             if getattr(self, name) < 1:
                 raise ValueError(f"policy.{name} must be >= 1")

@@ -10,12 +10,12 @@ Layout (HyAR's, which the paper builds on)::
                                   -> h_psi2: relu(256) -> linear -> delta_hat (512)
                                                         (cascaded: fed by the trunk's output)
 
-Loss (Eq. 8 = Eq. 4 + beta * Eq. 7), per sample and averaged over the batch, in one of two
-conventions (``loss_reduction``). ``sum``, the default and the paper's: the squared L2 norm of
-the masked sequence error ||u_hat - u||^2 + kl_weight * KL summed over the latent dimensions +
-beta * ||delta_hat - delta|| (the L2 norm, not squared: Eq. 7). ``mean``, HyAR's code: the same
-three terms as means over their dimensions, the last one a mean square. delta = s_{t+c} - s_t
-in normalised state units; ``info`` holds the unweighted terms (recon, kl, dyn).
+Loss (Eq. 8 = Eq. 4 + beta * Eq. 7), per sample and averaged over the batch, as the paper
+writes it: the squared L2 norm of the masked sequence error ||u_hat - u||^2, plus kl_weight *
+the KL summed over the latent dimensions, plus beta * ||delta_hat - delta|| (the L2 norm, not
+squared: Eq. 7), over the samples that have a next observation. delta = s_{t+c} - s_t in
+normalised state units; ``info`` holds the unweighted terms (recon, kl, dyn), and
+``grasp-mars-analyze-mars`` reports the held-out dyn term in the same convention.
 
 The states are normalised with dataset statistics kept as buffers; actions, already normalised
 to [-1, 1], are standardised per waypoint and coordinate with the dataset's mean and std (also
@@ -51,6 +51,13 @@ def transition_scale(u: Tensor, mask: Tensor | None = None, bound: float = 2.0) 
         m = mask.to(u.dtype)
         step = step * (m[:, 1:] * m[:, :-1])
     return (step.sum(dim=1) / ((c - 1) * bound)).clamp(0.0, 1.0)
+
+
+def dynamics_error(delta_hat: Tensor, delta: Tensor, has_next: Tensor) -> Tensor:
+    """Eq. 7: the mean L2 norm (not squared) of ``delta_hat - delta`` ``(B, S)`` over the
+    samples with a next observation (``has_next (B,)``); 0 when none has one."""
+    has = has_next.to(delta.dtype)
+    return ((delta_hat - delta).norm(dim=-1) * has).sum() / has.sum().clamp_min(1.0)
 
 
 def kl_divergence(mean: Tensor, log_std: Tensor) -> Tensor:
@@ -209,22 +216,13 @@ class MarsPolicy(GraspMarsPolicy):
         u_hat, delta_hat = self.decode_latent(batch["state"], z, v)
         m3 = mask.unsqueeze(-1).expand_as(u).to(u.dtype)
         sq = (self.standardize_action(u_hat) - self.standardize_action(u)) ** 2 * m3
-        paper = cfg.loss_reduction == "sum"
-        if paper:  # Eq. 4: squared L2 norm of the sequence error, KL summed over dimensions
-            recon = sq.flatten(1).sum(-1).mean()
-            kl = kl_divergence(mean, log_std).mean()
-        else:  # HyAR: means over dimensions
-            recon = sq.sum() / m3.sum().clamp_min(1.0)
-            kl = kl_divergence(mean, log_std).mean() / cfg.latent_dim
+        recon = sq.flatten(1).sum(-1).mean()  # Eq. 4: squared L2 norm of the sequence error
+        kl = kl_divergence(mean, log_std).mean()  # summed over the latent dimensions
         loss = recon + cfg.kl_weight * kl
         dyn = torch.zeros((), device=u.device)
         if delta_hat is not None:
             delta = self.normalize_state(batch["next_state"]) - self.normalize_state(batch["state"])
-            has = batch["has_next"].to(u.dtype)
-            err = delta_hat - delta
-            # Eq. 7: L2 norm of the residual error; HyAR: its mean square
-            per = err.norm(dim=-1) if paper else (err**2).mean(dim=-1)
-            dyn = (per * has).sum() / has.sum().clamp_min(1.0)
+            dyn = dynamics_error(delta_hat, delta, batch["has_next"])
             loss = loss + cfg.dynamics_weight * dyn
         return loss, {
             "loss": loss.item(),

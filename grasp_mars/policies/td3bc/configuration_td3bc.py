@@ -1,4 +1,6 @@
-"""Configurations of the TD3-BC family: one code path, five heads (the MARS paper's section 5.2).
+"""Configurations of the TD3-BC family: one code path, five policies (the MARS paper's section
+5.2), which differ in their action head (:mod:`grasp_mars.policies.td3bc.heads`), their
+transitions and, for dense_td3bc, how often they observe.
 
 * ``td3bc``: one 3-d target per observation, trained on single-step (frame) transitions;
   executed as: move there and hold still for the rest of the interval (the abrupt stop).
@@ -18,8 +20,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from grasp_mars.constants import ACTION_DIM, HORIZON
+from grasp_mars.constants import HORIZON
 from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
+from grasp_mars.policies.td3bc.heads import ActionHead, LatentHead, SequenceHead, SingleHead
 
 
 @register_policy("td3bc")
@@ -55,14 +58,22 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     cells), so the value of a grasp can depend on what lies under it."""
     grasp_window: int = 3
     """Cells per side of that window (odd)."""
+    grasp_map: bool = False
+    """Sequence and latent heads only. The critic reads a top-down heightmap of the scene
+    (reprojected from the depth image) in a crop around the action's grasp point with a small
+    CNN, plus sfujim's MLP over the state and the action (grasp_map.py)."""
+    grasp_map_cells: int = 48
+    """Heightmap cells per side over the 30 cm workspace (48 = 6.25 mm cells)."""
+    grasp_map_crop: int = 17
+    """Cells per side of the crop the critic reads (odd; 17 = 10.6 cm at 48 cells)."""
     horizon: int = HORIZON
     """Waypoints of the executed sequence (c)."""
 
     # what distinguishes the five policies (fixed per type, not flags)
     @property
-    def head(self) -> str:
-        """single (a 3-d target) | sequence (48-d) | latent (MARS z and v)."""
-        return "single"
+    def action_head(self) -> type[ActionHead]:
+        """What the actor outputs: a 3-d target, the 48-d sequence, or MARS's (z, v)."""
+        return SingleHead
 
     @property
     def transition(self) -> str:
@@ -74,18 +85,20 @@ class TD3BCConfig(GraspMarsPolicyConfig):
         """Waypoints between observations at evaluation (None = the protocol's interval)."""
         return None
 
-    def action_dim(self, latent_dim: int | None = None) -> int:
-        if self.head == "single":
-            return ACTION_DIM
-        if self.head == "sequence":
-            return self.horizon * ACTION_DIM
-        return int(latent_dim) + 1
-
     def validate(self) -> None:
         if not self.hidden_dims or min(self.hidden_dims) < 1:
             raise ValueError("policy.hidden_dims must be positive")
-        if self.grasp_features and self.head == "single":
-            raise ValueError("policy.grasp_features needs a sequence (multistep or MARS) policy")
+        for flag in ("grasp_features", "grasp_map"):
+            if getattr(self, flag) and not self.action_head.whole_sequence:
+                raise ValueError(f"policy.{flag} needs a sequence (multistep or MARS) policy")
+        if self.grasp_features and self.grasp_map:
+            raise ValueError("policy.grasp_features and policy.grasp_map are two critics: pick one")
+        if self.grasp_map_cells < 4:
+            raise ValueError(f"policy.grasp_map_cells must be >= 4, got {self.grasp_map_cells}")
+        if self.grasp_map_crop < 1 or self.grasp_map_crop % 2 == 0:
+            raise ValueError(
+                f"policy.grasp_map_crop must be odd and >= 1, got {self.grasp_map_crop}"
+            )
         if self.grasp_window < 1 or self.grasp_window % 2 == 0:
             raise ValueError(f"policy.grasp_window must be odd and >= 1, got {self.grasp_window}")
         if self.alpha < 0:
@@ -132,8 +145,8 @@ class MultistepTD3BCConfig(TD3BCConfig):
     """Critic learning rate (App. B, Multistep-TD3)."""
 
     @property
-    def head(self) -> str:
-        return "sequence"
+    def action_head(self) -> type[ActionHead]:
+        return SequenceHead
 
     @property
     def transition(self) -> str:
@@ -160,8 +173,8 @@ class MarsTD3BCConfig(TD3BCConfig):
             raise ValueError(f"policy.candidates must be >= 0, got {self.candidates}")
 
     @property
-    def head(self) -> str:
-        return "latent"
+    def action_head(self) -> type[ActionHead]:
+        return LatentHead
 
     @property
     def transition(self) -> str:

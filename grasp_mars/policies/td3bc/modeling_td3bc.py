@@ -23,12 +23,15 @@ from torch import Tensor
 
 from grasp_mars.constants import GRIPPER_CLOSE_AFTER
 from grasp_mars.data import features as F
+from grasp_mars.geometry import CameraConfig
 from grasp_mars.perception.encoder import DepthEncoder
+from grasp_mars.perception.heightmap import Heightmap
 from grasp_mars.policies.base import GraspMarsPolicy
 from grasp_mars.policies.mars import MarsPolicy
 from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
 from grasp_mars.policies.td3bc.core import Actor, Critic
 from grasp_mars.policies.td3bc.grasp_features import GraspFeatureCritic
+from grasp_mars.policies.td3bc.grasp_map import GraspMapCritic
 
 ENCODER_DIR = "encoder"
 MARS_DIR = "mars"
@@ -57,41 +60,81 @@ def feature_map_shape(enc_config) -> tuple[int, int, int]:
     return enc_config.state_dim // (gh * gw), gh, gw
 
 
-class GraspUV:
-    """``(normalised state, action) -> (B, 2)`` the grasp waypoint's position in the depth
-    image, in grid_sample coordinates ([-1, 1], x = column, y = row), differentiable in the
-    action. Shared (not copied) by a critic's target copy."""
+class GraspPoint:
+    """``(normalised state, action) -> (B, 3)`` the grasp waypoint in world metres,
+    differentiable in the action. Shared (not copied) by a critic's target copy."""
 
     def __init__(self, policy: TD3BCPolicy):
         from grasp_mars.constants import ACTION_HIGH_WS_M, ACTION_LOW_WS_M
         from grasp_mars.constants import WORKSPACE_ORIGIN_WORLD_M as ORIGIN
-        from grasp_mars.sim.camera import CameraConfig, camera_intrinsics, camera_pose
 
         self.policy = policy
-        cam = CameraConfig(height=policy.encoder.config.height, width=policy.encoder.config.width)
-        t = camera_pose(cam)
-
-        def f32(x):
-            return torch.as_tensor(np.asarray(x), dtype=torch.float32)
-
-        self.low = f32(np.asarray(ACTION_LOW_WS_M) + np.asarray(ORIGIN))
-        self.span = f32(np.asarray(ACTION_HIGH_WS_M) - np.asarray(ACTION_LOW_WS_M))
-        self.k = f32(camera_intrinsics(cam))
-        self.r, self.t = f32(t[:3, :3]), f32(t[:3, 3])
-        self.size = f32([cam.width, cam.height])
+        self.low = _f32(np.asarray(ACTION_LOW_WS_M) + np.asarray(ORIGIN))
+        self.span = _f32(np.asarray(ACTION_HIGH_WS_M) - np.asarray(ACTION_LOW_WS_M))
 
     def __deepcopy__(self, memo):
         return self
 
     def __call__(self, state_n: Tensor, action: Tensor) -> Tensor:
         p = self.policy
-        state = state_n * p.state_std + p.state_mean
+        state = p.denormalize_state(state_n)
         g = p.actions_to_sequence(state, action)[:, GRASP_WAYPOINT].clamp(-1.0, 1.0)
-        world = self.low.to(g) + (g + 1.0) * 0.5 * self.span.to(g)
-        cam = (world - self.t.to(g)) @ self.r.to(g)  # R^T (p - t), row vectors
+        return self.low.to(g) + (g + 1.0) * 0.5 * self.span.to(g)
+
+
+def _f32(x) -> Tensor:
+    return torch.as_tensor(np.asarray(x), dtype=torch.float32)
+
+
+class GraspUV:
+    """``(normalised state, action) -> (B, 2)`` the grasp waypoint's position in the depth
+    image, in grid_sample coordinates ([-1, 1], x = column, y = row), differentiable in the
+    action. Shared (not copied) by a critic's target copy."""
+
+    def __init__(self, policy: TD3BCPolicy):
+        from grasp_mars.geometry import CameraConfig, camera_intrinsics, camera_pose
+
+        self.point = GraspPoint(policy)
+        cam = CameraConfig(height=policy.encoder.config.height, width=policy.encoder.config.width)
+        t = camera_pose(cam)
+        self.k = _f32(camera_intrinsics(cam))
+        self.r, self.t = _f32(t[:3, :3]), _f32(t[:3, 3])
+        self.size = _f32([cam.width, cam.height])
+
+    def __deepcopy__(self, memo):
+        return self
+
+    def __call__(self, state_n: Tensor, action: Tensor) -> Tensor:
+        world = self.point(state_n, action)
+        cam = (world - self.t.to(world)) @ self.r.to(world)  # R^T (p - t), row vectors
         z = cam[:, 2:3].clamp_min(1e-3)
-        uv = cam[:, :2] / z * self.k[[0, 1], [0, 1]].to(g) + self.k[:2, 2].to(g)
-        return uv / self.size.to(g) * 2.0 - 1.0
+        uv = cam[:, :2] / z * self.k[[0, 1], [0, 1]].to(world) + self.k[:2, 2].to(world)
+        return uv / self.size.to(world) * 2.0 - 1.0
+
+
+class GridCoords:
+    """World xy -> the heightmap's grid_sample coordinates; shared by a target copy."""
+
+    def __init__(self, heightmap: Heightmap):
+        self.heightmap = heightmap
+
+    def __deepcopy__(self, memo):
+        return self
+
+    def __call__(self, xy: Tensor) -> Tensor:
+        return self.heightmap.grid_coords(xy)
+
+
+class SliceActor(Actor):
+    """sfujim's actor on the first ``state_dim`` entries of a longer critic state (the encoder's
+    state; the heightmap behind it is for the grasp-map critic only)."""
+
+    def __init__(self, state_dim: int, action_dim: int, hidden: list[int]):
+        super().__init__(state_dim, action_dim, hidden)
+        self.state_dim = state_dim
+
+    def forward(self, state: Tensor) -> Tensor:
+        return super().forward(state[:, : self.state_dim])
 
 
 class TD3BCPolicy(GraspMarsPolicy):
@@ -112,21 +155,36 @@ class TD3BCPolicy(GraspMarsPolicy):
             "mars": None,
         }
         self.mars_source: Path | None = None
-        latent_dim = None
-        if config.head == "latent":
+        if config.action_head.needs_mars:
             self.mars_source = _resolve(config.mars_path, base, "--policy.mars_path")
             self._aux["mars"] = MarsPolicy.from_pretrained(self.mars_source).requires_grad_(False)
-            latent_dim = self.mars.config.latent_dim
             if self.mars.config.state_dim != config.state_dim:
                 raise ValueError(
                     f"MARS at {self.mars_source} expects {self.mars.config.state_dim}-d states, "
                     f"the policy {config.state_dim}"
                 )
-        self.act_dim = config.action_dim(latent_dim)
+        self.head = config.action_head(config.horizon, self.mars)
+        self.act_dim = self.head.action_dim
         self.register_buffer("state_mean", torch.zeros(config.state_dim))
         self.register_buffer("state_std", torch.ones(config.state_dim))
-        self.actor = Actor(config.state_dim, self.act_dim, config.hidden_dims)
-        if config.grasp_features:
+        self.heightmap: Heightmap | None = None
+        if config.grasp_map:
+            cam = CameraConfig(height=self.encoder.config.height, width=self.encoder.config.width)
+            self.heightmap = Heightmap(cam, config.grasp_map_cells)
+            self.actor = SliceActor(config.state_dim, self.act_dim, config.hidden_dims)
+        else:
+            self.actor = Actor(config.state_dim, self.act_dim, config.hidden_dims)
+        if config.grasp_map:
+            self.critic = GraspMapCritic(
+                config.state_dim,
+                self.act_dim,
+                config.hidden_dims,
+                config.grasp_map_cells,
+                config.grasp_map_crop,
+                GraspPoint(self),
+                GridCoords(self.heightmap),
+            )
+        elif config.grasp_features:
             self.critic = GraspFeatureCritic(
                 config.state_dim,
                 self.act_dim,
@@ -158,10 +216,34 @@ class TD3BCPolicy(GraspMarsPolicy):
         self.state_std.copy_(torch.as_tensor(std, dtype=torch.float32) + self.config.state_eps)
 
     def normalize_state(self, s: Tensor) -> Tensor:
-        return (s - self.state_mean) / self.state_std
+        """The encoder's state normalised; a heightmap behind it (grasp_map) passes as it is."""
+        d = self.config.state_dim
+        if s.shape[-1] == d:
+            return (s - self.state_mean) / self.state_std
+        return torch.cat([(s[..., :d] - self.state_mean) / self.state_std, s[..., d:]], -1)
+
+    def denormalize_state(self, s_n: Tensor) -> Tensor:
+        d = self.config.state_dim
+        if s_n.shape[-1] == d:
+            return s_n * self.state_std + self.state_mean
+        return torch.cat([s_n[..., :d] * self.state_std + self.state_mean, s_n[..., d:]], -1)
+
+    def heightmap_states(self, state: Tensor, depth: Tensor | np.ndarray) -> Tensor:
+        """``[state, heightmap(depth) flattened]``: the grasp-map critic's input (the encoder's
+        ``state`` unchanged for other policies)."""
+        if self.heightmap is None:
+            return state
+        hm = self.heightmap(depth).reshape(len(state), -1).to(state)
+        return torch.cat([state, hm], 1)
 
     # ---- acting ----------------------------------------------------------------------
     def _state(self, batch: dict[str, Tensor]) -> Tensor:
+        if self.heightmap is not None:
+            if F.DEPTH not in batch:
+                raise ValueError(f"a grasp_map policy needs {F.DEPTH!r} (its heightmap)")
+            d = batch[F.DEPTH]
+            s = batch[F.STATE] if F.STATE in batch else self.encoder(d)
+            return self.heightmap_states(s, d)
         if F.STATE in batch:
             return batch[F.STATE]
         if F.DEPTH in batch:
@@ -169,14 +251,9 @@ class TD3BCPolicy(GraspMarsPolicy):
         raise ValueError(f"batch needs {F.STATE!r} or {F.DEPTH!r}")
 
     def actions_to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
-        """Actor outputs ``(B, act_dim)`` in [-1, 1] -> the ``(B, 16, 3)`` sequence."""
-        c = self.config.horizon
-        if self.config.head == "single":
-            return action.unsqueeze(1).expand(-1, c, -1).clone()
-        if self.config.head == "sequence":
-            return action.reshape(-1, c, 3)
-        z_unit, v_unit = action[:, :-1], action[:, -1]
-        return self.mars.decode(state, z_unit, self.mars.scale_from_unit(v_unit))
+        """Actor outputs ``(B, act_dim)`` in [-1, 1] -> the ``(B, 16, 3)`` sequence (the head's
+        mapping, which reads the encoder's part of the state)."""
+        return self.head.to_sequence(state[:, : self.config.state_dim], action)
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
@@ -187,22 +264,24 @@ class TD3BCPolicy(GraspMarsPolicy):
         """Seed the draws of ``candidates`` (the round runner does it per round)."""
         self._candidate_gen = torch.Generator().manual_seed(int(seed))
 
-    def best_candidate(self, state_n: Tensor, action: Tensor, k: int) -> Tensor:
-        """Of the actor's ``action`` and ``k`` prior latents per row (normalised states
-        ``state_n``), the one with the highest min(Q1, Q2); ``(B, act_dim)``."""
-        mars = self.mars
+    def candidates(self, state_n: Tensor, action: Tensor, k: int) -> tuple[Tensor, Tensor]:
+        """The actor's ``action`` and ``k`` prior draws per row (normalised states ``state_n``):
+        ``(B, k + 1, act_dim)`` candidates (the actor's first) and their min(Q1, Q2)
+        ``(B, k + 1)``."""
         b, d = action.shape
         gen = getattr(self, "_candidate_gen", None)
         if gen is None:
             self.reseed_candidates(0)
             gen = self._candidate_gen
-        z = torch.randn(b, k, d - 1, generator=gen).to(action)
-        z_unit = mars.unit_from_latent(z).clamp(-1.0, 1.0)
-        v_unit = action[:, None, -1:].expand(b, k, 1)
-        cand = torch.cat([action[:, None], torch.cat([z_unit, v_unit], -1)], 1)  # (B, k+1, d)
+        cand = torch.cat([action[:, None], self.head.prior_candidates(action, k, gen)], 1)
         q1, q2 = self.critic(state_n.repeat_interleave(k + 1, 0), cand.reshape(-1, d))
-        q = torch.minimum(q1, q2).reshape(b, k + 1)
-        return cand[torch.arange(b), q.argmax(1)]
+        return cand, torch.minimum(q1, q2).reshape(b, k + 1)
+
+    def best_candidate(self, state_n: Tensor, action: Tensor, k: int) -> Tensor:
+        """Of the actor's ``action`` and ``k`` prior latents per row, the one with the highest
+        min(Q1, Q2); ``(B, act_dim)``."""
+        cand, q = self.candidates(state_n, action, k)
+        return cand[torch.arange(len(cand)), q.argmax(1)]
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
@@ -210,7 +289,7 @@ class TD3BCPolicy(GraspMarsPolicy):
         state_n = self.normalize_state(state)
         action = self.actor(state_n)
         k = getattr(self.config, "candidates", 0)
-        if self.config.head == "latent" and k > 0:
+        if k > 0:
             action = self.best_candidate(state_n, action, k)
         return self.actions_to_sequence(state, action).clamp(-1, 1)
 
@@ -232,5 +311,3 @@ class TD3BCPolicy(GraspMarsPolicy):
         if self.mars_source is not None:
             self.config.mars_path = MARS_DIR
         super()._save_pretrained(save_directory)
-
-

@@ -1,5 +1,6 @@
-"""Offline TD3-BC training on an encoded dataset: transitions for each head, one update per
-step. Driven by :mod:`grasp_mars.training` (``grasp-mars-train --policy.type=...``)."""
+"""Offline TD3-BC training on an encoded dataset: frame or interaction transitions with the
+action head's BC targets, one update per step. Driven by :mod:`grasp_mars.training`
+(``grasp-mars-train --policy.type=...``)."""
 
 from __future__ import annotations
 
@@ -10,11 +11,11 @@ import torch
 
 from grasp_mars.data import features as F
 from grasp_mars.data.chunks import Chunks, load_chunks, split_by_episode
-from grasp_mars.data.loading import require_finite
+from grasp_mars.data.loading import read_columns, require_finite
 from grasp_mars.perception.encoded import dataset_encoder
-from grasp_mars.policies.mars.training import MarsData, encode_latents
 from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
 from grasp_mars.policies.td3bc.core import TD3BC
+from grasp_mars.policies.td3bc.heads import ActionHead
 from grasp_mars.policies.td3bc.modeling_td3bc import TD3BCPolicy
 
 
@@ -52,27 +53,17 @@ def frame_transitions(cols: dict[str, np.ndarray]) -> Transitions:
     )
 
 
-def interaction_transitions(chunks: Chunks, head: str) -> Transitions:
+def interaction_transitions(
+    chunks: Chunks, head: ActionHead, states: np.ndarray | None = None
+) -> Transitions:
     """One transition per interaction (s at its fresh observation, summed reward, s' at the next
-    fresh observation). Actions: ``single`` = the first executed waypoint, ``sequence`` = the
-    48-d chunk (padding repeats the last executed waypoint and is masked out of the BC term).
-    ``latent`` actions are filled in by the trainer (they need MARS)."""
-    n = len(chunks)
-    if head == "single":
-        first = chunks.mask.argmax(axis=1)
-        action = chunks.actions[np.arange(n), first]
-        bc_mask = None
-    else:
-        filled = chunks.actions.copy()
-        for k in range(1, filled.shape[1]):
-            pad = ~chunks.mask[:, k]
-            filled[pad, k] = filled[pad, k - 1]
-        action = filled.reshape(n, -1)
-        bc_mask = np.repeat(chunks.mask, 3, axis=1)
+    fresh observation), with ``head``'s BC targets of the executed sequences (``states``: the
+    dataset's, which the latent head's MARS encoder reads)."""
+    action, bc_mask = head.targets(chunks, states)
     return Transitions(
         state=chunks.start,
         next_state=np.where(chunks.next_start >= 0, chunks.next_start, chunks.start),
-        action=action.astype(np.float32),
+        action=action,
         reward=chunks.reward.astype(np.float32),
         done=chunks.done.copy(),
         episode=chunks.episode,
@@ -80,21 +71,22 @@ def interaction_transitions(chunks: Chunks, head: str) -> Transitions:
     )
 
 
-def latent_targets(mars, chunks: Chunks, states: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """The sequences' own (z, v) of chunks ``idx`` from the MARS encoder (its mean), in the
-    actor's [-1, 1] units through the MARS latent and v bounds, not clipped."""
-    data = MarsData(chunks, states, mars.config, device="cpu")
-    z, v = encode_latents(mars.cpu(), data, idx, sample=False)
+def policy_states(
+    policy: TD3BCPolicy, dataset_root: str, states: np.ndarray, frames: np.ndarray
+) -> np.ndarray:
+    """The policy's input states ``(len(frames), ...)`` of dataset frames: the encoder's states,
+    with the heightmap of each frame's depth appended for a grasp_map policy (read for those
+    frames only: the fresh observations, not every waypoint's image)."""
+    s = states[frames].astype(np.float32)
+    if policy.heightmap is None:
+        return s
+    depth = read_columns(dataset_root, [F.DEPTH], frames)[F.DEPTH]
     with torch.no_grad():
-        z_unit = mars.unit_from_latent(torch.as_tensor(z)).numpy()
-        v_unit = mars.unit_from_scale(torch.as_tensor(v)).numpy()
-    return np.concatenate([z_unit, v_unit[:, None]], axis=1).astype(np.float32)
-
-
-def latent_actions(policy: TD3BCPolicy, chunks: Chunks, states: np.ndarray) -> np.ndarray:
-    """BC targets of a mars_td3bc policy: :func:`latent_targets` of every chunk, clipped to the
-    actor's range (the inverse of its output mapping)."""
-    return np.clip(latent_targets(policy.mars, chunks, states, np.arange(len(chunks))), -1.0, 1.0)
+        hm = [
+            policy.heightmap(depth[i : i + 1024]).reshape(len(depth[i : i + 1024]), -1).numpy()
+            for i in range(0, len(frames), 1024)
+        ]
+    return np.concatenate([s, *([np.concatenate(hm)] if hm else [])], axis=1)
 
 
 class TransitionSampler:
@@ -146,18 +138,18 @@ class TD3BCTrainer:
         if config.transition == "frame":
             tr = frame_transitions(cols)
         else:
-            tr = interaction_transitions(
-                chunks, "single" if config.head == "single" else "sequence"
-            )
-            if config.head == "latent":
-                tr.action = latent_actions(self.policy, chunks, states)
-                tr.bc_mask = None
-        self.transitions = tr
+            tr = interaction_transitions(chunks, self.policy.head, states)
         self.train_idx, self.val_idx = split_by_episode(tr.episode, val_fraction)
         if len(self.train_idx) == 0:
             raise ValueError(f"dataset {dataset_root} has no training transitions")
         s_train = states[tr.state[self.train_idx]]
         self.policy.set_state_normalization(s_train.mean(0), s_train.std(0))
+        if self.policy.heightmap is not None:  # only the frames the transitions use
+            frames = np.unique(np.concatenate([tr.state, tr.next_state]))
+            states = policy_states(self.policy, dataset_root, states, frames)
+            tr.state = np.searchsorted(frames, tr.state)
+            tr.next_state = np.searchsorted(frames, tr.next_state)
+        self.transitions = tr
         self.policy.to(device)
         self.sampler = TransitionSampler(states, tr, self.policy.normalize_state, device)
         self.algo = TD3BC(
@@ -217,5 +209,5 @@ class TD3BCTrainer:
             "transitions_train": int(len(self.train_idx)),
             "transitions_val": int(len(self.val_idx)),
             "transition": self.config.transition,
-            "head": self.config.head,
+            "head": self.policy.head.name,
         }

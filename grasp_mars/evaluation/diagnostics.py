@@ -1,0 +1,205 @@
+"""Diagnostics of an interaction-level policy on its held-out episodes (the report's table
+"Diagnostics on the held-out episodes"): does its critic rank successful grasps above failed
+ones, and how far is its grasp point from the recorded picks and from the objects.
+
+Read from the trained folder and the encoded dataset only (no simulation), so the report can
+give them for every first-seed policy in seconds.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from grasp_mars.constants import GRIPPER_CLOSE_AFTER
+
+NEAR_OBJECT_CM = 2.0
+"""Recorded grasps this close (xy) to an object centre count as near it: among them a critic
+cannot rank by "is there an object at all" and must read the grasp itself."""
+ON_OBJECT_CM = 1.5
+"""A grasp point this close (xy) to an object centre is on the object (the grasp issue's gate)."""
+GRASP_WAYPOINT = GRIPPER_CLOSE_AFTER  # the gripper schedule's grasp waypoint
+"""The waypoint the gripper closes after (the pick point of the 4-phase sequences)."""
+
+
+def auc(scores: np.ndarray, positive: np.ndarray) -> float:
+    """Probability that a random positive scores above a random negative (ties count half).
+
+    NaN when one class is empty; ValueError on NaN or infinite scores (a diverged critic: its
+    ranks would be meaningless), on labels other than 0/1 (NaN included) and on mismatched
+    lengths."""
+    from scipy.stats import rankdata
+
+    scores = np.asarray(scores, dtype=np.float64).reshape(-1)
+    labels = np.asarray(positive).reshape(-1)
+    if scores.shape != labels.shape:
+        raise ValueError(f"auc: {len(scores)} scores but {len(labels)} labels")
+    bad = int((~np.isfinite(scores)).sum())
+    if bad:
+        raise ValueError(f"auc: {bad} of {len(scores)} scores are NaN or infinite")
+    if labels.dtype != bool and not np.isin(labels, (0, 1)).all():
+        raise ValueError("auc: labels must be 0/1 or booleans (got NaN or other values)")
+    pos = labels.astype(bool)
+    n_pos, n_neg = int(pos.sum()), int((~pos).sum())
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    ranks = rankdata(scores)
+    return float((ranks[pos].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def policy_diagnostics(
+    policy_dir: str | Path, encoded_root: str | Path, candidates: int | None = None
+) -> dict:
+    """For a mars_td3bc or multistep_td3bc folder, on its held-out episodes' interactions:
+
+    * ``critic_auc``: does min(Q1, Q2) of the recorded sequence rank successful grasps above
+      failed ones (0.5 = no better than chance);
+    * ``grasp_point_error_cm``: distance from the policy's grasp waypoint to the recorded one,
+      over successful recorded interactions (the data's own good picks for that scene);
+    * ``critic_advantage_auc``: the same for Q of the recorded sequence minus the mean Q of 16
+      other recorded sequences in the same state (the action's value, the state's removed);
+    * ``nearest_object_xy_cm``: xy distance from the grasp waypoint to the nearest object on
+      the table (privileged ``observation.environment_state``), for the policy, the recorded
+      picks and a constant mean pick;
+    * ``decoder_state_sensitivity_cm`` (mars_td3bc): how far the decoded grasp point moves when
+      the actor's latents are decoded in shuffled states (0 = the decoder ignores the scene),
+      and ``nearest_object_xy_cm["prior_samples"]``: the nearest-object distance of latents
+      drawn from MARS's prior N(0, I);
+    * ``actor_saturated``: share of actor outputs with |a| > 0.99 (pressed against its bounds);
+    * ``bc_target_clipped`` (mars_td3bc): share of the data's encoded (z, v) outside the MARS
+      bounds before clipping;
+    * ``gates``, the grasp issue's held-out gates: ``critic_auc``; ``critic_auc_near_object``,
+      the same over the interactions whose recorded grasp point lies within NEAR_OBJECT_CM
+      (xy) of an object centre (easy misses on the empty table cannot inflate it);
+      ``policy_within_1_5cm``, the share of the executed grasp points (after candidate
+      selection) within ON_OBJECT_CM of an object centre; with ``candidates`` K > 0 (the
+      folder's own by default), ``candidates_within_1_5cm`` over all K + 1 candidates and
+      ``candidate_ranking_auc``, how well min(Q1, Q2) tells the candidates on an object from
+      the others."""
+    import torch
+
+    from grasp_mars.control.action_space import normalised_to_world
+    from grasp_mars.data import features as F
+    from grasp_mars.data.chunks import load_chunks, split_by_episode
+    from grasp_mars.policies.learned import load_pretrained
+    from grasp_mars.policies.td3bc.training import policy_states
+
+    policy = load_pretrained(policy_dir).eval()
+    cfg = policy.config
+    head = policy.head
+    if cfg.transition != "interaction" or not head.whole_sequence:
+        raise ValueError(f"{policy_dir}: diagnostics need an interaction-level sequence policy")
+    from grasp_mars.perception.probe import objects_xy
+
+    chunks, cols = load_chunks(encoded_root, (F.STATE, F.ENV_STATE))
+    states = cols[F.STATE].astype(np.float32)
+    train_cfg = json.loads((Path(policy_dir) / "train_config.json").read_text())
+    _, val = split_by_episode(chunks.episode, float(train_cfg.get("val_fraction", 0.1)))
+    s = torch.as_tensor(policy_states(policy, encoded_root, states, chunks.start[val]))
+    out: dict = {"held_out_interactions": int(len(val))}
+    with torch.no_grad():
+        s_n = policy.normalize_state(s)
+        target, _ = head.targets(chunks, states, val, clip=False)
+        if head.needs_mars:
+            out["bc_target_clipped"] = float((np.abs(target) > 1).mean())
+        data_action = torch.as_tensor(np.clip(target, -1, 1), dtype=torch.float32)
+        q1, q2 = policy.critic(s_n, data_action)
+        q = torch.minimum(q1, q2)[:, 0].numpy()
+        out["critic_auc"] = auc(q, chunks.success[val])
+        gen = torch.Generator().manual_seed(0)
+        others = []
+        for _ in range(16):
+            perm = torch.randperm(len(val), generator=gen)
+            q1o, q2o = policy.critic(s_n, data_action[perm])
+            others.append(torch.minimum(q1o, q2o)[:, 0])
+        adv = q - torch.stack(others).mean(0).numpy()
+        out["critic_advantage_auc"] = auc(adv, chunks.success[val])
+        a = policy.actor(s_n)
+        out["actor_saturated"] = float((a.abs() > 0.99).float().mean())
+        seq = policy.actions_to_sequence(s, a).clamp(-1, 1).numpy()
+        k = int(getattr(cfg, "candidates", 0) if candidates is None else candidates)
+        cand_points = cand_q = None
+        executed = seq
+        if k > 0:  # what the policy chooses among, and what it executes
+            policy.reseed_candidates(0)
+            cand, cand_q = policy.candidates(s_n, a, k)
+            best = cand[torch.arange(len(cand)), cand_q.argmax(1)]
+            executed = policy.actions_to_sequence(s, best).clamp(-1, 1).numpy()
+            flat = policy.actions_to_sequence(
+                s.repeat_interleave(k + 1, 0), cand.reshape(-1, cand.shape[-1])
+            )
+            cand_points = normalised_to_world(flat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT]).reshape(
+                len(val), k + 1, 3
+            )
+            cand_q = cand_q.numpy()
+        prior = None
+        if head.needs_mars:
+            mars = policy.mars
+            # does the decoder read the scene? the same latents decoded in shuffled states
+            perm = torch.randperm(len(val), generator=gen)
+            shuffled = policy.actions_to_sequence(s[perm], a).clamp(-1, 1).numpy()
+            moved = normalised_to_world(shuffled[:, GRASP_WAYPOINT]) - normalised_to_world(
+                seq[:, GRASP_WAYPOINT]
+            )
+            out["decoder_state_sensitivity_cm"] = float(np.linalg.norm(moved, axis=1).mean() * 100)
+            z = torch.randn(len(val), a.shape[1] - 1, generator=gen)
+            v = mars.scale_from_unit(a[:, -1]) if mars.config.use_scale else None
+            u_hat, _ = mars.decode_latent(s[:, : cfg.state_dim], z, v)
+            prior = normalised_to_world(u_hat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT])
+    ok = chunks.success[val].astype(bool)
+    mine = normalised_to_world(seq[:, GRASP_WAYPOINT])
+    recorded = normalised_to_world(chunks.actions[val, GRASP_WAYPOINT])
+    err = np.linalg.norm(mine - recorded, axis=1) * 100
+    out["grasp_point_error_cm"] = float(err[ok].mean()) if ok.any() else float("nan")
+    out["grasp_point_xy_error_cm"] = (
+        float((np.linalg.norm((mine - recorded)[:, :2], axis=1) * 100)[ok].mean())
+        if ok.any()
+        else float("nan")
+    )
+    train = np.setdiff1d(np.arange(len(chunks)), val)
+    centre = normalised_to_world(chunks.actions[train, GRASP_WAYPOINT]).mean(0)
+    out["grasp_point_error_constant_cm"] = (
+        float((np.linalg.norm(recorded - centre, axis=1) * 100)[ok].mean())
+        if ok.any()
+        else float("nan")
+    )
+    objs = objects_xy(cols[F.ENV_STATE][chunks.start[val]], max_z_m=0.12)
+
+    def dist_cm(points: np.ndarray) -> np.ndarray:
+        """Per held-out interaction, xy distance (cm) to the nearest object (NaN: none)."""
+        pairs = zip(points, objs, strict=True)
+        return np.array(
+            [np.linalg.norm(o - p[:2], axis=1).min() * 100 if len(o) else np.nan for p, o in pairs]
+        )
+
+    def nearest(points: np.ndarray) -> float:
+        d = dist_cm(points)
+        return float(np.nanmean(d)) if np.isfinite(d).any() else float("nan")
+
+    d_rec = dist_cm(recorded)
+    near = d_rec < NEAR_OBJECT_CM
+    gates = {
+        "critic_auc": out["critic_auc"],
+        "critic_auc_near_object": auc(q[near], chunks.success[val][near]),
+        "near_object_interactions": int(near.sum()),
+        "policy_within_1_5cm": float(np.mean(dist_cm(normalised_to_world(
+            executed[:, GRASP_WAYPOINT])) < ON_OBJECT_CM)),
+    }  # fmt: skip
+    if cand_points is not None:
+        d_c = np.stack([dist_cm(cand_points[:, j]) for j in range(cand_points.shape[1])], 1)
+        on = d_c < ON_OBJECT_CM
+        gates["candidates_within_1_5cm"] = float(on.mean())
+        gates["candidate_ranking_auc"] = auc(cand_q.reshape(-1), on.reshape(-1))
+    out["gates"] = gates
+
+    out["nearest_object_xy_cm"] = {
+        "policy": nearest(mine),
+        "recorded": nearest(recorded),
+        "constant": nearest(np.broadcast_to(centre, mine.shape)),
+    }
+    if prior is not None:
+        out["nearest_object_xy_cm"]["prior_samples"] = nearest(prior)
+    out["held_out_success_rate"] = float(ok.mean())
+    return out

@@ -1,0 +1,121 @@
+"""A TD3-BC critic that reads the scene where the action grasps (``--policy.grasp_map=true``;
+not in sfujim's TD3_BC.py, kept out of :mod:`grasp_mars.policies.td3bc.core`).
+
+Whether a grasp succeeds is decided by what lies under the point where the decoded sequence
+closes the gripper (waypoint 7): a local reading of the scene, the same everywhere on the table.
+An MLP over a flat state and a latent learns that lookup from a few thousand grasps no better
+than chance (the grasp issue's diagnostics: advantage AUC 0.51); a small CNN on a crop of a
+top-down heightmap centred on the grasp point, heights relative to the grasp height, learns it
+(held-out AUC 0.88 in the issue's check). So each twin Q is::
+
+    Q(s, a) = q_local(crop of the heightmap around g(s, a), g_z) + q_global(s, a)
+
+with ``g(s, a)`` the decoded grasp point in world metres (differentiable in the action, so the
+actor's Q gradient moves the grasp towards better cells), ``q_local`` a CNN over the crop
+(translation-equivariant by construction: the same crop anywhere gives the same value) and
+``q_global`` sfujim's MLP over the state and the action (what the crop cannot see: the rest of
+the sequence and the scene as a whole). Training flips each crop left-right and front-back at
+random (a mirrored scene under a mirrored gripper grasps the same).
+
+The critic's input state is ``[s (state_dim), heightmap (2 x cells x cells)]``: the policy
+appends the heightmap of the observation's depth (:class:`~grasp_mars.perception.heightmap.
+Heightmap`) to the encoder's state; the actor and the MARS decoder read ``s`` only.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as Fn
+from torch import Tensor, nn
+
+from grasp_mars.policies.td3bc.core import mlp
+
+HEIGHT_SCALE_M = 0.05
+"""Heights enter the CNN in units of 5 cm (objects are at most ~8 cm tall)."""
+
+
+class _LocalQ(nn.Module):
+    """Crop ``(B, 3, k, k)`` -> ``(B, 1)``: three 3 x 3 convolutions (two of stride 2), a
+    linear layer, and the grasp height."""
+
+    def __init__(self, crop: int, channels: tuple[int, int, int] = (16, 32, 32), hidden=256):
+        super().__init__()
+        c1, c2, c3 = channels
+        self.conv = nn.Sequential(
+            nn.Conv2d(3, c1, 3, padding=1),
+            nn.ReLU(),
+            nn.Conv2d(c1, c2, 3, stride=2, padding=1),
+            nn.ReLU(),
+            nn.Conv2d(c2, c3, 3, stride=2, padding=1),
+            nn.ReLU(),
+        )
+        side = (((crop + 1) // 2) + 1) // 2
+        self.head = mlp(c3 * side * side + 1, [hidden], 1)
+
+    def forward(self, crop: Tensor, grasp_z: Tensor) -> Tensor:
+        return self.head(torch.cat([self.conv(crop).flatten(1), grasp_z], 1))
+
+
+class GraspMapCritic(nn.Module):
+    """Twin ``Q1, Q2 (s, a)`` = local crop value + global MLP value (module docstring).
+
+    ``grasp_point(state, action)`` gives the decoded grasp point ``(B, 3)`` in world metres
+    from the critic's (normalised) state and the action; ``grid_coords`` maps world xy to the
+    heightmap's grid_sample coordinates (:meth:`Heightmap.grid_coords`)."""
+
+    def __init__(
+        self,
+        state_dim: int,
+        action_dim: int,
+        hidden: list[int],
+        cells: int,
+        crop: int,
+        grasp_point,
+        grid_coords,
+    ):
+        super().__init__()
+        if crop < 1 or crop % 2 == 0:
+            raise ValueError(f"policy.grasp_map_crop must be odd and >= 1, got {crop}")
+        self.state_dim, self.cells, self.crop = state_dim, cells, crop
+        self.local1, self.local2 = _LocalQ(crop), _LocalQ(crop)
+        self.global1 = mlp(state_dim + action_dim, hidden, 1)
+        self.global2 = mlp(state_dim + action_dim, hidden, 1)
+        # plain functions, not submodules: nothing of them enters the state dict
+        self._fn = {"grasp_point": grasp_point, "grid_coords": grid_coords}
+        k = (torch.arange(crop, dtype=torch.float32) - (crop - 1) / 2) * 2.0 / cells
+        gx, gy = torch.meshgrid(k, k, indexing="xy")  # x = column (world y), y = row (world x)
+        self.register_buffer("offsets", torch.stack([gx, gy], -1), persistent=False)
+        self.augment = True
+
+    def split(self, state: Tensor) -> tuple[Tensor, Tensor]:
+        """Critic state -> (s ``(B, state_dim)``, heightmap ``(B, 2, cells, cells)``)."""
+        s, m = state[:, : self.state_dim], state[:, self.state_dim :]
+        return s, m.reshape(-1, 2, self.cells, self.cells)
+
+    def local_input(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        """The crop ``(B, 3, k, k)`` (height relative to the grasp, height, seen; heights in
+        units of HEIGHT_SCALE_M) around the grasp point, and its height ``(B, 1)``."""
+        _, hmap = self.split(state)
+        g = self._fn["grasp_point"](state, action)  # (B, 3) world metres
+        grid = self._fn["grid_coords"](g[:, :2])[:, None, None, :] + self.offsets[None]
+        crop = Fn.grid_sample(hmap, grid, align_corners=False, padding_mode="zeros")
+        h, seen = crop[:, :1], crop[:, 1:]
+        gz = g[:, 2:3]
+        rel = (h - gz[:, :, None, None]) / HEIGHT_SCALE_M
+        x = torch.cat([rel, h / HEIGHT_SCALE_M, seen], 1)
+        if self.training and self.augment:
+            b = len(x)
+            flip_r = torch.rand(b, device=x.device) < 0.5
+            flip_c = torch.rand(b, device=x.device) < 0.5
+            x = torch.where(flip_r[:, None, None, None], x.flip(2), x)
+            x = torch.where(flip_c[:, None, None, None], x.flip(3), x)
+        return x, gz / HEIGHT_SCALE_M
+
+    def forward(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        x, gz = self.local_input(state, action)
+        sa = torch.cat([self.split(state)[0], action], 1)
+        return self.local1(x, gz) + self.global1(sa), self.local2(x, gz) + self.global2(sa)
+
+    def Q1(self, state: Tensor, action: Tensor) -> Tensor:  # noqa: N802 (sfujim's name)
+        x, gz = self.local_input(state, action)
+        return self.local1(x, gz) + self.global1(torch.cat([self.split(state)[0], action], 1))

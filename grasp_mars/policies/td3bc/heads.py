@@ -1,0 +1,148 @@
+"""Action heads of the TD3-BC family: what the actor outputs, and how that becomes the 16-step
+sequence the executor runs. This is the one place where the five policies differ in their
+actions (the MARS paper's section 5.2 compares exactly these representations):
+
+* :class:`SingleHead` (td3bc, dense_td3bc, frameskip_td3bc): one 3-d hand target, held for the
+  rest of the interval (the arm moves there and stops);
+* :class:`SequenceHead` (multistep_td3bc): the 16 x 3 sequence itself, 48-d;
+* :class:`LatentHead` (mars_td3bc): (z, v) in a trained MARS latent space, decoded by MARS.
+
+Every action lies in [-1, 1]^action_dim (the actor's tanh). A head is built per policy with the
+horizon and, for the latent head, the MARS model it acts through; the config only names its
+head class (``TD3BCConfig.action_head``).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from grasp_mars.constants import ACTION_DIM, HORIZON
+from grasp_mars.data.chunks import Chunks
+
+
+class ActionHead:
+    """The actor's action space. ``to_sequence`` maps ``(B, action_dim)`` actions to the
+    ``(B, horizon, 3)`` sequence; ``targets`` gives the behaviour-cloning target of each
+    recorded interaction (its executed sequence in this head's units)."""
+
+    name: ClassVar[str] = ""
+    needs_mars: ClassVar[bool] = False
+    """Whether the head acts through a trained MARS model (the policy folder then carries it)."""
+    whole_sequence: ClassVar[bool] = True
+    """Whether one action describes a whole sequence with its own grasp point (what the
+    grasp-feature critic and the held-out diagnostics need)."""
+
+    def __init__(self, horizon: int = HORIZON, mars=None):
+        if self.needs_mars and mars is None:
+            raise ValueError(f"the {self.name} head needs a MARS model")
+        self.horizon = horizon
+        self.mars = mars
+
+    @property
+    def action_dim(self) -> int:
+        raise NotImplementedError
+
+    def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
+        """``(B, action_dim)`` actions in raw states ``(B, state_dim)`` -> ``(B, c, 3)``."""
+        raise NotImplementedError
+
+    def targets(
+        self, chunks: Chunks, states: np.ndarray, idx: np.ndarray | None = None, clip: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(N, action_dim)`` BC targets of chunks ``idx`` (all by default) and an optional
+        ``(N, action_dim)`` mask of the dimensions the BC term should see."""
+        raise NotImplementedError
+
+    def prior_candidates(self, action: Tensor, k: int, generator: torch.Generator) -> Tensor:
+        """``(B, k, action_dim)`` alternatives to ``action`` drawn from the head's prior, for
+        critic-ranked selection; only heads with a generative prior have them."""
+        raise ValueError(f"policy.candidates needs a latent (MARS) head, not {self.name}")
+
+
+class SingleHead(ActionHead):
+    """One hand target; the sequence repeats it. Its BC target for an interaction is the first
+    executed waypoint (frame transitions use each frame's own action instead)."""
+
+    name = "single"
+    whole_sequence = False
+
+    @property
+    def action_dim(self) -> int:
+        return ACTION_DIM
+
+    def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
+        return action.unsqueeze(1).expand(-1, self.horizon, -1).clone()
+
+    def targets(self, chunks, states, idx=None, clip=True):
+        c = chunks if idx is None else chunks.subset(idx)
+        first = c.mask.argmax(axis=1)
+        return c.actions[np.arange(len(c)), first].astype(np.float32), None
+
+
+class SequenceHead(ActionHead):
+    """The sequence itself. A cut sequence is padded by repeating its last executed waypoint,
+    and the padding is masked out of the BC term."""
+
+    name = "sequence"
+
+    @property
+    def action_dim(self) -> int:
+        return self.horizon * ACTION_DIM
+
+    def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
+        return action.reshape(-1, self.horizon, ACTION_DIM)
+
+    def targets(self, chunks, states, idx=None, clip=True):
+        c = chunks if idx is None else chunks.subset(idx)
+        filled = c.actions.copy()
+        for k in range(1, filled.shape[1]):
+            pad = ~c.mask[:, k]
+            filled[pad, k] = filled[pad, k - 1]
+        mask = np.repeat(c.mask, ACTION_DIM, axis=1)
+        return filled.reshape(len(c), -1).astype(np.float32), mask
+
+
+class LatentHead(ActionHead):
+    """(z, v) in MARS's latent space, each in [-1, 1] through MARS's latent and scale bounds;
+    decoded in the current state. The BC target is the recorded sequence's own (z, v) from the
+    MARS encoder (its mean), clipped to the actor's range unless ``clip=False``."""
+
+    name = "latent"
+    needs_mars = True
+
+    @property
+    def action_dim(self) -> int:
+        return int(self.mars.config.latent_dim) + 1
+
+    def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
+        z_unit, v_unit = action[:, :-1], action[:, -1]
+        return self.mars.decode(state, z_unit, self.mars.scale_from_unit(v_unit))
+
+    def targets(self, chunks, states, idx=None, clip=True):
+        from grasp_mars.policies.mars.training import MarsData, encode_latents
+
+        mars = self.mars
+        idx = np.arange(len(chunks)) if idx is None else idx
+        data = MarsData(chunks, states, mars.config, device="cpu")
+        z, v = encode_latents(mars.cpu(), data, idx, sample=False)
+        with torch.no_grad():
+            z_unit = mars.unit_from_latent(torch.as_tensor(z)).numpy()
+            v_unit = mars.unit_from_scale(torch.as_tensor(v)).numpy()
+        target = np.concatenate([z_unit, v_unit[:, None]], axis=1).astype(np.float32)
+        return (np.clip(target, -1.0, 1.0) if clip else target), None
+
+    def prior_candidates(self, action: Tensor, k: int, generator: torch.Generator) -> Tensor:
+        """``k`` latents drawn from MARS's prior N(0, I), with the actor's own v."""
+        b, d = action.shape
+        z = torch.randn(b, k, d - 1, generator=generator).to(action)
+        z_unit = self.mars.unit_from_latent(z).clamp(-1.0, 1.0)
+        v_unit = action[:, None, -1:].expand(b, k, 1)
+        return torch.cat([z_unit, v_unit], -1)
+
+
+HEADS: dict[str, type[ActionHead]] = {h.name: h for h in (SingleHead, SequenceHead, LatentHead)}
+"""Every action head by name (the name a trained folder's train_summary records)."""

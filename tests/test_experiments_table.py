@@ -1,0 +1,59 @@
+"""The one-seed pipeline changes of results/analysis.md: their settings, which are rerun, and
+the table quoting each one's recorded reproduce config."""
+
+from __future__ import annotations
+
+import json
+
+from grasp_mars.experiments import commands, experiments_table
+from grasp_mars.experiments.reproduce import ReproduceConfig
+
+
+def _summary(cfg: ReproduceConfig, methods: dict[str, float]) -> dict:
+    return {
+        "config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
+        "methods": {
+            m: {"label": m.upper(), **{k: {"per_seed": [v, 0.9]} for k in ("gsr", "dr", "msr")}}
+            for m, v in methods.items()
+        },
+    }
+
+
+def test_each_experiment_is_the_first_seed_with_one_change(tmp_path):
+    cfg = experiments_table.experiment_config("alpha10", tmp_path, "outputs/reproduce")
+    assert (cfg.alpha, cfg.seeds, cfg.variants, cfg.baselines) == (10.0, [0], ["mars"], [])
+    assert (cfg.candidates, cfg.rerun, cfg.results_dir) == (0, False, str(tmp_path / "alpha10"))
+    gf = experiments_table.experiment_config("grasp_features", tmp_path, "o")
+    assert gf.grasp_features and gf.candidates == 16 and gf.alpha == ReproduceConfig.alpha
+
+
+def test_only_missing_experiments_run(tmp_path, monkeypatch):
+    ran = []
+    monkeypatch.setattr(experiments_table, "reproduce", lambda cfg: ran.append(cfg.results_dir))
+    (tmp_path / "bc_only").mkdir()
+    (tmp_path / "bc_only" / "REPORT.md").write_text("done")
+    cfg = experiments_table.ExperimentsConfig(root=str(tmp_path), run=True)
+    experiments_table.run_experiments(cfg)
+    names = [r.rsplit("/", 1)[1] for r in ran]
+    assert names == ["grasp_features", "alpha10", "candidates64"]
+
+
+def test_the_table_quotes_each_experiments_recorded_config(tmp_path):
+    main = tmp_path / "summary.json"
+    main.write_text(json.dumps(_summary(ReproduceConfig(), {"mars_td3bc": 0.241})))
+    cfg = experiments_table.experiment_config("alpha10", tmp_path, "outputs/reproduce")
+    (tmp_path / "alpha10").mkdir()
+    (tmp_path / "alpha10" / "summary.json").write_text(
+        json.dumps(_summary(cfg, {"mars_td3bc": 0.122, "td3bc": 0.5}))
+    )
+    lines = experiments_table.table(tmp_path, main).splitlines()
+    assert lines[2] == (
+        "| none (main run, first seed) | MARS_TD3BC | 0.241 | 0.241 | 0.241 | `make reproduce` |"
+    )
+    assert len(lines) == 4  # the td3bc row is not what alpha10 changes
+    cells = [c.strip() for c in lines[3].strip("|").split("|")]
+    assert cells[:5] == ["alpha = 10", "MARS_TD3BC", "0.122", "0.122", "0.122"]
+    line = cells[5].strip("`")
+    assert "--alpha=10.0" in line.split() and "--baselines=[]" in line.split()
+    _, back = commands.parse(line, ReproduceConfig)
+    assert back == cfg

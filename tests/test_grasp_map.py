@@ -1,0 +1,140 @@
+"""The grasp-map critic: it reads the heightmap where the action grasps, the same reading
+anywhere on the table, and a mars_td3bc policy with it trains, saves, reloads and acts."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from grasp_mars.cli import train as train_cli
+from grasp_mars.constants import WORKSPACE_ORIGIN_WORLD_M, WORKSPACE_SIZE_M
+from grasp_mars.data import features as F
+from grasp_mars.perception.heightmap import Heightmap
+from grasp_mars.policies.learned import load_pretrained
+from grasp_mars.policies.td3bc.grasp_map import HEIGHT_SCALE_M, GraspMapCritic
+
+CELLS, CROP, S = 16, 5, 4
+CELL_M = WORKSPACE_SIZE_M / CELLS
+OX, OY = WORKSPACE_ORIGIN_WORLD_M[:2]
+
+
+def _critic() -> GraspMapCritic:
+    """A critic whose action *is* the grasp point in world metres (no decoder)."""
+    torch.manual_seed(0)
+    hm = Heightmap(cells=CELLS)
+    return GraspMapCritic(
+        S, 3, [16], CELLS, CROP, lambda s, a: a, lambda xy: hm.grid_coords(xy)
+    ).eval()
+
+
+def _state(bumps: list[tuple[int, int, float]]) -> torch.Tensor:
+    hmap = torch.zeros(1, 2, CELLS, CELLS)
+    hmap[:, 1] = 1.0
+    for i, j, h in bumps:
+        hmap[0, 0, i, j] = h
+    return torch.cat([torch.zeros(1, S), hmap.flatten(1)], 1)
+
+
+def _at(i: int, j: int, z: float) -> torch.Tensor:
+    return torch.tensor([[OX + (i + 0.5) * CELL_M, OY + (j + 0.5) * CELL_M, z]])
+
+
+def test_the_crop_is_centred_on_the_grasp_point_relative_to_its_height():
+    critic = _critic()
+    x, gz = critic.local_input(_state([(6, 9, 0.04)]), _at(6, 9, 0.01))
+    assert x.shape == (1, 3, CROP, CROP) and gz.item() == pytest.approx(0.01 / HEIGHT_SCALE_M)
+    c = CROP // 2
+    assert x[0, 1, c, c].item() == pytest.approx(0.04 / HEIGHT_SCALE_M, abs=1e-5)  # height
+    assert x[0, 0, c, c].item() == pytest.approx(0.03 / HEIGHT_SCALE_M, abs=1e-5)  # relative
+    assert x[0, 0, 0, 0].item() == pytest.approx(-0.01 / HEIGHT_SCALE_M, abs=1e-5)  # the table
+    x2, _ = critic.local_input(_state([(6, 9, 0.04)]), _at(7, 9, 0.01))  # one row further
+    assert x2[0, 1, c - 1, c].item() == pytest.approx(0.04 / HEIGHT_SCALE_M, abs=1e-5)
+
+
+def test_the_local_value_is_the_same_anywhere_on_the_table():
+    """Translation-equivariant: the same bump under the same grasp, 5 cells apart, has the
+    same local value; a grasp beside the bump has another."""
+    critic = _critic()
+
+    def local(state, a):
+        x, gz = critic.local_input(state, a)
+        return critic.local1(x, gz).item()
+
+    here = local(_state([(4, 4, 0.03)]), _at(4, 4, 0.01))
+    there = local(_state([(9, 10, 0.03)]), _at(9, 10, 0.01))
+    beside = local(_state([(4, 4, 0.03)]), _at(4, 6, 0.01))
+    assert here == pytest.approx(there, abs=1e-6)
+    assert abs(here - beside) > 1e-4
+    # the twin values add the global MLP of (s, a); the target copy shares the functions
+    q1, q2 = critic(_state([(4, 4, 0.03)]), _at(4, 4, 0.01))
+    assert q1.item() != q2.item() and critic.Q1(_state([]), _at(4, 4, 0.01)).shape == (1, 1)
+    target = copy.deepcopy(critic)
+    assert torch.equal(target(_state([]), _at(4, 4, 0.01))[0], critic(_state([]), _at(4, 4, 0.01))[0])
+    assert not any("offsets" in k for k in critic.state_dict())
+
+
+def test_training_flips_crops_and_evaluation_does_not():
+    critic = _critic()
+    state, a = _state([(6, 9, 0.04)]), _at(6, 8, 0.01)  # the bump one column off-centre
+    x_eval, _ = critic.local_input(state.expand(64, -1), a.expand(64, -1))
+    assert torch.equal(x_eval, x_eval[:1].expand(64, -1, -1, -1))
+    critic.train()
+    torch.manual_seed(1)
+    x_train, _ = critic.local_input(state.expand(64, -1), a.expand(64, -1))
+    flipped = ((x_train - x_eval).abs() > 1e-4).flatten(1).any(1).float().mean().item()
+    assert 0.3 < flipped < 0.7  # about half flip left-right (the bump moves to the other side)
+
+
+@pytest.fixture(scope="module")
+def grasp_map_policy(encoded_reference, tmp_path_factory):
+    root = tmp_path_factory.mktemp("gm")
+    mars = root / "mars"
+    assert train_cli.main([
+        "--policy.type=mars", "--policy.hidden_dim=32", f"--dataset.root={encoded_reference}",
+        f"--output_dir={mars}", "--steps=30", "--batch_size=8", "--log_every=10",
+    ]) == 0  # fmt: skip
+    out = root / "gm"
+    args = [
+        "--policy.type=mars_td3bc",
+        f"--policy.mars_path={mars}",
+        "--policy.grasp_map=true",
+        "--policy.grasp_map_cells=24",
+        "--policy.grasp_map_crop=9",
+        "--policy.hidden_dims=[32,32]",
+        "--policy.discount=0.0",
+        f"--dataset.root={encoded_reference}",
+        f"--output_dir={out}",
+        "--steps=30",
+        "--batch_size=8",
+        "--log_every=10",
+        "--save_every=0",
+    ]
+    assert train_cli.main(args) == 0
+    return out
+
+
+def test_a_grasp_map_policy_trains_reloads_and_acts_from_depth(grasp_map_policy):
+    policy = load_pretrained(grasp_map_policy)
+    assert policy.config.grasp_map and type(policy.critic).__name__ == "GraspMapCritic"
+    assert policy.heightmap is not None and policy.heightmap.cells == 24
+    d = torch.rand(2, 64, 64) * 0.3 + 0.5
+    a = policy.predict_action_chunk({F.DEPTH: d})
+    assert a.shape == (2, 16, 3) and torch.all(a.abs() <= 1)
+    assert torch.equal(a, load_pretrained(grasp_map_policy).predict_action_chunk({F.DEPTH: d}))
+    with pytest.raises(ValueError, match="observation.depth"):
+        policy.predict_action_chunk({F.STATE: torch.zeros(2, 512)})
+    # the state the critic sees: the encoder's 512 dims, normalised, then the raw heightmap
+    s = policy._state({F.DEPTH: d})
+    assert s.shape == (2, 512 + 2 * 24 * 24)
+    assert torch.equal(policy.normalize_state(s)[:, 512:], s[:, 512:])
+    assert torch.allclose(policy.denormalize_state(policy.normalize_state(s)), s, atol=1e-5)
+
+
+def test_grasp_map_is_refused_for_single_step_policies(encoded_reference, tmp_path):
+    bad = tmp_path / "bad"
+    args = ["--policy.type=td3bc", "--policy.grasp_map=true"]
+    rc = train_cli.main([*args, f"--dataset.root={encoded_reference}", f"--output_dir={bad}"])
+    assert rc == 2 and not bad.exists()
