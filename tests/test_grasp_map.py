@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import copy
 
-import numpy as np
 import pytest
 import torch
 
@@ -72,7 +71,8 @@ def test_the_local_value_is_the_same_anywhere_on_the_table():
     q1, q2 = critic(_state([(4, 4, 0.03)]), _at(4, 4, 0.01))
     assert q1.item() != q2.item() and critic.Q1(_state([]), _at(4, 4, 0.01)).shape == (1, 1)
     target = copy.deepcopy(critic)
-    assert torch.equal(target(_state([]), _at(4, 4, 0.01))[0], critic(_state([]), _at(4, 4, 0.01))[0])
+    s0, a0 = _state([]), _at(4, 4, 0.01)
+    assert torch.equal(target(s0, a0)[0], critic(s0, a0)[0])
     assert not any("offsets" in k for k in critic.state_dict())
 
 

@@ -62,8 +62,15 @@ def td3bc_folder(encoded_reference, tmp_path_factory) -> Path:
 
 def _resume(run: Path, root: Path, *extra: str) -> int:
     return train_cli.main(
-        [*MARS, f"--dataset.root={root}", f"--output_dir={run}", "--steps=15", "--save_every=5",
-         "--resume=true", *extra]  # fmt: skip
+        [
+            *MARS,
+            f"--dataset.root={root}",
+            f"--output_dir={run}",
+            "--steps=15",
+            "--save_every=5",
+            "--resume=true",
+            *extra,
+        ]  # fmt: skip
     )
 
 

@@ -120,8 +120,10 @@ def check_finite(state: dict, what: str) -> None:
     for k, v in state.items():
         if isinstance(v, dict):
             check_finite(v, what)
-        elif isinstance(v, torch.Tensor) and v.is_floating_point() and not bool(
-            torch.isfinite(v).all()
+        elif (
+            isinstance(v, torch.Tensor)
+            and v.is_floating_point()
+            and not bool(torch.isfinite(v).all())
         ):
             raise UserError(f"{what}: tensor {k} is not finite; nothing was written")
 
@@ -260,9 +262,11 @@ def run(
                 row = {"step": step, **info, **trainer.validate()}
                 bad = non_finite(row)
                 if bad is not None:
-                    kept = int((out / "checkpoints" / "last").read_text()) if (
-                        out / "checkpoints" / "last"
-                    ).is_file() else None
+                    kept = (
+                        int((out / "checkpoints" / "last").read_text())
+                        if (out / "checkpoints" / "last").is_file()
+                        else None
+                    )
                     raise UserError(
                         f"training diverged: {bad} is {row[bad]} at step {step}; stopped, "
                         + (f"the checkpoint of step {kept} is kept" if kept else "no model written")
