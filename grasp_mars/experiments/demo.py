@@ -1,15 +1,19 @@
 """``grasp-mars-demo`` (``make demo``): the whole pipeline at a small default scale.
 
-1. record a random-policy dataset (training objects, depth-pixel picks);
+1. record a random-policy dataset (training objects; depth-pixel picks with jitter, and
+   uniform picks in 30 % of the interactions, so that it holds misses as well as grasps);
 2. train the depth encoder on it, encode the dataset (``observation.state``), probe the encoder;
 3. train MARS on the encoded dataset;
-4. train MARS-TD3-BC and the four baselines (td3bc, multistep, dense, frameskip);
-5. evaluate all of them plus the oracle (ceiling) and the random policy (floor) on pile rounds
-   of test objects, each round replayed to ``.rrd``;
+4. train MARS-TD3-BC (its critic reads the heightmap at the decoded grasp point; it acts by
+   ranking its actor's latent and prior latents) and the four baselines (td3bc, multistep,
+   dense, frameskip);
+5. evaluate all of them plus the oracle (ceiling), the random policies (floor) and the shipped
+   ``results/pretrained/mars_td3bc`` (trained at full scale) on pile rounds of test objects,
+   each round replayed to ``.rrd``;
 6. print the comparison table, the bar chart's path and the replays' folder.
 
 The demo is ``grasp-mars-reproduce``'s small preset (:func:`reproduce_config`): one training
-seed, full MARS only, no critic-ranked latents, run by the same
+seed, full MARS only, the pile layout only, fewer candidates, run by the same
 :func:`~grasp_mars.experiments.reproduce.run_stages`. What differs is the end: no MARS analyses,
 no report, diagnostics or ``pretrained/`` (at this scale their numbers mean nothing, and a
 report would refuse to overwrite ``results/``), but a ``grasp-mars-compare`` table and bar chart.
@@ -30,7 +34,9 @@ from pathlib import Path
 
 from grasp_mars.evaluation.compare import compare
 from grasp_mars.experiments.reproduce import ReproduceConfig, check, run_stages
-from grasp_mars.experiments.stages import Timings, fresh, key
+from grasp_mars.experiments.stages import Timings, eval_stage, fresh, key
+from grasp_mars.io import UserError
+from grasp_mars.policies.factory import PolicySpec
 from grasp_mars.policies.registry import BASELINES
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import DEFAULT_STEPS
@@ -73,11 +79,19 @@ class DemoConfig:
     """TD3-BC baselines to train and evaluate next to mars_td3bc."""
     rerun: bool = True
     """Write a Rerun replay of every evaluated round."""
+    candidates: int = 16
+    """MARS-TD3-BC ranks its actor's latent and this many prior latents with the critic."""
+    refine_iters: int = 1
+    """Cross-entropy rounds over the critic after the candidates."""
+    pretrained: str = "results/pretrained/mars_td3bc"
+    """Also evaluate this shipped policy folder (trained by make reproduce at full scale) on
+    the same rounds, with replays: a policy that grasps ('' = skip)."""
 
 
 def reproduce_config(cfg: DemoConfig) -> ReproduceConfig:
     """The reproduce settings the demo runs: its sizes and seeds, one training seed, full MARS
-    only, no critic-ranked latents (``--full=true`` already applied to ``cfg``)."""
+    only, the pile layout only, no paper-faithful row (``--full=true`` already applied to
+    ``cfg``)."""
     return ReproduceConfig(
         output_dir=cfg.output_dir,
         dataset_rounds=cfg.dataset_rounds,
@@ -89,7 +103,10 @@ def reproduce_config(cfg: DemoConfig) -> ReproduceConfig:
         seeds=[cfg.seed],
         variants=["mars"],
         baselines=list(cfg.baselines),
-        candidates=0,
+        candidates=cfg.candidates,
+        refine_iters=cfg.refine_iters if cfg.candidates else 0,
+        paper_row=False,
+        packed=False,
         rounds=cfg.rounds,
         eval_seed=cfg.seed,
         rerun=cfg.rerun,
@@ -112,6 +129,16 @@ def demo(cfg: DemoConfig) -> dict:
     )
     timings = Timings()
     runs = run_stages(rcfg, timings, encoder_seed=cfg.seed, analyse=False)
+    if cfg.pretrained:
+        src = Path(cfg.pretrained)
+        if not (src / "config.json").is_file():
+            raise UserError(f"--pretrained={src} is not a policy folder (no config.json)")
+        spec = PolicySpec(path=str(src))
+        ident = f"pretrained_{key(p=str(src.resolve()), m=(src / 'config.json').stat().st_mtime)}"
+        t0 = time.perf_counter()
+        e = eval_stage(root, "pretrained_mars_td3bc", spec, ident, cfg.rounds, cfg.seed, cfg.rerun)
+        timings.add("pretrained", time.perf_counter() - t0)
+        runs.evals.append({"method": "pretrained", "seed": -1, "dir": str(src), "eval": str(e)})
     # the learned policies first, then the ceiling and the floor
     evals = [e["eval"] for e in runs.evals if e["seed"] is not None]
     evals += [e["eval"] for e in runs.evals if e["seed"] is None]

@@ -20,13 +20,14 @@ preset (:mod:`grasp_mars.experiments.demo`); step 6 is :mod:`grasp_mars.experime
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.evaluation.mars_analysis import AnalyzeMarsConfig, PolicyPath, analyze_mars
 from grasp_mars.experiments.report import write_report
 from grasp_mars.experiments.stages import (
+    DEPTH_PICK,
     Runs,
     Timings,
     dataset_stage,
@@ -42,8 +43,12 @@ from grasp_mars.io import UserError
 from grasp_mars.policies.factory import PolicySpec
 from grasp_mars.policies.mars.configuration_mars import ENCODER_STATES, MarsConfig
 from grasp_mars.policies.registry import BASELINES
+from grasp_mars.policies.scripted import RandomConfig, RandomPolicy
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import DEFAULT_STEPS, TrainConfig
+
+CRITICS: dict[str, dict] = {"grasp_map": {"grasp_map": True}, "mlp": {}}
+"""The sequence policies' critic: TD3BCConfig fields."""
 
 VARIANTS: dict[str, dict] = {
     "mars": {},
@@ -52,6 +57,9 @@ VARIANTS: dict[str, dict] = {
     "plain_vae": {"use_scale": False, "use_dynamics": False},
 }
 """MARS and its ablations: MarsConfig fields that differ from MARS's."""
+
+SEQUENCE = ("multistep_td3bc",)
+"""Baselines whose actions are whole sequences: they get the sequence policies' critic."""
 
 
 @dataclass
@@ -89,9 +97,31 @@ class ReproduceConfig:
     """MARS latent spaces to train MARS-TD3-BC on (mars, no_v, no_dynamics, plain_vae)."""
     baselines: list[str] = field(default_factory=lambda: list(BASELINES))
     """TD3-BC baselines (td3bc, multistep_td3bc, dense_td3bc, frameskip_td3bc)."""
-    candidates: int = 16
-    """Also evaluate each MARS-TD3-BC (full MARS) with this many critic-ranked prior latents
-    (--policy.candidates; 0 = skip that row)."""
+    pick: str = "mix"
+    """The recording policy's picks (RandomConfig.pick): mix (uniform_fraction uniform picks,
+    the rest depth picks with pick_jitter_m, so the data holds misses near and far from
+    objects) | depth (the paper-faithful pipeline's, a depth pick every time) | uniform."""
+    uniform_fraction: float = 0.3
+    """mix only: the share of uniform picks."""
+    pick_jitter_m: float = 0.01
+    """Std of the xy jitter of the depth picks."""
+    critic: str = "grasp_map"
+    """Critic of the sequence policies (every MARS-TD3-BC and multistep TD3-BC): grasp_map (a
+    CNN on the heightmap crop at the decoded grasp point, plus sfujim's MLP) | mlp (sfujim's
+    MLP over the state and the action, the paper's)."""
+    discount: float = 0.0
+    """gamma of the sequence policies, per interaction (0 = each interaction's own reward, a
+    grasp's value is its outcome; 0.99 = the paper's, across the round)."""
+    candidates: int = 64
+    """MARS-TD3-BC (every latent space) acts by ranking the actor's latent and this many prior
+    latents with the critic (0 = the actor alone)."""
+    refine_iters: int = 3
+    """Cross-entropy rounds over the critic after the candidates (--policy.refine_iters)."""
+    paper_row: bool = True
+    """Also train and evaluate the paper-faithful MARS-TD3-BC on the same data and MARS: MLP
+    critic, gamma 0.99, the actor alone (row mars_td3bc_paper)."""
+    packed: bool = True
+    """Also evaluate MARS-TD3-BC, the oracle and the random policies on the packed layout."""
     grasp_features: bool = False
     """Also train MARS-TD3-BC (full MARS) with --policy.grasp_features=true, a critic that sees
     the encoder's features under the grasp point (rows mars_td3bc_gf, and _gf_cK)."""
@@ -117,6 +147,24 @@ def check(cfg: ReproduceConfig) -> None:
         raise UserError(f"baselines must be among {list(BASELINES)}, got {cfg.baselines}")
     if cfg.mars_encoder_states not in ENCODER_STATES:
         raise UserError("mars_encoder_states must be sequence | endpoints | start")
+    if cfg.critic not in CRITICS:
+        raise UserError(f"critic must be one of {list(CRITICS)}, got {cfg.critic!r}")
+    if not 0.0 <= cfg.discount <= 1.0:
+        raise UserError(f"discount must be in [0, 1], got {cfg.discount}")
+    if cfg.candidates < 0 or cfg.refine_iters < 0:
+        raise UserError("candidates and refine_iters must be >= 0")
+    if cfg.refine_iters > 0 and cfg.candidates == 0:
+        raise UserError("refine_iters needs candidates > 0")
+    try:
+        RandomPolicy(recording_policy(cfg))
+    except ValueError as e:
+        raise UserError(str(e)) from None
+
+
+def recording_policy(cfg: ReproduceConfig) -> RandomConfig:
+    return RandomConfig(
+        pick=cfg.pick, uniform_fraction=cfg.uniform_fraction, pick_jitter_m=cfg.pick_jitter_m
+    )
 
 
 def run_stages(
@@ -130,30 +178,52 @@ def run_stages(
     root = Path(cfg.output_dir)
     root.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    data_dir = dataset_stage(root, cfg.dataset_rounds, cfg.dataset_seed, cfg.workers)
+    data_dir = dataset_stage(
+        root, cfg.dataset_rounds, cfg.dataset_seed, cfg.workers, recording_policy(cfg)
+    )
     timings.add("dataset", time.perf_counter() - t0)
     t0 = time.perf_counter()
     enc_dir, encoded, probe_dir = encoder_stage(root, data_dir, cfg.encoder_steps, encoder_seed)
     timings.add("encoder", time.perf_counter() - t0)
     runs = Runs(data_dir, enc_dir, encoded, probe_dir)
 
-    def evaluate_as(method: str, seed: int | None, spec: PolicySpec, ident: str, rerun: bool):
-        e = eval_stage(root, method, spec, ident, cfg.rounds, cfg.eval_seed, rerun, timings)
+    def evaluate_as(
+        method: str, seed: int | None, spec: PolicySpec, ident: str, rerun: bool, layout="pile"
+    ):
+        e = eval_stage(root, method, spec, ident, cfg.rounds, cfg.eval_seed, rerun, timings, layout)
         runs.evals.append({"method": method, "seed": seed, "dir": spec.path, "eval": str(e)})
 
-    oracle, random = PolicySpec(type="oracle"), PolicySpec(type="random")
-    random.random.pick = "depth"
-    for name, spec in (("oracle", oracle), ("random", random)):
-        evaluate_as(name, None, spec, name, cfg.rerun)
+    layouts = ["pile", "packed"] if cfg.packed else ["pile"]
+    scripted = {"oracle": PolicySpec(type="oracle"), "random": PolicySpec(type="random")}
+    scripted["random"].random.pick = "depth"
+    if recording_policy(cfg) != DEPTH_PICK:
+        scripted["random_data"] = PolicySpec(type="random")
+        scripted["random_data"].random = recording_policy(cfg)
+    for layout in layouts:
+        for name, spec in scripted.items():
+            ident = name if name != "random_data" else f"random_{key(p=asdict(spec.random))}"
+            suffix = "" if layout == "pile" else f"_{layout}"
+            evaluate_as(f"{name}{suffix}", None, spec, ident, cfg.rerun, layout)
 
-    def train_and_evaluate(method: str, seed: int, out: Path, tcfg: TrainConfig) -> None:
+    selection = {"candidates": cfg.candidates, "refine_iters": cfg.refine_iters}
+    sel = f"_c{cfg.candidates}_r{cfg.refine_iters}" if cfg.candidates else ""
+
+    def train_and_evaluate(
+        method: str, seed: int, out: Path, tcfg: TrainConfig, select: bool = False
+    ) -> None:
         train_stage(out, tcfg, timings, "td3bc")
         rerun = cfg.rerun and seed == cfg.seeds[0]
-        evaluate_as(method, seed, PolicySpec(path=str(out)), out.name, rerun)
-        if cfg.candidates > 0 and method in ("mars_td3bc", "mars_td3bc_gf"):
-            spec = PolicySpec(path=str(out), candidates=cfg.candidates)
-            c = f"{method}_c{cfg.candidates}"
-            evaluate_as(c, seed, spec, f"{out.name}_c{cfg.candidates}", False)
+        if not select:
+            evaluate_as(method, seed, PolicySpec(path=str(out)), out.name, rerun)
+            return
+        spec = PolicySpec(path=str(out), **selection)
+        evaluate_as(method, seed, spec, out.name + sel, rerun)
+        if method == "mars_td3bc":
+            if cfg.candidates:  # what the actor alone does
+                actor = PolicySpec(path=str(out), candidates=0, refine_iters=0)
+                evaluate_as("mars_td3bc_actor", seed, actor, f"{out.name}_c0", False)
+            for layout in layouts[1:]:
+                evaluate_as(f"{method}_{layout}", seed, spec, out.name + sel, False, layout)
 
     def train_cfg(kind: str, seed: int, steps: int, **fields) -> TrainConfig:
         if kind != "mars":
@@ -187,21 +257,27 @@ def run_stages(
             runs.mars_runs.append(
                 {"variant": variant, "seed": seed, "dir": str(m), "analysis": str(a) if a else None}
             )
-            k = key(u=m.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
+            seq = {**CRITICS[cfg.critic], "discount": cfg.discount}
+            k = key(u=m.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha, f=seq)
             method = "mars_td3bc" if variant == "mars" else f"mars_td3bc_{variant}"
             out = root / f"mars_td3bc_{variant}_{k}"
-            train_and_evaluate(
-                method, seed, out, train_cfg("mars_td3bc", seed, cfg.td3bc_steps, mars_path=str(m))
-            )
+            tcfg = train_cfg("mars_td3bc", seed, cfg.td3bc_steps, mars_path=str(m), **seq)
+            train_and_evaluate(method, seed, out, tcfg, select=True)
+            if cfg.paper_row and variant == "mars":
+                kp = key(u=m.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
+                paper = train_cfg("mars_td3bc", seed, cfg.td3bc_steps, mars_path=str(m))
+                train_and_evaluate("mars_td3bc_paper", seed, root / f"mars_td3bc_mars_{kp}", paper)
             if cfg.grasp_features and variant == "mars":
                 gf = train_cfg(
                     "mars_td3bc", seed, cfg.td3bc_steps, mars_path=str(m), grasp_features=True
                 )
-                train_and_evaluate("mars_td3bc_gf", seed, root / f"mars_td3bc_gf_{k}", gf)
+                kp = key(u=m.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
+                train_and_evaluate("mars_td3bc_gf", seed, root / f"mars_td3bc_gf_{kp}", gf)
         for kind in cfg.baselines:
-            k = key(u=encoded.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
+            seq = {**CRITICS[cfg.critic], "discount": cfg.discount} if kind in SEQUENCE else {}
+            k = key(u=encoded.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha, **seq)
             train_and_evaluate(
-                kind, seed, root / f"{kind}_{k}", train_cfg(kind, seed, cfg.td3bc_steps)
+                kind, seed, root / f"{kind}_{k}", train_cfg(kind, seed, cfg.td3bc_steps, **seq)
             )
     return runs
 

@@ -9,11 +9,12 @@ stages resume from their last checkpoint instead.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import shutil
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from grasp_mars.data import writer
@@ -26,6 +27,7 @@ from grasp_mars.io import write_json
 from grasp_mars.perception.encoded import ENCODER_META
 from grasp_mars.policies.factory import PolicySpec
 from grasp_mars.policies.registry import register_all
+from grasp_mars.policies.scripted import RandomConfig
 from grasp_mars.training.encoder import TrainEncoderConfig, train_encoder
 from grasp_mars.training.loop import SUMMARY_FILE
 from grasp_mars.training.train import TrainConfig, train
@@ -105,9 +107,19 @@ def policy_config(kind: str, **fields):
     return GraspMarsPolicyConfig.get_choice_class(kind)(**fields)
 
 
-def dataset_stage(root: Path, rounds: int, seed: int, workers: int) -> Path:
-    """A random-policy (depth-pixel pick) dataset of training-object pile rounds."""
-    data_dir = root / f"dataset_{key(r=rounds, s=seed)}"
+DEPTH_PICK = RandomConfig(pick="depth")
+"""The recording policy of the paper-faithful pipeline (and of the datasets before the grasp
+issue): a depth-pixel pick in every interaction."""
+
+
+def dataset_stage(
+    root: Path, rounds: int, seed: int, workers: int, policy: RandomConfig | None = None
+) -> Path:
+    """A random-policy dataset of training-object pile rounds, recorded by ``policy`` (the
+    depth-pixel pick by default; its folder name is unchanged for that one)."""
+    policy = policy or DEPTH_PICK
+    settings = {} if policy == DEPTH_PICK else {"p": asdict(policy)}
+    data_dir = root / f"dataset_{key(r=rounds, s=seed, **settings)}"
     if writer.is_complete(data_dir):
         print(f"[cached] dataset {data_dir}")
         return data_dir
@@ -118,7 +130,7 @@ def dataset_stage(root: Path, rounds: int, seed: int, workers: int) -> Path:
         seed=seed,
         resume=data_dir.exists(),
     )
-    gen.policy.random.pick = "depth"
+    gen.policy.random = copy.deepcopy(policy)
     generate(gen)
     return data_dir
 
@@ -178,16 +190,21 @@ def eval_stage(
     seed: int,
     rerun: bool,
     timings: Timings | None = None,
+    layout: str = "pile",
 ) -> Path:
-    """Evaluate ``spec`` on the protocol's pile rounds into ``root/eval_KEY_NAME``.
+    """Evaluate ``spec`` on the protocol's rounds (``layout`` pile or packed) into
+    ``root/eval_KEY_NAME``.
 
     ``ident`` names what is evaluated (a policy folder's name, or the scripted type)."""
-    out = root / f"eval_{key(p=ident, r=rounds, s=seed)}_{name}"
+    extra = {} if layout == "pile" else {"l": layout}
+    out = root / f"eval_{key(p=ident, r=rounds, s=seed, **extra)}_{name}"
     if done(out, "eval_table.md"):
         return out
     fresh(out)
     t0 = time.perf_counter()
-    evaluate(EvalConfig(policy=spec, rounds=rounds, seed=seed, output_dir=str(out), rerun=rerun))
+    cfg = EvalConfig(policy=spec, rounds=rounds, seed=seed, output_dir=str(out), rerun=rerun)
+    cfg.scene.layout = layout
+    evaluate(cfg)
     if timings is not None:
         timings.add("evaluate", time.perf_counter() - t0)
     return out

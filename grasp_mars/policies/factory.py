@@ -21,6 +21,9 @@ class PolicySpec:
     candidates: int | None = None
     """With path to a mars_td3bc folder, override its candidates (prior latents the critic
     ranks against the actor's, 0 = the actor's alone); default the folder's own."""
+    refine_iters: int | None = None
+    """With path to a mars_td3bc folder, override its refine_iters (cross-entropy rounds over
+    the critic after the candidates); default the folder's own."""
     oracle: OracleConfig = field(default_factory=OracleConfig)
     random: RandomConfig = field(default_factory=RandomConfig)
 
@@ -30,9 +33,10 @@ def make_policy(spec: PolicySpec):
     if spec.path:
         from grasp_mars.policies.learned import LearnedPolicy
 
-        return LearnedPolicy(spec.path, candidates=spec.candidates)
-    if spec.candidates is not None:
-        raise ValueError("policy.candidates needs --policy.path to a mars_td3bc folder")
+        return LearnedPolicy(spec.path, candidates=spec.candidates, refine_iters=spec.refine_iters)
+    for flag in ("candidates", "refine_iters"):
+        if getattr(spec, flag) is not None:
+            raise ValueError(f"policy.{flag} needs --policy.path to a mars_td3bc folder")
     if spec.type == "oracle":
         return OraclePolicy(spec.oracle)
     if spec.type == "random":

@@ -29,9 +29,15 @@ def load_pretrained(path: str | Path):
 class LearnedPolicy:
     """The round runner's interface around a trained TD3-BC policy folder."""
 
-    def __init__(self, path: str | Path | None = None, model=None, candidates: int | None = None):
+    def __init__(
+        self,
+        path: str | Path | None = None,
+        model=None,
+        candidates: int | None = None,
+        refine_iters: int | None = None,
+    ):
         """From a folder, or (``model=``) from a policy in memory (evaluation while training).
-        ``candidates`` overrides a mars_td3bc policy's ``candidates``."""
+        ``candidates`` and ``refine_iters`` override a mars_td3bc policy's own."""
         self.path = Path(path) if path is not None else None
         if model is None:
             model = load_pretrained(path)
@@ -40,15 +46,16 @@ class LearnedPolicy:
                 f"{path} is a MARS action decoder, not a policy; train "
                 "--policy.type=mars_td3bc on it and evaluate that"
             )
-        if candidates is not None:
+        for flag, value in (("candidates", candidates), ("refine_iters", refine_iters)):
+            if value is None:
+                continue
             if model.config.type != "mars_td3bc":
                 raise ValueError(
-                    f"policy.candidates applies to mars_td3bc policies, {path} is "
-                    f"{model.config.type}"
+                    f"policy.{flag} applies to mars_td3bc policies, {path} is {model.config.type}"
                 )
-            if candidates < 0:
-                raise ValueError(f"policy.candidates must be >= 0, got {candidates}")
-            model.config.candidates = candidates
+            if value < 0:
+                raise ValueError(f"policy.{flag} must be >= 0, got {value}")
+            setattr(model.config, flag, value)
         self.model = model.eval()
         self.name = model.config.type
         self.observe_every: int | None = model.config.dense_every_waypoints

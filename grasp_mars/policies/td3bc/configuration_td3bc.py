@@ -167,10 +167,22 @@ class MarsTD3BCConfig(TD3BCConfig):
     K + 1 the critic values most (min of the twin Q), as BCQ selects among generative samples.
     grasp-mars-eval --policy.candidates=K overrides it for a trained folder."""
 
+    refine_iters: int = 0
+    """Acting only, with candidates K > 0. Cross-entropy refinement (QT-Opt's CEM, in MARS's
+    latent space): after ranking the K + 1 candidates, draw K more from a Gaussian fitted to
+    the best refine_elites of all seen so far, this many times, and execute the best of all.
+    grasp-mars-eval --policy.refine_iters=N overrides it for a trained folder."""
+    refine_elites: int = 8
+    """Candidates the refinement's Gaussian is fitted to."""
+
     def validate(self) -> None:
         super().validate()
         if self.candidates < 0:
             raise ValueError(f"policy.candidates must be >= 0, got {self.candidates}")
+        if self.refine_iters < 0:
+            raise ValueError(f"policy.refine_iters must be >= 0, got {self.refine_iters}")
+        if self.refine_elites < 1:
+            raise ValueError(f"policy.refine_elites must be >= 1, got {self.refine_elites}")
 
     @property
     def action_head(self) -> type[ActionHead]:

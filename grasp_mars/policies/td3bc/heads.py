@@ -62,6 +62,11 @@ class ActionHead:
         critic-ranked selection; only heads with a generative prior have them."""
         raise ValueError(f"policy.candidates needs a latent (MARS) head, not {self.name}")
 
+    def around(self, elites: Tensor, k: int, generator: torch.Generator) -> Tensor:
+        """``(B, k, action_dim)`` draws from a Gaussian fitted to ``elites (B, e, action_dim)``
+        (the cross-entropy method's step); only heads with a generative prior have it."""
+        raise ValueError(f"policy.refine_iters needs a latent (MARS) head, not {self.name}")
+
 
 class SingleHead(ActionHead):
     """One hand target; the sequence repeats it. Its BC target for an interaction is the first
@@ -142,6 +147,16 @@ class LatentHead(ActionHead):
         z_unit = self.mars.unit_from_latent(z).clamp(-1.0, 1.0)
         v_unit = action[:, None, -1:].expand(b, k, 1)
         return torch.cat([z_unit, v_unit], -1)
+
+    def around(self, elites: Tensor, k: int, generator: torch.Generator) -> Tensor:
+        """z from N(mean, std) of the elites' z (per dimension, std at least 0.02 in the actor's
+        units), clipped to [-1, 1]; v the best elite's."""
+        b, _, d = elites.shape
+        z = elites[:, :, :-1]
+        mean, std = z.mean(1, keepdim=True), z.std(1, keepdim=True, unbiased=False)
+        eps = torch.randn(b, k, d - 1, generator=generator).to(elites)
+        z_new = (mean + eps * std.clamp_min(0.02)).clamp(-1.0, 1.0)
+        return torch.cat([z_new, elites[:, :1, -1:].expand(b, k, 1)], -1)
 
 
 HEADS: dict[str, type[ActionHead]] = {h.name: h for h in (SingleHead, SequenceHead, LatentHead)}

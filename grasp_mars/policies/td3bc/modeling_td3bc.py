@@ -277,10 +277,28 @@ class TD3BCPolicy(GraspMarsPolicy):
         q1, q2 = self.critic(state_n.repeat_interleave(k + 1, 0), cand.reshape(-1, d))
         return cand, torch.minimum(q1, q2).reshape(b, k + 1)
 
+    def refine(self, state_n: Tensor, cand: Tensor, q: Tensor, k: int, iters: int, elites: int):
+        """The cross-entropy method from ranked candidates ``cand (B, n, d)``, ``q (B, n)``:
+        ``iters`` times, ``k`` draws around the best ``elites`` seen so far are ranked and
+        added. Returns all candidates and their min(Q1, Q2)."""
+        b, _, d = cand.shape
+        for _ in range(iters):
+            top = q.topk(min(elites, q.shape[1]), dim=1).indices
+            elite = cand[torch.arange(b)[:, None], top]
+            new = self.head.around(elite, k, self._candidate_gen)
+            q1, q2 = self.critic(state_n.repeat_interleave(k, 0), new.reshape(-1, d))
+            cand = torch.cat([cand, new], 1)
+            q = torch.cat([q, torch.minimum(q1, q2).reshape(b, k)], 1)
+        return cand, q
+
     def best_candidate(self, state_n: Tensor, action: Tensor, k: int) -> Tensor:
-        """Of the actor's ``action`` and ``k`` prior latents per row, the one with the highest
-        min(Q1, Q2); ``(B, act_dim)``."""
+        """Of the actor's ``action`` and ``k`` prior latents per row (then ``refine_iters``
+        rounds of refinement), the one with the highest min(Q1, Q2); ``(B, act_dim)``."""
         cand, q = self.candidates(state_n, action, k)
+        iters = int(getattr(self.config, "refine_iters", 0))
+        if iters > 0:
+            elites = int(getattr(self.config, "refine_elites", 8))
+            cand, q = self.refine(state_n, cand, q, k, iters, elites)
         return cand[torch.arange(len(cand)), q.argmax(1)]
 
     @torch.no_grad()
