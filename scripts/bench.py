@@ -17,6 +17,8 @@ this same run (the machine is shared and noisy; absolute times drift).
    networks, 3-d and 48-d actions, interleaved in the same run.
 7. Wall time of one 15-round evaluation (oracle, the protocol's defaults) and of the whole
    ``grasp-mars-demo`` in a fresh folder (skip with --no-demo).
+8. The learned policy's decision time per interaction on one core (``--policy``, the shipped
+   MARS-TD3-BC by default): render, encode, heightmap, actor, candidates, refinement, decode.
 
     python scripts/bench.py [--rounds 5] [--ik-repeats 50] [--out bench_results/bench.json]
 """
@@ -26,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -157,6 +160,70 @@ def bench_encoder(images: int = 2048) -> dict:
         "render_images_per_s": render_ips,
         "encode_images_per_s": encode_ips,
         "encode_over_render": encode_ips / render_ips,
+    }
+
+
+def bench_decision(
+    policy_path: str, repeats: int = 50, candidates: int | None = None, refine: int | None = None
+) -> dict:
+    """The learned policy's decision per interaction on one core: render the depth image, then
+    encode it, reproject the heightmap, run the actor, rank the candidates, refine, decode;
+    each stage's mean ms over ``repeats`` observations of one scene, and the whole
+    ``predict_action_chunk`` (render excluded) over the render time of the same run."""
+    import torch
+
+    from grasp_mars.data import features as F
+    from grasp_mars.policies.learned import load_pretrained
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        policy = load_pretrained(policy_path).eval()
+        cfg = policy.config
+        if candidates is not None:
+            cfg.candidates = candidates
+        if refine is not None:
+            cfg.refine_iters = refine
+        k, iters = int(getattr(cfg, "candidates", 0)), int(getattr(cfg, "refine_iters", 0))
+        cell = GraspCell(CellConfig())
+        cell.reset(np.random.default_rng(0))
+        times: dict[str, list[float]] = {}
+
+        def timed(name, fn):
+            t = time.perf_counter()
+            out = fn()
+            times.setdefault(name, []).append(1000 * (time.perf_counter() - t))
+            return out
+
+        with torch.no_grad():
+            for i in range(repeats + 3):
+                depth = timed("render", cell.render)
+                d = torch.as_tensor(depth)[None]
+                s = timed("encode", lambda d=d: policy.encoder(d))
+                st = timed("heightmap", lambda s=s, d=d: policy.heightmap_states(s, d))
+                s_n = policy.normalize_state(st)
+                a = timed("actor", lambda s_n=s_n: policy.actor(s_n))
+                if k > 0:
+                    policy.reseed_candidates(i)
+                    cand, q = timed("candidates", partial(policy.candidates, s_n, a, k))
+                    if iters > 0:
+                        elites = cfg.refine_elites
+                        refine = partial(policy.refine, s_n, cand, q, k, iters, elites)
+                        cand, q = timed("refine", refine)
+                    a = cand[torch.arange(1), q.argmax(1)]
+                timed("decode", lambda st=st, a=a: policy.actions_to_sequence(st, a))
+                policy.reseed_candidates(i)
+                timed("decision_total", lambda d=d: policy.predict_action_chunk({F.DEPTH: d}))
+        cell.close()
+    finally:
+        torch.set_num_threads(threads)
+    ms = {name: float(np.mean(v[3:])) for name, v in times.items()}  # 3 warm-up decisions
+    return {
+        "policy": str(policy_path),
+        "candidates": k,
+        "refine_iters": iters,
+        "ms": ms,
+        "decision_over_render": ms["decision_total"] / ms["render"],
     }
 
 
@@ -326,8 +393,14 @@ def main() -> None:
     ap.add_argument("--td3bc-updates", type=int, default=200, help="TD3-BC updates per repeat (8)")
     ap.add_argument("--eval-rounds", type=int, default=15, help="rounds of the timed evaluation")
     ap.add_argument("--no-demo", action="store_true", help="do not time grasp-mars-demo")
+    ap.add_argument(
+        "--policy",
+        default="results/pretrained/mars_td3bc",
+        help="policy folder whose decision time is measured ('' skips it)",
+    )
     ap.add_argument("--out", default="bench_results/bench.json", help="JSON output path")
     args = ap.parse_args()
+    decision = bench_decision(args.policy) if args.policy else None
     td3bc = bench_td3bc(args.td3bc_updates, repeats=8)
     evaluation = bench_eval(args.eval_rounds)
     demo = None if args.no_demo else bench_demo()
@@ -349,6 +422,7 @@ def main() -> None:
                 "td3bc": td3bc,
                 "evaluation": evaluation,
                 "demo": demo,
+                "decision": decision,
             },
             indent=2,
         )
@@ -411,6 +485,16 @@ def main() -> None:
     )
     if demo is not None:
         print(f"| grasp-mars-demo, fresh folder (goal <= 900) | {demo['wall_s']:.0f} |")
+    if decision is not None:
+        print(
+            f"\n| decision per interaction, one core ({decision['policy']}, "
+            f"{decision['candidates']} candidates, {decision['refine_iters']} refinements) | ms |"
+        )
+        print("|---|---|")
+        for name, v in decision["ms"].items():
+            goal = " (goal <= 20)" if name == "decision_total" else ""
+            print(f"| {name}{goal} | {v:.2f} |")
+        print(f"| decision / render | {decision['decision_over_render']:.2f} |")
     print(f"\nwrote {out}")
 
 

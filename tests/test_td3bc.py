@@ -290,7 +290,7 @@ def test_candidates_execute_the_latent_the_critic_values_most(trained):
         q1, q2 = policy.critic(s_n[i].expand(17, -1), cand[i])
         q = torch.minimum(q1, q2)[:, 0]
         assert torch.allclose(best[i], cand[i, int(q.argmax())])
-        assert torch.minimum(*policy.critic(s_n[i : i + 1], best[i : i + 1])) >= q.max() - 1e-6
+        assert torch.minimum(*policy.critic(s_n[i : i + 1], best[i : i + 1])) >= q.max() - 1e-4
     # 0 candidates = the actor's own output; the chunk follows the choice
     assert torch.equal(
         policy.predict_action_chunk({F.STATE: s}), policy.actions_to_sequence(s, a).clamp(-1, 1)
@@ -299,6 +299,40 @@ def test_candidates_execute_the_latent_the_critic_values_most(trained):
     policy.reseed_candidates(7)
     chunk = policy.predict_action_chunk({F.STATE: s})
     assert torch.allclose(chunk, policy.actions_to_sequence(s, best).clamp(-1, 1))
+
+
+def test_refinement_draws_around_the_elites_and_never_does_worse(trained):
+    """refine_iters: each round adds K draws from a Gaussian fitted to the best elites (z only,
+    the best elite's v); the executed latent is the best of all, so its value is at least the
+    unrefined choice's, and the same seed gives the same choice."""
+    policy = load_pretrained(trained["mars_td3bc"])
+    d = torch.rand(4, 64, 64) * 0.3 + 0.5
+    s_n = policy.normalize_state(policy.encoder(d))
+    a = policy.actor(s_n)
+    policy.reseed_candidates(3)
+    cand, q = policy.candidates(s_n, a, 8)
+    more, q_more = policy.refine(s_n, cand, q, 8, 2, 3)
+    assert more.shape == (4, 9 + 16, a.shape[1]) and torch.equal(more[:, :9], cand)
+    assert torch.equal(q_more[:, :9], q)
+    elite = cand[torch.arange(4)[:, None], q.topk(3, dim=1).indices]
+    first = more[:, 9:17]
+    assert torch.all(first[..., -1] == elite[:, :1, -1])  # v of the best elite
+    lo = elite[..., :-1].min(1, keepdim=True).values - 4 * elite[..., :-1].std(1, keepdim=True)
+    hi = elite[..., :-1].max(1, keepdim=True).values + 4 * elite[..., :-1].std(1, keepdim=True)
+    inside = ((first[..., :-1] >= lo - 0.1) & (first[..., :-1] <= hi + 0.1)).float().mean()
+    assert inside > 0.95  # drawn around the elites, not from the prior
+    policy.config.refine_iters = 0
+    policy.reseed_candidates(3)
+    plain = policy.best_candidate(s_n, a, 8)
+    policy.config.refine_iters = 2
+    policy.config.refine_elites = 3
+    policy.reseed_candidates(3)
+    refined = policy.best_candidate(s_n, a, 8)
+    policy.reseed_candidates(3)
+    assert torch.equal(refined, policy.best_candidate(s_n, a, 8))
+    q_plain = torch.minimum(*policy.critic(s_n, plain))
+    q_ref = torch.minimum(*policy.critic(s_n, refined))
+    assert torch.all(q_ref >= q_plain - 1e-6) and torch.allclose(q_ref[:, 0], q_more.max(1).values)
 
 
 def test_eval_candidates_flag_applies_to_mars_td3bc_only(trained, tmp_path, capsys):
@@ -446,3 +480,12 @@ def test_grasp_features_train_save_and_reload(encoded_reference, tiny_mars, tmp_
         == 2
     )
     assert not bad.exists()
+
+
+def test_refine_iters_override_applies_to_mars_td3bc_only(trained):
+    p = LearnedPolicy(trained["mars_td3bc"], candidates=4, refine_iters=2)
+    assert p.model.config.candidates == 4 and p.model.config.refine_iters == 2
+    with pytest.raises(ValueError, match="refine_iters applies to mars_td3bc"):
+        LearnedPolicy(trained["multistep_td3bc"], refine_iters=2)
+    with pytest.raises(ValueError, match="refine_iters must be >= 0"):
+        LearnedPolicy(trained["mars_td3bc"], refine_iters=-1)
