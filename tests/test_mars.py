@@ -136,6 +136,10 @@ def test_decode_shape_and_bounds():
     u = model.decode(s, torch.rand(6, 4) * 4 - 2, torch.full((6,), 0.1))  # beyond [-1, 1]: clamped
     assert u.shape == (6, cfg.horizon, cfg.action_dim)
     assert torch.all(u.abs() <= 1.0)
+    # decode = decode_latent's sequence at the mapped latent, clamped (no dynamics head needed)
+    z_unit, v = torch.rand(6, 4) * 2 - 1, torch.full((6,), 0.1)
+    want = model.decode_latent(s, model.latent_from_unit(z_unit), v)[0].clamp(-1, 1)
+    assert torch.allclose(model.decode(s, z_unit, v), want, atol=1e-6)
     # z beyond [-1, 1] decodes like the bound itself
     z_big = torch.full((6, 4), 5.0)
     assert torch.equal(

@@ -1,5 +1,5 @@
 """The report's numbers: per-seed results of the folders ``grasp-mars-reproduce`` wrote,
-aggregated over training seeds, and the goal check.
+aggregated over training seeds, the goal check and the held-out gates.
 
 Reads evaluation folders (``eval_info.json``), MARS analyses (``mars_analysis.json``), training
 logs (``train_log.jsonl``) and the dataset's ``generate_stats.json``; draws nothing (that is
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import platform
 import shutil
@@ -18,33 +19,99 @@ from pathlib import Path
 import numpy as np
 
 METRICS = ("gsr", "dr", "msr")
+PACKED = "_packed"
+"""Suffix of a method evaluated on the packed layout instead of the pile."""
 LABELS = {
-    "mars_td3bc": "MARS-TD3-BC",
+    "mars_td3bc": "MARS-TD3-BC (headline)",
+    "mars_td3bc_actor": "MARS-TD3-BC, actor alone",
+    "mars_td3bc_paper": "MARS-TD3-BC, paper-faithful (MLP critic, gamma 0.99, actor alone)",
     "mars_td3bc_no_v": "MARS-TD3-BC, no v (ablation)",
     "mars_td3bc_no_dynamics": "MARS-TD3-BC, no dynamics (ablation)",
     "mars_td3bc_plain_vae": "MARS-TD3-BC, plain c-VAE (ablation)",
-    "mars_td3bc_gf": "MARS-TD3-BC, grasp-feature critic (ours)",
+    "mars_td3bc_gf": "MARS-TD3-BC, grasp-feature critic",
     "td3bc": "TD3-BC (vanilla)",
     "multistep_td3bc": "Multistep TD3-BC",
     "dense_td3bc": "Dense-observation TD3-BC",
     "frameskip_td3bc": "Frameskip TD3-BC",
     "oracle": "oracle (privileged, ceiling)",
-    "random": "random depth pick (floor; recorded the data)",
+    "random": "random depth pick (floor)",
+    "random_data": "random mixed pick (recorded the data)",
 }
+"""Static labels; :func:`label` with the run's config names the headline's settings instead."""
+CRITIC_NAMES = {"grasp_map": "grasp-map critic", "mlp": "MLP critic"}
 BASELINE_METHODS = ("td3bc", "multistep_td3bc", "dense_td3bc", "frameskip_td3bc")
 ABLATION_METHODS = ("mars_td3bc_no_v", "mars_td3bc_no_dynamics", "mars_td3bc_plain_vae")
-"""MARS-TD3-BC on the ablated latent spaces: baselines of the goal check, not goal rows."""
+"""MARS-TD3-BC on the ablated latent spaces (same critic and selection as the headline)."""
+COMPARISON_METHODS = BASELINE_METHODS + ABLATION_METHODS
+"""What the headline must lead by MARGIN on GSR and DR: methods that differ from it in the
+action representation. Not the paper-faithful and actor-alone rows: those are the headline's
+own method without the changes, reported in "what each change buys"."""
+SINGLE_STEP_METHODS = ("td3bc", "dense_td3bc", "frameskip_td3bc")
+"""The single-step baselines the headline's MSR must lead by MARGIN."""
+CHANGE_METHODS = ("mars_td3bc_paper", "mars_td3bc_actor", "mars_td3bc", "random_data", "random")
+"""Rows of "what each change buys": the paper's configuration, then each change added."""
+SELECTING_METHODS = ("mars_td3bc", *ABLATION_METHODS)
+"""Rows that act by ranking candidates (cfg.candidates): diagnosed with those candidates."""
+ACTOR_METHODS = ("mars_td3bc_actor", "mars_td3bc_paper", "mars_td3bc_gf", "multistep_td3bc")
+"""Sequence rows that act with the actor alone: diagnosed without candidates."""
+GOAL_PILE = 0.90
+"""GSR and DR the headline must reach on the pile."""
+GOAL_PACKED = 0.85
+"""GSR the headline must reach on the packed layout."""
+MSR_TOLERANCE = 0.03
+"""The headline's MSR must be at least the oracle's minus this (one-sided: above is fine)."""
+MARGIN = 0.10
+"""Lead the headline must have over the comparison set (GSR, DR) and single-step MSR."""
+GATES = (
+    ("critic_auc", "critic AUC", 0.85),
+    ("critic_auc_near_object", "near-object AUC", 0.80),
+    ("policy_within_1_5cm", "policy grasp points within 1.5 cm", 0.90),
+    ("candidates_within_1_5cm", "candidates within 1.5 cm", 0.90),
+    ("candidate_ranking_auc", "candidate ranking AUC", 0.85),
+)
+"""The grasp issue's held-out gates: (key of diagnostics' ``gates``, name, lowest value met).
+The candidates' two are the policy's two ("the same two for the candidates")."""
 PRETRAINED_LIMIT_MB = 20.0
 """``results/pretrained/`` is committed: a larger copy is skipped, not written."""
 
 
-def label(method: str) -> str:
-    if method in LABELS:
-        return LABELS[method]
-    base, _, k = method.rpartition("_c")
-    if base in ("mars_td3bc", "mars_td3bc_gf") and k.isdigit():
-        return f"{label(base)} + {k} critic-ranked latents"
-    return method
+def _g(x: float) -> str:
+    return f"{x:g}"
+
+
+def _recorder(config: dict) -> str:
+    """The recording policy in a few words, from the reproduce config's pick fields."""
+    pick = config.get("pick", "depth")
+    jitter = float(config.get("pick_jitter_m", 0.0)) * 100
+    jit = f", {_g(jitter)} cm jitter" if jitter else ""
+    if pick == "mix":
+        return f"random mixed pick ({float(config['uniform_fraction']):.0%} uniform{jit})"
+    if pick == "depth":
+        return f"random depth pick{jit}"
+    return f"random {pick} pick"
+
+
+def label(method: str, config: dict | None = None) -> str:
+    """The report's name of ``method``; with the run's ``config`` (ReproduceConfig fields), the
+    rows whose settings are flags (the headline, multistep TD3-BC, the recording policy) name
+    them, so a table read alone says which configuration it shows."""
+    if method.endswith(PACKED):
+        return f"{label(method.removesuffix(PACKED), config)} (packed)"
+    if config is None or "critic" not in config:
+        return LABELS.get(method, method)
+    critic = CRITIC_NAMES.get(config["critic"], f"{config['critic']} critic")
+    gamma = f"gamma {_g(float(config['discount']))}"
+    k, r = int(config.get("candidates", 0)), int(config.get("refine_iters", 0))
+    if method == "mars_td3bc":
+        acting = f"{k} candidates + {r} refinement rounds" if k else "actor alone"
+        return f"MARS-TD3-BC ({critic}, {gamma}, {acting})"
+    if method == "mars_td3bc_actor":
+        return f"MARS-TD3-BC ({critic}, {gamma}), actor alone"
+    if method == "multistep_td3bc":
+        return f"Multistep TD3-BC ({critic}, {gamma})"
+    if method == "random_data":
+        return f"{_recorder(config)} (recorded the data)"
+    return LABELS.get(method, method)
 
 
 def mean_std(values: list[float]) -> dict:
@@ -57,15 +124,16 @@ def mean_std(values: list[float]) -> dict:
     }
 
 
-def aggregate_methods(evals: list[dict]) -> dict[str, dict]:
-    """``evals``: rows with method, seed, eval (folder) -> per method, mean / std over seeds."""
+def aggregate_methods(evals: list[dict], config: dict | None = None) -> dict[str, dict]:
+    """``evals``: rows with method, seed, eval (folder) -> per method, mean / std over seeds.
+    ``config``: the run's ReproduceConfig fields, for the labels (:func:`label`)."""
     by: dict[str, list[dict]] = {}
     for e in evals:
         info = json.loads((Path(e["eval"]) / "eval_info.json").read_text())
         by.setdefault(e["method"], []).append(e | {"agg": info["aggregated"]})
     out = {}
     for method, rows in by.items():
-        res = {"label": label(method), "seeds": [r["seed"] for r in rows]}
+        res = {"label": label(method, config), "seeds": [r["seed"] for r in rows]}
         for m in METRICS:
             res[m] = mean_std([r["agg"][m] for r in rows])
         jerk = [r["agg"].get("mean_jerk_m_s3") for r in rows]
@@ -78,45 +146,118 @@ def aggregate_methods(evals: list[dict]) -> dict[str, dict]:
         res["eval_dirs"] = [r["eval"] for r in rows]
         res["policy_dirs"] = [r["dir"] for r in rows if r["dir"]]
         out[method] = res
+    if config is not None and "random" in out and "random_data" not in out:
+        # no separate recording policy: the depth pick recorded the data (pick=depth, no jitter)
+        for m in ("random", f"random{PACKED}"):
+            if m in out:
+                out[m]["label"] = label(m).replace("(floor)", "(floor; recorded the data)")
     return out
 
 
-def goal_check(
-    methods: dict[str, dict], goal: float = 0.90, margin: float = 0.10, method: str = "mars_td3bc"
-) -> dict:
-    """``method`` (MARS-TD3-BC) against the issue's goal: each metric >= goal and >= margin
-    ahead of every baseline (the TD3-BC baselines and the MARS ablations)."""
+def _name(methods: dict, m: str) -> str:
+    return methods[m].get("label", label(m)) if m in methods else label(m)
+
+
+def _level(key: str, text: str, value: float | None, target: float | None) -> dict:
+    """A condition "value >= target"; value None: not evaluated (met None)."""
+    if value is None:
+        return {
+            "key": key,
+            "condition": text,
+            "kind": "level",
+            "value": None,
+            "target": target,
+            "met": None,
+            "short_by": None,
+        }
+    return {
+        "key": key,
+        "condition": text,
+        "kind": "level",
+        "value": float(value),
+        "target": float(target),
+        "met": bool(value >= target - 1e-12),
+        "short_by": float(max(0.0, target - value)),
+    }
+
+
+def _lead(key: str, what: str, methods: dict, head: str, metric: str, among) -> dict:
+    """A condition "``head``'s ``metric`` >= MARGIN above the best of ``among`` present"; none
+    present: not evaluated. Records every lead, not only the best's."""
+    others = [m for m in among if m in methods]
+    v = methods[head][metric]["mean"]
+    if not others:
+        c = _level(key, f"{metric.upper()} lead over the best {what} (none run)", None, MARGIN)
+        return c | {"kind": "lead", "reference": None, "reference_value": None, "leads": {}}
+    best = max(others, key=lambda k: methods[k][metric]["mean"])
+    best_v = methods[best][metric]["mean"]
+    text = f"{metric.upper()} lead over the best {what} ({_name(methods, best)} {best_v:.3f})"
+    c = _level(key, text, v - best_v, MARGIN)
+    leads = {m: float(v - methods[m][metric]["mean"]) for m in others}
+    return c | {"kind": "lead", "reference": best, "reference_value": best_v, "leads": leads}
+
+
+def goal_check(methods: dict[str, dict], method: str = "mars_td3bc") -> dict:
+    """``method`` (the headline MARS-TD3-BC, means over training seeds) against the grasp
+    issue's goal, one condition per line of it: GSR and DR >= GOAL_PILE on the pile; GSR >=
+    GOAL_PACKED on the packed layout; MSR >= the oracle's minus MSR_TOLERANCE, and >= MARGIN
+    above the best single-step baseline; GSR and DR >= MARGIN above the best of
+    COMPARISON_METHODS. A condition whose rows were not run is "not evaluated" (met None), and
+    the goal is met only when every condition is. {} when ``method`` was not evaluated."""
     if method not in methods:
         return {}
-    mars = methods[method]
-    others = [k for k in methods if k in BASELINE_METHODS or k in ABLATION_METHODS]
-    res = {}
-    for m in METRICS:
-        best = max(others, key=lambda k: methods[k][m]["mean"]) if others else None
-        best_v = methods[best][m]["mean"] if best else float("nan")
-        v = mars[m]["mean"]
-        res[m] = {
-            "value": v,
-            "goal": goal,
-            "reaches_goal": bool(v >= goal),
-            "short_of_goal": float(max(0.0, goal - v)),
-            "best_baseline": best,
-            "best_baseline_value": best_v,
-            "lead": float(v - best_v),
-            "leads_by_margin": bool(v - best_v >= margin),
-        }
-    res["met"] = all(res[m]["reaches_goal"] and res[m]["leads_by_margin"] for m in METRICS)
-    return res
-
-
-def goal_checks(methods: dict[str, dict]) -> dict[str, dict]:
-    """:func:`goal_check` of every MARS-TD3-BC row that is not an ablation (with critic-ranked
-    latents, with the grasp-feature critic)."""
+    r = methods[method]
+    packed_gsr = methods[method + PACKED]["gsr"]["mean"] if method + PACKED in methods else None
+    conditions = [
+        _level("pile_gsr", "GSR on the pile", r["gsr"]["mean"], GOAL_PILE),
+        _level("pile_dr", "DR on the pile", r["dr"]["mean"], GOAL_PILE),
+        _level("packed_gsr", "GSR on the packed layout", packed_gsr, GOAL_PACKED),
+    ]
+    tol = _g(MSR_TOLERANCE)
+    if "oracle" in methods:
+        o = methods["oracle"]["msr"]["mean"]
+        text = f"MSR within {tol} of the oracle's ({o:.3f}; MSR ≥ oracle − {tol})"
+        c = _level("msr_oracle", text, r["msr"]["mean"], o - MSR_TOLERANCE)
+        conditions.append(c | {"reference": "oracle", "reference_value": o})
+    else:
+        text = f"MSR within {tol} of the oracle's (oracle not run)"
+        conditions.append(_level("msr_oracle", text, None, None))
+    conditions.append(
+        _lead("lead_msr", "single-step baseline", methods, method, "msr", SINGLE_STEP_METHODS)
+    )
+    for m in ("gsr", "dr"):
+        conditions.append(
+            _lead(f"lead_{m}", "baseline or ablation", methods, method, m, COMPARISON_METHODS)
+        )
     return {
-        m: goal_check(methods, method=m)
-        for m in methods
-        if m.startswith("mars_td3bc") and m not in ABLATION_METHODS
+        "method": method,
+        "label": _name(methods, method),
+        "conditions": conditions,
+        "met": all(c["met"] is True for c in conditions),
+        "comparison_methods": [m for m in COMPARISON_METHODS if m in methods],
+        "single_step_methods": [m for m in SINGLE_STEP_METHODS if m in methods],
     }
+
+
+def gate_checks(diagnostics: dict[str, dict]) -> dict[str, dict]:
+    """Per diagnosed policy, each of :data:`GATES` its diagnostics gave: value, target and met
+    (None when the value is NaN: a class was empty, nothing to rank); plus the number of
+    near-object interactions the near-object AUC is over. Rows without ``gates`` (older
+    diagnostics) come back empty, not as a KeyError."""
+    out: dict[str, dict] = {}
+    for m, d in diagnostics.items():
+        g = d.get("gates") or {}
+        row: dict = {}
+        for k, _, target in GATES:
+            if g.get(k) is None:
+                continue
+            v = float(g[k])
+            met = bool(v >= target) if math.isfinite(v) else None
+            row[k] = {"value": v, "target": target, "met": met}
+        if g.get("near_object_interactions") is not None:
+            row["near_object_interactions"] = int(g["near_object_interactions"])
+        out[m] = row
+    return out
 
 
 def aggregate_mars(mars_runs: list[dict]) -> dict[str, dict]:
@@ -135,12 +276,25 @@ def aggregate_mars(mars_runs: list[dict]) -> dict[str, dict]:
     return out
 
 
+def diagnosed_candidates(method: str, candidates: int) -> int | None:
+    """The candidates ``method``'s diagnostics rank: the run's ``candidates`` for the rows that
+    act by selection, 0 for the sequence rows that act with the actor alone, None for rows not
+    diagnosed (single-step policies have no interaction-level critic; a _packed row is the same
+    folder as its pile row, and the held-out data have no layout)."""
+    if method in SELECTING_METHODS:
+        return candidates
+    if method in ACTOR_METHODS:
+        return 0
+    return None
+
+
 def first_seed_diagnostics(
-    evals: list[dict], first_seed: int, encoded: str | Path
+    evals: list[dict], first_seed: int, encoded: str | Path, candidates: int = 0
 ) -> tuple[dict[str, dict], dict[str, str]]:
     """:func:`~grasp_mars.evaluation.diagnostics.policy_diagnostics` of the first seed's
-    interaction-level policies (MARS-TD3-BC rows and multistep TD3-BC), and the reasons of
-    those that could not be diagnosed (e.g. a diverged critic's NaN values: no ranking to give),
+    interaction-level policies, each with the candidates it acts with
+    (:func:`diagnosed_candidates`, recorded as ``candidates_ranked``), and the reasons of those
+    that could not be diagnosed (e.g. a diverged critic's NaN values: no ranking to give),
     which the report lists instead of stopping."""
     from grasp_mars.evaluation.diagnostics import policy_diagnostics
 
@@ -148,13 +302,15 @@ def first_seed_diagnostics(
     skipped: dict[str, str] = {}
     for e in evals:
         m = e["method"]
-        interaction_level = (m in LABELS and m.startswith("mars_td3bc")) or m == "multistep_td3bc"
-        if e["seed"] == first_seed and e["dir"] and interaction_level:
-            try:
-                diagnostics[m] = policy_diagnostics(e["dir"], encoded)
-            except ValueError as err:
-                skipped[m] = str(err)
-                print(f"diagnostics of {m} skipped: {err}")
+        k = diagnosed_candidates(m, candidates)
+        if e["seed"] != first_seed or not e["dir"] or k is None or m in diagnostics:
+            continue
+        try:
+            diagnostics[m] = dict(policy_diagnostics(e["dir"], encoded, candidates=k))
+            diagnostics[m]["candidates_ranked"] = k
+        except ValueError as err:
+            skipped[m] = str(err)
+            print(f"diagnostics of {m} skipped: {err}")
     return diagnostics, skipped
 
 
@@ -218,10 +374,15 @@ def copy_pretrained(src: Path, dst: Path) -> None:
     )
 
 
-def write_pretrained(results_dir: Path, enc_dir: Path, policy_dir: Path) -> dict:
+def write_pretrained(
+    results_dir: Path, enc_dir: Path, policy_dir: Path, acting: dict | None = None
+) -> dict:
     """``results_dir/pretrained/``: the encoder, MARS and MARS-TD3-BC of ``policy_dir`` (its
-    ``mars/`` inside), if together at most :data:`PRETRAINED_LIMIT_MB`. Built in a staging
-    folder, so an existing copy is replaced only by a complete one. Returns MB per model, or
+    ``mars/`` inside), if together at most :data:`PRETRAINED_LIMIT_MB`. ``acting``: config
+    fields (candidates, refine_iters) written into the copy's ``config.json``, because the
+    report's headline acts with settings its evaluation passed as flags, and the shipped
+    folder must act as the headline when evaluated alone. Built in a staging folder, so an
+    existing copy is replaced only by a complete one. Returns MB per model, or
     ``{"skipped": why}``."""
     pre = results_dir / "pretrained"
     staging = results_dir / "pretrained.tmp"
@@ -230,6 +391,9 @@ def write_pretrained(results_dir: Path, enc_dir: Path, policy_dir: Path) -> dict
     copy_pretrained(enc_dir, staging / "encoder")
     copy_pretrained(policy_dir / "mars", staging / "mars")
     copy_pretrained(policy_dir, staging / "mars_td3bc")
+    config = staging / "mars_td3bc" / "config.json"
+    if acting and config.is_file():
+        config.write_text(json.dumps(json.loads(config.read_text()) | acting, indent=4) + "\n")
     total = dir_mb(staging)
     if total > PRETRAINED_LIMIT_MB:
         shutil.rmtree(staging)

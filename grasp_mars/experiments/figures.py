@@ -22,8 +22,13 @@ def _plt():
     return plt
 
 
-def plot_comparison(methods: dict[str, dict], path: Path) -> None:
-    """Bars: mean over seeds, error bars: std over seeds, dots: each seed."""
+def plot_comparison(
+    methods: dict[str, dict], path: Path, goal: float = 0.9, title: str = ""
+) -> None:
+    """Bars: mean over seeds, error bars: std over seeds, dots: each seed; the dashed line is
+    the headline's ``goal`` (0.90 on the pile, 0.85 on the packed layout). One layout per
+    chart: the report draws the pile's methods and the packed layout's separately, so a bar
+    is never compared with the same policy on other scenes."""
     plt = _plt()
     names = list(methods)
     x = np.arange(len(METRICS))
@@ -44,10 +49,12 @@ def plot_comparison(methods: dict[str, dict], path: Path) -> None:
         for j, m in enumerate(METRICS):
             vals = r[m]["per_seed"]
             ax.plot([pos[j]] * len(vals), vals, "k.", ms=3)
-    ax.axhline(0.9, color="grey", ls="--", lw=0.8)
+    ax.axhline(goal, color="grey", ls="--", lw=0.8)
     ax.set_xticks(x, [m.upper() for m in METRICS])
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("rate (bar: mean over seeds, error: std, dots: seeds)")
+    if title:
+        ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.08))
     fig.tight_layout()
     fig.savefig(path, dpi=110, bbox_inches="tight")
@@ -60,9 +67,15 @@ MARS_CURVE_KEYS = ("loss", "recon", "kl", "dyn", "val_recon")
 
 
 def plot_learning_curves(
-    runs: dict[str, list[str]], keys: list[str], path: Path, title: str
+    runs: dict[str, list[str]],
+    keys: list[str],
+    path: Path,
+    title: str,
+    labels: dict[str, str] | None = None,
 ) -> None:
-    """One panel per log key; one line per method (mean over seeds, band = min..max)."""
+    """One panel per log key; one line per method (mean over seeds, band = min..max), named
+    by ``labels`` (the run's labels, which name its settings) or :func:`label`."""
+    labels = labels or {}
     plt = _plt()
     fig, axes = plt.subplots(1, len(keys), figsize=(4.2 * len(keys), 3.6))
     axes = np.atleast_1d(axes)
@@ -79,7 +92,8 @@ def plot_learning_curves(
             n = min(len(s) for s in series)
             steps = np.array([p[0] for p in series[0][:n]])
             vals = np.array([[p[1] for p in s[:n]] for s in series], dtype=float)
-            line = ax.plot(steps, vals.mean(0), label=label(method), lw=1.2)[0]
+            name = labels.get(method, label(method))
+            line = ax.plot(steps, vals.mean(0), label=name, lw=1.2)[0]
             ax.fill_between(steps, vals.min(0), vals.max(0), color=line.get_color(), alpha=0.2)
     for ax, k in zip(axes, keys, strict=True):
         ax.set_title(k)
@@ -121,8 +135,10 @@ def hand_paths(rrd: str | Path) -> tuple[list[np.ndarray], list[np.ndarray]]:
     return hand, plan
 
 
-def plot_paths(replays: dict[str, str], path: Path) -> None:
-    """Top (x-y) and side (x-z) views of round 0's hand paths, one column per method."""
+def plot_paths(replays: dict[str, str], path: Path, labels: dict[str, str] | None = None) -> None:
+    """Top (x-y) and side (x-z) views of round 0's hand paths, one column per method (titled
+    by ``labels``, else :func:`label`)."""
+    labels = labels or {}
     plt = _plt()
     fig, axes = plt.subplots(2, len(replays), figsize=(3.2 * len(replays), 6), squeeze=False)
     for j, (method, rrd) in enumerate(replays.items()):
@@ -133,7 +149,7 @@ def plot_paths(replays: dict[str, str], path: Path) -> None:
         for seg in plan:
             axes[0, j].plot(seg[:, 0], seg[:, 1], "k.", ms=2)
             axes[1, j].plot(seg[:, 0], seg[:, 2], "k.", ms=2)
-        axes[0, j].set_title(label(method), fontsize=8)
+        axes[0, j].set_title(labels.get(method, label(method)), fontsize=7, wrap=True)
         axes[0, j].set_xlabel("x (m)")
         axes[0, j].set_ylabel("y (m)")
         axes[1, j].set_xlabel("x (m)")

@@ -15,12 +15,18 @@ from pathlib import Path
 from grasp_mars.experiments.aggregate import (
     ABLATION_METHODS,
     BASELINE_METHODS,
+    CHANGE_METHODS,
+    CRITIC_NAMES,
+    GATES,
+    GOAL_PACKED,
     METRICS,
+    PACKED,
     aggregate_mars,
     aggregate_methods,
     dataset_stats,
     first_seed_diagnostics,
-    goal_checks,
+    gate_checks,
+    goal_check,
     hardware,
     label,
     train_log,
@@ -36,8 +42,17 @@ from grasp_mars.experiments.figures import (
 from grasp_mars.experiments.stages import Runs
 from grasp_mars.io import markdown_table, read_json_dict, write_json
 
-REPLAY_METHODS = ("mars_td3bc", "multistep_td3bc", "td3bc", "dense_td3bc", "oracle", "random")
-"""The methods whose first-seed round 0 ``replay_paths.png`` shows (those evaluated)."""
+REPLAY_METHODS = (
+    "mars_td3bc",
+    "mars_td3bc_paper",
+    "multistep_td3bc",
+    "td3bc",
+    "oracle",
+    "random_data",
+    "random",
+)
+"""The methods whose first-seed round 0 ``replay_paths.png`` shows (those evaluated with
+replays: the pile rows of the first seed and the scripted policies)."""
 
 
 def stage_commands(runs: Runs) -> list[dict]:
@@ -66,7 +81,7 @@ def stage_commands(runs: Runs) -> list[dict]:
         for e in runs.evals:
             if e["seed"] != seed:
                 continue
-            if e["dir"] and e["dir"] not in trained:  # a _cK row evaluates a listed policy
+            if e["dir"] and e["dir"] not in trained:  # actor-alone, packed: a listed policy
                 trained.add(e["dir"])
                 add(seed, e["method"], e["dir"])
             add(seed, f"eval {e['method']}", e["eval"])
@@ -85,6 +100,27 @@ def first_seed_replays(evals: list[dict], first_seed: int) -> dict[str, str]:
     return replays
 
 
+def pile_methods(methods: dict) -> dict:
+    return {m: r for m, r in methods.items() if not m.endswith(PACKED)}
+
+
+def packed_methods(methods: dict) -> dict:
+    return {m: r for m, r in methods.items() if m.endswith(PACKED)}
+
+
+def trained_runs(methods: dict) -> dict[str, list[str]]:
+    """Per method, its policy folders, each folder once: the actor-alone and packed rows
+    evaluate the headline's folders again, whose learning curve is the headline's."""
+    runs: dict[str, list[str]] = {}
+    seen: set[str] = set()
+    for m, r in methods.items():
+        dirs = [d for d in r["policy_dirs"] if d not in seen]
+        seen.update(dirs)
+        if dirs:
+            runs[m] = dirs
+    return runs
+
+
 def write_report(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
     """``results_dir``: ``summary.json``, ``REPORT.md``, ``figures/`` and ``pretrained/`` of
     the run ``cfg`` (a ReproduceConfig) made; returns the summary."""
@@ -92,20 +128,25 @@ def write_report(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
     fig_dir = results_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
     first_seed = cfg.seeds[0]
-    methods = aggregate_methods(runs.evals)
+    config = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
+    methods = aggregate_methods(runs.evals, config)
+    labels = {m: r["label"] for m, r in methods.items()}
     ablation = aggregate_mars(runs.mars_runs)
     for v, a in ablation.items():
         shutil.copyfile(Path(a["analysis_dirs"][0]) / "tsne.png", fig_dir / f"tsne_{v}.png")
 
-    # figures
-    plot_comparison(methods, fig_dir / "comparison.png")
-    td_runs = {m: r["policy_dirs"] for m, r in methods.items() if r["policy_dirs"]}
-    td_runs = {m: d for m, d in td_runs.items() if "_c" not in m.removeprefix("mars_td3bc")}
+    # figures: the pile's methods in one chart, the packed layout's in another
+    plot_comparison(pile_methods(methods), fig_dir / "comparison.png", title="pile")
+    packed = packed_methods(methods)
+    if packed:
+        path = fig_dir / "comparison_packed.png"
+        plot_comparison(packed, path, goal=GOAL_PACKED, title="packed layout")
     plot_learning_curves(
-        td_runs,
+        trained_runs(methods),
         ["q_mean", "critic_loss", "bc_loss"],
         fig_dir / "learning_curves.png",
         "TD3-BC training (mean over seeds; band = min..max)",
+        labels,
     )
     first_log = train_log(runs.mars_runs[0]["dir"]) if runs.mars_runs else []
     mars_keys = [k for k in MARS_CURVE_KEYS if any(k in h for h in first_log)]
@@ -118,16 +159,20 @@ def write_report(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
         )
     replays = first_seed_replays(runs.evals, first_seed)
     if replays:
-        plot_paths(replays, fig_dir / "replay_paths.png")
+        plot_paths(replays, fig_dir / "replay_paths.png", labels)
 
     mars0 = next(
         (e for e in runs.evals if e["method"] == "mars_td3bc" and e["seed"] == first_seed), None
     )
-    pretrained = write_pretrained(results_dir, runs.enc_dir, Path(mars0["dir"])) if mars0 else {}
-    diagnostics, skipped = first_seed_diagnostics(runs.evals, first_seed, runs.encoded)
+    acting = {"candidates": cfg.candidates, "refine_iters": cfg.refine_iters}
+    pretrained = (
+        write_pretrained(results_dir, runs.enc_dir, Path(mars0["dir"]), acting) if mars0 else {}
+    )
+    diagnostics, skipped = first_seed_diagnostics(
+        runs.evals, first_seed, runs.encoded, cfg.candidates
+    )
     probe = read_json_dict(runs.probe_dir / "probe.json", "encoder probe")
     first_info = read_json_dict(Path(runs.evals[0]["eval"]) / "eval_info.json")
-    config = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
     summary = {
         "methods": {
             m: {
@@ -143,7 +188,7 @@ def write_report(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
             }
             for m, r in methods.items()
         },
-        "goal": goal_checks(methods),
+        "goal": goal_check(methods),
         "ablation": {
             v: {k: a[k] for k in ("recon_error_cm", "latent_delta_spearman")}
             for v, a in ablation.items()
@@ -152,7 +197,9 @@ def write_report(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
         "encoder_probe": {k: probe.get(k) for k in ("trained_xy_error_m", "random_xy_error_m")},
         "diagnostics_first_seed": diagnostics,
         "diagnostics_skipped": skipped,
+        "gates_first_seed": gate_checks(diagnostics),
         "pretrained_mb": pretrained,
+        "pretrained_acting": acting if mars0 else {},
         "replays": replays,
         "config": config,
         "commands": {
@@ -185,11 +232,29 @@ def _fmt(d: dict | None, nd: int = 3) -> str:
     return f"{d['mean']:.{nd}f} ± {d['std']:.{nd}f}"
 
 
+def _name(methods: dict, m: str) -> str:
+    """A method's label as summary.json recorded it (its settings named), else the static one."""
+    return methods[m]["label"] if m in methods else label(m)
+
+
+PILE_ORDER = (
+    "mars_td3bc",
+    "mars_td3bc_actor",
+    "mars_td3bc_paper",
+    "mars_td3bc_gf",
+    *BASELINE_METHODS,
+    *ABLATION_METHODS,
+    "oracle",
+    "random_data",
+    "random",
+)
+"""The results table's order: the headline and its own variants, what it must lead, then the
+ceiling and the floors; anything else after them."""
+
+
 def _order(methods: dict) -> list[str]:
-    first = ["mars_td3bc", *[m for m in methods if m.startswith("mars_td3bc_c")]]
-    first += ["mars_td3bc_gf", *[m for m in methods if m.startswith("mars_td3bc_gf_c")]]
-    rest = [*BASELINE_METHODS, *ABLATION_METHODS, "oracle", "random"]
-    seen = [m for m in first + rest if m in methods]
+    first = [*PILE_ORDER, *(m + PACKED for m in PILE_ORDER)]
+    seen = [m for m in first if m in methods]
     return seen + [m for m in methods if m not in seen]
 
 
@@ -205,8 +270,8 @@ def _main_table(methods: dict) -> str:
                 _fmt(r["gsr"]),
                 _fmt(r["dr"]),
                 _fmt(r["msr"]),
-                _fmt(r["mean_jerk_m_s3"], 1),
-                _fmt(r["time_per_object_s"], 1),
+                _fmt(r.get("mean_jerk_m_s3"), 1),
+                _fmt(r.get("time_per_object_s"), 1),
             ]
         )
     return markdown_table(
@@ -239,45 +304,144 @@ def _ablation_table(ablation: dict, methods: dict) -> str:
     return markdown_table(header, rows)
 
 
+def _target(c: dict) -> str:
+    t = c["target"]
+    if t is None:
+        return "-"
+    if c["kind"] == "lead":
+        return f"≥ {t:+.2f}"
+    return f"≥ {t:.2f}" if round(t, 2) == t else f"≥ {t:.3f}"
+
+
+def _met(c: dict) -> str:
+    if c["met"] is None:
+        return "not evaluated"
+    return "yes" if c["met"] else f"no (short by {c['short_by']:.3f})"
+
+
 def _goal_table(goal: dict) -> str:
-    rows = [
-        [
-            label(name),
-            m.upper(),
-            f"{r[m]['value']:.3f}",
-            "yes" if r[m]["reaches_goal"] else f"no (short by {r[m]['short_of_goal']:.3f})",
-            f"{label(r[m]['best_baseline'])} {r[m]['best_baseline_value']:.3f}"
-            if r[m]["best_baseline"]
-            else "- (none run)",
-            f"{r[m]['lead']:+.3f}",
-            "yes" if r[m]["leads_by_margin"] else "no",
-        ]
-        for name, r in goal.items()
-        for m in METRICS
-    ]
-    return markdown_table(
-        ["method", "metric", "value", ">= 0.90", "best baseline", "lead", ">= +0.10"], rows
-    )
+    rows = []
+    for c in goal["conditions"]:
+        v = c["value"]
+        value = "-" if v is None else (f"{v:+.3f}" if c["kind"] == "lead" else f"{v:.3f}")
+        rows.append([c["condition"], value, _target(c), _met(c)])
+    return markdown_table(["condition", "value", "target", "met?"], rows)
 
 
-def _diagnostics_table(diagnostics: dict) -> str:
+def _verdict(goal: dict) -> str:
+    """One line: met, or which conditions fail (by how much) and which were not evaluated."""
+    if not goal:
+        return "Goal met: **no** (the headline MARS-TD3-BC was not evaluated)."
+    cs = goal["conditions"]
+    if goal["met"]:
+        return f"Goal met: **yes** (all {len(cs)} conditions)."
+    failed = [c for c in cs if c["met"] is False]
+    missing = [c for c in cs if c["met"] is None]
+    parts = []
+    if failed:
+        short = "; ".join(f"{c['condition']}: short by {c['short_by']:.3f}" for c in failed)
+        parts.append(f"{len(failed)} of {len(cs)} conditions not met ({short})")
+    if missing:
+        parts.append(f"{len(missing)} not evaluated ({'; '.join(c['condition'] for c in missing)})")
+    return f"Goal met: **no**: {', and '.join(parts)}."
+
+
+def _recipe(c: dict) -> str:
+    """The recording policy's picks, from the run's config (``.get``: a summary.json of an
+    older run lacks these fields)."""
+    pick = c.get("pick", "depth")
+    jitter = f"{float(c.get('pick_jitter_m', 0.0)) * 100:g} cm"
+    return {
+        "mix": f"mixed picks: {float(c.get('uniform_fraction', 0.0)):.0%} of the interactions "
+        "pick uniformly over the workspace, the others pick a depth pixel above the table with "
+        f"{jitter} (std) xy jitter, so the data hold misses near and far from objects",
+        "depth": f"depth-pixel picks with {jitter} (std) xy jitter",
+        "uniform": "uniform picks over the workspace",
+    }.get(pick, f"pick={pick}")
+
+
+def _changes(c: dict) -> dict[str, str]:
+    """What each row of "what each change buys" is, in one sentence, from the run's config."""
+    critic = CRITIC_NAMES.get(c.get("critic"), f"{c.get('critic')} critic")
+    k, r = c.get("candidates", 0), c.get("refine_iters", 0)
+    return {
+        "mars_td3bc_paper": "The paper's configuration on the same data and MARS: sfujim's MLP "
+        "critic over the state and the latent action, gamma 0.99 across the round, the actor's "
+        "latent executed.",
+        "mars_td3bc_actor": f"The headline's trained folder (its {critic}, gamma "
+        f"{c.get('discount')} per interaction), acting with the actor's latent alone: what the "
+        "critic and the per-interaction target change, without selection.",
+        "mars_td3bc": "The same folder, executing the critic's best of the actor's latent and "
+        f"{k} latents drawn from MARS's prior, after {r} cross-entropy refinement rounds: what "
+        "selection adds.",
+        "random_data": f"The policy that recorded the training data ({_recipe(c)}); no learning.",
+        "random": "A depth-pixel pick in every interaction, no jitter (the paper-faithful "
+        "pipeline's recording policy); no learning.",
+    }
+
+
+def _changes_table(methods: dict, config: dict) -> str:
+    what = _changes(config)
     rows = [
-        [
-            label(m),
-            f"{d['critic_auc']:.3f} / {d['critic_advantage_auc']:.3f}",
-            f"{d['grasp_point_error_cm']:.1f} ({d['grasp_point_error_constant_cm']:.1f})",
-            "{policy:.1f} / {recorded:.1f} / {constant:.1f}".format(**d["nearest_object_xy_cm"]),
-            f"{d['actor_saturated']:.3f}",
-            f"{d['bc_target_clipped']:.3f}" if "bc_target_clipped" in d else "-",
-            f"{d['decoder_state_sensitivity_cm']:.1f}"
-            if "decoder_state_sensitivity_cm" in d
-            else "-",
-            f"{d['nearest_object_xy_cm']['prior_samples']:.1f}"
-            if "prior_samples" in d["nearest_object_xy_cm"]
-            else "-",
-        ]
-        for m, d in diagnostics.items()
+        [methods[m]["label"], what[m], *(_fmt(methods[m][k]) for k in METRICS)]
+        for m in CHANGE_METHODS
+        if m in methods
     ]
+    return markdown_table(["row", "what differs", "GSR", "DR", "MSR"], rows)
+
+
+def _gate_cell(g: dict | None, extra: str = "") -> str:
+    if g is None:
+        return "-"
+    if g["met"] is None:
+        return f"{g['value']:.3f} (n/a{extra})"
+    return f"{g['value']:.3f} ({'met' if g['met'] else 'not met'}{extra})"
+
+
+def _gates_table(gates: dict, methods: dict, diagnostics: dict) -> str:
+    rows = []
+    for m, g in gates.items():
+        n = g.get("near_object_interactions")
+        k = diagnostics.get(m, {}).get("candidates_ranked")
+        rows.append(
+            [
+                _name(methods, m),
+                _gate_cell(g.get("critic_auc")),
+                _gate_cell(g.get("critic_auc_near_object"), f"; n = {n}" if n is not None else ""),
+                _gate_cell(g.get("policy_within_1_5cm")),
+                _gate_cell(g.get("candidates_within_1_5cm")),
+                _gate_cell(g.get("candidate_ranking_auc")),
+                "-" if k is None else k,
+            ]
+        )
+    header = [
+        "policy (first seed)",
+        *(f"{name} (≥ {target:.2f})" for _, name, target in GATES),
+        "candidates ranked",
+    ]
+    return markdown_table(header, rows)
+
+
+def _diagnostics_table(diagnostics: dict, methods: dict) -> str:
+    def num(d: dict, k: str, nd: int = 3) -> str:
+        return f"{d[k]:.{nd}f}" if d.get(k) is not None else "-"
+
+    rows = []
+    for m, d in diagnostics.items():
+        near = d.get("nearest_object_xy_cm") or {}
+        rows.append(
+            [
+                _name(methods, m),
+                f"{num(d, 'critic_auc')} / {num(d, 'critic_advantage_auc')}",
+                f"{num(d, 'grasp_point_error_cm', 1)} "
+                f"({num(d, 'grasp_point_error_constant_cm', 1)})",
+                " / ".join(num(near, k, 1) for k in ("policy", "recorded", "constant")),
+                num(d, "actor_saturated"),
+                num(d, "bc_target_clipped"),
+                num(d, "decoder_state_sensitivity_cm", 1),
+                num(near, "prior_samples", 1),
+            ]
+        )
     header = [
         "policy (first seed)",
         "critic AUC, Q / advantage",
@@ -289,6 +453,53 @@ def _diagnostics_table(diagnostics: dict) -> str:
         "nearest object xy, MARS prior samples (cm)",
     ]
     return markdown_table(header, rows)
+
+
+def _setup_md(c: dict, d: dict) -> list[str]:
+    """The setup bullets: the data recipe, the critic, gamma and the selection, from the run's
+    recorded config (``.get``: a summary.json of an older run lacks the newer fields)."""
+    recipe = _recipe(c)
+    critic = {
+        "grasp_map": "the grasp-map critic: a small CNN on a crop of a top-down heightmap "
+        "(reprojected from the depth image) centred on the decoded grasp point, plus sfujim's "
+        "MLP over the state and the action",
+        "mlp": "sfujim's MLP critic over the state and the action (the paper's)",
+    }.get(c.get("critic"), f"critic {c.get('critic')}")
+    gamma = c.get("discount")
+    gamma_md = f"gamma {gamma} per interaction" + (
+        " (each interaction's own reward: a grasp's value is its outcome)" if gamma == 0 else ""
+    )
+    k, r = c.get("candidates", 0), c.get("refine_iters", 0)
+    selection = (
+        f"act by ranking the actor's latent and {k} latents drawn from MARS's prior with the "
+        f"critic (min of the twin Q), then {r} cross-entropy refinement rounds (draw {k} more "
+        "from a Gaussian fitted to the best so far, keep the best of all)"
+        if k
+        else "act with the actor's latent alone"
+    )
+    paper = (
+        " The paper-faithful row trains MARS-TD3-BC on the same data and MARS with sfujim's MLP "
+        "critic and gamma 0.99, and acts with the actor alone."
+        if c.get("paper_row")
+        else ""
+    )
+    layouts = "pile and packed layouts" if c.get("packed") else "pile"
+    return [
+        f"- Dataset: {d['rounds']} random-policy rounds ({recipe}; smooth waypoint noise; "
+        f"pile of 6 training objects, 6 interactions per round): {d['frames']:,} frames, "
+        f"{d['attempts']:,} grasp attempts, {d['successes']:,} successes (the recording policy's "
+        f"GSR {d['gsr']:.3f}), {d['mb']:.0f} MB.",
+        f"- Encoder: {c['encoder_steps']} steps; probe below. MARS: {c['mars_steps']} steps, "
+        f"encoder condition `{c['mars_encoder_states']}`. TD3-BC: {c['td3bc_steps']} steps, batch "
+        f"128, alpha {c['alpha']}. Training seeds {c['seeds']} (MARS and TD3-BC alike).",
+        f"- Sequence policies (MARS-TD3-BC on every latent space, multistep TD3-BC): {critic}; "
+        f"{gamma_md}. The single-step baselines (vanilla, dense, frameskip) keep sfujim's MLP "
+        "critic and gamma 0.99.",
+        f"- Acting: MARS-TD3-BC and its ablations {selection}.{paper}",
+        f"- Evaluation: {c['rounds']} rounds of 6 test objects per layout ({layouts}), "
+        f"evaluation seed {c['eval_seed']} (the same scenes for every method), observation every "
+        "16 waypoints.",
+    ]
 
 
 def _wall_table(wall: dict, dataset: dict) -> str:
@@ -358,24 +569,30 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
     c = summary["config"]
     d = summary["dataset"]
     methods, ablation, goal = summary["methods"], summary["ablation"], summary["goal"]
+    pile, packed = pile_methods(methods), packed_methods(methods)
     diagnostics = summary["diagnostics_first_seed"]
+    gates = gate_checks(diagnostics)
     skipped = summary.get("diagnostics_skipped", {})
     results = c["results_dir"]
-    met = ", ".join(f"{label(n)}: {'yes' if r['met'] else 'no'}" for n, r in goal.items())
-    n_diag = next(iter(diagnostics.values()))["held_out_interactions"] if diagnostics else 0
+    n_diag = next(iter(diagnostics.values())).get("held_out_interactions") if diagnostics else 0
     hw = summary["hardware"]
     vers = ", ".join(f"{k} {v}" for k, v in summary["versions"].items())
     pre = summary["pretrained_mb"]
+    acting = summary.get("pretrained_acting") or {}
+    acting_md = (
+        f" Its `config.json` carries the headline's acting settings (candidates "
+        f"{acting.get('candidates')}, refine_iters {acting.get('refine_iters')}), so the folder "
+        "alone acts as the headline row."
+        if acting
+        else ""
+    )
     pre_md = (
         "\n".join(f"- `{results}/pretrained/{k}/` ({v} MB)" for k, v in pre.items())
         if "skipped" not in pre
         else f"not copied: {pre['skipped']}"
     )
-    skipped_md = (
-        ["Not diagnosed: " + "; ".join(f"{label(m)} ({why})" for m, why in skipped.items()), ""]
-        if skipped
-        else []
-    )
+    not_diagnosed = "; ".join(f"{_name(methods, m)} ({why})" for m, why in skipped.items())
+    skipped_md = [f"Not diagnosed: {not_diagnosed}", ""] if skipped else []
     tsne = (
         [
             "t-SNE of held-out latents (first seed; colour: transition scale): "
@@ -387,6 +604,33 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
         if ablation
         else []
     )
+    packed_md = (
+        [
+            "## Packed layout (mean ± std over training seeds)",
+            "",
+            "The same policies on tightly packed scenes of the test objects (goal: the headline's "
+            f"GSR ≥ {GOAL_PACKED:.2f}).",
+            "",
+            _main_table(packed),
+            "![comparison, packed](figures/comparison_packed.png)",
+            "",
+        ]
+        if packed
+        else []
+    )
+    changes = [m for m in CHANGE_METHODS if m in methods]
+    changes_md = (
+        [
+            "## What each change buys (mean ± std over training seeds, pile)",
+            "",
+            "From the paper's configuration to the headline, one change per row, with the "
+            "random policies for reference.",
+            "",
+            _changes_table(methods, c),
+        ]
+        if changes
+        else []
+    )
     lines = [
         "# Reproducing the MARS paper's grasping comparison",
         "",
@@ -396,29 +640,28 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
         "",
         "## Setup",
         "",
-        f"- Dataset: {d['rounds']} random-policy rounds (depth-pixel picks, smooth waypoint noise, "
-        f"pile of 6 training objects, 6 interactions per round): {d['frames']:,} frames, "
-        f"{d['attempts']:,} grasp attempts, {d['successes']:,} successes (the recording policy's "
-        f"GSR {d['gsr']:.3f}), {d['mb']:.0f} MB.",
-        f"- Encoder: {c['encoder_steps']} steps; probe below. MARS: {c['mars_steps']} steps, "
-        f"encoder condition `{c['mars_encoder_states']}`. TD3-BC: {c['td3bc_steps']} steps, batch "
-        f"128, alpha {c['alpha']}. Training seeds {c['seeds']} (MARS and TD3-BC alike).",
-        f"- Evaluation: {c['rounds']} pile rounds of 6 test objects, evaluation seed "
-        f"{c['eval_seed']} (the same scenes for every method), observation every 16 waypoints.",
+        *_setup_md(c, d),
         "",
-        "## Results (mean ± std over training seeds)",
+        "## Results on the pile (mean ± std over training seeds)",
         "",
-        _main_table(methods),
+        _main_table(pile),
         "![comparison](figures/comparison.png)",
         "",
+        *packed_md,
         "## Goal check",
         "",
-        "Goal: MARS-TD3-BC GSR, DR and MSR >= 0.90 and >= 0.10 ahead of every baseline "
-        "(TD3-BC baselines and MARS ablations).",
+        f"Goal (the headline MARS-TD3-BC, means over training seeds): GSR and DR ≥ 0.90 on the "
+        f"pile, GSR ≥ {GOAL_PACKED:.2f} on the packed layout, MSR ≥ the oracle's − 0.03 and "
+        "≥ 0.10 above the best single-step baseline (vanilla, dense, frameskip TD3-BC), GSR and "
+        "DR ≥ 0.10 ahead of every baseline (vanilla, multistep, dense, frameskip TD3-BC) and "
+        "ablation (no v, no dynamics, plain c-VAE) that ran. The paper-faithful and actor-alone "
+        "rows are the headline's method without its changes: they are in the next table, not in "
+        "this comparison.",
         "",
-        _goal_table(goal),
-        f"Goal met: **{met}**.",
+        *([_goal_table(goal)] if goal else []),
+        _verdict(goal),
         "",
+        *changes_md,
         "## Ablation of the latent space (mean ± std over seeds)",
         "",
         _ablation_table(ablation, methods),
@@ -438,21 +681,35 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
             else "(no replays)"
         ),
         "",
+        "## Held-out gates",
+        "",
+        f"The grasp issue's gates on the {n_diag} held-out interactions (the last 10 % of "
+        "episodes, unseen in training), first seed. Critic AUC: how often min(Q1, Q2) of a "
+        "recorded sequence ranks a successful grasp above a failed one; near-object AUC: the "
+        "same over the interactions whose recorded grasp point lies within 2 cm (xy) of an "
+        "object centre (n of them), where easy misses on the empty table cannot inflate it; "
+        "policy grasp points: the share of the executed grasp points (waypoint 7, after "
+        "selection) within 1.5 cm (xy) of an object centre; candidates: the same over all the "
+        "candidates the policy chooses among, and how well the critic tells those on an object "
+        "from the others (ranking AUC). The diagnostics rank the actor's latent and the "
+        "candidates once, without the cross-entropy refinement the evaluation adds, so the "
+        "executed-point share of a selecting row is that of its candidates' best, not of the "
+        "refined latent. n/a: a class was empty.",
+        "",
+        _gates_table(gates, methods, diagnostics) if gates else "(no policy diagnosed)\n",
+        *skipped_md,
         "## Diagnostics on the held-out episodes",
         "",
-        f"{n_diag} held-out interactions (the last 10 % of episodes, unseen in training). "
-        "Critic AUC: how often min(Q1, Q2) of a recorded sequence ranks a successful grasp above "
-        "a failed one (0.5 = chance); advantage: the same after subtracting the mean Q of 16 "
+        "Same interactions. Advantage AUC: the critic AUC after subtracting the mean Q of 16 "
         "other recorded sequences in that state, so only the action's value counts. Grasp point "
-        "error: distance from the policy's grasp waypoint (waypoint 7) to the recorded one, over "
+        "error: distance from the actor's grasp waypoint (waypoint 7) to the recorded one, over "
         "recorded successes (in brackets: always picking the training data's mean grasp point). "
-        "Nearest object: xy distance from the grasp point to the nearest object centre on the "
-        "table (privileged state), for the policy, the recorded picks and the constant pick. "
+        "Nearest object: xy distance from the actor's grasp point to the nearest object centre on "
+        "the table (privileged state), for the policy, the recorded picks and the constant pick. "
         "Decoder state sensitivity: how far the decoded grasp point moves when the actor's "
         "latents are decoded in shuffled states (0 = MARS ignores the scene).",
         "",
-        _diagnostics_table(diagnostics),
-        *skipped_md,
+        _diagnostics_table(diagnostics, methods),
         "## Encoder probe",
         "",
         probe_md,
@@ -465,7 +722,7 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
         "",
         "Re-evaluate without retraining: `grasp-mars-eval "
         f"--policy.path={results}/pretrained/mars_td3bc --output_dir=outputs/eval_pretrained` "
-        "(the folder carries its encoder and MARS).",
+        f"(the folder carries its encoder and MARS).{acting_md}",
         "",
         "## Commands",
         "",

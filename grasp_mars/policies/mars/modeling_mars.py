@@ -201,8 +201,9 @@ class MarsPolicy(GraspMarsPolicy):
         z = self.latent_from_unit(z_unit.clamp(-1.0, 1.0))
         if not self.config.use_scale:
             v = None
-        u_hat, _ = self.decode_latent(state, z, v)
-        return u_hat.clamp(-1.0, 1.0)
+        feat = self.decoder_features(state, z, v)  # (the dynamics head is not needed to act)
+        u_hat = self.recon_head(feat).reshape(-1, self.config.horizon, self.config.action_dim)
+        return self.unstandardize_action(u_hat).clamp(-1.0, 1.0)
 
     # ---- training --------------------------------------------------------------------
     def forward(self, batch: dict[str, Tensor], sample: bool = True) -> tuple[Tensor, dict]:
