@@ -53,6 +53,34 @@ def test_same_seed_same_scene(layout):
     assert np.array_equal(poses[0]["quaternion_xyzw"], poses[1]["quaternion_xyzw"])
 
 
+def test_mixed_layout_draws_pile_or_packed_per_round():
+    """mixed: a round is packed with probability packed_fraction, built exactly as that layout
+    would be from the rest of its generator's stream."""
+    objects = load_object_set("test")
+    world = World()
+
+    def build(cfg, seed):
+        world.reset()
+        rng = np.random.default_rng(seed)
+        scene = build_scene(world, cfg, objects, rng)
+        return scene.layout, scene.environment_state()["position_m"], rng
+
+    got = [build(SceneConfig(layout="mixed", num_objects=2), s)[0] for s in range(8)]
+    assert set(got) == {"pile", "packed"}
+    for seed, layout in enumerate(got[:3]):
+        rng = np.random.default_rng(seed)
+        rng.random()  # the mixed layout's draw
+        world.reset()
+        want = build_scene(world, SceneConfig(layout=layout, num_objects=2), objects, rng)
+        again = build(SceneConfig(layout="mixed", num_objects=2), seed)[1]
+        assert np.array_equal(want.environment_state()["position_m"], again)
+    assert build(SceneConfig(layout="mixed", packed_fraction=1.0, num_objects=2), 0)[0] == "packed"
+    assert build(SceneConfig(layout="mixed", packed_fraction=0.0, num_objects=2), 0)[0] == "pile"
+    world.close()
+    with pytest.raises(ValueError, match="packed_fraction"):
+        SceneConfig(layout="mixed", packed_fraction=1.5).validate()
+
+
 def test_packed_objects_do_not_touch_and_sit_in_the_workspace():
     world = World()
     scene = build_scene(

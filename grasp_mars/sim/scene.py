@@ -157,7 +157,10 @@ class SceneConfig:
     """What a round's scene looks like."""
 
     layout: str = "pile"
-    """pile | packed (GIGA's two layouts)."""
+    """pile | packed (GIGA's two layouts) | mixed (each round packed with probability
+    packed_fraction, else a pile: data that covers both)."""
+    packed_fraction: float = 0.5
+    """mixed only: the share of packed rounds."""
     objects: str = "test"
     """train | test | a folder or glob of URDFs."""
     num_objects: int = OBJECTS_PER_ROUND
@@ -168,8 +171,14 @@ class SceneConfig:
     def validate(self) -> None:
         """Refuse a scene the cell cannot build faithfully (one-line ValueError naming the
         flag), before any output folder is made."""
-        if self.layout not in LAYOUTS:
-            raise ValueError(f"scene.layout must be one of {LAYOUTS}, got {self.layout!r}")
+        if self.layout not in (*LAYOUTS, "mixed"):
+            raise ValueError(
+                f"scene.layout must be one of {(*LAYOUTS, 'mixed')}, got {self.layout!r}"
+            )
+        if not 0.0 <= self.packed_fraction <= 1.0:
+            raise ValueError(
+                f"scene.packed_fraction must be in [0, 1], got {self.packed_fraction}"
+            )
         if not 1 <= self.num_objects <= OBJECTS_PER_ROUND:
             # observation.environment_state keeps OBJECTS_PER_ROUND slots: further objects
             # would be in the scene (and graspable) but missing from the privileged state
@@ -196,6 +205,8 @@ class Scene:
     box_body: int = -1
     table_body: int = -1
     lost_on_setup: int = 0
+    layout: str = "pile"
+    """The layout this round was built in (a mixed config draws one per round)."""
 
     def pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
         """Position ``(3,)`` and rotation matrix ``(3, 3)`` of an object in the world."""
@@ -330,12 +341,16 @@ def build_scene(
     config.validate()
     table, box = _load_fixed_cell(world)
     scene = Scene(world=world, box_body=box, table_body=table)
+    layout = config.layout
+    if layout == "mixed":  # drawn first; the fixed layouts draw nothing here
+        layout = "packed" if rng.random() < config.packed_fraction else "pile"
+    scene.layout = layout
     picks = rng.choice(
         len(object_set), size=config.num_objects, replace=len(object_set) < config.num_objects
     )
     specs = [object_set[i] for i in picks]
     center = np.asarray(WORKSPACE_ORIGIN_WORLD_M) + WORKSPACE_SIZE_M / 2
-    if config.layout == "pile":
+    if layout == "pile":
         _pile(world, scene, specs, rng, center)
     else:
         _packed(world, scene, specs, rng, center)
