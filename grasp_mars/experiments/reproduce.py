@@ -102,7 +102,7 @@ class ReproduceConfig:
     the rest depth picks with pick_jitter_m, so the data holds misses near and far from
     objects) | depth (the paper-faithful pipeline's, a depth pick every time) | uniform."""
     uniform_fraction: float = 0.3
-    """mix only: the share of uniform picks."""
+    """The share of uniform picks (pick=mix only)."""
     pick_jitter_m: float = 0.01
     """Std of the xy jitter of the depth picks."""
     critic: str = "grasp_map"

@@ -160,7 +160,7 @@ class SceneConfig:
     """pile | packed (GIGA's two layouts) | mixed (each round packed with probability
     packed_fraction, else a pile: data that covers both)."""
     packed_fraction: float = 0.5
-    """mixed only: the share of packed rounds."""
+    """The share of packed rounds (layout=mixed only)."""
     objects: str = "test"
     """train | test | a folder or glob of URDFs."""
     num_objects: int = OBJECTS_PER_ROUND
