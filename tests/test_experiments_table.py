@@ -22,9 +22,28 @@ def _summary(cfg: ReproduceConfig, methods: dict[str, float]) -> dict:
 def test_each_experiment_is_the_first_seed_with_one_change(tmp_path):
     cfg = experiments_table.experiment_config("alpha10", tmp_path, "outputs/reproduce")
     assert (cfg.alpha, cfg.seeds, cfg.variants, cfg.baselines) == (10.0, [0], ["mars"], [])
-    assert (cfg.candidates, cfg.rerun, cfg.results_dir) == (0, False, str(tmp_path / "alpha10"))
+    assert (cfg.rerun, cfg.paper_row, cfg.packed) == (False, False, False)
+    assert cfg.results_dir == str(tmp_path / "alpha10")
+    # everything else is the headline's: its critic, gamma, candidates and refinement
+    base = ReproduceConfig()
+    headline = (base.critic, base.discount, base.candidates, base.refine_iters, base.pick)
+    assert (cfg.critic, cfg.discount, cfg.candidates, cfg.refine_iters, cfg.pick) == headline
     gf = experiments_table.experiment_config("grasp_features", tmp_path, "o")
-    assert gf.grasp_features and gf.candidates == 16 and gf.alpha == ReproduceConfig.alpha
+    assert gf.grasp_features and gf.alpha == ReproduceConfig.alpha
+    depth = experiments_table.experiment_config("depth_data", tmp_path, "o")
+    assert (depth.pick, depth.pick_jitter_m, depth.critic) == ("depth", 0.0, base.critic)
+    half = experiments_table.experiment_config("half_data", tmp_path, "o")
+    assert half.dataset_rounds == ReproduceConfig.dataset_rounds // 2
+
+
+def test_no_experiment_names_a_row_the_pipeline_no_longer_writes():
+    """The rows of the old 16-candidate experiment (mars_td3bc_c16, _gf_c16) are gone: every
+    experiment's rows are among the methods reproduce evaluates."""
+    from grasp_mars.experiments.aggregate import LABELS
+
+    for name, exp in experiments_table.EXPERIMENTS.items():
+        assert set(exp.methods) <= set(LABELS), name
+    assert set(experiments_table.MAIN_ROWS) <= set(LABELS)
 
 
 def test_only_missing_experiments_run(tmp_path, monkeypatch):
@@ -35,12 +54,14 @@ def test_only_missing_experiments_run(tmp_path, monkeypatch):
     cfg = experiments_table.ExperimentsConfig(root=str(tmp_path), run=True)
     experiments_table.run_experiments(cfg)
     names = [r.rsplit("/", 1)[1] for r in ran]
-    assert names == ["grasp_features", "alpha10", "candidates64"]
+    assert names == [n for n in experiments_table.EXPERIMENTS if n != "bc_only"]
+    assert len(names) == len(experiments_table.EXPERIMENTS) - 1
 
 
 def test_the_table_quotes_each_experiments_recorded_config(tmp_path):
     main = tmp_path / "summary.json"
-    main.write_text(json.dumps(_summary(ReproduceConfig(), {"mars_td3bc": 0.241})))
+    main_methods = {"mars_td3bc": 0.241, "mars_td3bc_paper": 0.3, "td3bc": 0.1}
+    main.write_text(json.dumps(_summary(ReproduceConfig(), main_methods)))
     cfg = experiments_table.experiment_config("alpha10", tmp_path, "outputs/reproduce")
     (tmp_path / "alpha10").mkdir()
     (tmp_path / "alpha10" / "summary.json").write_text(
@@ -50,8 +71,9 @@ def test_the_table_quotes_each_experiments_recorded_config(tmp_path):
     assert lines[2] == (
         "| none (main run, first seed) | MARS_TD3BC | 0.241 | 0.241 | 0.241 | `make reproduce` |"
     )
-    assert len(lines) == 4  # the td3bc row is not what alpha10 changes
-    cells = [c.strip() for c in lines[3].strip("|").split("|")]
+    assert lines[3].startswith("| none (main run, first seed) | MARS_TD3BC_PAPER | 0.300 |")
+    assert len(lines) == 5  # the td3bc rows are not what alpha10 changes
+    cells = [c.strip() for c in lines[4].strip("|").split("|")]
     assert cells[:5] == ["alpha = 10", "MARS_TD3BC", "0.122", "0.122", "0.122"]
     line = cells[5].strip("`")
     assert "--alpha=10.0" in line.split() and "--baselines=[]" in line.split()

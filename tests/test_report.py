@@ -48,47 +48,261 @@ def test_mean_std_is_over_seeds_with_ddof_one():
     assert aggregate.mean_std([0.7]) == {"mean": 0.7, "std": 0.0, "per_seed": [0.7]}
 
 
-def _methods(tmp_path, mars: list[float], baseline: list[float]) -> dict:
+CFG = ReproduceConfig(seeds=[0, 1, 2], dataset_rounds=12, alpha=10.0)
+CONFIG = {k: getattr(CFG, k) for k in CFG.__dataclass_fields__}
+SCRIPTED = ("oracle", "random", "random_data")
+
+
+def _methods(tmp_path, rows: dict[str, list[tuple[float, float, float]]]) -> dict:
+    """Aggregated methods of made-up evaluations: per method, one (GSR, DR, MSR) per training
+    seed (the scripted policies, and their _packed rows, one with seed None)."""
     evals = []
-    for s, (m, b) in enumerate(zip(mars, baseline, strict=True)):
-        evals.append(
-            {
-                "method": "mars_td3bc",
-                "seed": s,
-                "dir": "p",
-                "eval": _eval(tmp_path, f"m{s}", m, m, m),
-            }
-        )
-        evals.append(
-            {
-                "method": "multistep_td3bc",
-                "seed": s,
-                "dir": "q",
-                "eval": _eval(tmp_path, f"b{s}", b, b, b),
-            }
-        )
-    evals.append(
-        {"method": "oracle", "seed": None, "dir": None, "eval": _eval(tmp_path, "o", 1.0, 1.0, 1.0)}
-    )
-    return aggregate.aggregate_methods(evals)
+    for method, per_seed in rows.items():
+        scripted = method.removesuffix(aggregate.PACKED) in SCRIPTED
+        for s, (g, d, m) in enumerate(per_seed):
+            folder = _eval(tmp_path, f"{method}_{s}", g, d, m)
+            seed, policy = (None, None) if scripted else (s, f"p_{method}_{s}")
+            evals.append({"method": method, "seed": seed, "dir": policy, "eval": folder})
+    return aggregate.aggregate_methods(evals, CONFIG)
+
+
+def _same(v: tuple[float, float, float], n: int = 3) -> list[tuple[float, float, float]]:
+    return [v] * n
+
+
+def _conditions(goal: dict) -> dict[str, dict]:
+    return {c["key"]: c for c in goal["conditions"]}
 
 
 def test_goal_check_needs_the_level_and_the_lead(tmp_path):
-    methods = _methods(tmp_path, [0.95, 0.93, 0.97], [0.80, 0.82, 0.78])
+    per_seed = [(0.95, 0.95, 0.72), (0.93, 0.93, 0.70), (0.97, 0.97, 0.74)]
+    methods = _methods(
+        tmp_path,
+        {
+            "mars_td3bc": per_seed,
+            "mars_td3bc_packed": _same((0.90, 0.90, 0.70)),
+            "multistep_td3bc": [(0.80, 0.80, 0.5), (0.82, 0.82, 0.5), (0.78, 0.78, 0.5)],
+            "td3bc": _same((0.0, 0.0, 0.40)),
+            "oracle": [(1.0, 1.0, 0.73)],
+        },
+    )
     assert methods["mars_td3bc"]["gsr"]["mean"] == pytest.approx(0.95)
     assert methods["mars_td3bc"]["gsr"]["std"] == pytest.approx(0.02)
     g = aggregate.goal_check(methods)
-    assert g["met"] and g["gsr"]["best_baseline"] == "multistep_td3bc"
-    assert g["gsr"]["lead"] == pytest.approx(0.15)
-    # the oracle is a ceiling, not a baseline to beat
-    assert all(g[m]["best_baseline"] != "oracle" for m in aggregate.METRICS)
+    c = _conditions(g)
+    assert g["met"] and all(x["met"] is True for x in g["conditions"])
+    assert c["lead_gsr"]["reference"] == "multistep_td3bc"
+    assert c["lead_gsr"]["value"] == pytest.approx(0.15)
+    assert c["lead_gsr"]["leads"] == {
+        "multistep_td3bc": pytest.approx(0.15),
+        "td3bc": pytest.approx(0.95),
+    }
+    # MSR: 0.72 against the oracle's 0.73 (>= 0.70), and 0.32 above vanilla TD3-BC's 0.40
+    assert c["msr_oracle"]["target"] == pytest.approx(0.70) and c["msr_oracle"]["met"]
+    assert c["lead_msr"]["reference"] == "td3bc"
+    assert c["lead_msr"]["value"] == pytest.approx(0.32)
+    # the oracle is a ceiling, not a method to lead
+    assert all(x.get("reference") != "oracle" for k, x in c.items() if k.startswith("lead"))
 
 
-def test_goal_check_fails_on_a_small_lead_or_a_low_level(tmp_path):
-    g = aggregate.goal_check(_methods(tmp_path / "a", [0.95] * 3, [0.90] * 3))
-    assert not g["met"] and g["gsr"]["reaches_goal"] and not g["gsr"]["leads_by_margin"]
-    g = aggregate.goal_check(_methods(tmp_path / "b", [0.50] * 3, [0.10] * 3))
-    assert not g["met"] and g["gsr"]["short_of_goal"] == pytest.approx(0.40)
+def test_goal_table_packed_short_of_its_target(tmp_path):
+    """Pile GSR 0.93, DR 0.91, but 0.80 on the packed layout: only that condition fails."""
+    methods = _methods(
+        tmp_path,
+        {
+            "mars_td3bc": _same((0.93, 0.91, 0.70)),
+            "mars_td3bc_packed": _same((0.80, 0.80, 0.70)),
+            "multistep_td3bc": _same((0.80, 0.78, 0.60)),
+            "dense_td3bc": _same((0.10, 0.10, 0.55)),
+            "oracle": [(0.95, 0.95, 0.72)],
+        },
+    )
+    goal = aggregate.goal_check(methods)
+    c = _conditions(goal)
+    assert not goal["met"]
+    assert [k for k, x in c.items() if not x["met"]] == ["packed_gsr"]
+    assert c["packed_gsr"]["short_by"] == pytest.approx(0.05)
+    assert c["pile_gsr"]["short_by"] == 0.0 and c["pile_dr"]["value"] == pytest.approx(0.91)
+    text = report._goal_table(goal)
+    assert "| GSR on the pile | 0.930 | ≥ 0.90 | yes |" in text
+    assert "| DR on the pile | 0.910 | ≥ 0.90 | yes |" in text
+    assert "| GSR on the packed layout | 0.800 | ≥ 0.85 | no (short by 0.050) |" in text
+    assert report._verdict(goal) == (
+        "Goal met: **no**: 1 of 7 conditions not met (GSR on the packed layout: short by 0.050)."
+    )
+
+
+def test_goal_msr_condition_is_one_sided_and_leads_the_single_step_baselines(tmp_path):
+    rows = {
+        "oracle": [(0.95, 0.95, 0.72)],
+        "dense_td3bc": _same((0.0, 0.0, 0.60)),
+        "frameskip_td3bc": _same((0.0, 0.0, 0.50)),
+        # multistep is a sequence baseline: not in the single-step MSR condition
+        "multistep_td3bc": _same((0.0, 0.0, 0.71)),
+    }
+    low = _conditions(
+        aggregate.goal_check(_methods(tmp_path / "a", rows | {"mars_td3bc": _same((1, 1, 0.68))}))
+    )
+    assert not low["msr_oracle"]["met"] and low["msr_oracle"]["short_by"] == pytest.approx(0.01)
+    assert low["lead_msr"]["reference"] == "dense_td3bc"
+    assert low["lead_msr"]["value"] == pytest.approx(0.08)
+    assert low["lead_msr"]["short_by"] == pytest.approx(0.02)
+    text = report._goal_table({"conditions": list(low.values())})
+    assert "| MSR within 0.03 of the oracle's (0.720; MSR ≥ oracle − 0.03) | 0.680 | " in text
+    assert "| ≥ 0.690 | no (short by 0.010) |" in text
+    lead_row = "| MSR lead over the best single-step baseline, Dense-observation TD3-BC at 0.600 |"
+    assert f"{lead_row} +0.080 | ≥ +0.10 | no (short by 0.020) |" in text
+    # above the oracle's MSR is within the goal too
+    high = _conditions(
+        aggregate.goal_check(_methods(tmp_path / "b", rows | {"mars_td3bc": _same((1, 1, 0.80))}))
+    )
+    assert high["msr_oracle"]["met"] and high["lead_msr"]["met"]
+
+
+def test_goal_lead_is_over_the_best_baseline_or_ablation_not_the_paper_row(tmp_path):
+    methods = _methods(
+        tmp_path,
+        {
+            "mars_td3bc": _same((0.93, 0.92, 0.70)),
+            "mars_td3bc_plain_vae": _same((0.85, 0.70, 0.70)),
+            "mars_td3bc_no_v": _same((0.60, 0.80, 0.70)),
+            "td3bc": _same((0.0, 0.0, 0.40)),
+            # the headline's own method without the changes: reported, not a rival
+            "mars_td3bc_paper": _same((0.95, 0.95, 0.70)),
+            "mars_td3bc_actor": _same((0.94, 0.94, 0.70)),
+        },
+    )
+    goal = aggregate.goal_check(methods)
+    c = _conditions(goal)
+    assert goal["comparison_methods"] == ["td3bc", "mars_td3bc_no_v", "mars_td3bc_plain_vae"]
+    assert c["lead_gsr"]["reference"] == "mars_td3bc_plain_vae"
+    assert c["lead_gsr"]["value"] == pytest.approx(0.08) and not c["lead_gsr"]["met"]
+    assert c["lead_dr"]["reference"] == "mars_td3bc_no_v"
+    assert c["lead_dr"]["value"] == pytest.approx(0.12) and c["lead_dr"]["met"]
+    text = report._goal_table(goal)
+    row = "| GSR lead over the best baseline or ablation, MARS-TD3-BC, plain c-VAE (ablation)"
+    row += " at 0.850"
+    assert f"{row} | +0.080 | ≥ +0.10 | no (short by 0.020) |" in text
+    # no packed row, no oracle: not evaluated, and so the goal is not met
+    assert c["packed_gsr"]["met"] is None and c["msr_oracle"]["met"] is None
+    assert "| GSR on the packed layout | - | ≥ 0.85 | not evaluated |" in text
+    assert report._verdict(goal).startswith("Goal met: **no**: 1 of 7 conditions not met (GSR")
+    assert "2 not evaluated (GSR on the packed layout; MSR within 0.03" in report._verdict(goal)
+
+
+def test_goal_check_without_baselines_has_no_lead(tmp_path):
+    methods = _methods(tmp_path, {"mars_td3bc": [(0.95, 0.95, 0.95)]})
+    c = _conditions(aggregate.goal_check(methods))
+    assert c["lead_gsr"]["reference"] is None and c["lead_gsr"]["met"] is None
+    assert not aggregate.goal_check(methods)["met"]
+    assert aggregate.goal_check({}) == {}
+
+
+def test_labels_name_the_runs_settings(tmp_path):
+    methods = _methods(
+        tmp_path,
+        {
+            "mars_td3bc": _same((0.9, 0.9, 0.7), 1),
+            "mars_td3bc_packed": _same((0.9, 0.9, 0.7), 1),
+            "random_data": [(0.5, 0.5, 0.5)],
+        },
+    )
+    k, r = CFG.candidates, CFG.refine_iters
+    headline = f"MARS-TD3-BC (grasp-map critic, gamma 0, {k} candidates + {r} refinement rounds)"
+    assert methods["mars_td3bc"]["label"] == headline
+    assert methods["mars_td3bc_packed"]["label"] == f"{headline} (packed)"
+    assert methods["random_data"]["label"] == (
+        "random mixed pick, 30% uniform, 1 cm jitter (recorded the data)"
+    )
+    assert aggregate.label("mars_td3bc_paper") == (
+        "MARS-TD3-BC, paper-faithful (MLP critic, gamma 0.99, actor alone)"
+    )
+    assert aggregate.label("oracle_packed") == "oracle (privileged, ceiling) (packed)"
+
+
+def test_gates_mark_each_value_against_its_target():
+    diag = {
+        "mars_td3bc": {
+            "candidates_ranked": 64,
+            "gates": {
+                "critic_auc": 0.84,
+                "critic_auc_near_object": 0.81,
+                "near_object_interactions": 120,
+                "policy_within_1_5cm": 0.95,
+                "candidates_within_1_5cm": 0.40,
+                "candidate_ranking_auc": float("nan"),
+            },
+        },
+        "mars_td3bc_actor": {
+            "candidates_ranked": 0,
+            "gates": {
+                "critic_auc": 0.86,
+                "critic_auc_near_object": 0.79,
+                "near_object_interactions": 120,
+                "policy_within_1_5cm": 0.89,
+            },
+        },
+        "multistep_td3bc": {"critic_auc": 0.5},  # older diagnostics: no gates, no crash
+    }
+    gates = aggregate.gate_checks(diag)
+    assert gates["mars_td3bc"]["critic_auc"] == {"value": 0.84, "target": 0.85, "met": False}
+    assert gates["mars_td3bc_actor"]["critic_auc"]["met"] is True
+    assert gates["mars_td3bc"]["candidate_ranking_auc"]["met"] is None
+    assert gates["multistep_td3bc"] == {}
+    text = report._gates_table(gates, {}, diag)
+    cells = {
+        ln.split("|")[1].strip(): [c.strip() for c in ln.strip("|").split("|")[1:]]
+        for ln in text.splitlines()[2:]
+    }
+    assert cells[aggregate.label("mars_td3bc")] == [
+        "0.840 (not met)",
+        "0.810 (met; n = 120)",
+        "0.950 (met)",
+        "0.400 (not met)",
+        "nan (n/a)",
+        "64",
+    ]
+    assert cells["MARS-TD3-BC, actor alone"] == [
+        "0.860 (met)",
+        "0.790 (not met; n = 120)",
+        "0.890 (not met)",
+        "-",
+        "-",
+        "0",
+    ]
+    assert cells["Multistep TD3-BC"] == ["-"] * 5 + ["-"]
+    assert "critic AUC (≥ 0.85)" in text.splitlines()[0]
+    # the diagnostics table shows "-" for what a row lacks
+    row = report._diagnostics_table(diag, {}).splitlines()[-1]
+    assert row.startswith("| Multistep TD3-BC | 0.500 / - | - (-) | - / - / - | - |")
+
+
+def test_what_each_change_buys_lists_the_paper_the_actor_and_the_headline(tmp_path):
+    methods = _methods(
+        tmp_path,
+        {
+            "mars_td3bc": _same((0.93, 0.91, 0.70)),
+            "mars_td3bc_actor": _same((0.60, 0.61, 0.66)),
+            "mars_td3bc_paper": [(0.2, 0.25, 0.6), (0.3, 0.25, 0.6), (0.25, 0.25, 0.6)],
+            "random_data": [(0.55, 0.5, 0.5)],
+            "random": [(0.76, 0.7, 0.5)],
+            "td3bc": _same((0.0, 0.0, 0.40)),
+        },
+    )
+    text = report._changes_table(methods, CONFIG)
+    rows = [[c.strip() for c in ln.strip("|").split("|")] for ln in text.splitlines()[2:]]
+    assert [r[0] for r in rows] == [
+        methods[m]["label"]
+        for m in ("mars_td3bc_paper", "mars_td3bc_actor", "mars_td3bc", "random_data", "random")
+    ]
+    assert rows[0][2:] == ["0.250 ± 0.050", "0.250 ± 0.000", "0.600 ± 0.000"]
+    assert rows[1][2:] == ["0.600 ± 0.000", "0.610 ± 0.000", "0.660 ± 0.000"]
+    assert rows[2][2:] == ["0.930 ± 0.000", "0.910 ± 0.000", "0.700 ± 0.000"]
+    assert "MLP critic" in rows[0][1] and "gamma 0.99" in rows[0][1]
+    assert "grasp-map critic, gamma 0 per interaction" in rows[1][1]
+    assert f"{CFG.candidates} latents" in rows[2][1]
+    assert f"{CFG.refine_iters} cross-entropy refinement rounds" in rows[2][1]
+    assert "30% of the interactions pick uniformly" in rows[3][1] and "1 cm" in rows[3][1]
 
 
 def test_reproduce_never_overwrites_a_report(tmp_path, capsys):
@@ -120,19 +334,6 @@ def test_auc_known_answers():
     # one of the two positives above both negatives, the other between them
     assert diagnostics.auc(np.array([0.1, 0.3, 0.2, 0.9]), np.array([0, 0, 1, 1])) == 0.75
     assert np.isnan(diagnostics.auc(np.array([0.1, 0.2]), np.array([1, 1])))
-
-
-def test_goal_check_without_baselines_has_no_lead(tmp_path):
-    evals = [
-        {
-            "method": "mars_td3bc",
-            "seed": 0,
-            "dir": "p",
-            "eval": _eval(tmp_path, "m", 0.95, 0.95, 0.95),
-        }
-    ]
-    g = aggregate.goal_check(aggregate.aggregate_methods(evals))
-    assert g["gsr"]["best_baseline"] is None and not g["met"]
 
 
 def test_mars_curve_keys_are_what_mars_logs():
@@ -168,6 +369,15 @@ DIAG = {
     "actor_saturated": 0.125,
     "bc_target_clipped": 0.031,
     "decoder_state_sensitivity_cm": 0.4,
+    "gates": {
+        "critic_auc": 0.612,
+        "critic_auc_near_object": 0.55,
+        "near_object_interactions": 30,
+        "policy_within_1_5cm": 0.92,
+        "candidates_within_1_5cm": 0.35,
+        "candidate_ranking_auc": 0.86,
+    },
+    "candidates_ranked": 64,
 }
 SKIPPED = "auc: 3 of 10 scores are NaN or infinite"
 
@@ -187,13 +397,30 @@ def _row(text: str, first_cell: str, section: str = "Results") -> list[str]:
     return [c.strip() for c in rows[0].strip("|").split("|")]
 
 
+HEADLINE = aggregate.label("mars_td3bc", CONFIG)
+MULTISTEP = aggregate.label("multistep_td3bc", CONFIG)
+
+
 def _summary(tmp_path, mars: list[float], baseline: list[float]) -> dict:
-    methods = _methods(tmp_path, mars, baseline)
-    cfg = ReproduceConfig(seeds=[0, 1, 2], dataset_rounds=12, alpha=10.0)
+    """A summary.json of a made-up run: the headline and multistep TD3-BC at the given GSR
+    (= DR = MSR) per seed, the headline's actor alone and the paper row below them, the oracle,
+    the random policies, and the packed layout's rows."""
+    rows = {
+        "mars_td3bc": [(v, v, v) for v in mars],
+        "mars_td3bc_actor": _same((0.40, 0.40, 0.60)),
+        "mars_td3bc_paper": _same((0.24, 0.25, 0.65)),
+        "multistep_td3bc": [(v, v, v) for v in baseline],
+        "oracle": [(1.0, 1.0, 0.70)],
+        "random_data": [(0.55, 0.55, 0.50)],
+        "random": [(0.76, 0.76, 0.50)],
+        "mars_td3bc_packed": [(v - 0.1, v - 0.1, v) for v in mars],
+        "oracle_packed": [(0.97, 0.97, 0.70)],
+    }
+    methods = _methods(tmp_path, rows)
     keep = ("label", "seeds", "gsr", "dr", "msr", "mean_jerk_m_s3", "time_per_object_s", "rounds")
     return {
         "methods": {m: {k: r[k] for k in keep} for m, r in methods.items()},
-        "goal": aggregate.goal_checks(methods),
+        "goal": aggregate.goal_check(methods),
         "ablation": {
             "mars": {
                 "recon_error_cm": aggregate.mean_std([1.25, 1.35]),
@@ -214,7 +441,7 @@ def _summary(tmp_path, mars: list[float], baseline: list[float]) -> dict:
         "diagnostics_skipped": {"multistep_td3bc": SKIPPED},
         "pretrained_mb": {"skipped": "25.0 MB > 20.0 MB"},
         "replays": {},
-        "config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
+        "config": CONFIG,
         "commands": {
             "reproduce": "grasp-mars-reproduce --dataset_rounds=12 --alpha=10.0",
             "stages": [
@@ -239,21 +466,55 @@ def _summary(tmp_path, mars: list[float], baseline: list[float]) -> dict:
 def test_render_puts_each_number_in_its_row(tmp_path):
     summary = _summary(tmp_path, [0.95, 0.93, 0.97], [0.80, 0.82, 0.78])
     text = report.render(summary, probe_md="| probe |\n|---|\n", analysis_md="We found X.\n")
-    # main table: label, seeds, rounds, GSR, DR, MSR, jerk, s per object
-    assert _row(text, "MARS-TD3-BC")[:6] == ["MARS-TD3-BC", "3", "15", *["0.950 ± 0.020"] * 3]
-    assert _row(text, "Multistep TD3-BC")[3] == "0.800 ± 0.020"
+    # pile table: label, seeds, rounds, GSR, DR, MSR, jerk, s per object
+    assert _row(text, HEADLINE)[:6] == [HEADLINE, "3", "15", *["0.950 ± 0.020"] * 3]
+    assert _row(text, MULTISTEP)[3] == "0.800 ± 0.020"
     assert _row(text, "oracle (privileged, ceiling)")[1:4] == ["-", "15", "1.000 ± 0.000"]
-    # the MARS-TD3-BC row comes before the baseline's, the oracle after both
-    assert (
-        text.index("| MARS-TD3-BC |") < text.index("| Multistep TD3-BC |") < text.index("| oracle")
+    assert _row(text, "MARS-TD3-BC, paper-faithful (MLP critic, gamma 0.99, actor alone)")[3] == (
+        "0.240 ± 0.000"
     )
+    # the headline comes first, then its actor alone, the baseline, the oracle, the floors
+    pile = _section(text, "Results on the pile")
+    actor = aggregate.label("mars_td3bc_actor", CONFIG)
+    order = [f"| {HEADLINE} |", f"| {actor} |", f"| {MULTISTEP} |", "| oracle", "| random"]
+    assert [pile.index(x) for x in order] == sorted(pile.index(x) for x in order)
+    assert "(packed)" not in pile  # the packed layout has its own table
+    packed = _section(text, "Packed layout")
+    assert _row(text, f"{HEADLINE} (packed)", "Packed layout")[3] == "0.850 ± 0.020"
+    assert _row(text, "oracle (privileged, ceiling) (packed)", "Packed layout")[3] == (
+        "0.970 ± 0.000"
+    )
+    assert len([ln for ln in packed.splitlines() if ln.startswith("| ")]) == 3  # header, 2 rows
     abl = ["1.30 ± 0.07", "0.150 ± 0.071", "0.950 ± 0.020"]
     assert _row(text, "mars", "Ablation")[1:4] == abl
-    assert "Goal met: **MARS-TD3-BC: yes**." in text
-    gsr_goal = [ln for ln in text.splitlines() if ln.startswith("| MARS-TD3-BC | GSR |")][0]
-    assert "| 0.950 | yes | Multistep TD3-BC 0.800 | +0.150 | yes |" in gsr_goal
-    # diagnostics: the diagnosed policy's row, the skipped one listed with its reason
-    diag = _row(text, "MARS-TD3-BC", "Diagnostics")
+    # the goal: met on the pile and over multistep TD3-BC; the packed layout 0.85 meets 0.85
+    assert _row(text, "GSR on the pile", "Goal check")[1:] == ["0.950", "≥ 0.90", "yes"]
+    assert _row(text, "GSR on the packed layout", "Goal check")[1:] == ["0.850", "≥ 0.85", "yes"]
+    lead = _row(text, f"GSR lead over the best baseline or ablation, {MULTISTEP} at 0.800", "Goal")
+    assert lead[1:] == ["+0.150", "≥ +0.10", "yes"]
+    # MSR 0.95 against the oracle's 0.70; no single-step baseline ran
+    assert _row(text, "MSR lead over the best single-step baseline (none run)", "Goal")[1:] == (
+        ["-", "≥ +0.10", "not evaluated"]
+    )
+    assert "Goal met: **no**: 1 not evaluated (MSR lead over the best single-step" in text
+    # what each change buys: the paper row, the actor alone, the headline, the random policies
+    changes = _section(text, "What each change buys")
+    assert _row(text, "MARS-TD3-BC (grasp-map critic, gamma 0), actor alone", "What")[2:] == [
+        "0.400 ± 0.000",
+        "0.400 ± 0.000",
+        "0.600 ± 0.000",
+    ]
+    assert changes.index("paper-faithful") < changes.index("actor alone") < changes.index(HEADLINE)
+    # gates and diagnostics: the diagnosed policy's rows, the skipped one listed with its reason
+    assert _row(text, HEADLINE, "Held-out gates")[1:] == [
+        "0.612 (not met)",
+        "0.550 (not met; n = 30)",
+        "0.920 (met)",
+        "0.350 (not met)",
+        "0.860 (met)",
+        "64",
+    ]
+    diag = _row(text, HEADLINE, "Diagnostics")
     assert diag[1:8] == [
         "0.612 / 0.534",
         "4.8 (4.9)",
@@ -263,11 +524,16 @@ def test_render_puts_each_number_in_its_row(tmp_path):
         "0.4",
         "3.3",
     ]
-    assert "42 held-out interactions" in text
-    assert f"Not diagnosed: Multistep TD3-BC ({SKIPPED})" in text
+    assert "42 held-out interactions" in text and "without the cross-entropy refinement" in text
+    assert f"Not diagnosed: {MULTISTEP} ({SKIPPED})" in text
     # setup from the recorded config, inputs passed through
     assert "alpha 10.0" in text and "Training seeds [0, 1, 2]" in text
     assert "12 random-policy rounds" in text and "1,234 frames" in text
+    setup = _section(text, "Setup")
+    assert "30% of the interactions pick uniformly" in setup and "1 cm (std) xy jitter" in setup
+    assert "the grasp-map critic" in setup and "gamma 0 per interaction" in setup
+    assert f"{CFG.candidates} latents drawn from MARS's prior" in setup
+    assert f"then {CFG.refine_iters} cross-entropy refinement rounds" in setup
     assert "We found X." in text and "| probe |" in text
     assert "not copied: 25.0 MB > 20.0 MB" in text
     assert "(no replays)" in text
@@ -277,9 +543,14 @@ def test_render_says_when_the_goal_is_not_met_and_folds_other_seeds(tmp_path):
     summary = _summary(tmp_path, [0.50] * 3, [0.10] * 3)
     summary["diagnostics_skipped"] = {}
     text = report.render(summary)
-    assert "Goal met: **MARS-TD3-BC: no**." in text
-    gsr_goal = [ln for ln in text.splitlines() if ln.startswith("| MARS-TD3-BC | GSR |")][0]
-    assert "| 0.500 | no (short by 0.400) |" in gsr_goal and gsr_goal.endswith("| +0.400 | yes |")
+    assert _row(text, "GSR on the pile", "Goal check")[1:] == [
+        "0.500",
+        "≥ 0.90",
+        "no (short by 0.400)",
+    ]
+    lead = _row(text, f"GSR lead over the best baseline or ablation, {MULTISTEP} at 0.100", "Goal")
+    assert lead[1:] == ["+0.400", "≥ +0.10", "yes"]
+    assert "Goal met: **no**: 4 of 7 conditions not met (GSR on the pile: short by 0.400; " in text
     assert "Not diagnosed" not in text
     assert "(no results/analysis.md yet)" in text
     # the reproduce line, the shared stages and the first seed in full, the others folded
@@ -290,6 +561,15 @@ def test_render_says_when_the_goal_is_not_met_and_folds_other_seeds(tmp_path):
     assert commands.index("# training seed 0\ngrasp-mars-train --seed=0") < details
     assert details < commands.index("# training seed 1\ngrasp-mars-train --seed=1")
     assert details < commands.index("# training seed 2\ngrasp-mars-train --seed=2")
+
+
+def test_render_survives_a_summary_without_goal_or_diagnostics(tmp_path):
+    summary = _summary(tmp_path, [0.5], [0.1])
+    summary["goal"] = {}
+    summary["diagnostics_first_seed"] = {"mars_td3bc": {"held_out_interactions": 3}}
+    text = report.render(summary)
+    assert "Goal met: **no** (the headline MARS-TD3-BC was not evaluated)." in text
+    assert _row(text, HEADLINE, "Held-out gates")[1:] == ["-"] * 5 + ["-"]
 
 
 # ---- write_report on tiny fake stage folders with real records --------------------------------
@@ -304,8 +584,9 @@ def _log(folder: Path, keys: tuple[str, ...]) -> None:
 
 
 def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
-    """The folders of a 2-seed run (MARS, MARS-TD3-BC, multistep TD3-BC, oracle, random),
-    each with the record its command writes, and made-up results."""
+    """The folders of a 2-seed run (MARS, MARS-TD3-BC with its actor-alone and packed rows,
+    multistep TD3-BC, the oracle and the random policies on both layouts), each with the
+    record its command writes, and made-up results."""
     cfg = ReproduceConfig(
         output_dir=str(root),
         results_dir=str(root / "results"),
@@ -313,7 +594,8 @@ def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
         seeds=[0, 1],
         variants=["mars"],
         baselines=["multistep_td3bc"],
-        candidates=0,
+        candidates=8,
+        refine_iters=2,
         rounds=2,
         mars_steps=30,
         td3bc_steps=40,
@@ -345,19 +627,22 @@ def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
     (probe / "probe_table.md").write_text("| probe | xy error |\n|---|---|\n| trained | 2 cm |\n")
     runs = Runs(data, enc, encoded, probe)
 
-    def evaluate(method: str, seed, policy_dir: Path | None, gsr: float) -> None:
+    def evaluate(method: str, seed, spec: PolicySpec, gsr: float, layout: str = "pile") -> None:
         out = root / f"eval_{method}_{seed}"
         out.mkdir()
-        spec = PolicySpec(path=str(policy_dir)) if policy_dir else PolicySpec(type=method)
         ecfg = EvalConfig(policy=spec, rounds=2, output_dir=str(out))
+        ecfg.scene.layout = layout
         agg = {"gsr": gsr, "dr": gsr, "msr": 0.6, "rounds": 2, "eval_s": 10.0}
         info = {"aggregated": agg, "per_round": [], "config": config_to_dict(ecfg)}
         write_json(out / "eval_info.json", info | {"versions": {"torch": "2.10.0"}})
-        policy = str(policy_dir) if policy_dir else None
-        runs.evals.append({"method": method, "seed": seed, "dir": policy, "eval": str(out)})
+        runs.evals.append({"method": method, "seed": seed, "dir": spec.path, "eval": str(out)})
 
-    evaluate("oracle", None, None, 0.93)
-    evaluate("random", None, None, 0.76)
+    mixed = PolicySpec(type="random")
+    mixed.random.pick, mixed.random.pick_jitter_m = cfg.pick, cfg.pick_jitter_m
+    for layout, suffix in (("pile", ""), ("packed", "_packed")):
+        evaluate(f"oracle{suffix}", None, PolicySpec(type="oracle"), 0.93, layout)
+        evaluate(f"random{suffix}", None, PolicySpec(type="random"), 0.76, layout)
+        evaluate(f"random_data{suffix}", None, mixed, 0.55, layout)
     for seed, (g_mars, g_multi) in enumerate([(0.30, 0.0), (0.20, 0.1)]):
         m, a = root / f"mars_mars_{seed}", root / f"analysis_mars_{seed}"
         m.mkdir()
@@ -393,15 +678,25 @@ def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
             )
             write_json(p / "train_config.json", _train_record(tp))
             _log(p, ("q_mean", "critic_loss", "bc_loss"))
-            if kind == "mars_td3bc":
-                (p / "mars").mkdir()
-                (p / "mars" / "model.safetensors").write_bytes(b"1" * 100)
-            evaluate(kind, seed, p, gsr)
+            if kind != "mars_td3bc":
+                evaluate(kind, seed, PolicySpec(path=str(p)), gsr)
+                continue
+            (p / "mars").mkdir()
+            (p / "mars" / "model.safetensors").write_bytes(b"1" * 100)
+            write_json(p / "config.json", {"type": "mars_td3bc", "candidates": 0})
+            select = PolicySpec(path=str(p), candidates=8, refine_iters=2)
+            evaluate(kind, seed, select, gsr)
+            actor = PolicySpec(path=str(p), candidates=0, refine_iters=0)
+            evaluate("mars_td3bc_actor", seed, actor, gsr / 2)
+            evaluate("mars_td3bc_packed", seed, select, gsr - 0.1, "packed")
     return cfg, runs
 
 
 def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, capsys):
-    def fake_diagnostics(policy_dir, encoded):
+    calls = []
+
+    def fake_diagnostics(policy_dir, encoded, candidates=None):
+        calls.append((Path(policy_dir).name, candidates))
         if "multistep" in str(policy_dir):
             raise ValueError(SKIPPED)
         return DIAG
@@ -416,13 +711,12 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
     assert report.render(saved, (runs.probe_dir / "probe_table.md").read_text()) == text
 
     stages = {(r["seed"], r["stage"]): r["command"] for r in summary["commands"]["stages"]}
-    assert list(stages)[:6] == [
+    assert list(stages)[:10] == [
         (None, "dataset"),
         (None, "encoder"),
         (None, "encoded dataset"),
         (None, "encoder probe"),
-        (None, "eval oracle"),
-        (None, "eval random"),
+        *((None, f"eval {m}{s}") for s in ("", "_packed") for m in SCRIPTED),
     ]
     root = tmp_path / "work"
     for seed in (0, 1):
@@ -438,6 +732,13 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
         assert (
             f"--policy.path={root}/multistep_td3bc_{seed}" in stages[(seed, "eval multistep_td3bc")]
         )
+        # the actor-alone and packed rows evaluate the headline's folder: no second training
+        assert (seed, "mars_td3bc_actor") not in stages
+        assert "--policy.candidates=0" in stages[(seed, "eval mars_td3bc_actor")].split()
+        packed = stages[(seed, "eval mars_td3bc_packed")].split()
+        assert {"--policy.candidates=8", "--policy.refine_iters=2", "--scene.layout=packed"} <= (
+            set(packed)
+        )
     assert stages[(None, "dataset")] == (
         f"grasp-mars-generate --output_dir={root}/dataset_d --rounds=12 --workers=2 "
         "--policy.random.pick=depth"
@@ -448,7 +749,8 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
     assert summary["commands"]["reproduce"] == (
         f"grasp-mars-reproduce --output_dir={root} --results_dir={root}/results "
         "--dataset_rounds=12 --mars_steps=30 --td3bc_steps=40 --alpha=10.0 --seeds=[0,1] "
-        "--variants=[mars] --baselines=[multistep_td3bc] --candidates=0 --rounds=2"
+        "--variants=[mars] --baselines=[multistep_td3bc] --candidates=8 --refine_iters=2 "
+        "--rounds=2"
     )
     commands = text[text.index("## Commands") :]
     details = commands.index("<details><summary>training seed 1 (")
@@ -458,13 +760,36 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
         < commands.index(stages[(1, "mars_td3bc")])
     )
 
-    # numbers, the skipped diagnostic, figures and the pretrained copy
-    assert _row(text, "MARS-TD3-BC")[1:4] == ["2", "2", "0.250 ± 0.071"]
-    assert "Goal met: **MARS-TD3-BC: no**." in text
+    # numbers: the pile and the packed layout in their own tables
+    headline = "MARS-TD3-BC (grasp-map critic, gamma 0, 8 candidates + 2 refinement rounds)"
+    assert _row(text, headline)[1:4] == ["2", "2", "0.250 ± 0.071"]
+    assert _row(text, "MARS-TD3-BC (grasp-map critic, gamma 0), actor alone")[3] == (
+        "0.125 ± 0.035"
+    )
+    assert _row(text, f"{headline} (packed)", "Packed layout")[3] == "0.150 ± 0.071"
+    assert _row(text, "GSR on the packed layout", "Goal")[1:] == [
+        "0.150",
+        "≥ 0.85",
+        "no (short by 0.700)",
+    ]
+    assert summary["goal"]["met"] is False and summary["goal"]["method"] == "mars_td3bc"
+    assert saved["methods"]["mars_td3bc_packed"]["gsr"]["mean"] == pytest.approx(0.15)
+    # diagnostics: the first seed's sequence policies, each with the candidates it acts with
+    assert calls == [("mars_td3bc_0", 8), ("mars_td3bc_0", 0), ("multistep_td3bc_0", 0)]
+    assert set(summary["diagnostics_first_seed"]) == {"mars_td3bc", "mars_td3bc_actor"}
+    assert summary["diagnostics_first_seed"]["mars_td3bc_actor"]["candidates_ranked"] == 0
+    assert summary["gates_first_seed"]["mars_td3bc"]["critic_auc"]["met"] is False
     assert summary["diagnostics_skipped"] == {"multistep_td3bc": SKIPPED}
-    assert f"Not diagnosed: Multistep TD3-BC ({SKIPPED})" in text
+    multistep = "Multistep TD3-BC (grasp-map critic, gamma 0)"
+    assert f"Not diagnosed: {multistep} ({SKIPPED})" in text
     assert "diagnostics of multistep_td3bc skipped" in capsys.readouterr().out
-    for f in ("comparison", "learning_curves", "mars_learning_curves", "tsne_mars"):
+    # figures and the pretrained copy, which acts as the headline on its own
+    figures_ = ("comparison", "comparison_packed", "learning_curves", "mars_learning_curves")
+    for f in (*figures_, "tsne_mars"):
         assert (results / "figures" / f"{f}.png").is_file(), f
-    assert (results / "pretrained" / "mars_td3bc" / "mars" / "model.safetensors").is_file()
+    pre = results / "pretrained" / "mars_td3bc"
+    assert (pre / "mars" / "model.safetensors").is_file()
+    pre_config = json.loads((pre / "config.json").read_text())
+    assert (pre_config["candidates"], pre_config["refine_iters"]) == (8, 2)
     assert set(summary["pretrained_mb"]) == {"encoder", "mars", "mars_td3bc"}
+    assert "candidates 8, refine_iters 2" in _section(text, "Pretrained models")

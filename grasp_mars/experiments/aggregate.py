@@ -28,7 +28,7 @@ LABELS = {
     "mars_td3bc_no_v": "MARS-TD3-BC, no v (ablation)",
     "mars_td3bc_no_dynamics": "MARS-TD3-BC, no dynamics (ablation)",
     "mars_td3bc_plain_vae": "MARS-TD3-BC, plain c-VAE (ablation)",
-    "mars_td3bc_gf": "MARS-TD3-BC, grasp-feature critic",
+    "mars_td3bc_gf": "MARS-TD3-BC, grasp-feature critic (gamma 0.99, actor alone)",
     "td3bc": "TD3-BC (vanilla)",
     "multistep_td3bc": "Multistep TD3-BC",
     "dense_td3bc": "Dense-observation TD3-BC",
@@ -85,7 +85,7 @@ def _recorder(config: dict) -> str:
     jitter = float(config.get("pick_jitter_m", 0.0)) * 100
     jit = f", {_g(jitter)} cm jitter" if jitter else ""
     if pick == "mix":
-        return f"random mixed pick ({float(config['uniform_fraction']):.0%} uniform{jit})"
+        return f"random mixed pick, {float(config['uniform_fraction']):.0%} uniform{jit}"
     if pick == "depth":
         return f"random depth pick{jit}"
     return f"random {pick} pick"
@@ -159,7 +159,8 @@ def _name(methods: dict, m: str) -> str:
 
 
 def _level(key: str, text: str, value: float | None, target: float | None) -> dict:
-    """A condition "value >= target"; value None: not evaluated (met None)."""
+    """A condition "value >= target"; value None: not evaluated (met None). A mean that
+    equals its target up to float rounding (0.85 from per-seed rates) counts as reaching it."""
     if value is None:
         return {
             "key": key,
@@ -191,7 +192,7 @@ def _lead(key: str, what: str, methods: dict, head: str, metric: str, among) -> 
         return c | {"kind": "lead", "reference": None, "reference_value": None, "leads": {}}
     best = max(others, key=lambda k: methods[k][metric]["mean"])
     best_v = methods[best][metric]["mean"]
-    text = f"{metric.upper()} lead over the best {what} ({_name(methods, best)} {best_v:.3f})"
+    text = f"{metric.upper()} lead over the best {what}, {_name(methods, best)} at {best_v:.3f}"
     c = _level(key, text, v - best_v, MARGIN)
     leads = {m: float(v - methods[m][metric]["mean"]) for m in others}
     return c | {"kind": "lead", "reference": best, "reference_value": best_v, "leads": leads}

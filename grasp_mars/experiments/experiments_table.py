@@ -4,12 +4,13 @@
     python -m grasp_mars.experiments.experiments_table              # only print the table
 
 Each experiment is :func:`~grasp_mars.experiments.reproduce.reproduce` on the first training
-seed with one change (:data:`EXPERIMENTS`), reusing the cached dataset, encoder and MARS of
-``make reproduce`` (``outputs/reproduce/``); each writes its own small report under
-``outputs/experiments/NAME/`` (REPORT.md, summary.json), and an experiment whose REPORT.md
-exists is not rerun. The table has one row per changed method of each experiment's
-summary.json, next to the first seed of the main run (the same dataset, encoder and MARS); its
-command column quotes the config recorded in that summary.json.
+seed with one change to the headline MARS-TD3-BC (:data:`EXPERIMENTS`), reusing the cached
+dataset, encoder and MARS of ``make reproduce`` (``outputs/reproduce/``) except where the
+change is the data (then it records its own dataset and trains its own encoder and MARS); each
+writes its own small report under ``outputs/experiments/NAME/`` (REPORT.md, summary.json), and
+an experiment whose REPORT.md exists is not rerun. The table has one row per changed method of
+each experiment's summary.json, next to the first seed of the main run; its command column
+quotes the config recorded in that summary.json.
 """
 
 from __future__ import annotations
@@ -23,8 +24,20 @@ from grasp_mars.experiments.commands import command_line
 from grasp_mars.experiments.reproduce import ReproduceConfig, reproduce
 from grasp_mars.io import UserError
 
-ONE_SEED = {"seeds": [0], "variants": ["mars"], "baselines": [], "rerun": False, "candidates": 0}
-"""What every experiment shares: the first seed, full MARS, MARS-TD3-BC only, no replays."""
+ONE_SEED = {
+    "seeds": [0],
+    "variants": ["mars"],
+    "baselines": [],
+    "rerun": False,
+    "paper_row": False,
+    "packed": False,
+}
+"""What every experiment shares: the first seed, full MARS, the headline MARS-TD3-BC only (its
+critic, gamma, candidates and refinement are the main run's), the pile only, no replays."""
+
+
+HALF = ReproduceConfig.dataset_rounds // 2
+"""The learning curve's smaller dataset: GSR at half the data says whether more would help."""
 
 
 @dataclass(frozen=True)
@@ -38,17 +51,42 @@ class Experiment:
 
 
 EXPERIMENTS = {
-    "grasp_features": Experiment(
-        {"grasp_features": True, "candidates": 16},
-        ("mars_td3bc_gf", "mars_td3bc_gf_c16"),
-        "critic sees the features under the grasp point",
+    "depth_data": Experiment(
+        {"pick": "depth", "pick_jitter_m": 0.0},
+        ("mars_td3bc", "mars_td3bc_actor"),
+        "data: depth picks only, no jitter, no uniform picks (the paper-faithful recording)",
     ),
-    "bc_only": Experiment({"alpha": 0.0}, ("mars_td3bc",), "alpha = 0 (pure BC)"),
-    "alpha10": Experiment({"alpha": 10.0}, ("mars_td3bc",), "alpha = 10"),
-    "candidates64": Experiment(
-        {"candidates": 64}, ("mars_td3bc_c64",), "64 critic-ranked prior latents"
+    "mlp_critic": Experiment(
+        {"critic": "mlp"}, ("mars_td3bc", "mars_td3bc_actor"), "sfujim's MLP critic"
+    ),
+    "gamma099": Experiment(
+        {"discount": 0.99}, ("mars_td3bc", "mars_td3bc_actor"), "gamma 0.99 across the round"
+    ),
+    "no_refine": Experiment(
+        {"refine_iters": 0}, ("mars_td3bc",), "candidates without cross-entropy refinement"
+    ),
+    "candidates16": Experiment({"candidates": 16}, ("mars_td3bc",), "16 candidates, not 64"),
+    "bc_only": Experiment(
+        {"alpha": 0.0}, ("mars_td3bc", "mars_td3bc_actor"), "alpha = 0 (pure BC actor)"
+    ),
+    "alpha10": Experiment({"alpha": 10.0}, ("mars_td3bc", "mars_td3bc_actor"), "alpha = 10"),
+    "grasp_features": Experiment(
+        {"grasp_features": True},
+        ("mars_td3bc_gf",),
+        "grasp-feature critic (encoder features under the grasp point; gamma 0.99, actor alone)",
+    ),
+    "half_data": Experiment(
+        {"dataset_rounds": HALF},
+        ("mars_td3bc", "mars_td3bc_actor"),
+        f"{HALF}-round dataset, half the main run's (learning curve; its own encoder and MARS)",
     ),
 }
+"""Each one change to the headline's configuration, measured on the first seed. An
+experiment's actor-alone row separates what the change does to the trained folder from what
+it does to the selection."""
+
+MAIN_ROWS = ("mars_td3bc", "mars_td3bc_actor", "mars_td3bc_paper")
+"""The main run's rows the experiments are read against (first seed)."""
 
 
 @dataclass
@@ -98,7 +136,7 @@ def table(root: str | Path, main_summary: str | Path) -> str:
     main_summary = Path(main_summary)
     if main_summary.is_file():
         ms = json.loads(main_summary.read_text())["methods"]
-        for m in ("mars_td3bc", "mars_td3bc_c16"):
+        for m in MAIN_ROWS:
             if m in ms:
                 lines.append(_row("none (main run, first seed)", ms[m], "`make reproduce`"))
     for name, exp in EXPERIMENTS.items():

@@ -310,7 +310,8 @@ def _target(c: dict) -> str:
         return "-"
     if c["kind"] == "lead":
         return f"≥ {t:+.2f}"
-    return f"≥ {t:.2f}" if round(t, 2) == t else f"≥ {t:.3f}"
+    # a target derived from another row (the oracle's MSR) gets the values' 3 decimals
+    return f"≥ {t:.3f}" if c.get("reference") else f"≥ {t:.2f}"
 
 
 def _met(c: dict) -> str:
@@ -363,14 +364,15 @@ def _recipe(c: dict) -> str:
 def _changes(c: dict) -> dict[str, str]:
     """What each row of "what each change buys" is, in one sentence, from the run's config."""
     critic = CRITIC_NAMES.get(c.get("critic"), f"{c.get('critic')} critic")
+    gamma = float(c.get("discount", 0.99))
     k, r = c.get("candidates", 0), c.get("refine_iters", 0)
     return {
         "mars_td3bc_paper": "The paper's configuration on the same data and MARS: sfujim's MLP "
         "critic over the state and the latent action, gamma 0.99 across the round, the actor's "
         "latent executed.",
-        "mars_td3bc_actor": f"The headline's trained folder (its {critic}, gamma "
-        f"{c.get('discount')} per interaction), acting with the actor's latent alone: what the "
-        "critic and the per-interaction target change, without selection.",
+        "mars_td3bc_actor": f"The headline's trained folder (its {critic}, gamma {gamma:g} per "
+        "interaction), acting with the actor's latent alone: what the critic and the "
+        "per-interaction target change, without selection.",
         "mars_td3bc": "The same folder, executing the critic's best of the actor's latent and "
         f"{k} latents drawn from MARS's prior, after {r} cross-entropy refinement rounds: what "
         "selection adds.",
@@ -465,8 +467,8 @@ def _setup_md(c: dict, d: dict) -> list[str]:
         "MLP over the state and the action",
         "mlp": "sfujim's MLP critic over the state and the action (the paper's)",
     }.get(c.get("critic"), f"critic {c.get('critic')}")
-    gamma = c.get("discount")
-    gamma_md = f"gamma {gamma} per interaction" + (
+    gamma = float(c.get("discount", 0.99))
+    gamma_md = f"gamma {gamma:g} per interaction" + (
         " (each interaction's own reward: a grasp's value is its outcome)" if gamma == 0 else ""
     )
     k, r = c.get("candidates", 0), c.get("refine_iters", 0)
@@ -694,7 +696,8 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
         "from the others (ranking AUC). The diagnostics rank the actor's latent and the "
         "candidates once, without the cross-entropy refinement the evaluation adds, so the "
         "executed-point share of a selecting row is that of its candidates' best, not of the "
-        "refined latent. n/a: a class was empty.",
+        "refined latent. n/a: a class was empty. The single-step baselines are not diagnosed: "
+        "their critics value one waypoint, not a grasp.",
         "",
         _gates_table(gates, methods, diagnostics) if gates else "(no policy diagnosed)\n",
         *skipped_md,
