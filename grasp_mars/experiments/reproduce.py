@@ -98,7 +98,7 @@ class ReproduceConfig:
     baselines: list[str] = field(default_factory=lambda: list(BASELINES))
     """TD3-BC baselines (td3bc, multistep_td3bc, dense_td3bc, frameskip_td3bc)."""
     pick: str = "mix"
-    """The recording policy's picks (RandomConfig.pick): mix (uniform_fraction uniform picks,
+    """The recording policy's picks (RandomConfig.pick), mix (uniform_fraction uniform picks,
     the rest depth picks with pick_jitter_m, so the data holds misses near and far from
     objects) | depth (the paper-faithful pipeline's, a depth pick every time) | uniform."""
     uniform_fraction: float = 0.3
@@ -106,7 +106,7 @@ class ReproduceConfig:
     pick_jitter_m: float = 0.01
     """Std of the xy jitter of the depth picks."""
     critic: str = "grasp_map"
-    """Critic of the sequence policies (every MARS-TD3-BC and multistep TD3-BC): grasp_map (a
+    """Critic of the sequence policies (every MARS-TD3-BC and multistep TD3-BC), grasp_map (a
     CNN on the heightmap crop at the decoded grasp point, plus sfujim's MLP) | mlp (sfujim's
     MLP over the state and the action, the paper's)."""
     discount: float = 0.0
@@ -118,8 +118,8 @@ class ReproduceConfig:
     refine_iters: int = 3
     """Cross-entropy rounds over the critic after the candidates (--policy.refine_iters)."""
     paper_row: bool = True
-    """Also train and evaluate the paper-faithful MARS-TD3-BC on the same data and MARS: MLP
-    critic, gamma 0.99, the actor alone (row mars_td3bc_paper)."""
+    """Also train and evaluate the paper-faithful MARS-TD3-BC on the same data and MARS (MLP
+    critic, gamma 0.99, the actor alone; row mars_td3bc_paper)."""
     packed: bool = True
     """Also evaluate MARS-TD3-BC, the oracle and the random policies on the packed layout."""
     grasp_features: bool = False
