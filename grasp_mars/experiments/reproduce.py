@@ -263,15 +263,14 @@ def run_stages(
             out = root / f"mars_td3bc_{variant}_{k}"
             tcfg = train_cfg("mars_td3bc", seed, cfg.td3bc_steps, mars_path=str(m), **seq)
             train_and_evaluate(method, seed, out, tcfg, select=True)
+            kp = key(u=m.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)  # MLP critic
             if cfg.paper_row and variant == "mars":
-                kp = key(u=m.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
                 paper = train_cfg("mars_td3bc", seed, cfg.td3bc_steps, mars_path=str(m))
                 train_and_evaluate("mars_td3bc_paper", seed, root / f"mars_td3bc_mars_{kp}", paper)
             if cfg.grasp_features and variant == "mars":
                 gf = train_cfg(
                     "mars_td3bc", seed, cfg.td3bc_steps, mars_path=str(m), grasp_features=True
                 )
-                kp = key(u=m.name, steps=cfg.td3bc_steps, seed=seed, a=cfg.alpha)
                 train_and_evaluate("mars_td3bc_gf", seed, root / f"mars_td3bc_gf_{kp}", gf)
         for kind in cfg.baselines:
             seq = {**CRITICS[cfg.critic], "discount": cfg.discount} if kind in SEQUENCE else {}

@@ -14,6 +14,7 @@ head class (``TD3BCConfig.action_head``).
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import ClassVar
 
 import numpy as np
@@ -24,7 +25,7 @@ from grasp_mars.constants import ACTION_DIM, HORIZON
 from grasp_mars.data.chunks import Chunks
 
 
-class ActionHead:
+class ActionHead(ABC):
     """The actor's action space. ``to_sequence`` maps ``(B, action_dim)`` actions to the
     ``(B, horizon, 3)`` sequence; ``targets`` gives the behaviour-cloning target of each
     recorded interaction (its executed sequence in this head's units)."""
@@ -43,19 +44,19 @@ class ActionHead:
         self.mars = mars
 
     @property
-    def action_dim(self) -> int:
-        raise NotImplementedError
+    @abstractmethod
+    def action_dim(self) -> int: ...
 
+    @abstractmethod
     def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
         """``(B, action_dim)`` actions in raw states ``(B, state_dim)`` -> ``(B, c, 3)``."""
-        raise NotImplementedError
 
+    @abstractmethod
     def targets(
         self, chunks: Chunks, states: np.ndarray, idx: np.ndarray | None = None, clip: bool = True
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """``(N, action_dim)`` BC targets of chunks ``idx`` (all by default) and an optional
         ``(N, action_dim)`` mask of the dimensions the BC term should see."""
-        raise NotImplementedError
 
     def prior_candidates(self, action: Tensor, k: int, generator: torch.Generator) -> Tensor:
         """``(B, k, action_dim)`` alternatives to ``action`` drawn from the head's prior, for
