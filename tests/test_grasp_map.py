@@ -88,6 +88,22 @@ def test_training_flips_crops_and_evaluation_does_not():
     assert 0.3 < flipped < 0.7  # about half flip left-right (the bump moves to the other side)
 
 
+def test_scoring_many_actions_per_state_equals_the_repeated_states():
+    """``score`` (what ranking candidates uses) samples each state's own heightmap at its
+    actions' grasp points: the same values as forward on the states repeated, row by row."""
+    critic = _critic()
+    states = torch.cat([_state([(4, 4, 0.03)]), _state([(9, 10, 0.05), (2, 3, 0.02)])])
+    torch.manual_seed(2)
+    acts = torch.stack([_at(i, j, 0.01)[0] for i, j in [(4, 4), (9, 10), (2, 3), (5, 7)]])
+    actions = torch.stack([acts, acts.flip(0)]) + 0.003 * torch.randn(2, 4, 3)
+    q1, q2 = critic.score(states, actions)
+    r1, r2 = critic(states.repeat_interleave(4, 0), actions.reshape(8, 3))
+    assert q1.shape == (2, 4)
+    assert torch.allclose(q1, r1.reshape(2, 4), atol=1e-6)
+    assert torch.allclose(q2, r2.reshape(2, 4), atol=1e-6)
+    assert (q1[0] - q1[1].flip(0)).abs().max() > 1e-4  # the two states' maps differ
+
+
 @pytest.fixture(scope="module")
 def grasp_map_policy(encoded_reference, tmp_path_factory):
     root = tmp_path_factory.mktemp("gm")

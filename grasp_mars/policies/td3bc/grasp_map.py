@@ -97,16 +97,26 @@ class GraspMapCritic(nn.Module):
         units of HEIGHT_SCALE_M) around the grasp point, and its height ``(B, 1)``."""
         _, hmap = self.split(state)
         g = self._fn["grasp_point"](state, action)  # (B, 3) world metres
-        grid = self._fn["grid_coords"](g[:, :2])[:, None, None, :] + self.offsets[None]
+        return self._crops(hmap, g[:, None])
+
+    def _crops(self, hmap: Tensor, g: Tensor) -> tuple[Tensor, Tensor]:
+        """Crops of ``hmap (B, 2, cells, cells)`` at ``n`` grasp points per row ``g (B, n, 3)``
+        -> ``(B * n, 3, k, k)`` and the grasp heights ``(B * n, 1)``, row-major in (B, n). Each
+        heightmap is sampled where its own row's grasp points lie, so ``n`` candidates of one
+        state never copy its heightmap."""
+        b, n, _ = g.shape
+        k = self.crop
+        centre = self._fn["grid_coords"](g[..., :2].reshape(b * n, 2)).reshape(b, n, 1, 1, 2)
+        grid = (centre + self.offsets).reshape(b, n * k, k, 2)
         crop = Fn.grid_sample(hmap, grid, align_corners=False, padding_mode="zeros")
+        crop = crop.reshape(b, 2, n, k, k).transpose(1, 2).reshape(b * n, 2, k, k)
         h, seen = crop[:, :1], crop[:, 1:]
-        gz = g[:, 2:3]
+        gz = g.reshape(b * n, 3)[:, 2:3]
         rel = (h - gz[:, :, None, None]) / HEIGHT_SCALE_M
         x = torch.cat([rel, h / HEIGHT_SCALE_M, seen], 1)
         if self.training and self.augment:
-            b = len(x)
-            flip_r = torch.rand(b, device=x.device) < 0.5
-            flip_c = torch.rand(b, device=x.device) < 0.5
+            flip_r = torch.rand(b * n, device=x.device) < 0.5
+            flip_c = torch.rand(b * n, device=x.device) < 0.5
             x = torch.where(flip_r[:, None, None, None], x.flip(2), x)
             x = torch.where(flip_c[:, None, None, None], x.flip(3), x)
         return x, gz / HEIGHT_SCALE_M
@@ -119,3 +129,18 @@ class GraspMapCritic(nn.Module):
     def Q1(self, state: Tensor, action: Tensor) -> Tensor:  # noqa: N802 (sfujim's name)
         x, gz = self.local_input(state, action)
         return self.local1(x, gz) + self.global1(torch.cat([self.split(state)[0], action], 1))
+
+    def score(self, state: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
+        """Q1, Q2 ``(B, n)`` of ``n`` actions per state, ``actions (B, n, action_dim)``: the
+        same values as ``forward`` on each state repeated ``n`` times, without repeating the
+        heightmap (what ranking candidates at every decision costs)."""
+        b, n, d = actions.shape
+        s, hmap = self.split(state)
+        s_rep = s.repeat_interleave(n, 0)
+        a = actions.reshape(b * n, d)
+        g = self._fn["grasp_point"](s_rep, a).reshape(b, n, 3)
+        x, gz = self._crops(hmap, g)
+        sa = torch.cat([s_rep, a], 1)
+        q1 = self.local1(x, gz) + self.global1(sa)
+        q2 = self.local2(x, gz) + self.global2(sa)
+        return q1.reshape(b, n), q2.reshape(b, n)

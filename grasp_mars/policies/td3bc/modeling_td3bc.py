@@ -77,7 +77,7 @@ class GraspPoint:
 
     def __call__(self, state_n: Tensor, action: Tensor) -> Tensor:
         p = self.policy
-        state = p.denormalize_state(state_n)
+        state = p.denormalize_state(state_n[:, : p.config.state_dim])  # the encoder's part
         g = p.actions_to_sequence(state, action)[:, GRASP_WAYPOINT].clamp(-1.0, 1.0)
         return self.low.to(g) + (g + 1.0) * 0.5 * self.span.to(g)
 
@@ -268,27 +268,33 @@ class TD3BCPolicy(GraspMarsPolicy):
         """The actor's ``action`` and ``k`` prior draws per row (normalised states ``state_n``):
         ``(B, k + 1, act_dim)`` candidates (the actor's first) and their min(Q1, Q2)
         ``(B, k + 1)``."""
-        b, d = action.shape
         gen = getattr(self, "_candidate_gen", None)
         if gen is None:
             self.reseed_candidates(0)
             gen = self._candidate_gen
         cand = torch.cat([action[:, None], self.head.prior_candidates(action, k, gen)], 1)
-        q1, q2 = self.critic(state_n.repeat_interleave(k + 1, 0), cand.reshape(-1, d))
-        return cand, torch.minimum(q1, q2).reshape(b, k + 1)
+        return cand, self.score(state_n, cand)
+
+    def score(self, state_n: Tensor, actions: Tensor) -> Tensor:
+        """min(Q1, Q2) ``(B, n)`` of ``n`` actions per state (``actions (B, n, act_dim)``)."""
+        b, n, d = actions.shape
+        if hasattr(self.critic, "score"):  # the grasp-map critic: no repeated heightmaps
+            q1, q2 = self.critic.score(state_n, actions)
+        else:
+            q1, q2 = self.critic(state_n.repeat_interleave(n, 0), actions.reshape(-1, d))
+        return torch.minimum(q1, q2).reshape(b, n)
 
     def refine(self, state_n: Tensor, cand: Tensor, q: Tensor, k: int, iters: int, elites: int):
         """The cross-entropy method from ranked candidates ``cand (B, n, d)``, ``q (B, n)``:
         ``iters`` times, ``k`` draws around the best ``elites`` seen so far are ranked and
         added. Returns all candidates and their min(Q1, Q2)."""
-        b, _, d = cand.shape
+        b = len(cand)
         for _ in range(iters):
             top = q.topk(min(elites, q.shape[1]), dim=1).indices
             elite = cand[torch.arange(b)[:, None], top]
             new = self.head.around(elite, k, self._candidate_gen)
-            q1, q2 = self.critic(state_n.repeat_interleave(k, 0), new.reshape(-1, d))
             cand = torch.cat([cand, new], 1)
-            q = torch.cat([q, torch.minimum(q1, q2).reshape(b, k)], 1)
+            q = torch.cat([q, self.score(state_n, new)], 1)
         return cand, q
 
     def best_candidate(self, state_n: Tensor, action: Tensor, k: int) -> Tensor:
