@@ -104,6 +104,31 @@ def test_scoring_many_actions_per_state_equals_the_repeated_states():
     assert (q1[0] - q1[1].flip(0)).abs().max() > 1e-4  # the two states' maps differ
 
 
+@pytest.mark.parametrize("global_input", ["state", "none"])
+def test_a_state_only_global_term_leaves_the_ranking_to_the_crop(global_input):
+    torch.manual_seed(0)
+    hm = Heightmap(cells=CELLS)
+    critic = GraspMapCritic(
+        S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords, global_input
+    ).eval()
+    state = _state([(4, 4, 0.03)])
+    state[0, :S] = torch.tensor([0.5, -1.0, 2.0, 0.1])
+    actions = torch.cat([_at(4, 4, 0.01), _at(4, 6, 0.01), _at(9, 9, 0.02)])
+    q1, q2 = critic.score(state, actions[None])
+    x, gz = critic.local_input(state.expand(3, -1), actions)
+    local1, local2 = critic.local1(x, gz)[:, 0], critic.local2(x, gz)[:, 0]
+    offset = q1[0] - local1
+    assert torch.allclose(offset, offset[:1].expand(3), atol=1e-6)  # the same for each action
+    assert torch.allclose(q2[0] - local2, (q2[0] - local2)[:1].expand(3), atol=1e-6)
+    if global_input == "none":
+        assert offset.abs().max() < 1e-6
+    else:
+        assert offset.abs().max() > 1e-4
+        assert critic.global1[0].weight.shape[1] == S  # it reads the state alone
+    with pytest.raises(ValueError, match="global input"):
+        GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords, "sa")
+
+
 @pytest.fixture(scope="module")
 def grasp_map_policy(encoded_reference, tmp_path_factory):
     root = tmp_path_factory.mktemp("gm")

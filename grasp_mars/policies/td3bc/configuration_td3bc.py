@@ -24,6 +24,9 @@ from grasp_mars.constants import HORIZON
 from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
 from grasp_mars.policies.td3bc.heads import ActionHead, LatentHead, SequenceHead, SingleHead
 
+GRASP_MAP_GLOBAL = ("state_action", "state", "none")
+"""What the grasp-map critic's global term may read (``grasp_map_global``)."""
+
 
 @register_policy("td3bc")
 @dataclass
@@ -66,6 +69,10 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     """Heightmap cells per side over the 30 cm workspace (48 = 6.25 mm cells)."""
     grasp_map_crop: int = 17
     """Cells per side of the crop the critic reads (odd; 17 = 10.6 cm at 48 cells)."""
+    grasp_map_global: str = "state_action"
+    """What the grasp-map critic's global term reads, state_action (sfujim's MLP over the
+    state and the action) | state (an MLP over the state alone, a per-scene baseline, so that
+    only the crop at the grasp point and its height tell actions apart) | none."""
     horizon: int = HORIZON
     """Waypoints of the executed sequence (c)."""
 
@@ -98,6 +105,11 @@ class TD3BCConfig(GraspMarsPolicyConfig):
         if self.grasp_map_crop < 1 or self.grasp_map_crop % 2 == 0:
             raise ValueError(
                 f"policy.grasp_map_crop must be odd and >= 1, got {self.grasp_map_crop}"
+            )
+        if self.grasp_map_global not in GRASP_MAP_GLOBAL:
+            raise ValueError(
+                f"policy.grasp_map_global must be one of {list(GRASP_MAP_GLOBAL)}, "
+                f"got {self.grasp_map_global!r}"
             )
         if self.grasp_window < 1 or self.grasp_window % 2 == 0:
             raise ValueError(f"policy.grasp_window must be odd and >= 1, got {self.grasp_window}")

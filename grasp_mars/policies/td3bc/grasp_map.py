@@ -14,7 +14,9 @@ with ``g(s, a)`` the decoded grasp point in world metres (differentiable in the 
 actor's Q gradient moves the grasp towards better cells), ``q_local`` a CNN over the crop
 (translation-equivariant by construction: the same crop anywhere gives the same value) and
 ``q_global`` sfujim's MLP over the state and the action (what the crop cannot see: the rest of
-the sequence and the scene as a whole). Training flips each crop left-right and front-back at
+the sequence and the scene as a whole; ``--policy.grasp_map_global=state`` makes it an MLP
+over the state alone, a per-scene baseline, so that only the crop ranks the actions of one
+scene, and ``none`` drops it). Training flips each crop left-right and front-back at
 random (a mirrored scene under a mirrored gripper grasps the same).
 
 The critic's input state is ``[s (state_dim), heightmap (2 x cells x cells)]``: the policy
@@ -72,14 +74,19 @@ class GraspMapCritic(nn.Module):
         crop: int,
         grasp_point,
         grid_coords,
+        global_input: str = "state_action",
     ):
         super().__init__()
         if crop < 1 or crop % 2 == 0:
             raise ValueError(f"policy.grasp_map_crop must be odd and >= 1, got {crop}")
         self.state_dim, self.cells, self.crop = state_dim, cells, crop
         self.local1, self.local2 = _LocalQ(crop), _LocalQ(crop)
-        self.global1 = mlp(state_dim + action_dim, hidden, 1)
-        self.global2 = mlp(state_dim + action_dim, hidden, 1)
+        if global_input not in ("state_action", "state", "none"):
+            raise ValueError(f"unknown grasp-map global input {global_input!r}")
+        self.global_input = global_input
+        g_in = state_dim + (action_dim if global_input == "state_action" else 0)
+        if global_input != "none":
+            self.global1, self.global2 = mlp(g_in, hidden, 1), mlp(g_in, hidden, 1)
         # plain functions, not submodules: nothing of them enters the state dict
         self._fn = {"grasp_point": grasp_point, "grid_coords": grid_coords}
         k = (torch.arange(crop, dtype=torch.float32) - (crop - 1) / 2) * 2.0 / cells
@@ -121,14 +128,25 @@ class GraspMapCritic(nn.Module):
             x = torch.where(flip_c[:, None, None, None], x.flip(3), x)
         return x, gz / HEIGHT_SCALE_M
 
+    def _global(self, s: Tensor, action: Tensor, n: int = 1) -> tuple[Tensor, Tensor]:
+        """The global terms ``(B * n, 1)`` for ``n`` actions per state ``s (B, state_dim)``
+        (``action (B * n, action_dim)``); a state-only term is computed once per state."""
+        if self.global_input == "none":
+            zero = s.new_zeros(len(action), 1)
+            return zero, zero
+        if self.global_input == "state":
+            return self.global1(s).repeat_interleave(n, 0), self.global2(s).repeat_interleave(n, 0)
+        sa = torch.cat([s.repeat_interleave(n, 0) if n > 1 else s, action], 1)
+        return self.global1(sa), self.global2(sa)
+
     def forward(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         x, gz = self.local_input(state, action)
-        sa = torch.cat([self.split(state)[0], action], 1)
-        return self.local1(x, gz) + self.global1(sa), self.local2(x, gz) + self.global2(sa)
+        g1, g2 = self._global(self.split(state)[0], action)
+        return self.local1(x, gz) + g1, self.local2(x, gz) + g2
 
     def Q1(self, state: Tensor, action: Tensor) -> Tensor:  # noqa: N802 (sfujim's name)
         x, gz = self.local_input(state, action)
-        return self.local1(x, gz) + self.global1(torch.cat([self.split(state)[0], action], 1))
+        return self.local1(x, gz) + self._global(self.split(state)[0], action)[0]
 
     def score(self, state: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
         """Q1, Q2 ``(B, n)`` of ``n`` actions per state, ``actions (B, n, action_dim)``: the
@@ -136,11 +154,10 @@ class GraspMapCritic(nn.Module):
         heightmap (what ranking candidates at every decision costs)."""
         b, n, d = actions.shape
         s, hmap = self.split(state)
-        s_rep = s.repeat_interleave(n, 0)
         a = actions.reshape(b * n, d)
-        g = self._fn["grasp_point"](s_rep, a).reshape(b, n, 3)
+        g = self._fn["grasp_point"](s.repeat_interleave(n, 0), a).reshape(b, n, 3)
         x, gz = self._crops(hmap, g)
-        sa = torch.cat([s_rep, a], 1)
-        q1 = self.local1(x, gz) + self.global1(sa)
-        q2 = self.local2(x, gz) + self.global2(sa)
+        g1, g2 = self._global(s, a, n)
+        q1 = self.local1(x, gz) + g1
+        q2 = self.local2(x, gz) + g2
         return q1.reshape(b, n), q2.reshape(b, n)

@@ -183,6 +183,7 @@ class TD3BCPolicy(GraspMarsPolicy):
                 config.grasp_map_crop,
                 GraspPoint(self),
                 GridCoords(self.heightmap),
+                config.grasp_map_global,
             )
         elif config.grasp_features:
             self.critic = GraspFeatureCritic(
