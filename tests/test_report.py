@@ -793,3 +793,29 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
     assert (pre_config["candidates"], pre_config["refine_iters"]) == (8, 2)
     assert set(summary["pretrained_mb"]) == {"encoder", "mars", "mars_td3bc"}
     assert "candidates 8, refine_iters 2" in _section(text, "Pretrained models")
+
+
+def test_per_seed_scenes_pair_each_training_seed_with_its_own_evaluation_seed(tmp_path):
+    from grasp_mars.experiments.reproduce import eval_seeds
+
+    cfg = ReproduceConfig(seeds=[4, 7, 9], eval_seed=10)
+    assert eval_seeds(cfg) == {4: 10, 7: 11, 9: 12}
+    cfg.eval_scenes = "shared"
+    assert eval_seeds(cfg) == {4: 10, 7: 10, 9: 10}
+    summary = _summary(tmp_path, [0.95, 0.93, 0.97], [0.80, 0.82, 0.78])
+    text = report.render(summary, probe_md="", analysis_md="")
+    setup = _section(text, "Setup")
+    assert "evaluation seeds 0..2, one per training seed" in setup and "pools 45 scenes" in setup
+    assert "mean ± std over the evaluation seeds" in _section(text, "Results on the pile")
+    summary["config"] = {k: v for k, v in CONFIG.items() if k != "eval_scenes"}  # an old run
+    text = report.render(summary, probe_md="", analysis_md="")
+    assert "evaluation seed 0 (the same scenes for every method)" in _section(text, "Setup")
+    assert "over the evaluation seeds" not in text
+
+
+def test_reproduce_refuses_unknown_eval_scenes(tmp_path, capsys):
+    code = reproduce_cli.main(
+        ["--eval_scenes=mine", f"--results_dir={tmp_path / 'r'}", f"--output_dir={tmp_path / 'w'}"]
+    )
+    assert code == 2 and "eval_scenes" in capsys.readouterr().err
+    assert not (tmp_path / "w").exists()

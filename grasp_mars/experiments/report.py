@@ -499,9 +499,30 @@ def _setup_md(c: dict, d: dict) -> list[str]:
         "critic and gamma 0.99.",
         f"- Acting: MARS-TD3-BC and its ablations {selection}.{paper}",
         f"- Evaluation: {c['rounds']} rounds of 6 test objects per layout ({layouts}), "
-        f"evaluation seed {c['eval_seed']} (the same scenes for every method), observation every "
-        "16 waypoints.",
+        f"{_scenes_md(c)}, observation every 16 waypoints.",
     ]
+
+
+def _scripted_spread_md(c: dict) -> list[str]:
+    """With per-seed scenes, what a scripted row's ± is (it has no training seeds)."""
+    if c.get("eval_scenes", "shared") == "shared" or len(c["seeds"]) == 1:
+        return []
+    return ["The scripted rows (no training seeds): mean ± std over the evaluation seeds.", ""]
+
+
+def _scenes_md(c: dict) -> str:
+    """Which evaluation scenes the run's policies met (``eval_scenes``; a summary written before
+    the field existed shared one seed)."""
+    first = int(c["eval_seed"])
+    if c.get("eval_scenes", "shared") == "shared" or len(c["seeds"]) == 1:
+        return f"evaluation seed {first} (the same scenes for every method)"
+    last = first + len(c["seeds"]) - 1
+    return (
+        f"evaluation seeds {first}..{last}, one per training seed in order (every method meets "
+        f"the same scenes: the j-th training seed's policies, and the scripted policies "
+        f"averaged over all {len(c['seeds'])}, on seed {first} + j), so a mean pools "
+        f"{int(c['rounds']) * len(c['seeds'])} scenes"
+    )
 
 
 def _wall_table(wall: dict, dataset: dict) -> str:
@@ -646,6 +667,7 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
         "",
         "## Results on the pile (mean ± std over training seeds)",
         "",
+        *_scripted_spread_md(c),
         _main_table(pile),
         "![comparison](figures/comparison.png)",
         "",

@@ -58,6 +58,9 @@ VARIANTS: dict[str, dict] = {
 }
 """MARS and its ablations: MarsConfig fields that differ from MARS's."""
 
+EVAL_SCENES = ("per_seed", "shared")
+"""How the training seeds' policies meet evaluation scenes (``ReproduceConfig.eval_scenes``)."""
+
 SEQUENCE = ("multistep_td3bc",)
 """Baselines whose actions are whole sequences: they get the sequence policies' critic."""
 
@@ -128,7 +131,11 @@ class ReproduceConfig:
     rounds: int = 15
     """Evaluation rounds per policy (the protocol's 15)."""
     eval_seed: int = 0
-    """Seed of the evaluation rounds (the same scenes for every policy)."""
+    """Seed of the evaluation rounds (the first training seed's, with eval_scenes=per_seed)."""
+    eval_scenes: str = "per_seed"
+    """per_seed (the policies of the j-th training seed are evaluated on evaluation seed
+    eval_seed + j, and the scripted policies on each of those, so every method meets the same
+    scenes and a mean pools 15 x seeds scenes) | shared (every policy on eval_seed, 15 scenes)."""
     rerun: bool = True
     """Write Rerun replays of the first training seed's evaluation rounds."""
 
@@ -151,6 +158,8 @@ def check(cfg: ReproduceConfig) -> None:
         raise UserError(f"critic must be one of {list(CRITICS)}, got {cfg.critic!r}")
     if not 0.0 <= cfg.discount <= 1.0:
         raise UserError(f"discount must be in [0, 1], got {cfg.discount}")
+    if cfg.eval_scenes not in EVAL_SCENES:
+        raise UserError(f"eval_scenes must be one of {list(EVAL_SCENES)}, got {cfg.eval_scenes!r}")
     if cfg.candidates < 0 or cfg.refine_iters < 0:
         raise UserError("candidates and refine_iters must be >= 0")
     if cfg.refine_iters > 0 and cfg.candidates == 0:
@@ -159,6 +168,13 @@ def check(cfg: ReproduceConfig) -> None:
         RandomPolicy(recording_policy(cfg))
     except ValueError as e:
         raise UserError(str(e)) from None
+
+
+def eval_seeds(cfg: ReproduceConfig) -> dict[int, int]:
+    """Training seed -> the evaluation seed of its policies (``eval_scenes``)."""
+    if cfg.eval_scenes == "shared":
+        return {seed: cfg.eval_seed for seed in cfg.seeds}
+    return {seed: cfg.eval_seed + j for j, seed in enumerate(cfg.seeds)}
 
 
 def recording_policy(cfg: ReproduceConfig) -> RandomConfig:
@@ -187,10 +203,19 @@ def run_stages(
     timings.add("encoder", time.perf_counter() - t0)
     runs = Runs(data_dir, enc_dir, encoded, probe_dir)
 
+    scenes = eval_seeds(cfg)
+
     def evaluate_as(
-        method: str, seed: int | None, spec: PolicySpec, ident: str, rerun: bool, layout="pile"
+        method: str,
+        seed: int | None,
+        spec: PolicySpec,
+        ident: str,
+        rerun: bool,
+        layout="pile",
+        eval_seed: int | None = None,
     ):
-        e = eval_stage(root, method, spec, ident, cfg.rounds, cfg.eval_seed, rerun, timings, layout)
+        es = scenes[seed] if eval_seed is None else eval_seed
+        e = eval_stage(root, method, spec, ident, cfg.rounds, es, rerun, timings, layout)
         runs.evals.append({"method": method, "seed": seed, "dir": spec.path, "eval": str(e)})
 
     layouts = ["pile", "packed"] if cfg.packed else ["pile"]
@@ -203,7 +228,9 @@ def run_stages(
         for name, spec in scripted.items():
             ident = name if name != "random_data" else f"random_{key(p=asdict(spec.random))}"
             suffix = "" if layout == "pile" else f"_{layout}"
-            evaluate_as(f"{name}{suffix}", None, spec, ident, cfg.rerun, layout)
+            for j, es in enumerate(sorted(set(scenes.values()))):  # every training seed's scenes
+                rerun = cfg.rerun and j == 0
+                evaluate_as(f"{name}{suffix}", None, spec, ident, rerun, layout, es)
 
     selection = {"candidates": cfg.candidates, "refine_iters": cfg.refine_iters}
     sel = f"_c{cfg.candidates}_r{cfg.refine_iters}" if cfg.candidates else ""
