@@ -91,6 +91,10 @@ def test_shaking_counts_back_and_forth_but_not_the_grasp_stop():
     valid = np.zeros(16, bool)
     valid[:3] = True
     assert shaking_time_s(zig, valid, seg) == pytest.approx(0.5)
+    # up, then sideways with 2 mm back: a corner, not a reversal; 1 cm back is one
+    for back, shaking in ((0.002, 0.0), (0.01, 0.5)):
+        corner = _line([[0.4, 0, 0.1], [0.4, 0, 0.2], [0.4, 0.1, 0.2 - back]] + [[0.4, 0.1, 0.1]])
+        assert shaking_time_s(corner, np.ones(4, bool), seg[:4]) == pytest.approx(shaking)
 
 
 def test_msr_subtracts_shaking_and_jerk_has_a_known_answer():

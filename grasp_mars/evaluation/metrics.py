@@ -66,17 +66,21 @@ def shaking_time_s(
 ) -> float:
     """Motion time of segments that reverse the previous one (back and forth).
 
-    Over the executed waypoints in order, the segment into waypoint ``k`` reverses when its
-    displacement points against the previous segment's (negative dot product), both move at
-    least ``min_step_m``, and the waypoint between them is not a gripper stop (the arm stops
-    there by design: down to grasp, then up). Its motion time counts as shaking."""
+    Over the executed waypoints in order, the segment into waypoint ``k`` reverses when it
+    moves back along the previous segment by at least ``min_step_m`` (its displacement's
+    component against the previous one's direction), both move at least ``min_step_m``, and the
+    waypoint between them is not a gripper stop (the arm stops there by design: down to grasp,
+    then up). Its motion time counts as shaking. A turn of about 90 degrees (up, then towards
+    the box) is not a reversal: with a sign test alone, 2 mm of waypoint noise at such a corner
+    would count it as shaking half the time."""
     idx = np.flatnonzero(valid)
     total = 0.0
     for a, b, c in zip(idx[:-2], idx[1:-1], idx[2:], strict=False):
         d1, d2 = commanded_m[b] - commanded_m[a], commanded_m[c] - commanded_m[b]
-        if b in stops or np.linalg.norm(d1) < min_step_m or np.linalg.norm(d2) < min_step_m:
+        n1 = float(np.linalg.norm(d1))
+        if b in stops or n1 < min_step_m or np.linalg.norm(d2) < min_step_m:
             continue
-        if float(d1 @ d2) < 0.0:
+        if -float(d1 @ d2) / n1 >= min_step_m:
             total += float(segment_s[c])
     return total
 
