@@ -75,7 +75,7 @@ class ReproduceConfig:
     """Where REPORT.md, summary.json, the figures and pretrained/ are written."""
     overwrite_results: bool = False
     """Replace an existing results_dir/REPORT.md (and what the report writes next to it)."""
-    dataset_rounds: int = 1000
+    dataset_rounds: int = 400
     """Rounds of the random-policy dataset (about 2.4 s each with 2 workers on 2 cores)."""
     dataset_seed: int = 0
     """Generation seed of the dataset (evaluation scenes never repeat generated ones)."""
