@@ -503,18 +503,23 @@ def _setup_md(c: dict, d: dict) -> list[str]:
     ]
 
 
+def _per_seed_scenes(c: dict) -> bool:
+    """Whether the run's training seeds met scenes of their own (a summary written before
+    ``eval_scenes`` existed shared one seed)."""
+    return c.get("eval_scenes", "shared") != "shared" and len(c["seeds"]) > 1
+
+
 def _scripted_spread_md(c: dict) -> list[str]:
     """With per-seed scenes, what a scripted row's ± is (it has no training seeds)."""
-    if c.get("eval_scenes", "shared") == "shared" or len(c["seeds"]) == 1:
+    if not _per_seed_scenes(c):
         return []
     return ["The scripted rows (no training seeds): mean ± std over the evaluation seeds.", ""]
 
 
 def _scenes_md(c: dict) -> str:
-    """Which evaluation scenes the run's policies met (``eval_scenes``; a summary written before
-    the field existed shared one seed)."""
+    """Which evaluation scenes the run's policies met (``eval_scenes``)."""
     first = int(c["eval_seed"])
-    if c.get("eval_scenes", "shared") == "shared" or len(c["seeds"]) == 1:
+    if not _per_seed_scenes(c):
         return f"evaluation seed {first} (the same scenes for every method)"
     last = first + len(c["seeds"]) - 1
     return (

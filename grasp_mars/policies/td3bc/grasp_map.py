@@ -30,6 +30,7 @@ import torch
 import torch.nn.functional as Fn
 from torch import Tensor, nn
 
+from grasp_mars.policies.td3bc.configuration_td3bc import GRASP_MAP_GLOBAL
 from grasp_mars.policies.td3bc.core import mlp
 
 HEIGHT_SCALE_M = 0.05
@@ -81,7 +82,7 @@ class GraspMapCritic(nn.Module):
             raise ValueError(f"policy.grasp_map_crop must be odd and >= 1, got {crop}")
         self.state_dim, self.cells, self.crop = state_dim, cells, crop
         self.local1, self.local2 = _LocalQ(crop), _LocalQ(crop)
-        if global_input not in ("state_action", "state", "none"):
+        if global_input not in GRASP_MAP_GLOBAL:
             raise ValueError(f"unknown grasp-map global input {global_input!r}")
         self.global_input = global_input
         g_in = state_dim + (action_dim if global_input == "state_action" else 0)
@@ -140,9 +141,8 @@ class GraspMapCritic(nn.Module):
         return self.global1(sa), self.global2(sa)
 
     def forward(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
-        x, gz = self.local_input(state, action)
-        g1, g2 = self._global(self.split(state)[0], action)
-        return self.local1(x, gz) + g1, self.local2(x, gz) + g2
+        q1, q2 = self.score(state, action[:, None])
+        return q1.reshape(-1, 1), q2.reshape(-1, 1)
 
     def Q1(self, state: Tensor, action: Tensor) -> Tensor:  # noqa: N802 (sfujim's name)
         x, gz = self.local_input(state, action)
