@@ -23,6 +23,7 @@ from grasp_mars.data.generate import GenerateConfig, generate
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.evaluation.encoder_probe import ProbeEncoderConfig, probe_encoder
 from grasp_mars.evaluation.evaluate import EvalConfig, evaluate
+from grasp_mars.evaluation.metrics import METRICS_VERSION
 from grasp_mars.io import write_json
 from grasp_mars.perception.encoded import ENCODER_META
 from grasp_mars.policies.factory import PolicySpec
@@ -197,7 +198,8 @@ def eval_stage(
 
     ``ident`` names what is evaluated (a policy folder's name, or the scripted type)."""
     extra = {} if layout == "pile" else {"l": layout}
-    out = root / f"eval_{key(p=ident, r=rounds, s=seed, **extra)}_{name}"
+    # the metrics' version: an evaluation cached under an older metric definition reruns
+    out = root / f"eval_{key(p=ident, r=rounds, s=seed, m=METRICS_VERSION, **extra)}_{name}"
     if done(out, "eval_table.md"):
         return out
     fresh(out)
