@@ -131,3 +131,37 @@ def test_an_object_glob_that_matches_nothing_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no_such_object" in err[0]
     assert not (tmp_path / "g").exists()
+
+
+def _rounds(out):
+    rows = json.loads((out / "eval_info.json").read_text())["per_round"]
+    return [{k: v for k, v in r.items() if k not in ("wall_s", "replay")} for r in rows]
+
+
+@pytest.mark.parametrize("policy", ["oracle", "pretrained"])
+def test_parallel_rounds_give_the_same_metrics(tmp_path, policy):
+    from pathlib import Path
+
+    flags = ["--rounds=3", *SMALL]
+    if policy == "pretrained":  # the shipped learned policy: candidates and CEM in torch
+        shipped = Path(__file__).parents[1] / "results" / "pretrained" / "mars_td3bc"
+        flags += [f"--policy.path={shipped}", "--policy.candidates=16", "--policy.refine_iters=1"]
+    runs = {}
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        extra = ["--rerun=true"] if workers == 2 else []
+        assert eval_cli.main([*flags, f"--workers={workers}", f"--output_dir={out}", *extra]) == 0
+        runs[workers] = _rounds(out)
+    assert [r["index"] for r in runs[2]] == [0, 1, 2]
+    assert runs[1] == runs[2]
+    assert sum(r["attempts"] for r in runs[1]) > 0
+    assert sorted(p.name for p in (tmp_path / "w2" / "replays").iterdir()) == [
+        f"round_{i:03d}.rrd" for i in range(3)
+    ]
+
+
+def test_zero_workers_is_one_line(tmp_path, capsys):
+    out = tmp_path / "none"
+    assert eval_cli.main(["--rounds=1", "--workers=0", f"--output_dir={out}"]) != 0
+    assert "workers must be >= 1" in capsys.readouterr().err
+    assert not out.exists()

@@ -4,12 +4,21 @@
 
 Writes ``eval_info.json`` (``per_round``, ``aggregated``, the resolved ``config``, ``versions``)
 and ``eval_table.md`` into ``output_dir``, which must not exist or be empty.
+
+``--workers=N`` runs rounds in N forked processes, each with its own simulator and policy and
+torch on one thread; round ``i`` draws everything from ``(seed, i)``, so the metrics do not
+depend on N (tested, for the scripted and the shipped learned policy).
 """
 
 from __future__ import annotations
 
+import atexit
 import time
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
 from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
 
 from tqdm import tqdm
 
@@ -17,7 +26,8 @@ from grasp_mars.cell import CellConfig, GraspCell
 from grasp_mars.control.executor import ExecutorConfig
 from grasp_mars.evaluation.metrics import aggregate
 from grasp_mars.evaluation.replay import RoundReplay
-from grasp_mars.evaluation.rollout import IntervalConfig, run_rounds
+from grasp_mars.evaluation.metrics import RoundResult
+from grasp_mars.evaluation.rollout import IntervalConfig, run_round
 from grasp_mars.io import (
     UserError,
     config_to_dict,
@@ -53,6 +63,9 @@ class EvalConfig:
     outputs/eval/POLICY_LAYOUT_seedSEED)."""
     rerun: bool = False
     """Write a Rerun replay of every round to output_dir/replays/round_NNN.rrd."""
+    workers: int = 1
+    """Worker processes running rounds in parallel, each with its own simulator and policy
+    (the metrics do not depend on it)."""
 
 
 def cell_config(cfg: EvalConfig) -> CellConfig:
@@ -62,12 +75,48 @@ def cell_config(cfg: EvalConfig) -> CellConfig:
     )
 
 
+def _play(cell: GraspCell, policy, cfg: EvalConfig, name: str, out_dir: Path, i: int):
+    """Round ``i``: ``(result, wall_s, replay path or None)``."""
+    t0 = time.perf_counter()
+    replay = None
+    if cfg.rerun:
+        path = out_dir / "replays" / f"round_{i:03d}.rrd"
+        replay = RoundReplay(cell, path, f"{name}_round_{i}")
+    result = run_round(cell, policy, cfg.seed, i, cfg.interval, [replay] if replay else ())
+    if replay is not None:
+        replay.close()
+    return result, time.perf_counter() - t0, str(replay.path) if replay else None
+
+
+START_METHOD = "fork"
+"""Workers are forked (no re-import of torch and lerobot); each makes its own physics client and
+policy and limits torch to one thread."""
+
+_worker: dict = {}
+
+
+def _init_worker(cfg: EvalConfig, name: str, out_dir: str) -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker
+    cell = GraspCell(cell_config(cfg))
+    atexit.register(cell.close)
+    _worker.update(cell=cell, policy=make_policy(cfg.policy), cfg=cfg, name=name, out=Path(out_dir))
+
+
+def _worker_round(i: int) -> tuple[RoundResult, float, str | None]:
+    w = _worker
+    return _play(w["cell"], w["policy"], w["cfg"], w["name"], w["out"], i)
+
+
 def evaluate(cfg: EvalConfig) -> dict:
     # every check comes before the output folder is made: bad input leaves nothing behind
     if cfg.rounds < 1:
         raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
     if cfg.interactions < 1:  # else a round has no attempt and GSR reads 0.000 of nothing
         raise UserError(f"interactions must be >= 1, got {cfg.interactions}")
+    if cfg.workers < 1:
+        raise UserError(f"workers must be >= 1, got {cfg.workers}")
     cfg.scene.validate()
     cfg.camera.validate()
     cfg.interval.validate()
@@ -79,39 +128,30 @@ def evaluate(cfg: EvalConfig) -> dict:
     )
     t0 = time.perf_counter()
     results, per_round = [], []
-    replays: dict[int, RoundReplay] = {}
-
-    def observer_for(i: int) -> list[RoundReplay]:
-        if not cfg.rerun:
-            return []
-        replays[i] = RoundReplay(
-            cell, out_dir / "replays" / f"round_{i:03d}.rrd", f"{name}_round_{i}"
-        )
-        return [replays[i]]
-
-    bar = tqdm(
-        run_rounds(
-            cell,
-            policy,
-            cfg.rounds,
-            cfg.seed,
-            cfg.interval,
-            observer_for,
-        ),
-        total=cfg.rounds,
-        unit="round",
-        desc=f"eval {name}",
-    )
-    for result, wall_s in bar:
-        results.append(result)
-        row = result.to_dict() | {"wall_s": wall_s}
-        if result.index in replays:
-            replays.pop(result.index).close()
-            row["replay"] = str(out_dir / "replays" / f"round_{result.index:03d}.rrd")
-        per_round.append(row)
-        agg = aggregate(results)
-        bar.set_postfix(gsr=f"{agg['gsr']:.2f}", dr=f"{agg['dr']:.2f}")
-    cell.close()
+    workers = min(cfg.workers, cfg.rounds)
+    with ExitStack() as stack:
+        if workers == 1:
+            stack.callback(cell.close)
+            rounds = (_play(cell, policy, cfg, name, out_dir, i) for i in range(cfg.rounds))
+        else:
+            cell.close()  # each worker makes its own
+            pool = ProcessPoolExecutor(
+                max_workers=workers,
+                mp_context=get_context(START_METHOD),
+                initializer=_init_worker,
+                initargs=(cfg, name, str(out_dir)),
+            )
+            stack.enter_context(pool)
+            rounds = pool.map(_worker_round, range(cfg.rounds))  # dynamic, in round order
+        bar = tqdm(rounds, total=cfg.rounds, unit="round", desc=f"eval {name}")
+        for result, wall_s, replay in bar:
+            results.append(result)
+            row = result.to_dict() | {"wall_s": wall_s}
+            if replay is not None:
+                row["replay"] = replay
+            per_round.append(row)
+            agg = aggregate(results)
+            bar.set_postfix(gsr=f"{agg['gsr']:.2f}", dr=f"{agg['dr']:.2f}")
     aggregated = aggregate(results) | {"eval_s": time.perf_counter() - t0}
     info = {
         "per_round": per_round,

@@ -72,7 +72,7 @@ class DemoConfig:
     dataset_seed: int = 1
     """Generation seed of the dataset (evaluation scenes never repeat generated ones)."""
     workers: int = 2
-    """Worker processes for the dataset."""
+    """Worker processes for the dataset's rounds and for every evaluation's rounds."""
     seed: int = 0
     """Seed of training and of the evaluation rounds."""
     baselines: list[str] = field(default_factory=lambda: list(BASELINES))
@@ -136,7 +136,16 @@ def demo(cfg: DemoConfig) -> dict:
         spec = PolicySpec(path=str(src))
         ident = f"pretrained_{key(p=str(src.resolve()), m=(src / 'config.json').stat().st_mtime)}"
         t0 = time.perf_counter()
-        e = eval_stage(root, "pretrained_mars_td3bc", spec, ident, cfg.rounds, cfg.seed, cfg.rerun)
+        e = eval_stage(
+            root,
+            "pretrained_mars_td3bc",
+            spec,
+            ident,
+            cfg.rounds,
+            cfg.seed,
+            cfg.rerun,
+            workers=cfg.workers,
+        )
         timings.add("pretrained", time.perf_counter() - t0)
         runs.evals.append({"method": "pretrained", "seed": -1, "dir": str(src), "eval": str(e)})
     # the learned policies first, then the ceiling and the floor

@@ -80,7 +80,7 @@ class ReproduceConfig:
     dataset_seed: int = 0
     """Generation seed of the dataset (evaluation scenes never repeat generated ones)."""
     workers: int = 2
-    """Worker processes for the dataset."""
+    """Worker processes for the dataset's rounds and for every evaluation's rounds."""
     encoder_steps: int = TrainEncoderConfig.steps
     """Training steps of the depth encoder (grasp-mars-train-encoder's default)."""
     mars_steps: int = DEFAULT_STEPS["mars"]
@@ -215,7 +215,9 @@ def run_stages(
         eval_seed: int | None = None,
     ):
         es = scenes[seed] if eval_seed is None else eval_seed
-        e = eval_stage(root, method, spec, ident, cfg.rounds, es, rerun, timings, layout)
+        e = eval_stage(
+            root, method, spec, ident, cfg.rounds, es, rerun, timings, layout, cfg.workers
+        )
         runs.evals.append({"method": method, "seed": seed, "dir": spec.path, "eval": str(e)})
 
     layouts = ["pile", "packed"] if cfg.packed else ["pile"]

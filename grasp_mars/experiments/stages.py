@@ -192,11 +192,13 @@ def eval_stage(
     rerun: bool,
     timings: Timings | None = None,
     layout: str = "pile",
+    workers: int = 1,
 ) -> Path:
     """Evaluate ``spec`` on the protocol's rounds (``layout`` pile or packed) into
     ``root/eval_KEY_NAME``.
 
-    ``ident`` names what is evaluated (a policy folder's name, or the scripted type)."""
+    ``ident`` names what is evaluated (a policy folder's name, or the scripted type); ``workers``
+    (processes running its rounds) is not part of the key: the metrics do not depend on it."""
     extra = {} if layout == "pile" else {"l": layout}
     # the metrics' version: an evaluation cached under an older metric definition reruns
     out = root / f"eval_{key(p=ident, r=rounds, s=seed, m=METRICS_VERSION, **extra)}_{name}"
@@ -204,7 +206,9 @@ def eval_stage(
         return out
     fresh(out)
     t0 = time.perf_counter()
-    cfg = EvalConfig(policy=spec, rounds=rounds, seed=seed, output_dir=str(out), rerun=rerun)
+    cfg = EvalConfig(
+        policy=spec, rounds=rounds, seed=seed, output_dir=str(out), rerun=rerun, workers=workers
+    )
     cfg.scene.layout = layout
     evaluate(cfg)
     if timings is not None:
