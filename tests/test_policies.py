@@ -140,3 +140,38 @@ def test_oracle_meets_the_foundation_goal_on_20_pile_rounds():
     cell.close()
     agg = aggregate(results)
     assert agg["gsr"] >= 0.85 and agg["dr"] >= 0.80, agg
+
+
+class _OneTarget:
+    """The oracle's plan collapsed to one hand target (its grasp point, waypoint 7) repeated
+    over the sequence: what a single-step policy (td3bc, dense_td3bc, frameskip_td3bc) sends,
+    chosen with every input it could want (the privileged state, the hand, the gripper)."""
+
+    name = "oracle_one_target"
+
+    def __init__(self, every: int | None):
+        self.inner = OraclePolicy()
+        self.observe_every = every
+
+    def reset(self, rng):
+        self.inner.reset(rng)
+
+    def select_sequence(self, obs):
+        seq = np.asarray(self.inner.select_sequence(obs))
+        return np.repeat(seq[7:8], len(seq), axis=0)
+
+
+@pytest.mark.parametrize("every", [None, 12])
+def test_a_one_target_policy_cannot_grasp_whatever_it_observes(every):
+    """Why the single-step baselines score exactly 0: a grasp succeeds when the object rises
+    5 cm between the gripper's close (waypoint 7) and its check (waypoint 11) of one sequence,
+    and a repeated target does not move the hand in between, under the protocol's fixed
+    intervals (None) and dense observation every 12 waypoints (3 s) alike."""
+    cfg = CellConfig(scene=SceneConfig(layout="pile", num_objects=2), interactions=2)
+    cell = GraspCell(cfg)
+    full = [run_round(cell, OraclePolicy(), seed=0, index=i) for i in range(2)]
+    one = [run_round(cell, _OneTarget(every), seed=0, index=i) for i in range(2)]
+    cell.close()
+    assert sum(r.successes for r in full) > 0  # the same plans, executed whole, grasp
+    assert sum(r.attempts for r in one) > 0
+    assert sum(r.successes for r in one) == 0
