@@ -15,8 +15,9 @@ this same run (the machine is shared and noisy; absolute times drift).
    vs a minimal sfujim-style reference (numpy replay buffer sampled with randint, copied to
    torch each step, the TD3_BC.py update inline), same batch (128), 512-d states, 256-256
    networks, 3-d and 48-d actions, interleaved in the same run.
-7. Wall time of one 15-round evaluation (oracle, the protocol's defaults) and of the whole
-   ``grasp-mars-demo`` in a fresh folder (skip with --no-demo).
+7. Wall time of one 15-round evaluation (oracle, the protocol's defaults) with 1 and with 2
+   workers (their ratio; the metrics must agree), and of the whole ``grasp-mars-demo`` in a
+   fresh folder (skip with --no-demo).
 8. The learned policy's decision time per interaction on one core (``--policy``, the shipped
    MARS-TD3-BC by default): render, encode, heightmap, actor, candidates, refinement, decode.
 
@@ -352,15 +353,27 @@ def bench_td3bc(updates: int = 300, frames: int = 20000, repeats: int = 3) -> di
 
 
 def bench_eval(rounds: int = 15) -> dict:
+    """The same evaluation with 1 and 2 workers: wall times, their ratio, and whether the metrics
+    agree."""
     import tempfile
 
     from grasp_mars.cli.eval import EvalConfig, evaluate
 
+    out: dict = {"rounds": rounds}
     with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
-        info = evaluate(EvalConfig(rounds=rounds, output_dir=f"{d}/ev"))
-        wall = time.perf_counter() - t0
-    return {"rounds": rounds, "wall_s": wall, "gsr": info["aggregated"]["gsr"]}
+        for w in (1, 2):
+            t0 = time.perf_counter()
+            info = evaluate(EvalConfig(rounds=rounds, output_dir=f"{d}/ev{w}", workers=w))
+            out[f"workers_{w}"] = {
+                "wall_s": time.perf_counter() - t0,
+                "gsr": info["aggregated"]["gsr"],
+                "msr": info["aggregated"]["msr"],
+            }
+    w1, w2 = out["workers_1"], out["workers_2"]
+    out["wall_s"] = w1["wall_s"]
+    out["speedup_2_over_1"] = w1["wall_s"] / w2["wall_s"]
+    out["same_metrics"] = w1["gsr"] == w2["gsr"] and w1["msr"] == w2["msr"]
+    return out
 
 
 def bench_demo() -> dict:
@@ -482,6 +495,11 @@ def main() -> None:
     print(
         f"\n| wall time | s |\n|---|---|\n| one {evaluation['rounds']}-round evaluation (oracle) "
         f"(goal <= 300) | {evaluation['wall_s']:.0f} |"
+    )
+    print(
+        f"| the same, --workers=2 | {evaluation['workers_2']['wall_s']:.0f} "
+        f"(**{evaluation['speedup_2_over_1']:.2f}x**, same metrics: "
+        f"{evaluation['same_metrics']}) |"
     )
     if demo is not None:
         print(f"| grasp-mars-demo, fresh folder (goal <= 900) | {demo['wall_s']:.0f} |")

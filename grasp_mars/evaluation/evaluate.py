@@ -24,9 +24,8 @@ from tqdm import tqdm
 
 from grasp_mars.cell import CellConfig, GraspCell
 from grasp_mars.control.executor import ExecutorConfig
-from grasp_mars.evaluation.metrics import aggregate
+from grasp_mars.evaluation.metrics import RoundResult, aggregate
 from grasp_mars.evaluation.replay import RoundReplay
-from grasp_mars.evaluation.metrics import RoundResult
 from grasp_mars.evaluation.rollout import IntervalConfig, run_round
 from grasp_mars.io import (
     UserError,
