@@ -129,6 +129,42 @@ def test_a_state_only_global_term_leaves_the_ranking_to_the_crop(global_input):
         GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords, "sa")
 
 
+def test_more_heads_give_more_values_and_the_policy_scores_their_min():
+    torch.manual_seed(0)
+    hm = Heightmap(cells=CELLS)
+    critic = GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords, heads=4).eval()
+    state = _state([(4, 4, 0.03)])
+    actions = torch.cat([_at(4, 4, 0.01), _at(4, 6, 0.01), _at(9, 9, 0.02)])
+    qs = critic.score(state, actions[None])
+    assert len(qs) == 4 and all(q.shape == (1, 3) for q in qs)
+    assert len({round(q[0, 0].item(), 6) for q in qs}) == 4  # four independent heads
+    keys = {k.split(".")[0] for k in critic.state_dict()}
+    assert keys == {f"{p}{i}" for p in ("local", "global") for i in range(1, 5)}
+    # the twins keep sfujim's names, so two-head folders load as before
+    twin = GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords)
+    assert {k.split(".")[0] for k in twin.state_dict()} == {
+        "local1",
+        "local2",
+        "global1",
+        "global2",
+    }
+    with pytest.raises(ValueError, match="grasp_map_heads"):
+        GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords, heads=1)
+
+
+def test_the_flip_average_is_the_mean_over_the_four_mirror_images():
+    critic = _critic()
+    state, a = _state([(6, 9, 0.04), (5, 9, 0.02)]), _at(6, 8, 0.01)
+    x, gz = critic.local_input(state, a)
+    mirrors = torch.cat([x, x.flip(2), x.flip(3), x.flip(2, 3)])
+    want = critic.local1(mirrors, gz.repeat(4, 1)).mean() + critic._global(state[:, :S], a, 1)
+    plain = critic.Q1(state, a)
+    critic.flip_average = True
+    assert critic.Q1(state, a).item() == pytest.approx(want.item(), abs=1e-6)
+    assert abs(critic.Q1(state, a).item() - plain.item()) > 1e-5
+    assert critic(state, a)[0].item() == pytest.approx(want.item(), abs=1e-6)
+
+
 @pytest.fixture(scope="module")
 def grasp_map_policy(encoded_reference, tmp_path_factory):
     root = tmp_path_factory.mktemp("gm")
@@ -172,6 +208,22 @@ def test_a_grasp_map_policy_trains_reloads_and_acts_from_depth(grasp_map_policy)
     assert s.shape == (2, 512 + 2 * 24 * 24)
     assert torch.equal(policy.normalize_state(s)[:, 512:], s[:, 512:])
     assert torch.allclose(policy.denormalize_state(policy.normalize_state(s)), s, atol=1e-5)
+
+
+def test_flip_average_is_an_acting_override_of_a_grasp_map_folder(grasp_map_policy, tmp_path):
+    from grasp_mars.policies.factory import PolicySpec, make_policy
+
+    plain = make_policy(PolicySpec(path=str(grasp_map_policy), candidates=8))
+    flip = make_policy(PolicySpec(path=str(grasp_map_policy), candidates=8, flip_average=True))
+    assert not plain.model.critic.flip_average and flip.model.critic.flip_average
+    assert flip.model.config.flip_average
+    s = plain.model.normalize_state(plain.model._state({F.DEPTH: torch.rand(1, 64, 64) + 0.5}))
+    acts = torch.rand(1, 5, plain.model.act_dim) * 2 - 1
+    with torch.no_grad():
+        q_plain, q_flip = plain.model.score(s, acts), flip.model.score(s, acts)
+    assert (q_plain - q_flip).abs().max() > 1e-6  # the mirrors change the values
+    with pytest.raises(ValueError, match="flip_average needs --policy.path"):
+        make_policy(PolicySpec(type="oracle", flip_average=True))
 
 
 def test_grasp_map_is_refused_for_single_step_policies(encoded_reference, tmp_path):

@@ -819,3 +819,19 @@ def test_reproduce_refuses_unknown_eval_scenes(tmp_path, capsys):
     )
     assert code == 2 and "eval_scenes" in capsys.readouterr().err
     assert not (tmp_path / "w").exists()
+
+
+def test_the_mirror_averaged_selection_is_named_and_checked(tmp_path):
+    config = asdict(ReproduceConfig(flip_average=True))
+    assert aggregate.label("mars_td3bc", config) == (
+        "MARS-TD3-BC (grasp-map critic, gamma 0, 64 candidates + 3 refinement rounds, "
+        "mirror-averaged crops)"
+    )
+    assert "mirror" not in aggregate.label("mars_td3bc", asdict(ReproduceConfig()))
+    for bad in (
+        ["--flip_average=true", "--candidates=0", "--refine_iters=0"],
+        ["--flip_average=true", "--critic=mlp"],
+    ):
+        out = tmp_path / "r"
+        assert reproduce_cli.main([f"--output_dir={out}", *bad]) != 0
+        assert not out.exists()

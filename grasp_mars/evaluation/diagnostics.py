@@ -105,15 +105,13 @@ def policy_diagnostics(
         if head.needs_mars:
             out["bc_target_clipped"] = float((np.abs(target) > 1).mean())
         data_action = torch.as_tensor(np.clip(target, -1, 1), dtype=torch.float32)
-        q1, q2 = policy.critic(s_n, data_action)
-        q = torch.minimum(q1, q2)[:, 0].numpy()
+        q = torch.stack(policy.critic(s_n, data_action)).min(0).values[:, 0].numpy()
         out["critic_auc"] = auc(q, chunks.success[val])
         gen = torch.Generator().manual_seed(0)
         others = []
         for _ in range(16):
             perm = torch.randperm(len(val), generator=gen)
-            q1o, q2o = policy.critic(s_n, data_action[perm])
-            others.append(torch.minimum(q1o, q2o)[:, 0])
+            others.append(torch.stack(policy.critic(s_n, data_action[perm])).min(0).values[:, 0])
         adv = q - torch.stack(others).mean(0).numpy()
         out["critic_advantage_auc"] = auc(adv, chunks.success[val])
         a = policy.actor(s_n)

@@ -104,6 +104,8 @@ def label(method: str, config: dict | None = None) -> str:
     k, r = int(config.get("candidates", 0)), int(config.get("refine_iters", 0))
     if method == "mars_td3bc":
         acting = f"{k} candidates + {r} refinement rounds" if k else "actor alone"
+        if k and config.get("flip_average"):
+            acting += ", mirror-averaged crops"
         return f"MARS-TD3-BC ({critic}, {gamma}, {acting})"
     if method == "mars_td3bc_actor":
         return f"MARS-TD3-BC ({critic}, {gamma}), actor alone"

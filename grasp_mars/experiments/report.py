@@ -165,6 +165,8 @@ def write_report(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
         (e for e in runs.evals if e["method"] == "mars_td3bc" and e["seed"] == first_seed), None
     )
     acting = {"candidates": cfg.candidates, "refine_iters": cfg.refine_iters}
+    if cfg.flip_average and cfg.candidates and cfg.critic == "grasp_map":
+        acting["flip_average"] = True
     pretrained = (
         write_pretrained(results_dir, runs.enc_dir, Path(mars0["dir"]), acting) if mars0 else {}
     )
@@ -476,6 +478,11 @@ def _setup_md(c: dict, d: dict) -> list[str]:
         f"act by ranking the actor's latent and {k} latents drawn from MARS's prior with the "
         f"critic (min of the twin Q), then {r} cross-entropy refinement rounds (draw {k} more "
         "from a Gaussian fitted to the best so far, keep the best of all)"
+        + (
+            "; each candidate's crop value is the mean over the crop's four mirror images"
+            if c.get("flip_average")
+            else ""
+        )
         if k
         else "act with the actor's latent alone"
     )

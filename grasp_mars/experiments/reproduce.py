@@ -120,6 +120,9 @@ class ReproduceConfig:
     latents with the critic (0 = the actor alone)."""
     refine_iters: int = 3
     """Cross-entropy rounds over the critic after the candidates (--policy.refine_iters)."""
+    flip_average: bool = False
+    """Rank the candidates by each heightmap crop's value averaged over its four mirror images
+    (--policy.flip_average; grasp-map critic only)."""
     paper_row: bool = True
     """Also train and evaluate the paper-faithful MARS-TD3-BC on the same data and MARS (MLP
     critic, gamma 0.99, the actor alone; row mars_td3bc_paper)."""
@@ -164,6 +167,8 @@ def check(cfg: ReproduceConfig) -> None:
         raise UserError("candidates and refine_iters must be >= 0")
     if cfg.refine_iters > 0 and cfg.candidates == 0:
         raise UserError("refine_iters needs candidates > 0")
+    if cfg.flip_average and (cfg.candidates == 0 or cfg.critic != "grasp_map"):
+        raise UserError("flip_average needs candidates > 0 and the grasp_map critic")
     try:
         RandomPolicy(recording_policy(cfg))
     except ValueError as e:
@@ -234,8 +239,11 @@ def run_stages(
                 rerun = cfg.rerun and j == 0
                 evaluate_as(f"{name}{suffix}", None, spec, ident, rerun, layout, es)
 
-    selection = {"candidates": cfg.candidates, "refine_iters": cfg.refine_iters}
+    selection: dict = {"candidates": cfg.candidates, "refine_iters": cfg.refine_iters}
     sel = f"_c{cfg.candidates}_r{cfg.refine_iters}" if cfg.candidates else ""
+    if cfg.flip_average and cfg.candidates:
+        selection["flip_average"] = True
+        sel += "_flip"
 
     def train_and_evaluate(
         method: str, seed: int, out: Path, tcfg: TrainConfig, select: bool = False

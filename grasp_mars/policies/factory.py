@@ -24,6 +24,9 @@ class PolicySpec:
     refine_iters: int | None = None
     """With path to a mars_td3bc folder, override its refine_iters (cross-entropy rounds over
     the critic after the candidates); default the folder's own."""
+    flip_average: bool | None = None
+    """With path to a mars_td3bc folder with a grasp-map critic, override its flip_average
+    (rank candidates by each crop's value averaged over its four mirror images)."""
     oracle: OracleConfig = field(default_factory=OracleConfig)
     random: RandomConfig = field(default_factory=RandomConfig)
 
@@ -33,8 +36,13 @@ def make_policy(spec: PolicySpec):
     if spec.path:
         from grasp_mars.policies.learned import LearnedPolicy
 
-        return LearnedPolicy(spec.path, candidates=spec.candidates, refine_iters=spec.refine_iters)
-    for flag in ("candidates", "refine_iters"):
+        return LearnedPolicy(
+            spec.path,
+            candidates=spec.candidates,
+            refine_iters=spec.refine_iters,
+            flip_average=spec.flip_average,
+        )
+    for flag in ("candidates", "refine_iters", "flip_average"):
         if getattr(spec, flag) is not None:
             raise ValueError(f"policy.{flag} needs --policy.path to a mars_td3bc folder")
     if spec.type == "oracle":

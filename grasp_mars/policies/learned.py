@@ -35,9 +35,11 @@ class LearnedPolicy:
         model=None,
         candidates: int | None = None,
         refine_iters: int | None = None,
+        flip_average: bool | None = None,
     ):
         """From a folder, or (``model=``) from a policy in memory (evaluation while training).
-        ``candidates`` and ``refine_iters`` override a mars_td3bc policy's own."""
+        ``candidates``, ``refine_iters`` and ``flip_average`` override a mars_td3bc policy's
+        own."""
         self.path = Path(path) if path is not None else None
         if model is None:
             model = load_pretrained(path)
@@ -56,6 +58,15 @@ class LearnedPolicy:
             if value < 0:
                 raise ValueError(f"policy.{flag} must be >= 0, got {value}")
             setattr(model.config, flag, value)
+        if flip_average is not None:
+            if model.config.type != "mars_td3bc" or not model.config.grasp_map:
+                raise ValueError(
+                    f"policy.flip_average applies to mars_td3bc policies with a grasp-map "
+                    f"critic, {path} is {model.config.type}"
+                    + ("" if model.config.type != "mars_td3bc" else " without one")
+                )
+            model.config.flip_average = bool(flip_average)
+            model.critic.flip_average = bool(flip_average)
         self.model = model.eval()
         self.name = model.config.type
         self.observe_every: int | None = model.config.dense_every_waypoints

@@ -73,6 +73,10 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     """What the grasp-map critic's global term reads, state_action (sfujim's MLP over the
     state and the action) | state (an MLP over the state alone, a per-scene baseline, so that
     only the crop at the grasp point and its height tell actions apart) | none."""
+    grasp_map_heads: int = 2
+    """Value heads of the grasp-map critic (each a crop CNN and a global MLP); every head is
+    fitted to the same target, whose next-state value, and the candidates' score, is the min
+    over all of them (2 = sfujim's twins; more = a more pessimistic min, as in SAC-N)."""
     horizon: int = HORIZON
     """Waypoints of the executed sequence (c)."""
 
@@ -100,6 +104,8 @@ class TD3BCConfig(GraspMarsPolicyConfig):
                 raise ValueError(f"policy.{flag} needs a sequence (multistep or MARS) policy")
         if self.grasp_features and self.grasp_map:
             raise ValueError("policy.grasp_features and policy.grasp_map are two critics: pick one")
+        if self.grasp_map_heads < 2:
+            raise ValueError(f"policy.grasp_map_heads must be >= 2, got {self.grasp_map_heads}")
         if self.grasp_map_cells < 4:
             raise ValueError(f"policy.grasp_map_cells must be >= 4, got {self.grasp_map_cells}")
         if self.grasp_map_crop < 1 or self.grasp_map_crop % 2 == 0:
@@ -186,6 +192,11 @@ class MarsTD3BCConfig(TD3BCConfig):
     grasp-mars-eval --policy.refine_iters=N overrides it for a trained folder."""
     refine_elites: int = 8
     """Candidates the refinement's Gaussian is fitted to."""
+    flip_average: bool = False
+    """Acting only, with a grasp-map critic. Rank candidates by the mean of each crop's value
+    over its four mirror images (the critic was trained on mirrored crops; test-time
+    augmentation, 4x the crop CNN's work). grasp-mars-eval --policy.flip_average=true overrides
+    it for a trained folder."""
 
     def validate(self) -> None:
         super().validate()

@@ -121,10 +121,12 @@ class TD3BC:
         with torch.no_grad():
             noise = target_noise(action, self.policy_noise, self.noise_clip)
             next_action = (self.actor_target(next_state) + noise).clamp(-1.0, 1.0)
-            target_q1, target_q2 = self.critic_target(next_state, next_action)
-            target_q = reward + not_done * self.discount * torch.min(target_q1, target_q2)
-        current_q1, current_q2 = self.critic(state, action)
-        critic_loss = Fn.mse_loss(current_q1, target_q) + Fn.mse_loss(current_q2, target_q)
+            # the min over the critic's heads (sfujim's twins; a grasp-map critic may have more)
+            target_min = torch.stack(self.critic_target(next_state, next_action)).min(0).values
+            target_q = reward + not_done * self.discount * target_min
+        current = self.critic(state, action)
+        current_q1 = current[0]
+        critic_loss = sum(Fn.mse_loss(q, target_q) for q in current)
         self.critic_optimizer.zero_grad()
         critic_loss.backward()
         self.critic_optimizer.step()

@@ -60,7 +60,8 @@ class _LocalQ(nn.Module):
 
 
 class GraspMapCritic(nn.Module):
-    """Twin ``Q1, Q2 (s, a)`` = local crop value + global MLP value (module docstring).
+    """``heads`` values ``Q1, Q2, ... (s, a)`` = local crop value + global MLP value (module
+    docstring); two are sfujim's twins, more make the min over them more pessimistic.
 
     ``grasp_point(state, action)`` gives the decoded grasp point ``(B, 3)`` in world metres
     from the critic's (normalised) state and the action; ``grid_coords`` maps world xy to the
@@ -76,24 +77,32 @@ class GraspMapCritic(nn.Module):
         grasp_point,
         grid_coords,
         global_input: str = "state_action",
+        heads: int = 2,
     ):
         super().__init__()
         if crop < 1 or crop % 2 == 0:
             raise ValueError(f"policy.grasp_map_crop must be odd and >= 1, got {crop}")
-        self.state_dim, self.cells, self.crop = state_dim, cells, crop
-        self.local1, self.local2 = _LocalQ(crop), _LocalQ(crop)
+        if heads < 2:
+            raise ValueError(f"policy.grasp_map_heads must be >= 2, got {heads}")
+        self.state_dim, self.cells, self.crop, self.heads = state_dim, cells, crop, heads
         if global_input not in GRASP_MAP_GLOBAL:
             raise ValueError(f"unknown grasp-map global input {global_input!r}")
         self.global_input = global_input
         g_in = state_dim + (action_dim if global_input == "state_action" else 0)
-        if global_input != "none":
-            self.global1, self.global2 = mlp(g_in, hidden, 1), mlp(g_in, hidden, 1)
+        # local1, global1, local2, global2, ...: sfujim's twins' names for the first two heads
+        for i in range(1, heads + 1):
+            setattr(self, f"local{i}", _LocalQ(crop))
+            if global_input != "none":
+                setattr(self, f"global{i}", mlp(g_in, hidden, 1))
         # plain functions, not submodules: nothing of them enters the state dict
         self._fn = {"grasp_point": grasp_point, "grid_coords": grid_coords}
         k = (torch.arange(crop, dtype=torch.float32) - (crop - 1) / 2) * 2.0 / cells
         gx, gy = torch.meshgrid(k, k, indexing="xy")  # x = column (world y), y = row (world x)
         self.register_buffer("offsets", torch.stack([gx, gy], -1), persistent=False)
         self.augment = True
+        self.flip_average = False
+        """At acting time (not training), each crop's value is the mean over its four mirror
+        images."""
 
     def split(self, state: Tensor) -> tuple[Tensor, Tensor]:
         """Critic state -> (s ``(B, state_dim)``, heightmap ``(B, 2, cells, cells)``)."""
@@ -129,35 +138,42 @@ class GraspMapCritic(nn.Module):
             x = torch.where(flip_c[:, None, None, None], x.flip(3), x)
         return x, gz / HEIGHT_SCALE_M
 
-    def _global(self, s: Tensor, action: Tensor, n: int = 1) -> tuple[Tensor, Tensor]:
-        """The global terms ``(B * n, 1)`` for ``n`` actions per state ``s (B, state_dim)``
-        (``action (B * n, action_dim)``); a state-only term is computed once per state."""
+    def _global(self, s: Tensor, action: Tensor, i: int, n: int = 1) -> Tensor:
+        """Head ``i``'s global term ``(B * n, 1)`` for ``n`` actions per state
+        ``s (B, state_dim)`` (``action (B * n, action_dim)``); a state-only term is computed once
+        per state."""
         if self.global_input == "none":
-            zero = s.new_zeros(len(action), 1)
-            return zero, zero
+            return s.new_zeros(len(action), 1)
+        net = getattr(self, f"global{i}")
         if self.global_input == "state":
-            return self.global1(s).repeat_interleave(n, 0), self.global2(s).repeat_interleave(n, 0)
-        sa = torch.cat([s.repeat_interleave(n, 0) if n > 1 else s, action], 1)
-        return self.global1(sa), self.global2(sa)
+            return net(s).repeat_interleave(n, 0)
+        return net(torch.cat([s.repeat_interleave(n, 0) if n > 1 else s, action], 1))
 
-    def forward(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
-        q1, q2 = self.score(state, action[:, None])
-        return q1.reshape(-1, 1), q2.reshape(-1, 1)
+    def _local(self, x: Tensor, gz: Tensor, i: int) -> Tensor:
+        net = getattr(self, f"local{i}")
+        if self.flip_average and not self.training:  # the mean over the crop's mirror images
+            x4 = torch.cat([x, x.flip(2), x.flip(3), x.flip(2, 3)])
+            return net(x4, gz.repeat(4, 1)).reshape(4, -1, 1).mean(0)
+        return net(x, gz)
+
+    def forward(self, state: Tensor, action: Tensor) -> tuple[Tensor, ...]:
+        """One ``(B, 1)`` value per head (two: sfujim's Q1, Q2)."""
+        return tuple(q.reshape(-1, 1) for q in self.score(state, action[:, None]))
 
     def Q1(self, state: Tensor, action: Tensor) -> Tensor:  # noqa: N802 (sfujim's name)
         x, gz = self.local_input(state, action)
-        return self.local1(x, gz) + self._global(self.split(state)[0], action)[0]
+        return self._local(x, gz, 1) + self._global(self.split(state)[0], action, 1)
 
-    def score(self, state: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
-        """Q1, Q2 ``(B, n)`` of ``n`` actions per state, ``actions (B, n, action_dim)``: the
-        same values as ``forward`` on each state repeated ``n`` times, without repeating the
-        heightmap (what ranking candidates at every decision costs)."""
+    def score(self, state: Tensor, actions: Tensor) -> tuple[Tensor, ...]:
+        """Each head's values ``(B, n)`` of ``n`` actions per state, ``actions (B, n,
+        action_dim)``: the same values as ``forward`` on each state repeated ``n`` times,
+        without repeating the heightmap (what ranking candidates at every decision costs)."""
         b, n, d = actions.shape
         s, hmap = self.split(state)
         a = actions.reshape(b * n, d)
         g = self._fn["grasp_point"](s.repeat_interleave(n, 0), a).reshape(b, n, 3)
         x, gz = self._crops(hmap, g)
-        g1, g2 = self._global(s, a, n)
-        q1 = self.local1(x, gz) + g1
-        q2 = self.local2(x, gz) + g2
-        return q1.reshape(b, n), q2.reshape(b, n)
+        return tuple(
+            (self._local(x, gz, i) + self._global(s, a, i, n)).reshape(b, n)
+            for i in range(1, self.heads + 1)
+        )

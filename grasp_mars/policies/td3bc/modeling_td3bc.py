@@ -184,7 +184,9 @@ class TD3BCPolicy(GraspMarsPolicy):
                 GraspPoint(self),
                 GridCoords(self.heightmap),
                 config.grasp_map_global,
+                config.grasp_map_heads,
             )
+            self.critic.flip_average = bool(getattr(config, "flip_average", False))
         elif config.grasp_features:
             self.critic = GraspFeatureCritic(
                 config.state_dim,
@@ -277,13 +279,14 @@ class TD3BCPolicy(GraspMarsPolicy):
         return cand, self.score(state_n, cand)
 
     def score(self, state_n: Tensor, actions: Tensor) -> Tensor:
-        """min(Q1, Q2) ``(B, n)`` of ``n`` actions per state (``actions (B, n, act_dim)``)."""
+        """min(Q1, Q2) ``(B, n)`` of ``n`` actions per state (``actions (B, n, act_dim)``); the
+        min over all heads of a grasp-map critic with more than two."""
         b, n, d = actions.shape
         if hasattr(self.critic, "score"):  # the grasp-map critic: no repeated heightmaps
-            q1, q2 = self.critic.score(state_n, actions)
+            qs = self.critic.score(state_n, actions)
         else:
-            q1, q2 = self.critic(state_n.repeat_interleave(n, 0), actions.reshape(-1, d))
-        return torch.minimum(q1, q2).reshape(b, n)
+            qs = self.critic(state_n.repeat_interleave(n, 0), actions.reshape(-1, d))
+        return torch.stack(qs).min(0).values.reshape(b, n)
 
     def refine(self, state_n: Tensor, cand: Tensor, q: Tensor, k: int, iters: int, elites: int):
         """The cross-entropy method from ranked candidates ``cand (B, n, d)``, ``q (B, n)``:

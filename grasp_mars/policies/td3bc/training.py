@@ -184,7 +184,7 @@ class TD3BCTrainer:
         pi = self.policy.actor(s)
         err = (pi - a) ** 2
         bc = (err * m).sum() / m.sum() if m is not None else err.mean()
-        q1, _ = self.policy.critic(s, a)
+        q1 = self.policy.critic(s, a)[0]
         return {
             "val_bc": bc.item(),
             "val_q_data": q1.mean().item(),
