@@ -13,16 +13,13 @@ the same dataset an uninterrupted run would. Load the result offline with
 
 from __future__ import annotations
 
-import atexit
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 
 from tqdm import tqdm
 
-from grasp_mars.cell import CellConfig, GraspCell
+from grasp_mars.cell import CellConfig
 from grasp_mars.control.executor import ExecutorConfig
 from grasp_mars.data import features as F
 from grasp_mars.data import writer
@@ -40,6 +37,7 @@ from grasp_mars.policies.factory import PolicySpec, make_policy
 from grasp_mars.reward import RewardConfig
 from grasp_mars.sim.camera import CameraConfig
 from grasp_mars.sim.scene import SceneConfig, load_object_set
+from grasp_mars.workers import fork_pool, worker_cell
 
 
 # Defaults that differ from the shared configs are class defaults, not default_factory lambdas:
@@ -88,10 +86,6 @@ class GenerateConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
 
 
-START_METHOD = "fork"
-"""Workers are forked, which saves each of them re-importing torch and lerobot (~5 s of a short
-run); each makes its own physics client and limits torch to one thread."""
-
 # fields that may differ between a run and its resume
 RESUME_FREE_FIELDS = ("resume", "workers", "output_dir")
 """The location of a run is not part of it: a moved or copied folder resumes."""
@@ -100,17 +94,13 @@ _worker: dict = {}
 
 
 def _init_worker(cfg: GenerateConfig, output_dir: str) -> None:
-    import torch
-
-    torch.set_num_threads(1)  # one core per worker: IK batches are tiny
     _worker["cfg"] = cfg
     _worker["out"] = Path(output_dir)
-    _worker["cell"] = GraspCell(
+    _worker["cell"] = worker_cell(
         CellConfig(
             scene=cfg.scene, camera=cfg.camera, executor=cfg.executor, interactions=cfg.interactions
         )
     )
-    atexit.register(_worker["cell"].close)
     _worker["policy"] = make_policy(cfg.policy)
     _worker["features"] = F.dataset_features(cfg.camera.height, cfg.camera.width)
 
@@ -208,12 +198,7 @@ def generate(cfg: GenerateConfig) -> dict:
         for i in todo:
             on_done(_record(i))
     else:
-        with ProcessPoolExecutor(
-            max_workers=min(cfg.workers, len(todo)),
-            mp_context=get_context(START_METHOD),
-            initializer=_init_worker,
-            initargs=(cfg, str(out)),
-        ) as pool:
+        with fork_pool(min(cfg.workers, len(todo)), _init_worker, (cfg, str(out))) as pool:
             for summary in pool.map(_record, todo):
                 on_done(summary)
     bar.close()

@@ -84,6 +84,7 @@ def policy_diagnostics(
     from grasp_mars.data import features as F
     from grasp_mars.data.chunks import load_chunks, split_by_episode
     from grasp_mars.policies.learned import load_pretrained
+    from grasp_mars.policies.td3bc.core import min_q
     from grasp_mars.policies.td3bc.training import policy_states
 
     policy = load_pretrained(policy_dir).eval()
@@ -105,13 +106,13 @@ def policy_diagnostics(
         if head.needs_mars:
             out["bc_target_clipped"] = float((np.abs(target) > 1).mean())
         data_action = torch.as_tensor(np.clip(target, -1, 1), dtype=torch.float32)
-        q = torch.stack(policy.critic(s_n, data_action)).min(0).values[:, 0].numpy()
+        q = min_q(policy.critic(s_n, data_action))[:, 0].numpy()
         out["critic_auc"] = auc(q, chunks.success[val])
         gen = torch.Generator().manual_seed(0)
         others = []
         for _ in range(16):
             perm = torch.randperm(len(val), generator=gen)
-            others.append(torch.stack(policy.critic(s_n, data_action[perm])).min(0).values[:, 0])
+            others.append(min_q(policy.critic(s_n, data_action[perm]))[:, 0])
         adv = q - torch.stack(others).mean(0).numpy()
         out["critic_advantage_auc"] = auc(adv, chunks.success[val])
         a = policy.actor(s_n)

@@ -12,12 +12,9 @@ depend on N (tested, for the scripted and the shipped learned policy).
 
 from __future__ import annotations
 
-import atexit
 import time
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import ExitStack
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 
 from tqdm import tqdm
@@ -38,6 +35,7 @@ from grasp_mars.io import (
 from grasp_mars.policies.factory import PolicySpec, make_policy
 from grasp_mars.sim.camera import CameraConfig
 from grasp_mars.sim.scene import SceneConfig
+from grasp_mars.workers import fork_pool, worker_cell
 
 
 @dataclass
@@ -87,19 +85,11 @@ def _play(cell: GraspCell, policy, cfg: EvalConfig, name: str, out_dir: Path, i:
     return result, time.perf_counter() - t0, str(replay.path) if replay else None
 
 
-START_METHOD = "fork"
-"""Workers are forked (no re-import of torch and lerobot); each makes its own physics client and
-policy and limits torch to one thread."""
-
 _worker: dict = {}
 
 
 def _init_worker(cfg: EvalConfig, name: str, out_dir: str) -> None:
-    import torch
-
-    torch.set_num_threads(1)  # one core per worker
-    cell = GraspCell(cell_config(cfg))
-    atexit.register(cell.close)
+    cell = worker_cell(cell_config(cfg))
     _worker.update(cell=cell, policy=make_policy(cfg.policy), cfg=cfg, name=name, out=Path(out_dir))
 
 
@@ -134,13 +124,7 @@ def evaluate(cfg: EvalConfig) -> dict:
             rounds = (_play(cell, policy, cfg, name, out_dir, i) for i in range(cfg.rounds))
         else:
             cell.close()  # each worker makes its own
-            pool = ProcessPoolExecutor(
-                max_workers=workers,
-                mp_context=get_context(START_METHOD),
-                initializer=_init_worker,
-                initargs=(cfg, name, str(out_dir)),
-            )
-            stack.enter_context(pool)
+            pool = stack.enter_context(fork_pool(workers, _init_worker, (cfg, name, str(out_dir))))
             rounds = pool.map(_worker_round, range(cfg.rounds))  # dynamic, in round order
         bar = tqdm(rounds, total=cfg.rounds, unit="round", desc=f"eval {name}")
         for result, wall_s, replay in bar:

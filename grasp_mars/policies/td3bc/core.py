@@ -61,6 +61,11 @@ def bc_lambda(q: Tensor, alpha: float) -> Tensor:
     return alpha / q.abs().mean().detach()
 
 
+def min_q(values) -> Tensor:
+    """The elementwise min over a critic's heads (sfujim's ``min(Q1, Q2)`` for twins)."""
+    return torch.stack(tuple(values)).min(0).values
+
+
 def target_noise(action: Tensor, policy_noise: float, noise_clip: float) -> Tensor:
     """Target policy smoothing noise: N(0, policy_noise) clipped to +-noise_clip."""
     return (torch.randn_like(action) * policy_noise).clamp(-noise_clip, noise_clip)
@@ -122,8 +127,9 @@ class TD3BC:
             noise = target_noise(action, self.policy_noise, self.noise_clip)
             next_action = (self.actor_target(next_state) + noise).clamp(-1.0, 1.0)
             # the min over the critic's heads (sfujim's twins; a grasp-map critic may have more)
-            target_min = torch.stack(self.critic_target(next_state, next_action)).min(0).values
-            target_q = reward + not_done * self.discount * target_min
+            target_q = reward + not_done * self.discount * min_q(
+                self.critic_target(next_state, next_action)
+            )
         current = self.critic(state, action)
         current_q1 = current[0]
         critic_loss = sum(Fn.mse_loss(q, target_q) for q in current)

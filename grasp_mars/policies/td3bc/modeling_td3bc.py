@@ -29,7 +29,7 @@ from grasp_mars.perception.heightmap import Heightmap
 from grasp_mars.policies.base import GraspMarsPolicy
 from grasp_mars.policies.mars import MarsPolicy
 from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
-from grasp_mars.policies.td3bc.core import Actor, Critic
+from grasp_mars.policies.td3bc.core import Actor, Critic, min_q
 from grasp_mars.policies.td3bc.grasp_features import GraspFeatureCritic
 from grasp_mars.policies.td3bc.grasp_map import GraspMapCritic
 
@@ -286,7 +286,7 @@ class TD3BCPolicy(GraspMarsPolicy):
             qs = self.critic.score(state_n, actions)
         else:
             qs = self.critic(state_n.repeat_interleave(n, 0), actions.reshape(-1, d))
-        return torch.stack(qs).min(0).values.reshape(b, n)
+        return min_q(qs).reshape(b, n)
 
     def refine(self, state_n: Tensor, cand: Tensor, q: Tensor, k: int, iters: int, elites: int):
         """The cross-entropy method from ranked candidates ``cand (B, n, d)``, ``q (B, n)``:
