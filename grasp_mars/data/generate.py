@@ -14,6 +14,7 @@ the same dataset an uninterrupted run would. Load the result offline with
 from __future__ import annotations
 
 import time
+from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,7 +38,16 @@ from grasp_mars.policies.factory import PolicySpec, make_policy
 from grasp_mars.reward import RewardConfig
 from grasp_mars.sim.camera import CameraConfig
 from grasp_mars.sim.scene import SceneConfig, load_object_set
-from grasp_mars.workers import fork_pool, worker_cell
+from grasp_mars.workers import (
+    RayConfig,
+    backend_session,
+    output_probe,
+    remove_stale_probes,
+    run_rounds,
+    sees_output,
+    validate_backend,
+    worker_cell,
+)
 
 
 # Defaults that differ from the shared configs are class defaults, not default_factory lambdas:
@@ -68,7 +78,11 @@ class GenerateConfig:
     rounds: int = 8
     """Rounds (episodes) to record."""
     workers: int = 1
-    """Worker processes recording rounds in parallel (the content does not depend on it)."""
+    """Workers recording rounds in parallel, local processes or Ray workers with --backend=ray
+    (the content does not depend on it)."""
+    backend: str = "local"
+    """local (forked processes on this machine) | ray (Ray actors, here or on a cluster; see
+    --ray.*). The dataset does not depend on it."""
     seed: int = 0
     """Generation seed; round i uses seeds derived from (seed, i)."""
     resume: bool = False
@@ -84,18 +98,23 @@ class GenerateConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
+    ray: RayConfig = field(default_factory=RayConfig)
 
 
 # fields that may differ between a run and its resume
-RESUME_FREE_FIELDS = ("resume", "workers", "output_dir")
-"""The location of a run is not part of it: a moved or copied folder resumes."""
+RESUME_FREE_FIELDS = ("resume", "workers", "output_dir", "backend", "ray")
+"""Where and how a run runs is not part of it: a moved or copied folder resumes, on either
+backend."""
 
 _worker: dict = {}
 
 
-def _init_worker(cfg: GenerateConfig, output_dir: str) -> None:
+def _init_worker(cfg: GenerateConfig, output_dir: str, probe: str | None = None):
+    """A worker's cell and policy; it writes its rounds into ``output_dir`` if it sees it (see
+    :func:`grasp_mars.workers.output_probe`), else hands them back to the driver."""
     _worker["cfg"] = cfg
     _worker["out"] = Path(output_dir)
+    _worker["writes"] = sees_output(probe)
     _worker["cell"] = worker_cell(
         CellConfig(
             scene=cfg.scene, camera=cfg.camera, executor=cfg.executor, interactions=cfg.interactions
@@ -103,9 +122,11 @@ def _init_worker(cfg: GenerateConfig, output_dir: str) -> None:
     )
     _worker["policy"] = make_policy(cfg.policy)
     _worker["features"] = F.dataset_features(cfg.camera.height, cfg.camera.width)
+    return _worker["cell"]
 
 
-def _record(index: int) -> dict:
+def _record(index: int) -> tuple[dict, list[dict] | None]:
+    """Round ``index``: its summary, and its frames if this worker did not write them."""
     cfg = _worker["cfg"]
     t0 = time.perf_counter()
     timers = _worker["cell"].timers
@@ -119,10 +140,12 @@ def _record(index: int) -> dict:
         "physics_s": sim_wall.get("physics", 0.0),
         "render_s": sim_wall.get("render", 0.0),
     }
+    if not _worker["writes"]:
+        return summary, rec.frames
     t1 = time.perf_counter()
     writer.write_round_shard(_worker["out"], index, rec.frames, _worker["features"], summary)
     summary["write_wall_s"] = time.perf_counter() - t1
-    return summary
+    return summary, None
 
 
 def validate(cfg: GenerateConfig) -> None:
@@ -132,8 +155,7 @@ def validate(cfg: GenerateConfig) -> None:
         raise UserError("--output_dir is required (e.g. --output_dir=datasets/random_pile)")
     if cfg.rounds < 1:
         raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
-    if cfg.workers < 1:
-        raise UserError(f"workers must be >= 1, got {cfg.workers}")
+    validate_backend(cfg.backend, cfg.ray, cfg.workers)
     if cfg.interactions < 1:
         raise UserError(f"interactions must be >= 1, got {cfg.interactions}")
     cfg.scene.validate()
@@ -145,6 +167,12 @@ def validate(cfg: GenerateConfig) -> None:
 
 def generate(cfg: GenerateConfig) -> dict:
     validate(cfg)
+    # a Ray cluster that cannot be reached fails here, before the folder is made
+    with backend_session(cfg.backend, cfg.ray, cfg.workers):
+        return _generate(cfg)
+
+
+def _generate(cfg: GenerateConfig) -> dict:
     out = Path(cfg.output_dir).expanduser().resolve()
     if out.exists() and cfg.resume:
         saved_path = out / writer.CONFIG_FILE
@@ -172,6 +200,7 @@ def generate(cfg: GenerateConfig) -> dict:
         if writer.is_complete(out):
             print(f"{out} is already complete ({cfg.rounds} rounds); nothing to do")
             return read_json_dict(saved_path)
+        remove_stale_probes(out)
         dropped = writer.remove_unfinished(out)
         if dropped:
             print(f"removed {len(dropped)} unfinished round(s): {', '.join(dropped)}")
@@ -185,22 +214,39 @@ def generate(cfg: GenerateConfig) -> dict:
     bar = tqdm(total=cfg.rounds, initial=len(done), unit="round", desc="generate")
     successes = sum(s["successes"] for s in done.values())
     t0 = time.perf_counter()
+    features = F.dataset_features(cfg.camera.height, cfg.camera.width)
 
-    def on_done(summary: dict) -> None:
+    def on_done(result: tuple[dict, list[dict] | None]) -> None:
         nonlocal successes
+        summary, frames = result
+        if frames is not None:  # a worker that does not see output_dir sent the round back
+            t1 = time.perf_counter()
+            writer.write_round_shard(out, summary["index"], frames, features, summary)
+            summary["write_wall_s"] = time.perf_counter() - t1
+        summary["done_at_s"] = time.perf_counter() - t0
         summaries[summary["index"]] = summary
         successes += summary["successes"]
         bar.set_postfix(successes=successes)
         bar.update(1)
 
-    if cfg.workers == 1 or len(todo) <= 1:
+    if cfg.backend == "local" and (cfg.workers == 1 or len(todo) <= 1):
         _init_worker(cfg, str(out))
         for i in todo:
             on_done(_record(i))
-    else:
-        with fork_pool(min(cfg.workers, len(todo)), _init_worker, (cfg, str(out))) as pool:
-            for summary in pool.map(_record, todo):
-                on_done(summary)
+    elif todo:
+        with output_probe(out, cfg.backend, cfg.ray) as probe:
+            rounds = run_rounds(
+                todo,
+                backend=cfg.backend,
+                workers=cfg.workers,
+                ray=cfg.ray,
+                init=_init_worker,
+                init_args=(cfg, str(out), probe),
+                task=_record,
+            )
+            with closing(rounds):  # its workers stop even if a round fails
+                for result in rounds:
+                    on_done(result)
     bar.close()
     gen_wall = time.perf_counter() - t0
     writer.merge_rounds(out, cfg.repo_id, cfg.rounds)

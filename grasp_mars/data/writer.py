@@ -86,11 +86,15 @@ def write_episodes(root: Path, repo_id: str, features: dict, episodes, tasks=Non
 def write_round_shard(
     output_dir: Path, index: int, frames: list[dict], features: dict, summary: dict
 ) -> Path:
-    """Write one round as a one-episode LeRobot dataset, atomically."""
+    """Write one round as a one-episode LeRobot dataset, atomically; a round already written
+    (by an attempt that died after its rename, before it could report) is kept as it is: a
+    round's content depends only on ``(seed, index)``, so the round is recorded once."""
     final = shard_dir(output_dir, index)
     tmp = final.with_name(final.name + ".tmp")
     if tmp.exists():
         shutil.rmtree(tmp)
+    if (final / SUMMARY_FILE).exists():
+        return final
     write_episodes(tmp, f"grasp_mars/round_{index:06d}", features, [frames])
     (tmp / SUMMARY_FILE).write_text(json.dumps(summary, default=_jsonable) + "\n")
     tmp.rename(final)

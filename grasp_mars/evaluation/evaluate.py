@@ -5,13 +5,15 @@
 Writes ``eval_info.json`` (``per_round``, ``aggregated``, the resolved ``config``, ``versions``)
 and ``eval_table.md`` into ``output_dir``, which must not exist or be empty.
 
-``--workers=N`` runs rounds in N forked processes, each with its own simulator and policy and
-torch on one thread; round ``i`` draws everything from ``(seed, i)``, so the metrics do not
-depend on N (tested, for the scripted and the shipped learned policy).
+``--workers=N`` runs rounds in N forked processes (or N Ray workers with ``--backend=ray``),
+each with its own simulator and policy and torch on one thread; round ``i`` draws everything
+from ``(seed, i)``, so the metrics depend neither on N nor on the backend (tested, for the
+scripted and the shipped learned policy).
 """
 
 from __future__ import annotations
 
+import tempfile
 import time
 from contextlib import ExitStack
 from dataclasses import dataclass, field
@@ -35,7 +37,15 @@ from grasp_mars.io import (
 from grasp_mars.policies.factory import PolicySpec, make_policy
 from grasp_mars.sim.camera import CameraConfig
 from grasp_mars.sim.scene import SceneConfig
-from grasp_mars.workers import fork_pool, worker_cell
+from grasp_mars.workers import (
+    RayConfig,
+    backend_session,
+    output_probe,
+    run_rounds,
+    sees_output,
+    validate_backend,
+    worker_cell,
+)
 
 
 @dataclass
@@ -61,8 +71,12 @@ class EvalConfig:
     rerun: bool = False
     """Write a Rerun replay of every round to output_dir/replays/round_NNN.rrd."""
     workers: int = 1
-    """Worker processes running rounds in parallel, each with its own simulator and policy
-    (the metrics do not depend on it)."""
+    """Workers running rounds in parallel, each with its own simulator and policy (local
+    processes, or Ray workers with --backend=ray); the metrics do not depend on it."""
+    backend: str = "local"
+    """local (forked processes on this machine) | ray (Ray actors, here or on a cluster; see
+    --ray.*). The metrics do not depend on it."""
+    ray: RayConfig = field(default_factory=RayConfig)
 
 
 def cell_config(cfg: EvalConfig) -> CellConfig:
@@ -88,14 +102,30 @@ def _play(cell: GraspCell, policy, cfg: EvalConfig, name: str, out_dir: Path, i:
 _worker: dict = {}
 
 
-def _init_worker(cfg: EvalConfig, name: str, out_dir: str) -> None:
+def _init_worker(cfg: EvalConfig, name: str, out_dir: str, probe: str | None = None):
+    """A worker's cell and policy; it writes replays into ``out_dir`` if it sees it (see
+    :func:`grasp_mars.workers.output_probe`), else sends them back to the driver as bytes."""
     cell = worker_cell(cell_config(cfg))
-    _worker.update(cell=cell, policy=make_policy(cfg.policy), cfg=cfg, name=name, out=Path(out_dir))
+    _worker.update(
+        cell=cell,
+        policy=make_policy(cfg.policy),
+        cfg=cfg,
+        name=name,
+        out=Path(out_dir),
+        writes=sees_output(probe),
+    )
+    return cell
 
 
-def _worker_round(i: int) -> tuple[RoundResult, float, str | None]:
+def _worker_round(i: int) -> tuple[RoundResult, float, str | bytes | None]:
+    """Round ``i``: result, wall time, and the replay's path (or its bytes, for the driver to
+    write, when this worker does not see the output folder)."""
     w = _worker
-    return _play(w["cell"], w["policy"], w["cfg"], w["name"], w["out"], i)
+    if w["writes"] or not w["cfg"].rerun:
+        return _play(w["cell"], w["policy"], w["cfg"], w["name"], w["out"], i)
+    with tempfile.TemporaryDirectory() as tmp:
+        result, wall_s, replay = _play(w["cell"], w["policy"], w["cfg"], w["name"], Path(tmp), i)
+        return result, wall_s, Path(replay).read_bytes()
 
 
 def evaluate(cfg: EvalConfig) -> dict:
@@ -104,30 +134,45 @@ def evaluate(cfg: EvalConfig) -> dict:
         raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
     if cfg.interactions < 1:  # else a round has no attempt and GSR reads 0.000 of nothing
         raise UserError(f"interactions must be >= 1, got {cfg.interactions}")
-    if cfg.workers < 1:
-        raise UserError(f"workers must be >= 1, got {cfg.workers}")
+    validate_backend(cfg.backend, cfg.ray, cfg.workers)
     cfg.scene.validate()
     cfg.camera.validate()
     cfg.interval.validate()
     policy = make_policy(cfg.policy)
     name = policy.name if cfg.policy.path else cfg.policy.type
     cell = GraspCell(cell_config(cfg))  # validates the object set before any folder is made
-    out_dir = prepare_output_dir(
-        cfg.output_dir or f"outputs/eval/{name}_{cfg.scene.layout}_seed{cfg.seed}"
-    )
-    t0 = time.perf_counter()
     results, per_round = [], []
     workers = min(cfg.workers, cfg.rounds)
     with ExitStack() as stack:
-        if workers == 1:
-            stack.callback(cell.close)
+        stack.callback(cell.close)
+        # a Ray cluster that cannot be reached fails here, before the folder is made
+        stack.enter_context(backend_session(cfg.backend, cfg.ray, workers))
+        out_dir = prepare_output_dir(
+            cfg.output_dir or f"outputs/eval/{name}_{cfg.scene.layout}_seed{cfg.seed}"
+        )
+        t0 = time.perf_counter()
+        if workers == 1 and cfg.backend == "local":
             rounds = (_play(cell, policy, cfg, name, out_dir, i) for i in range(cfg.rounds))
         else:
             cell.close()  # each worker makes its own
-            pool = stack.enter_context(fork_pool(workers, _init_worker, (cfg, name, str(out_dir))))
-            rounds = pool.map(_worker_round, range(cfg.rounds))  # dynamic, in round order
+            probe = stack.enter_context(output_probe(out_dir, cfg.backend, cfg.ray))
+            rounds = run_rounds(  # dynamic, in round order
+                range(cfg.rounds),
+                backend=cfg.backend,
+                workers=workers,
+                ray=cfg.ray,
+                init=_init_worker,
+                init_args=(cfg, name, str(out_dir), probe),
+                task=_worker_round,
+            )
+            stack.callback(rounds.close)  # its workers stop even if a round fails
         bar = tqdm(rounds, total=cfg.rounds, unit="round", desc=f"eval {name}")
         for result, wall_s, replay in bar:
+            if isinstance(replay, bytes):  # from a worker that does not see out_dir
+                path = out_dir / "replays" / f"round_{result.index:03d}.rrd"
+                path.parent.mkdir(exist_ok=True)
+                path.write_bytes(replay)
+                replay = str(path)
             results.append(result)
             row = result.to_dict() | {"wall_s": wall_s}
             if replay is not None:

@@ -27,6 +27,7 @@ stopped and a changed flag only reruns what depends on it.
 
 from __future__ import annotations
 
+import copy
 import json
 import time
 from dataclasses import dataclass, field
@@ -40,6 +41,7 @@ from grasp_mars.policies.factory import PolicySpec
 from grasp_mars.policies.registry import BASELINES
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import DEFAULT_STEPS
+from grasp_mars.workers import RayConfig, backend_session
 
 FULL = {
     "dataset_rounds": 300,
@@ -72,7 +74,12 @@ class DemoConfig:
     dataset_seed: int = 1
     """Generation seed of the dataset (evaluation scenes never repeat generated ones)."""
     workers: int = 2
-    """Worker processes for the dataset's rounds and for every evaluation's rounds."""
+    """Workers for the dataset's rounds and for every evaluation's rounds (local processes, or
+    Ray workers with --backend=ray)."""
+    backend: str = "local"
+    """Where those rounds run, local (forked processes) | ray (Ray actors, here or on a
+    cluster, see --ray.*). No result depends on it."""
+    ray: RayConfig = field(default_factory=RayConfig)
     seed: int = 0
     """Seed of training and of the evaluation rounds."""
     baselines: list[str] = field(default_factory=lambda: list(BASELINES))
@@ -97,6 +104,8 @@ def reproduce_config(cfg: DemoConfig) -> ReproduceConfig:
         dataset_rounds=cfg.dataset_rounds,
         dataset_seed=cfg.dataset_seed,
         workers=cfg.workers,
+        backend=cfg.backend,
+        ray=copy.deepcopy(cfg.ray),
         encoder_steps=cfg.encoder_steps,
         mars_steps=cfg.mars_steps,
         td3bc_steps=cfg.td3bc_steps,
@@ -128,26 +137,30 @@ def demo(cfg: DemoConfig) -> dict:
         + ("" if cfg.full else " (small: the numbers only show the pipeline works; --full=true)")
     )
     timings = Timings()
-    runs = run_stages(rcfg, timings, encoder_seed=cfg.seed, analyse=False)
-    if cfg.pretrained:
-        src = Path(cfg.pretrained)
-        if not (src / "config.json").is_file():
-            raise UserError(f"--pretrained={src} is not a policy folder (no config.json)")
-        spec = PolicySpec(path=str(src))
-        ident = f"pretrained_{key(p=str(src.resolve()), m=(src / 'config.json').stat().st_mtime)}"
-        t0 = time.perf_counter()
-        e = eval_stage(
-            root,
-            "pretrained_mars_td3bc",
-            spec,
-            ident,
-            cfg.rounds,
-            cfg.seed,
-            cfg.rerun,
-            workers=cfg.workers,
-        )
-        timings.add("pretrained", time.perf_counter() - t0)
-        runs.evals.append({"method": "pretrained", "seed": -1, "dir": str(src), "eval": str(e)})
+    with backend_session(cfg.backend, cfg.ray, cfg.workers):  # one Ray instance, every stage
+        runs = run_stages(rcfg, timings, encoder_seed=cfg.seed, analyse=False)
+        if cfg.pretrained:
+            src = Path(cfg.pretrained)
+            if not (src / "config.json").is_file():
+                raise UserError(f"--pretrained={src} is not a policy folder (no config.json)")
+            spec = PolicySpec(path=str(src))
+            mtime = (src / "config.json").stat().st_mtime
+            ident = f"pretrained_{key(p=str(src.resolve()), m=mtime)}"
+            t0 = time.perf_counter()
+            e = eval_stage(
+                root,
+                "pretrained_mars_td3bc",
+                spec,
+                ident,
+                cfg.rounds,
+                cfg.seed,
+                cfg.rerun,
+                workers=cfg.workers,
+                backend=cfg.backend,
+                ray=cfg.ray,
+            )
+            timings.add("pretrained", time.perf_counter() - t0)
+            runs.evals.append({"method": "pretrained", "seed": -1, "dir": str(src), "eval": str(e)})
     # the learned policies first, then the ceiling and the floor
     evals = [e["eval"] for e in runs.evals if e["seed"] is not None]
     evals += [e["eval"] for e in runs.evals if e["seed"] is None]

@@ -46,6 +46,7 @@ from grasp_mars.policies.registry import BASELINES
 from grasp_mars.policies.scripted import RandomConfig, RandomPolicy
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import DEFAULT_STEPS, TrainConfig
+from grasp_mars.workers import RayConfig, backend_session, validate_backend
 
 CRITICS: dict[str, dict] = {"grasp_map": {"grasp_map": True}, "mlp": {}}
 """The sequence policies' critic: TD3BCConfig fields."""
@@ -80,7 +81,12 @@ class ReproduceConfig:
     dataset_seed: int = 0
     """Generation seed of the dataset (evaluation scenes never repeat generated ones)."""
     workers: int = 2
-    """Worker processes for the dataset's rounds and for every evaluation's rounds."""
+    """Workers for the dataset's rounds and for every evaluation's rounds (local processes, or
+    Ray workers with --backend=ray)."""
+    backend: str = "local"
+    """Where those rounds run, local (forked processes) | ray (Ray actors, here or on a
+    cluster, see --ray.*, one Ray session for every stage). No result depends on it."""
+    ray: RayConfig = field(default_factory=RayConfig)
     encoder_steps: int = TrainEncoderConfig.steps
     """Training steps of the depth encoder (grasp-mars-train-encoder's default)."""
     mars_steps: int = DEFAULT_STEPS["mars"]
@@ -145,6 +151,7 @@ class ReproduceConfig:
 
 def check(cfg: ReproduceConfig) -> None:
     """UserError on settings no stage could run (before any folder is made)."""
+    validate_backend(cfg.backend, cfg.ray, cfg.workers)
     if cfg.dataset_rounds < 2 or cfg.rounds < 1 or not cfg.seeds:
         raise UserError("dataset_rounds >= 2, rounds >= 1 and at least one seed are needed")
     if len(set(cfg.seeds)) != len(cfg.seeds):
@@ -200,7 +207,13 @@ def run_stages(
     root.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     data_dir = dataset_stage(
-        root, cfg.dataset_rounds, cfg.dataset_seed, cfg.workers, recording_policy(cfg)
+        root,
+        cfg.dataset_rounds,
+        cfg.dataset_seed,
+        cfg.workers,
+        recording_policy(cfg),
+        cfg.backend,
+        cfg.ray,
     )
     timings.add("dataset", time.perf_counter() - t0)
     t0 = time.perf_counter()
@@ -221,7 +234,18 @@ def run_stages(
     ):
         es = scenes[seed] if eval_seed is None else eval_seed
         e = eval_stage(
-            root, method, spec, ident, cfg.rounds, es, rerun, timings, layout, cfg.workers
+            root,
+            method,
+            spec,
+            ident,
+            cfg.rounds,
+            es,
+            rerun,
+            timings,
+            layout,
+            cfg.workers,
+            cfg.backend,
+            cfg.ray,
         )
         runs.evals.append({"method": method, "seed": seed, "dir": spec.path, "eval": str(e)})
 
@@ -336,6 +360,7 @@ def reproduce(cfg: ReproduceConfig) -> dict:
         f"baselines {cfg.baselines}, "
         f"{cfg.rounds} evaluation rounds per policy"
     )
-    runs = run_stages(cfg, timings)
+    with backend_session(cfg.backend, cfg.ray, cfg.workers):  # one Ray instance for all stages
+        runs = run_stages(cfg, timings)
     timings.add("last_run_total", time.perf_counter() - t_start)
     return write_report(cfg, Path(cfg.results_dir), runs, timings.values)

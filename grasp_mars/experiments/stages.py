@@ -32,6 +32,7 @@ from grasp_mars.policies.scripted import RandomConfig
 from grasp_mars.training.encoder import TrainEncoderConfig, train_encoder
 from grasp_mars.training.loop import SUMMARY_FILE
 from grasp_mars.training.train import TrainConfig, train
+from grasp_mars.workers import RayConfig
 
 
 def key(**params) -> str:
@@ -114,10 +115,18 @@ issue): a depth-pixel pick in every interaction."""
 
 
 def dataset_stage(
-    root: Path, rounds: int, seed: int, workers: int, policy: RandomConfig | None = None
+    root: Path,
+    rounds: int,
+    seed: int,
+    workers: int,
+    policy: RandomConfig | None = None,
+    backend: str = "local",
+    ray: RayConfig | None = None,
 ) -> Path:
     """A random-policy dataset of training-object pile rounds, recorded by ``policy`` (the
-    depth-pixel pick by default; its folder name is unchanged for that one)."""
+    depth-pixel pick by default; its folder name is unchanged for that one). ``workers``,
+    ``backend`` and ``ray`` (where its rounds run) are not part of its key: the dataset does not
+    depend on them."""
     policy = policy or DEPTH_PICK
     settings = {} if policy == DEPTH_PICK else {"p": asdict(policy)}
     data_dir = root / f"dataset_{key(r=rounds, s=seed, **settings)}"
@@ -130,6 +139,8 @@ def dataset_stage(
         workers=workers,
         seed=seed,
         resume=data_dir.exists(),
+        backend=backend,
+        ray=copy.deepcopy(ray or RayConfig()),
     )
     gen.policy.random = copy.deepcopy(policy)
     generate(gen)
@@ -193,12 +204,15 @@ def eval_stage(
     timings: Timings | None = None,
     layout: str = "pile",
     workers: int = 1,
+    backend: str = "local",
+    ray: RayConfig | None = None,
 ) -> Path:
     """Evaluate ``spec`` on the protocol's rounds (``layout`` pile or packed) into
     ``root/eval_KEY_NAME``.
 
-    ``ident`` names what is evaluated (a policy folder's name, or the scripted type); ``workers``
-    (processes running its rounds) is not part of the key: the metrics do not depend on it."""
+    ``ident`` names what is evaluated (a policy folder's name, or the scripted type); ``workers``,
+    ``backend`` and ``ray`` (where its rounds run) are not part of the key: the metrics do not
+    depend on them."""
     extra = {} if layout == "pile" else {"l": layout}
     # the metrics' version: an evaluation cached under an older metric definition reruns
     out = root / f"eval_{key(p=ident, r=rounds, s=seed, m=METRICS_VERSION, **extra)}_{name}"
@@ -207,7 +221,14 @@ def eval_stage(
     fresh(out)
     t0 = time.perf_counter()
     cfg = EvalConfig(
-        policy=spec, rounds=rounds, seed=seed, output_dir=str(out), rerun=rerun, workers=workers
+        policy=spec,
+        rounds=rounds,
+        seed=seed,
+        output_dir=str(out),
+        rerun=rerun,
+        workers=workers,
+        backend=backend,
+        ray=copy.deepcopy(ray or RayConfig()),
     )
     cfg.scene.layout = layout
     evaluate(cfg)
