@@ -10,18 +10,21 @@ this same run (the machine is shared and noisy; absolute times drift).
    time ratio and mean TCP position error (measured by the same FK).
 3. Depth render time at 64, 96 and 128 pixels, arm hidden (as the cell renders) and visible.
 4. Depth-encoder throughput vs rendering throughput (images/s, 64 x 64).
-5. grasp-mars-generate with 1 and 2 workers on the same rounds.
+5. grasp-mars-generate on the same rounds with 1 and 2 local workers and with 1 and 2 Ray
+   workers (``--backend=ray``, a local Ray instance per run): rounds/s end to end and after
+   the first wave, their ratios, and whether every run wrote the same dataset.
 6. TD3-BC updates/s: our update (grasp_mars.policies.td3bc: TransitionSampler + TD3BC.train)
    vs a minimal sfujim-style reference (numpy replay buffer sampled with randint, copied to
    torch each step, the TD3_BC.py update inline), same batch (128), 512-d states, 256-256
    networks, 3-d and 48-d actions, interleaved in the same run.
 7. Wall time of one 15-round evaluation (oracle, the protocol's defaults) with 1 and with 2
-   workers (their ratio; the metrics must agree), and of the whole ``grasp-mars-demo`` in a
-   fresh folder (skip with --no-demo).
+   local workers and with 2 Ray workers (the ratios; the per-round results must agree), and of
+   the whole ``grasp-mars-demo`` in a fresh folder (skip with --no-demo).
 8. The learned policy's decision time per interaction on one core (``--policy``, the shipped
    MARS-TD3-BC by default): render, encode, heightmap, actor, candidates, refinement, decode.
 
     python scripts/bench.py [--rounds 5] [--ik-repeats 50] [--out bench_results/bench.json]
+    python scripts/bench.py --only=generate,evaluation   # some sections only
 """
 
 from __future__ import annotations
@@ -228,9 +231,51 @@ def bench_decision(
     }
 
 
+def _steady_rounds_per_s(per_round: list[dict], workers: int) -> float:
+    """Rounds/s after the first wave: (n - w) rounds between the w-th and the n-th finished
+    round, as the driver saw them; start-up (a Ray instance, workers importing torch) and the
+    final merge fall outside it."""
+    done = sorted(r["done_at_s"] for r in per_round)
+    w = min(workers, len(done) - 1)
+    return (len(done) - w) / (done[-1] - done[w - 1])
+
+
+def _data_digest(root: Path) -> str:
+    import hashlib
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted((root / "data").rglob("*.parquet"))
+    table = pa.concat_tables([pq.read_table(f) for f in files])
+    h = hashlib.sha256()
+    for name in sorted(table.column_names):
+        h.update(name.encode())
+        h.update(repr(table.column(name).to_pylist()).encode())
+    return h.hexdigest()
+
+
+SECTIONS = (
+    "decision",
+    "td3bc",
+    "evaluation",
+    "demo",
+    "ik",
+    "render",
+    "encoder",
+    "round",
+    "generate",
+)
+"""What ``make bench`` measures, in the order it runs them (``--only`` picks some)."""
+
+GENERATE_RUNS = (("local", 1), ("local", 2), ("ray", 2), ("ray", 1))
+"""The generation benchmark's runs, in this order: (backend, workers)."""
+
+
 def bench_generate(rounds: int) -> dict:
-    """grasp-mars-generate with 1 and 2 workers, same rounds: throughput, and time per round
-    over its own physics + render time."""
+    """grasp-mars-generate on the same rounds with 1 and 2 local workers and 1 and 2 Ray
+    workers (each run starting its own local Ray instance): throughput end to end and after the
+    first wave, time per round over its own physics + render time, and the datasets' digests."""
     import os
     import tempfile
 
@@ -240,25 +285,35 @@ def bench_generate(rounds: int) -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         os.environ.setdefault("HF_DATASETS_CACHE", str(Path(tmp) / "hf_cache"))
-        for workers in (1, 2):
-            root = Path(tmp) / f"w{workers}"
+        for backend, workers in GENERATE_RUNS:
+            name = f"{backend}_{workers}"
+            root = Path(tmp) / name
             t0 = time.perf_counter()
             stats = generate(
-                GenerateConfig(output_dir=str(root), rounds=rounds, workers=workers, seed=0)
+                GenerateConfig(
+                    output_dir=str(root), rounds=rounds, workers=workers, seed=0, backend=backend
+                )
             )
             wall = time.perf_counter() - t0
             per_round = json.loads((root / "generate_stats.json").read_text())["per_round"]
             sim = sum(r["physics_s"] + r["render_s"] for r in per_round)
             rec = sum(r["record_wall_s"] for r in per_round)
             wr = sum(r["write_wall_s"] for r in per_round)
-            out[f"workers_{workers}"] = {
+            out[name] = {
                 "wall_s": wall,
                 "rounds_per_s": rounds / wall,
+                "steady_rounds_per_s": _steady_rounds_per_s(per_round, workers),
+                "first_round_done_s": min(r["done_at_s"] for r in per_round),
                 "record_plus_write_over_physics_plus_render": (rec + wr) / sim,
                 "record_over_physics_plus_render": rec / sim,
                 "bytes_per_round": stats["bytes_per_round"],
+                "digest": _data_digest(root),
             }
-    out["speedup_2_over_1"] = out["workers_2"]["rounds_per_s"] / out["workers_1"]["rounds_per_s"]
+    out["speedup_2_over_1"] = out["local_2"]["rounds_per_s"] / out["local_1"]["rounds_per_s"]
+    out["same_dataset"] = len({out[f"{b}_{w}"]["digest"] for b, w in GENERATE_RUNS}) == 1
+    for measure in ("rounds_per_s", "steady_rounds_per_s"):
+        out[f"ray_over_local_2_{measure}"] = out["ray_2"][measure] / out["local_2"][measure]
+        out[f"ray_2_over_1_{measure}"] = out["ray_2"][measure] / out["ray_1"][measure]
     return out
 
 
@@ -353,26 +408,38 @@ def bench_td3bc(updates: int = 300, frames: int = 20000, repeats: int = 3) -> di
 
 
 def bench_eval(rounds: int = 15) -> dict:
-    """The same evaluation with 1 and 2 workers: wall times, their ratio, and whether the metrics
-    agree."""
+    """The same evaluation with 1 and 2 local workers and with 2 Ray workers (a local Ray
+    instance, its start-up included): wall times, ratios, and whether the metrics agree."""
     import tempfile
 
     from grasp_mars.cli.eval import EvalConfig, evaluate
 
     out: dict = {"rounds": rounds}
     with tempfile.TemporaryDirectory() as d:
-        for w in (1, 2):
+        for name, w, backend in (
+            ("workers_1", 1, "local"),
+            ("workers_2", 2, "local"),
+            ("ray_2", 2, "ray"),
+        ):
             t0 = time.perf_counter()
-            info = evaluate(EvalConfig(rounds=rounds, output_dir=f"{d}/ev{w}", workers=w))
-            out[f"workers_{w}"] = {
+            info = evaluate(
+                EvalConfig(rounds=rounds, output_dir=f"{d}/{name}", workers=w, backend=backend)
+            )
+            out[name] = {
                 "wall_s": time.perf_counter() - t0,
+                "per_round": [
+                    {k: v for k, v in r.items() if k != "wall_s"} for r in info["per_round"]
+                ],
                 "gsr": info["aggregated"]["gsr"],
                 "msr": info["aggregated"]["msr"],
             }
-    w1, w2 = out["workers_1"], out["workers_2"]
+    w1, w2, r2 = out["workers_1"], out["workers_2"], out["ray_2"]
     out["wall_s"] = w1["wall_s"]
     out["speedup_2_over_1"] = w1["wall_s"] / w2["wall_s"]
-    out["same_metrics"] = w1["gsr"] == w2["gsr"] and w1["msr"] == w2["msr"]
+    out["ray_over_local_2"] = w2["wall_s"] / r2["wall_s"]
+    out["same_metrics"] = w1["per_round"] == w2["per_round"] == r2["per_round"]
+    for run in (w1, w2, r2):
+        del run["per_round"]
     return out
 
 
@@ -400,8 +467,8 @@ def main() -> None:
     ap.add_argument(
         "--gen-rounds",
         type=int,
-        default=12,
-        help="rounds for the 1- vs 2-worker generation benchmark (0 skips it)",
+        default=16,
+        help="rounds of each generation run (local and Ray, 1 and 2 workers; 0 skips them)",
     )
     ap.add_argument("--td3bc-updates", type=int, default=200, help="TD3-BC updates per repeat (8)")
     ap.add_argument("--eval-rounds", type=int, default=15, help="rounds of the timed evaluation")
@@ -412,95 +479,129 @@ def main() -> None:
         help="policy folder whose decision time is measured ('' skips it)",
     )
     ap.add_argument("--out", default="bench_results/bench.json", help="JSON output path")
+    ap.add_argument(
+        "--only",
+        default="",
+        help=f"comma-separated sections to run, of {','.join(SECTIONS)} (default: all)",
+    )
     args = ap.parse_args()
-    decision = bench_decision(args.policy) if args.policy else None
-    td3bc = bench_td3bc(args.td3bc_updates, repeats=8)
-    evaluation = bench_eval(args.eval_rounds)
-    demo = None if args.no_demo else bench_demo()
-    ik = bench_ik(args.ik_repeats)
-    render = bench_render()
-    encoder = bench_encoder()
-    rounds = bench_rounds(args.rounds)
-    gen = bench_generate(args.gen_rounds) if args.gen_rounds > 0 else None
+    only = [x for x in args.only.split(",") if x] or list(SECTIONS)
+    unknown = sorted(set(only) - set(SECTIONS))
+    if unknown:
+        ap.error(f"unknown --only sections {unknown}; choose from {list(SECTIONS)}")
+    run = {
+        "decision": lambda: bench_decision(args.policy) if args.policy else None,
+        "td3bc": lambda: bench_td3bc(args.td3bc_updates, repeats=8),
+        "evaluation": lambda: bench_eval(args.eval_rounds),
+        "demo": lambda: None if args.no_demo else bench_demo(),
+        "ik": lambda: bench_ik(args.ik_repeats),
+        "render": bench_render,
+        "encoder": bench_encoder,
+        "round": lambda: bench_rounds(args.rounds),
+        "generate": lambda: bench_generate(args.gen_rounds) if args.gen_rounds > 0 else None,
+    }
+    res = {name: run[name]() if name in only else None for name in SECTIONS}
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(
-        json.dumps(
-            {
-                "ik": ik,
-                "render": render,
-                "encoder": encoder,
-                "round": rounds,
-                "generate": gen,
-                "td3bc": td3bc,
-                "evaluation": evaluation,
-                "demo": demo,
-                "decision": decision,
-            },
-            indent=2,
+    out.write_text(json.dumps(res, indent=2) + "\n")
+    report(res, args)
+    print(f"\nwrote {out}")
+
+
+def report(res: dict, args) -> None:
+    """The tables of the sections that ran."""
+    rounds, ik, render, encoder = res["round"], res["ik"], res["render"], res["encoder"]
+    gen, td3bc, evaluation = res["generate"], res["td3bc"], res["evaluation"]
+    demo, decision = res["demo"], res["decision"]
+    if rounds is not None:
+        sp = rounds["split_s"]
+        print("\n| round (oracle, pile) | seconds |\n|---|---|")
+        print(f"| wall per round | {rounds['round_wall_s']:.3f} |")
+        for k, v in sp.items():
+            print(f"| {k} | {v:.3f} |")
+        print(
+            f"| **ratio round / (physics + render)** (goal <= 1.2) | "
+            f"{rounds['ratio_round_over_physics_plus_render']:.3f} |"
         )
-        + "\n"
-    )
-    sp = rounds["split_s"]
-    print("\n| round (oracle, pile) | seconds |\n|---|---|")
-    print(f"| wall per round | {rounds['round_wall_s']:.3f} |")
-    for k, v in sp.items():
-        print(f"| {k} | {v:.3f} |")
-    print(
-        f"| **ratio round / (physics + render)** (goal <= 1.2) | "
-        f"{rounds['ratio_round_over_physics_plus_render']:.3f} |"
-    )
-    print("\n| IK, 16 targets | ours (batched pk) | PyBullet loop |\n|---|---|---|")
-    print(f"| ms | {ik['ours_ms_per_16']:.2f} | {ik['pybullet_loop_ms_per_16']:.2f} |")
-    print(
-        f"| mean error mm | {ik['ours_mean_error_mm']:.4f} | {ik['pybullet_mean_error_mm']:.4f} |"
-    )
-    print(
-        f"| **time ratio ours / PyBullet** (goal <= 1.0) | "
-        f"{ik['time_ratio_ours_over_pybullet']:.3f} | |"
-    )
-    print("\n| depth render | ms |\n|---|---|")
-    for k, v in render.items():
-        print(f"| {k} | {v:.2f} |")
-    print("\n| depth encoder (64x64) | images/s |\n|---|---|")
-    print(f"| render, arm hidden | {encoder['render_images_per_s']:.0f} |")
-    print(f"| encode (batch 256) | {encoder['encode_images_per_s']:.0f} |")
-    print(
-        f"| **encode / render** (encoding must not dominate) | "
-        f"{encoder['encode_over_render']:.2f} |"
-    )
+    if ik is not None:
+        print("\n| IK, 16 targets | ours (batched pk) | PyBullet loop |\n|---|---|---|")
+        print(f"| ms | {ik['ours_ms_per_16']:.2f} | {ik['pybullet_loop_ms_per_16']:.2f} |")
+        print(
+            f"| mean error mm | {ik['ours_mean_error_mm']:.4f} | "
+            f"{ik['pybullet_mean_error_mm']:.4f} |"
+        )
+        print(
+            f"| **time ratio ours / PyBullet** (goal <= 1.0) | "
+            f"{ik['time_ratio_ours_over_pybullet']:.3f} | |"
+        )
+    if render is not None:
+        print("\n| depth render | ms |\n|---|---|")
+        for k, v in render.items():
+            print(f"| {k} | {v:.2f} |")
+    if encoder is not None:
+        print("\n| depth encoder (64x64) | images/s |\n|---|---|")
+        print(f"| render, arm hidden | {encoder['render_images_per_s']:.0f} |")
+        print(f"| encode (batch 256) | {encoder['encode_images_per_s']:.0f} |")
+        print(
+            f"| **encode / render** (encoding must not dominate) | "
+            f"{encoder['encode_over_render']:.2f} |"
+        )
     if gen is not None:
-        w1, w2 = gen["workers_1"], gen["workers_2"]
-        print(f"\n| grasp-mars-generate, {args.gen_rounds} rounds | 1 worker | 2 workers |")
-        print("|---|---|---|")
-        print(f"| wall s (incl. start-up and merge) | {w1['wall_s']:.1f} | {w2['wall_s']:.1f} |")
-        print(f"| rounds/s | {w1['rounds_per_s']:.3f} | {w2['rounds_per_s']:.3f} |")
-        print(
-            f"| (record + write) / (physics + render) (goal <= 1.2) | "
-            f"{w1['record_plus_write_over_physics_plus_render']:.3f} | "
-            f"{w2['record_plus_write_over_physics_plus_render']:.3f} |"
+        runs = [gen[f"{b}_{w}"] for b, w in GENERATE_RUNS]
+        names = " | ".join(f"{b}, {w} worker{'s' * (w > 1)}" for b, w in GENERATE_RUNS)
+        print(f"\n| grasp-mars-generate, {args.gen_rounds} rounds | {names} |")
+        print("|---|" + "---|" * len(runs))
+
+        def row(label, fmt, key):
+            print(f"| {label} | " + " | ".join(fmt.format(r[key]) for r in runs) + " |")
+
+        row("wall s (incl. start-up and merge)", "{:.1f}", "wall_s")
+        row("first round finished at s", "{:.1f}", "first_round_done_s")
+        row("rounds/s, end to end", "{:.3f}", "rounds_per_s")
+        row("rounds/s after the first wave", "{:.3f}", "steady_rounds_per_s")
+        row(
+            "(record + write) / (physics + render) (goal <= 1.2)",
+            "{:.3f}",
+            "record_plus_write_over_physics_plus_render",
         )
         print(
-            f"| MB per round | {w1['bytes_per_round'] / 1e6:.2f} | "
-            f"{w2['bytes_per_round'] / 1e6:.2f} |"
+            "| MB per round | "
+            + " | ".join(f"{r['bytes_per_round'] / 1e6:.2f}" for r in runs)
+            + " |"
         )
-        print(f"| **speed-up 2 workers / 1** (goal >= 1.8) | {gen['speedup_2_over_1']:.2f} | |")
-    print("\n| TD3-BC update, batch 128, 512-d states | ours/s | sfujim-style/s | ratio |")
-    print("|---|---|---|---|")
-    for k, v in td3bc.items():
+        print(f"\nsame dataset (digest of every column) from every run: {gen['same_dataset']}")
+        print("\n| generation ratios | end to end | after the first wave |\n|---|---|---|")
+        print(f"| **local 2 workers / 1** (goal >= 1.8) | {gen['speedup_2_over_1']:.2f} | |")
+        for label, k in (
+            ("**Ray / local, 2 workers** (goal >= 0.95)", "ray_over_local_2"),
+            ("**Ray 2 workers / 1** (goal >= 1.8)", "ray_2_over_1"),
+        ):
+            print(
+                f"| {label} | {gen[k + '_rounds_per_s']:.2f} | "
+                f"{gen[k + '_steady_rounds_per_s']:.2f} |"
+            )
+    if td3bc is not None:
+        print("\n| TD3-BC update, batch 128, 512-d states | ours/s | sfujim-style/s | ratio |")
+        print("|---|---|---|---|")
+        for k, v in td3bc.items():
+            print(
+                f"| {k} | {v['ours_updates_per_s']:.0f} | {v['reference_updates_per_s']:.0f} | "
+                f"**{v['ratio_ours_over_reference']:.2f}** (goal >= 1.0) |"
+            )
+    if evaluation is not None:
         print(
-            f"| {k} | {v['ours_updates_per_s']:.0f} | {v['reference_updates_per_s']:.0f} | "
-            f"**{v['ratio_ours_over_reference']:.2f}** (goal >= 1.0) |"
+            f"\n| wall time | s |\n|---|---|\n| one {evaluation['rounds']}-round evaluation "
+            f"(oracle) (goal <= 300) | {evaluation['wall_s']:.0f} |"
         )
-    print(
-        f"\n| wall time | s |\n|---|---|\n| one {evaluation['rounds']}-round evaluation (oracle) "
-        f"(goal <= 300) | {evaluation['wall_s']:.0f} |"
-    )
-    print(
-        f"| the same, --workers=2 | {evaluation['workers_2']['wall_s']:.0f} "
-        f"(**{evaluation['speedup_2_over_1']:.2f}x**, same metrics: "
-        f"{evaluation['same_metrics']}) |"
-    )
+        print(
+            f"| the same, --workers=2 | {evaluation['workers_2']['wall_s']:.0f} "
+            f"(**{evaluation['speedup_2_over_1']:.2f}x**, same metrics: "
+            f"{evaluation['same_metrics']}) |"
+        )
+        print(
+            f"| the same, --workers=2 --backend=ray | {evaluation['ray_2']['wall_s']:.0f} "
+            f"(Ray / local speed **{evaluation['ray_over_local_2']:.2f}**, start-up included) |"
+        )
     if demo is not None:
         print(f"| grasp-mars-demo, fresh folder (goal <= 900) | {demo['wall_s']:.0f} |")
     if decision is not None:
@@ -513,7 +614,6 @@ def main() -> None:
             goal = " (goal <= 20)" if name == "decision_total" else ""
             print(f"| {name}{goal} | {v:.2f} |")
         print(f"| decision / render | {decision['decision_over_render']:.2f} |")
-    print(f"\nwrote {out}")
 
 
 if __name__ == "__main__":

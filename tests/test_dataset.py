@@ -215,3 +215,17 @@ def test_a_moved_dataset_run_resumes(reference, tmp_path, capsys):
     assert saved["repo_id"] == f"grasp_mars/{reference.name}"
     assert run_generate(moved, "--rounds=4", "--resume=true") == 2
     assert "differs in: rounds" in capsys.readouterr().err
+
+
+def test_the_merge_reads_episode_metadata_as_lerobot_does(reference):
+    """The merge's fast reader of a dataset's episodes (pyarrow, no Arrow cache) gives lerobot's
+    load_episodes table: same columns, same values."""
+    from lerobot.datasets.utils import load_episodes
+
+    from grasp_mars.data.writer import _load_episodes_without_stats
+
+    ours, theirs = _load_episodes_without_stats(reference), load_episodes(reference)
+    assert ours.column_names == theirs.column_names
+    assert "data/chunk_index" in ours.column_names
+    assert not any(c.startswith("stats/") for c in ours.column_names)
+    assert ours.to_dict() == theirs.to_dict()

@@ -154,11 +154,35 @@ def _append_parquet_one_file_per_source(
     return idx, (idx["chunk"], idx["file"])
 
 
+def _load_episodes_without_stats(local_dir: Path):
+    """Stand-in for ``lerobot.datasets.utils.load_episodes`` while merging: the same columns
+    (every episode column but ``stats/*``), read with pyarrow into an in-memory ``Dataset``.
+
+    lerobot 0.4.4 reads the whole episodes file through ``datasets.Dataset.from_parquet`` (an
+    Arrow cache per file, and the feature checks of our 2-D per-episode depth stats) and then
+    drops the stats: about 0.3 s per shard, so merging N shards took 0.3 N s (an hour for
+    10,000 rounds) before any data was copied."""
+    import datasets
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from lerobot.datasets.utils import EPISODES_DIR
+
+    paths = sorted((local_dir / EPISODES_DIR).glob("*/*.parquet"))
+    if not paths:
+        raise FileNotFoundError(f"no episode metadata in {local_dir / EPISODES_DIR}")
+    tables = []
+    for path in paths:
+        names = pq.read_schema(path).names
+        tables.append(pq.read_table(path, columns=[n for n in names if not n.startswith("stats/")]))
+    return datasets.Dataset(pa.concat_tables(tables))
+
+
 def merge_rounds(output_dir: Path, repo_id: str, rounds: int) -> None:
     """Merge shards 0..rounds-1 (in order) into ``output_dir`` and remove the shards."""
     from unittest import mock
 
     import lerobot.datasets.aggregate as lerobot_aggregate
+    import lerobot.datasets.lerobot_dataset as lerobot_dataset
     from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 
     shards = [shard_dir(output_dir, i) for i in range(rounds)]
@@ -170,8 +194,11 @@ def merge_rounds(output_dir: Path, repo_id: str, rounds: int) -> None:
     for partial in (staging, output_dir / "meta", output_dir / "data"):
         if partial.exists():
             shutil.rmtree(partial)
-    with mock.patch.object(
-        lerobot_aggregate, "append_or_create_parquet_file", _append_parquet_one_file_per_source
+    with (
+        mock.patch.object(
+            lerobot_aggregate, "append_or_create_parquet_file", _append_parquet_one_file_per_source
+        ),
+        mock.patch.object(lerobot_dataset, "load_episodes", _load_episodes_without_stats),
     ):
         lerobot_aggregate.aggregate_datasets(
             repo_ids=[f"grasp_mars/{s.name}" for s in shards],
@@ -179,7 +206,7 @@ def merge_rounds(output_dir: Path, repo_id: str, rounds: int) -> None:
             roots=shards,
             aggr_root=staging,
         )
-    meta = LeRobotDatasetMetadata(repo_id, root=staging)
+        meta = LeRobotDatasetMetadata(repo_id, root=staging)
     expected_frames = sum(json.loads((s / SUMMARY_FILE).read_text())["frames"] for s in shards)
     if meta.total_episodes != rounds or meta.total_frames != expected_frames:
         raise RuntimeError(
