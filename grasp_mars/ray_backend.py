@@ -3,8 +3,10 @@
 One actor per worker (one CPU each), kept for the whole Ray session and reused by every run in
 it (the stages of grasp-mars-reproduce share them): an actor sets itself up for a run the first
 time it gets one of its rounds, so a restarted actor sets itself up again before its retried
-round. Actors restart without limit (``max_restarts=-1``) and their rounds are retried without
-limit (``max_task_retries=-1``): a worker killed mid-round costs that round once more. Every
+round. Actors restart without limit (``max_restarts=-1``) and a round whose worker died is run
+again, up to ``--ray.round_retries`` times (``max_task_retries``; 3 by default, so a round that
+crashes its simulator every time stops the run instead of looping): a worker killed mid-round
+costs that round once more. Every
 round is a pure function of ``(seed, i)`` and is written under its own index (atomically, see
 :mod:`grasp_mars.data.writer`), so a retried round is recorded exactly once. An exception a
 round raises is not retried: it stops the run on the driver, with the worker's traceback.
@@ -38,8 +40,13 @@ class RayConfig:
     """Who writes finished rounds into output_dir, workers (each its own, output_dir is on a
     disk they all share) | driver (rounds come back through Ray's object store and the driver
     writes them) | auto (a worker writes if it sees a file the driver put in output_dir)."""
+    round_retries: int = 3
+    """How many times a round is run again after its worker died mid-round (killed, its node
+    lost); -1 retries without limit. A worker is always restarted for the other rounds."""
 
     def validate(self) -> None:
+        if self.round_retries < -1:
+            raise UserError(f"ray.round_retries must be >= -1, got {self.round_retries}")
         if self.writer not in WRITERS:
             raise UserError(f"ray.writer must be one of {', '.join(WRITERS)}, got {self.writer!r}")
         if self.address is not None and self.address != "auto":
@@ -162,14 +169,15 @@ def actors(workers: int) -> list:
     if _actors and not ray.is_initialized():
         _actors.clear()
     if len(_actors) < workers:
-        actor_class = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(RoundWorker)
+        actor_class = ray.remote(num_cpus=1, max_restarts=-1)(RoundWorker)
         _actors.extend(actor_class.remote() for _ in range(workers - len(_actors)))
     return _actors[:workers]
 
 
-def run_rounds(indices: list[int], workers: int, init, init_args: tuple, task):
+def run_rounds(indices: list[int], workers: int, init, init_args: tuple, task, retries: int = 3):
     """``task(i)`` per index on the session's actors, one round in flight per actor (a free one
-    takes the next round), yielded in index order."""
+    takes the next round), yielded in index order; a round whose worker dies is run again up to
+    ``retries`` times (-1 without limit)."""
     import ray
 
     pool = actors(min(workers, len(indices)))
@@ -180,7 +188,8 @@ def run_rounds(indices: list[int], workers: int, init, init_args: tuple, task):
     def submit(actor) -> None:
         index = next(todo, None)
         if index is not None:
-            in_flight[actor.run.remote(setup, index)] = (actor, index)
+            call = actor.run.options(max_task_retries=retries)
+            in_flight[call.remote(setup, index)] = (actor, index)
 
     for actor in pool:
         submit(actor)
@@ -196,6 +205,13 @@ def run_rounds(indices: list[int], workers: int, init, init_args: tuple, task):
             if isinstance(e.cause, UserError):  # a one-line error stays one line
                 raise e.cause from None
             raise  # anything else with the worker's traceback
+        except ray.exceptions.RayActorError as e:
+            reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise UserError(
+                f"round {index}: its Ray worker died {retries + 1} time(s), the last one: "
+                f"{reason} (finished rounds are kept; grasp-mars-generate --resume=true "
+                "records the rest)"
+            ) from None
         submit(actor)
         while next_index is not None and next_index in finished:
             yield finished.pop(next_index)

@@ -76,7 +76,9 @@ def run_rounds(
     indices = list(indices)
     if backend == "ray":
         with ray_backend.session(ray, workers):
-            yield from ray_backend.run_rounds(indices, workers, init, init_args, task)
+            yield from ray_backend.run_rounds(
+                indices, workers, init, init_args, task, ray.round_retries
+            )
         return
     with fork_pool(min(workers, len(indices)), init, init_args) as pool:
         yield from pool.map(task, indices)

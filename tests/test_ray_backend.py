@@ -117,21 +117,28 @@ def _running_round_workers() -> list[int]:
     return pids
 
 
-def test_a_worker_killed_mid_round_is_retried_and_recorded_once(reference, tmp_path, ray_instance):
-    out = tmp_path / "killed_worker"
-    killed: list[int] = []
+def _kill_one_worker_mid_round(out: Path, killed: list[int]) -> threading.Thread:
+    """A thread that SIGKILLs one Ray worker in the middle of a round, once round 0 is done
+    (the next rounds are then running)."""
 
-    def kill_one_worker_mid_round() -> None:
+    def kill() -> None:
         deadline = time.time() + 120
         while time.time() < deadline and not killed:
-            if writer.shard_dir(out, 0).exists():  # steady state: the next rounds are running
+            if writer.shard_dir(out, 0).exists():
                 for pid in _running_round_workers()[:1]:
                     os.kill(pid, signal.SIGKILL)
                     killed.append(pid)
             time.sleep(0.01)
 
-    killer = threading.Thread(target=kill_one_worker_mid_round)
-    killer.start()
+    thread = threading.Thread(target=kill)
+    thread.start()
+    return thread
+
+
+def test_a_worker_killed_mid_round_is_retried_and_recorded_once(reference, tmp_path, ray_instance):
+    out = tmp_path / "killed_worker"
+    killed: list[int] = []
+    killer = _kill_one_worker_mid_round(out, killed)
     code = run_generate(out, "--rounds=3", *RAY)
     killer.join()
     assert code == 0
@@ -139,6 +146,24 @@ def test_a_worker_killed_mid_round_is_retried_and_recorded_once(reference, tmp_p
     assert data_table(out).equals(data_table(reference))
     rows = json.loads((out / "generate_stats.json").read_text())["per_round"]
     assert [r["index"] for r in rows] == [0, 1, 2]
+
+
+def test_a_round_out_of_retries_stops_the_run_and_resumes(
+    reference, tmp_path, ray_instance, capsys
+):
+    """--ray.round_retries=0: the killed round is a one-line error; the finished rounds stay and
+    --resume=true completes the same dataset."""
+    out = tmp_path / "no_retries"
+    killed: list[int] = []
+    killer = _kill_one_worker_mid_round(out, killed)
+    code = run_generate(out, "--rounds=3", *RAY, "--ray.round_retries=0")
+    killer.join()
+    assert killed and code != 0
+    err = [e for e in capsys.readouterr().err.splitlines() if "error:" in e]
+    assert len(err) == 1 and "round " in err[0] and "its Ray worker died 1 time(s)" in err[0]
+    assert writer.shard_dir(out, 0).exists() and not (out / "meta").exists()
+    assert run_generate(out, "--rounds=3", "--resume=true", *RAY) == 0
+    assert data_table(out).equals(data_table(reference))
 
 
 def test_the_driver_killed_resumes_on_ray_to_the_same_dataset(reference, tmp_path, ray_instance):

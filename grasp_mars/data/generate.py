@@ -229,25 +229,25 @@ def _generate(cfg: GenerateConfig) -> dict:
         bar.set_postfix(successes=successes)
         bar.update(1)
 
-    if cfg.backend == "local" and (cfg.workers == 1 or len(todo) <= 1):
-        _init_worker(cfg, str(out))
-        for i in todo:
-            on_done(_record(i))
-    elif todo:
-        with output_probe(out, cfg.backend, cfg.ray) as probe:
-            rounds = run_rounds(
-                todo,
-                backend=cfg.backend,
-                workers=cfg.workers,
-                ray=cfg.ray,
-                init=_init_worker,
-                init_args=(cfg, str(out), probe),
-                task=_record,
-            )
-            with closing(rounds):  # its workers stop even if a round fails
-                for result in rounds:
-                    on_done(result)
-    bar.close()
+    with bar:  # closed before an error is printed
+        if cfg.backend == "local" and (cfg.workers == 1 or len(todo) <= 1):
+            _init_worker(cfg, str(out))
+            for i in todo:
+                on_done(_record(i))
+        elif todo:
+            with output_probe(out, cfg.backend, cfg.ray) as probe:
+                rounds = run_rounds(
+                    todo,
+                    backend=cfg.backend,
+                    workers=cfg.workers,
+                    ray=cfg.ray,
+                    init=_init_worker,
+                    init_args=(cfg, str(out), probe),
+                    task=_record,
+                )
+                with closing(rounds):  # its workers stop even if a round fails
+                    for result in rounds:
+                        on_done(result)
     gen_wall = time.perf_counter() - t0
     writer.merge_rounds(out, cfg.repo_id, cfg.rounds)
     rows = [summaries[i] for i in range(cfg.rounds)]
