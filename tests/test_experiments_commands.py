@@ -197,11 +197,19 @@ def test_the_reproduce_line_lists_only_changed_flags():
     cfg = ReproduceConfig(
         dataset_rounds=40, seeds=[0, 1], variants=["mars"], overwrite_results=True
     )
-    rec = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
+    rec = asdict(cfg)  # as the report records it
     line = commands.command_line(
         "grasp-mars-reproduce", rec, ("overwrite_results",), ReproduceConfig
     )
     assert line == "grasp-mars-reproduce --dataset_rounds=40 --seeds=[0,1] --variants=[mars]"
+    cfg.backend, cfg.ray.address = "ray", "auto"
+    line = commands.command_line(
+        "grasp-mars-reproduce", asdict(cfg), ("overwrite_results",), ReproduceConfig
+    )
+    assert line == (
+        "grasp-mars-reproduce --dataset_rounds=40 --backend=ray --ray.address=auto "
+        "--seeds=[0,1] --variants=[mars]"
+    )
     _, back = commands.parse(line, ReproduceConfig)
     assert (back.dataset_rounds, back.seeds, back.variants) == (40, [0, 1], ["mars"])
     assert commands.command_line("grasp-mars-reproduce", {}, (), ReproduceConfig) == (

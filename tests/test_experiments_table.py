@@ -4,6 +4,7 @@ the table quoting each one's recorded reproduce config."""
 from __future__ import annotations
 
 import json
+from dataclasses import asdict
 
 from grasp_mars.experiments import commands, experiments_table
 from grasp_mars.experiments.reproduce import ReproduceConfig
@@ -11,7 +12,7 @@ from grasp_mars.experiments.reproduce import ReproduceConfig
 
 def _summary(cfg: ReproduceConfig, methods: dict[str, float]) -> dict:
     return {
-        "config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
+        "config": asdict(cfg),  # as the report records it
         "methods": {
             m: {"label": m.upper(), **{k: {"per_seed": [v, 0.9]} for k in ("gsr", "dr", "msr")}}
             for m, v in methods.items()

@@ -49,7 +49,7 @@ def test_mean_std_is_over_seeds_with_ddof_one():
 
 
 CFG = ReproduceConfig(seeds=[0, 1, 2], dataset_rounds=12, alpha=10.0)
-CONFIG = {k: getattr(CFG, k) for k in CFG.__dataclass_fields__}
+CONFIG = asdict(CFG)  # as the report records it
 SCRIPTED = ("oracle", "random", "random_data")
 
 

@@ -10,6 +10,7 @@ its ``summary.json``. The commands it quotes are read from each stage's recorded
 from __future__ import annotations
 
 import shutil
+from dataclasses import asdict
 from pathlib import Path
 
 from grasp_mars.experiments.aggregate import (
@@ -128,7 +129,7 @@ def write_report(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
     fig_dir = results_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
     first_seed = cfg.seeds[0]
-    config = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
+    config = asdict(cfg)  # nested sections (--ray.*) as dicts, as every config is recorded
     methods = aggregate_methods(runs.evals, config)
     labels = {m: r["label"] for m, r in methods.items()}
     ablation = aggregate_mars(runs.mars_runs)
