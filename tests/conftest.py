@@ -65,6 +65,29 @@ def run_generate(out: Path, *flags: str) -> int:
     return gen.main([f"--output_dir={out}", *SMALL, *flags])
 
 
+def kill_9_after_the_first_round(out: Path, *flags: str) -> Path:
+    """Run grasp-mars-generate (SMALL, 3 rounds, ``flags``) in a process and SIGKILL it as soon
+    as its first round is finished; returns that round's shard."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "grasp_mars.cli.generate", f"--output_dir={out}", *SMALL]
+    proc = subprocess.Popen(
+        [*cmd, "--rounds=3", *flags], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    first = out / "rounds" / "round_000000"
+    deadline = time.time() + 120
+    while not first.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert first.exists(), "the run died before finishing a round"
+    assert not (out / "meta").exists()  # killed before the merge
+    return first
+
+
 @pytest.fixture(autouse=True, scope="session")
 def offline_cache(tmp_path_factory):
     """Offline, with datasets' Arrow cache in a temp dir."""

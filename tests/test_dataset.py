@@ -2,16 +2,12 @@
 resume, refusals. Small rounds (2 objects, 2 interactions) keep it fast."""
 
 import json
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from conftest import SMALL, run_generate
+from conftest import kill_9_after_the_first_round, run_generate
 
 from grasp_mars.constants import HORIZON
 from grasp_mars.data import features as F
@@ -94,23 +90,7 @@ def test_two_workers_give_the_same_dataset(reference, tmp_path):
 def test_kill_9_then_resume_equals_uninterrupted(reference, tmp_path):
     """SIGKILL mid-run keeps finished rounds loadable; --resume=true completes the same dataset."""
     out = tmp_path / "killed"
-    cmd = [
-        sys.executable,
-        "-m",
-        "grasp_mars.cli.generate",
-        f"--output_dir={out}",
-        *SMALL,
-        "--rounds=3",
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    first = out / "rounds" / "round_000000"
-    deadline = time.time() + 120
-    while not first.exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert first.exists(), "the run died before finishing a round"
-    assert not (out / "meta").exists()  # killed before the merge
+    first = kill_9_after_the_first_round(out)
     shard = load(first)
     assert shard.num_episodes == 1 and shard.num_frames > 0
     assert run_generate(out, "--rounds=3", "--resume=true") == 0

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SMALL, run_generate
+from conftest import SMALL, kill_9_after_the_first_round, run_generate
 from test_dataset import data_table
 
 from grasp_mars.cli import eval as eval_cli
@@ -169,18 +169,7 @@ def test_a_round_out_of_retries_stops_the_run_and_resumes(
 def test_the_driver_killed_resumes_on_ray_to_the_same_dataset(reference, tmp_path, ray_instance):
     """SIGKILL of a driver that started its own Ray instance; --resume=true finishes it."""
     out = tmp_path / "killed_driver"
-    cmd = [sys.executable, "-m", "grasp_mars.cli.generate", f"--output_dir={out}", *SMALL]
-    proc = subprocess.Popen(
-        [*cmd, "--rounds=3", *RAY], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-    )
-    first = writer.shard_dir(out, 0)
-    deadline = time.time() + 120
-    while not first.exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert first.exists(), "the run died before finishing a round"
-    assert not (out / "meta").exists()
+    kill_9_after_the_first_round(out, *RAY)
     assert list(out.glob(f"{PROBE_PREFIX}*"))  # left by the killed driver
     assert run_generate(out, "--rounds=3", "--resume=true", *RAY) == 0
     assert data_table(out).equals(data_table(reference))
