@@ -8,6 +8,7 @@ from grasp_mars.cli import compare as compare_cli
 from grasp_mars.cli import demo as demo_cli
 from grasp_mars.cli import encode as encode_cli
 from grasp_mars.cli import eval as eval_cli
+from grasp_mars.cli import export_lerobot as export_cli
 from grasp_mars.cli import generate as generate_cli
 from grasp_mars.cli import probe_encoder as probe_cli
 from grasp_mars.cli import replay as replay_cli
@@ -49,6 +50,7 @@ HELP_CASES = [
         generate_cli,
         train_cli,
         encode_cli,
+        export_cli,
         probe_cli,
         analyze_cli,
         replay_cli,

@@ -16,8 +16,9 @@ class PolicySpec:
     type: str = "oracle"
     """oracle | random (ignored when path is given)."""
     path: str | None = None
-    """A trained policy folder (grasp-mars-train output, e.g. --policy.type=mars_td3bc);
-    evaluated instead of type."""
+    """A trained policy folder, evaluated instead of type, from grasp-mars-train (e.g.
+    --policy.type=mars_td3bc) or a lerobot-train pretrained_model of ACT or Diffusion Policy
+    trained on a grasp-mars-export-lerobot dataset."""
     candidates: int | None = None
     """With path to a mars_td3bc folder, override its candidates (prior latents the critic
     ranks against the actor's, 0 = the actor's alone); default the folder's own."""
@@ -34,7 +35,15 @@ class PolicySpec:
 def make_policy(spec: PolicySpec):
     """Raises ValueError for an unknown type or an unusable folder."""
     if spec.path:
+        from grasp_mars.policies.base import policy_type_of
         from grasp_mars.policies.learned import LearnedPolicy
+        from grasp_mars.policies.lerobot_chunk import LEROBOT_TYPES, LerobotChunkPolicy
+
+        if policy_type_of(spec.path) in LEROBOT_TYPES:
+            for flag in ("candidates", "refine_iters", "flip_average"):
+                if getattr(spec, flag) is not None:
+                    raise ValueError(f"policy.{flag} applies to mars_td3bc folders, not lerobot's")
+            return LerobotChunkPolicy(spec.path)
 
         return LearnedPolicy(
             spec.path,

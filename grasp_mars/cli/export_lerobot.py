@@ -1,0 +1,14 @@
+"""``grasp-mars-export-lerobot`` -> :mod:`grasp_mars.data.lerobot_export`."""
+
+from __future__ import annotations
+
+from grasp_mars.cli.common import run_cli
+from grasp_mars.data.lerobot_export import ExportConfig, export
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_cli(ExportConfig, export, "grasp-mars-export-lerobot", argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

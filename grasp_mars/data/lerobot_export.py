@@ -1,0 +1,172 @@
+"""A view of a grasp_mars dataset that lerobot's own visual policies train on
+(``grasp-mars-export-lerobot``): ACT and Diffusion Policy, trained by ``lerobot-train``.
+
+    grasp-mars-export-lerobot --dataset.root=datasets/random_pile \\
+        --output_dir=datasets/random_pile_lerobot [--episodes=successes]
+
+One episode per interaction, as the policy meets it under intermittent control: every frame
+of interaction ``j`` carries the depth image of ``j``'s fresh observation (the only view the
+policy has until the next one), the frame's own hand position and gripper closure, and the
+waypoint's hand target as ``action``. A chunk of 16 actions from the first frame is exactly
+the sequence the recording policy emitted from that observation; chunks from later frames
+stop at the interaction's end (lerobot pads them), never reaching into the next sequence.
+
+Features (never the privileged ``observation.environment_state``):
+
+- ``observation.images.depth``: ``(H, W, 3)`` uint8, the depth in metres mapped linearly from
+  :data:`DEPTH_IMAGE_RANGE_M` to 0..255 (clipped; the empty background, 2 m, is 255) and
+  repeated to 3 channels, as lerobot's ResNet backbones expect; the evaluator makes the same
+  image (:func:`depth_image`).
+- ``observation.state``: ``(4,)`` the hand position (world, m) and the gripper closure.
+- ``action``: ``(3,)`` the normalised hand target, as in the source dataset.
+
+``--episodes=successes`` keeps only interactions that grasped (filtered BC, the usual way to
+imitate a random policy's good episodes).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from grasp_mars.data import features as F
+from grasp_mars.data.loading import DatasetSpec, read_columns, read_info
+from grasp_mars.io import UserError, refuse_existing, versions, write_json
+
+DEPTH_IMAGE = "observation.images.depth"
+IMAGE_STATE = "observation.state"
+DEPTH_IMAGE_RANGE_M = (0.4, 1.4)
+"""Depth mapped to 0..255 (about 4 mm a step): the table and the objects of the side view lie
+between 0.49 and 1.2 m; farther (the empty background) is 255."""
+EPISODES = ("all", "successes")
+EXPORT_FILE = "grasp_mars_export.json"
+"""Written next to ``meta/``: the source dataset and the settings of the export."""
+
+
+def depth_image(depth_m: np.ndarray) -> np.ndarray:
+    """``(H, W)`` depth in metres -> ``(H, W, 3)`` uint8, the exported image."""
+    lo, hi = DEPTH_IMAGE_RANGE_M
+    scaled = np.clip((np.asarray(depth_m, dtype=np.float32) - lo) / (hi - lo), 0.0, 1.0)
+    gray = np.round(scaled * 255.0).astype(np.uint8)
+    return np.repeat(gray[..., None], 3, axis=-1)
+
+
+def export_features(height: int, width: int) -> dict[str, dict]:
+    return {
+        DEPTH_IMAGE: {
+            "dtype": "image",
+            "shape": (height, width, 3),
+            "names": ["height", "width", "channels"],
+        },
+        IMAGE_STATE: {"dtype": "float32", "shape": (4,), "names": ["x", "y", "z", "gripper"]},
+        F.ACTION: {"dtype": "float32", "shape": (3,), "names": ["x", "y", "z"]},
+    }
+
+
+@dataclass
+class ExportConfig:
+    """Export a grasp_mars dataset as a LeRobot dataset lerobot's ACT and Diffusion Policy
+    train on (one episode per interaction, depth as an image)."""
+
+    dataset: DatasetSpec = field(default_factory=DatasetSpec)
+    output_dir: str | None = None
+    """The new dataset's folder (required; must not exist)."""
+    repo_id: str | None = None
+    """Its LeRobot repo id (default grasp_mars/DIRNAME), what lerobot-train's --dataset.repo_id
+    must name."""
+    episodes: str = "all"
+    """all (every recorded interaction) | successes (only interactions that grasped)."""
+
+
+def interactions(columns: dict[str, np.ndarray]) -> list[np.ndarray]:
+    """Frame positions of each interaction, in dataset order (episode, then interaction)."""
+    key = columns["episode_index"].astype(np.int64) * 10_000 + columns[F.INTERACTION_INDEX].reshape(
+        -1
+    ).astype(np.int64)
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    return np.split(np.arange(len(key)), starts[1:])
+
+
+def export(cfg: ExportConfig) -> dict:
+    if not cfg.dataset.root:
+        raise UserError("--dataset.root is required (a grasp-mars-generate dataset)")
+    if not cfg.output_dir:
+        raise UserError("--output_dir is required (e.g. --output_dir=datasets/NAME_lerobot)")
+    if cfg.episodes not in EPISODES:
+        raise UserError(f"episodes must be one of {', '.join(EPISODES)}, got {cfg.episodes!r}")
+    src = Path(cfg.dataset.root)
+    try:
+        info = read_info(src)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    for key in (F.DEPTH, F.EE_POS, F.GRIPPER, F.ACTION, F.SUCCESS, F.FRESH, F.INTERACTION_INDEX):
+        if key not in info["features"]:
+            raise UserError(f"dataset {src} has no {key!r}: not a grasp-mars-generate dataset")
+    out = Path(cfg.output_dir).expanduser().resolve()
+    refuse_existing(out)
+    if out.exists():  # an empty folder: LeRobotDataset.create makes it itself
+        out.rmdir()
+    repo_id = cfg.repo_id or f"grasp_mars/{out.name}"
+    t0 = time.perf_counter()
+    keys = [F.EE_POS, F.GRIPPER, F.ACTION, F.SUCCESS, F.FRESH, F.INTERACTION_INDEX]
+    cols = read_columns(src, [*keys, "episode_index"])
+    groups = interactions(cols)
+    if cfg.episodes == "successes":
+        groups = [g for g in groups if cols[F.SUCCESS][g].any()]
+    if not groups:
+        raise UserError(f"dataset {src} has no interaction that grasped; nothing to export")
+    stale = [int(g[0]) for g in groups if not cols[F.FRESH][g[0]].all()]
+    if stale:
+        raise UserError(f"dataset {src}: interaction at frame {stale[0]} has no fresh first frame")
+    first = np.array([g[0] for g in groups])
+    depth = read_columns(src, [F.DEPTH], frames=first)[F.DEPTH]
+    state = np.concatenate([cols[F.EE_POS], cols[F.GRIPPER]], axis=1).astype(np.float32)
+    feats = export_features(*depth.shape[1:])
+
+    def episodes():
+        for g, d in zip(groups, depth, strict=True):
+            image = depth_image(d)
+            yield [
+                {DEPTH_IMAGE: image, IMAGE_STATE: state[i], F.ACTION: cols[F.ACTION][i]} for i in g
+            ]
+
+    write_image_episodes(out, repo_id, feats, tqdm(episodes(), total=len(groups), desc="export"))
+    stats = {
+        "source": str(src),
+        "episodes": len(groups),
+        "frames": int(sum(len(g) for g in groups)),
+        "selection": cfg.episodes,
+        "depth_image_range_m": list(DEPTH_IMAGE_RANGE_M),
+        "wall_s": time.perf_counter() - t0,
+    }
+    write_json(out / EXPORT_FILE, {"stats": stats, "repo_id": repo_id, "versions": versions()})
+    print(
+        f"wrote {stats['episodes']} interaction episodes ({stats['frames']} frames, "
+        f"{cfg.episodes}) of {src} to {out} (repo id {repo_id})"
+    )
+    return stats
+
+
+def write_image_episodes(root: Path, repo_id: str, features: dict, episodes) -> None:
+    """A new LeRobot dataset with image features at ``root`` (which must not exist)."""
+    import datasets
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    datasets.disable_progress_bars()
+    ds = LeRobotDataset.create(
+        repo_id=repo_id,
+        fps=F.FPS,
+        features=features,
+        root=root,
+        robot_type=F.ROBOT_TYPE,
+        use_videos=False,
+    )
+    for frames in episodes:
+        for frame in frames:
+            ds.add_frame(frame | {"task": F.TASK})
+        ds.save_episode()
+    ds.finalize()

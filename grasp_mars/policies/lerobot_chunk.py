@@ -1,0 +1,89 @@
+"""lerobot's own chunking policies (ACT, Diffusion Policy) in the round runner:
+``grasp-mars-eval --policy.path=OUT/checkpoints/last/pretrained_model``.
+
+The folder is what ``lerobot-train`` saves (``config.json``, ``model.safetensors`` and its
+pre/post-processors, which hold the dataset's normalisation), trained on a dataset from
+``grasp-mars-export-lerobot``. At each fresh observation the policy gets what that export
+gave it: the depth image (:func:`grasp_mars.data.lerobot_export.depth_image`) and the hand
+position and gripper closure. Its action queue is cleared and lerobot's own inference step
+(``lerobot.utils.control_utils.predict_action``: the pre-processor, ``select_action``, the
+post-processor) is called 16 times on that one observation: the policy's chunk, 16 waypoints,
+executed as one sequence with the executor's gripper schedule, like every sequence policy's.
+A policy with fewer than 16 action steps plans again from the same (stale) observation, as it
+would on a robot whose camera has not reported since.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from grasp_mars.constants import ACTION_DIM, HORIZON
+from grasp_mars.data import features as F
+from grasp_mars.data.lerobot_export import DEPTH_IMAGE, IMAGE_STATE, depth_image
+
+LEROBOT_TYPES = ("act", "diffusion")
+"""lerobot policy types ``grasp-mars-eval --policy.path`` runs."""
+
+
+class LerobotChunkPolicy:
+    """A lerobot-trained ACT or Diffusion Policy folder as a sequence policy."""
+
+    def __init__(self, path: str | Path):
+        import torch
+        from lerobot.configs.policies import PreTrainedConfig
+        from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+        self.path = Path(path)
+        cfg = PreTrainedConfig.from_pretrained(str(path))
+        if cfg.type not in LEROBOT_TYPES:
+            raise ValueError(f"{path} holds a lerobot {cfg.type!r} policy; runs {LEROBOT_TYPES}")
+        if DEPTH_IMAGE not in cfg.input_features:
+            raise ValueError(
+                f"{path} was not trained on a grasp-mars-export-lerobot dataset (its inputs "
+                f"{sorted(cfg.input_features)} lack {DEPTH_IMAGE!r})"
+            )
+        action = cfg.output_features.get("action")
+        if action is None or tuple(action.shape) != (ACTION_DIM,):
+            raise ValueError(f"{path}: its action is not a ({ACTION_DIM},) hand target")
+        cfg.device = "cpu"
+        self.config = cfg
+        self.device = torch.device("cpu")
+        self.policy = get_policy_class(cfg.type).from_pretrained(str(path), config=cfg).eval()
+        self.pre, self.post = make_pre_post_processors(cfg, pretrained_path=str(path))
+        self.name = cfg.type
+        self.observe_every: int | None = None
+
+    def reset(self, rng: np.random.Generator) -> None:
+        import torch
+
+        # Diffusion Policy samples its noise from torch's generator: seeded by the round
+        torch.manual_seed(int(rng.integers(2**31)))
+
+    def select_sequence(self, obs) -> np.ndarray:
+        from lerobot.utils.control_utils import predict_action
+
+        observation = {
+            DEPTH_IMAGE: depth_image(obs.depth_m),
+            IMAGE_STATE: np.array([*obs.tcp_world_m, obs.gripper_closure], dtype=np.float32),
+        }
+        if IMAGE_STATE not in self.config.input_features:
+            observation.pop(IMAGE_STATE)
+        self.policy.reset()  # a fresh observation: the old chunk is gone
+        seq = [
+            predict_action(
+                observation,
+                self.policy,
+                self.device,
+                self.pre,
+                self.post,
+                use_amp=False,
+                task=F.TASK,
+                robot_type=F.ROBOT_TYPE,
+            )
+            .reshape(-1)
+            .numpy()
+            for _ in range(HORIZON)
+        ]
+        return np.clip(np.stack(seq), -1.0, 1.0).astype(np.float32)
