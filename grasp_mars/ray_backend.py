@@ -4,9 +4,9 @@ One actor per worker (one CPU each), kept for the whole Ray session and reused b
 it (the stages of grasp-mars-reproduce share them): an actor sets itself up for a run the first
 time it gets one of its rounds, so a restarted actor sets itself up again before its retried
 round. Actors restart without limit (``max_restarts=-1``) and a round whose worker died is run
-again, up to ``--ray.round_retries`` times (``max_task_retries``; 3 by default, so a round that
-crashes its simulator every time stops the run instead of looping): a worker killed mid-round
-costs that round once more. Every
+again, up to ``--ray.round_retries`` times (3 by default, so a round that crashes its
+simulator every time stops the run instead of looping): a worker killed mid-round costs that
+round once more. Every
 round is a pure function of ``(seed, i)`` and is written under its own index (atomically, see
 :mod:`grasp_mars.data.writer`), so a retried round is recorded exactly once. An exception a
 round raises is not retried: it stops the run on the driver, with the worker's traceback.
@@ -16,9 +16,12 @@ The ``ray`` package is imported only when ``--backend=ray`` is chosen.
 
 from __future__ import annotations
 
+import atexit
 import itertools
 import os
 import socket
+import time
+from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass
 from urllib.parse import urlparse
@@ -26,6 +29,8 @@ from urllib.parse import urlparse
 from grasp_mars.io import UserError
 
 WRITERS = ("auto", "workers", "driver")
+RAY_CLIENT_PORT = 10001
+"""The Ray Client server's port on a head node (``ray://HOST`` means ``ray://HOST:10001``)."""
 
 
 @dataclass
@@ -60,6 +65,8 @@ def host_port(address: str) -> tuple[str, int]:
         host, port = url.hostname, url.port
     except ValueError:
         host, port = None, None
+    if url.scheme == "ray" and port is None:
+        port = RAY_CLIENT_PORT
     if url.scheme not in ("tcp", "ray") or not host or port is None:
         raise UserError(
             f"ray.address {address!r} is not auto, HOST:PORT or ray://HOST:PORT "
@@ -90,8 +97,9 @@ class RoundWorker:
         setup_id, (setup_ref,) = setup  # the ref is nested: fetched once per actor and run
         if self.setup_id != setup_id:
             close = getattr(self.state, "close", None)
-            if close is not None:
+            if close is not None:  # the last run's cell: closed, and let go
                 close()
+                atexit.unregister(close)
             init, init_args, self.task = ray.get(setup_ref)
             self.state = init(*init_args)
             self.setup_id = setup_id
@@ -110,7 +118,8 @@ def _check_reachable(address: str) -> None:
 
 
 def connect(cfg: RayConfig, workers: int) -> None:
-    """Start a local Ray instance (``ray.address`` unset) or join the cluster at the address."""
+    """Start a local Ray instance (``ray.address`` unset) or join the cluster at the address;
+    a one-line UserError when that fails."""
     import ray
 
     common = dict(logging_level="WARNING", log_to_driver=False, include_dashboard=False)
@@ -124,18 +133,21 @@ def connect(cfg: RayConfig, workers: int) -> None:
         common.pop("include_dashboard")
     try:
         ray.init(address=cfg.address, **common)
-    except ConnectionError as e:
-        if cfg.address == "auto":
-            raise UserError(
-                "--ray.address=auto: no Ray cluster runs on this machine (start one with "
-                "`ray start --head`, or leave ray.address unset for a local instance)"
-            ) from None
-        raise UserError(f"cannot reach the Ray cluster at {cfg.address}: {e}") from None
+    except ConnectionError:
+        if cfg.address != "auto":
+            raise UserError(f"cannot reach the Ray cluster at {cfg.address}") from None
+        raise UserError(
+            "--ray.address=auto: no Ray cluster runs on this machine (start one with "
+            "`ray start --head`, or leave ray.address unset for a local instance)"
+        ) from None
+    except Exception as e:  # something listens there, but not a Ray of this version
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise UserError(f"cannot join the Ray cluster at {cfg.address}: {first}") from None
     cpus = ray.cluster_resources().get("CPU", 0)
     if cpus < workers:
         print(
             f"warning: {workers} workers need {workers} CPUs and the cluster has {cpus:g}; "
-            "the others wait for the autoscaler or for CPUs to free up"
+            "rounds go to the workers that start, the others join when CPUs free up"
         )
 
 
@@ -155,11 +167,12 @@ def session(cfg: RayConfig, workers: int):
     if ray.is_initialized():
         yield
         return
-    connect(cfg, workers)
     try:
+        connect(cfg, workers)
         yield
     finally:
-        shutdown()
+        if ray.is_initialized():
+            shutdown()
 
 
 def actors(workers: int) -> list:
@@ -174,45 +187,105 @@ def actors(workers: int) -> list:
     return _actors[:workers]
 
 
-def run_rounds(indices: list[int], workers: int, init, init_args: tuple, task, retries: int = 3):
-    """``task(i)`` per index on the session's actors, one round in flight per actor (a free one
-    takes the next round), yielded in index order; a round whose worker dies is run again up to
-    ``retries`` times (-1 without limit)."""
+def run_rounds(
+    indices: list[int],
+    workers: int,
+    init,
+    init_args: tuple,
+    task,
+    retries: int = 3,
+    ordered: bool = True,
+    lost_hint: str = "",
+):
+    """``task(i)`` per index on the session's actors: one round in flight per actor that has
+    started (an actor still waiting for a CPU gets none), the next round to whichever is free.
+    Results are yielded in index order (``ordered``) or as they finish.
+
+    A round whose worker dies goes back to the front of the queue, up to ``retries`` times
+    (-1 without limit), and its actor takes rounds again once Ray has restarted it; after that
+    the run stops with a one-line error ending in ``lost_hint``. (Counted here, not with Ray's
+    ``max_task_retries``: Ray also spends a retry on each call that reaches an actor while it
+    restarts, so three retries could be gone within a second of one death.) Rounds still
+    running when the run stops (an error, or the caller closing the generator) are stopped
+    with their actors."""
     import ray
 
     pool = actors(min(workers, len(indices)))
     setup = (next(_setups), (ray.put((init, init_args, task)),))
-    todo = iter(indices)
+    todo = deque(indices)
+    deaths: dict[int, int] = {}
     in_flight: dict = {}  # object ref -> (actor, index)
+    starting: dict = {}  # ready probe -> actor
+    idle: list = []  # started, nothing left to give them (until a round comes back)
+
+    def probe(actor) -> None:
+        starting[actor.__ray_ready__.remote()] = actor
 
     def submit(actor) -> None:
-        index = next(todo, None)
-        if index is not None:
-            call = actor.run.options(max_task_retries=retries)
-            in_flight[call.remote(setup, index)] = (actor, index)
+        if todo:
+            index = todo.popleft()
+            in_flight[actor.run.remote(setup, index)] = (actor, index)
+        else:
+            idle.append(actor)
 
     for actor in pool:
-        submit(actor)
+        probe(actor)
     finished: dict = {}
     waiting = iter(indices)
     next_index = next(waiting, None)
-    while in_flight:
-        (ref,), _ = ray.wait(list(in_flight), num_returns=1)
-        actor, index = in_flight.pop(ref)
-        try:
-            finished[index] = ray.get(ref)
-        except ray.exceptions.RayTaskError as e:
-            if isinstance(e.cause, UserError):  # a one-line error stays one line
-                raise e.cause from None
-            raise  # anything else with the worker's traceback
-        except ray.exceptions.RayActorError as e:
-            reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-            raise UserError(
-                f"round {index}: its Ray worker died {retries + 1} time(s), the last one: "
-                f"{reason} (finished rounds are kept; grasp-mars-generate --resume=true "
-                "records the rest)"
-            ) from None
-        submit(actor)
-        while next_index is not None and next_index in finished:
-            yield finished.pop(next_index)
-            next_index = next(waiting, None)
+    try:
+        while in_flight or (starting and todo):  # (idle workers mean todo is empty)
+            (ref,), _ = ray.wait([*in_flight, *starting], num_returns=1)
+            if ref in starting:
+                actor = starting.pop(ref)
+                try:
+                    ray.get(ref)
+                except ray.exceptions.ActorUnavailableError:  # restarting: ask again
+                    time.sleep(0.1)
+                    probe(actor)
+                    continue
+                except ray.exceptions.ActorDiedError:  # gone for good
+                    _actors.remove(actor)
+                    if not in_flight and not starting:
+                        raise UserError(
+                            "every Ray worker died and none restarts"
+                            + (f" ({lost_hint})" if lost_hint else "")
+                        ) from None
+                    continue
+                submit(actor)
+                continue
+            actor, index = in_flight.pop(ref)
+            try:
+                result = ray.get(ref)
+            except ray.exceptions.RayTaskError as e:
+                if isinstance(e.cause, UserError):  # a one-line error stays one line
+                    raise e.cause from None
+                raise  # anything else with the worker's traceback
+            except ray.exceptions.RayActorError as e:
+                deaths[index] = deaths.get(index, 0) + 1
+                if retries != -1 and deaths[index] > retries:
+                    reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+                    tries = "once" if deaths[index] == 1 else f"{deaths[index]} times"
+                    raise UserError(
+                        f"round {index}: its Ray worker died {tries}, the last time: {reason}"
+                        + (f" ({lost_hint})" if lost_hint else "")
+                    ) from None
+                todo.appendleft(index)
+                probe(actor)  # takes rounds again when restarted
+                if idle:  # or a free worker takes this one now
+                    submit(idle.pop())
+                continue
+            submit(actor)
+            if not ordered:
+                yield result
+                continue
+            finished[index] = result
+            while next_index is not None and next_index in finished:
+                yield finished.pop(next_index)
+                next_index = next(waiting, None)
+    finally:
+        # an early stop: the rounds still running must not go on writing into this run
+        for actor in {id(a): a for a, _ in in_flight.values()}.values():
+            ray.kill(actor, no_restart=True)
+            if actor in _actors:
+                _actors.remove(actor)

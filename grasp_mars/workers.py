@@ -15,7 +15,7 @@ from __future__ import annotations
 import atexit
 import secrets
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from multiprocessing import get_context
 from pathlib import Path
@@ -71,17 +71,25 @@ def run_rounds(
     init: Callable,
     init_args: tuple,
     task: Callable[[int], object],
+    ordered: bool = True,
+    lost_hint: str = "",
 ) -> Iterator:
-    """``task(i)`` for every index on ``workers`` workers of ``backend``, in index order."""
+    """``task(i)`` for every index on ``workers`` workers of ``backend``: in index order, or
+    (``ordered=False``) each as it finishes, so that nothing waits behind a slow round.
+    ``lost_hint`` ends the error of a round whose Ray worker died too often."""
     indices = list(indices)
     if backend == "ray":
         with ray_backend.session(ray, workers):
             yield from ray_backend.run_rounds(
-                indices, workers, init, init_args, task, ray.round_retries
+                indices, workers, init, init_args, task, ray.round_retries, ordered, lost_hint
             )
         return
     with fork_pool(min(workers, len(indices)), init, init_args) as pool:
-        yield from pool.map(task, indices)
+        if ordered:
+            yield from pool.map(task, indices)
+        else:
+            for future in as_completed([pool.submit(task, i) for i in indices]):
+                yield future.result()
 
 
 @contextmanager

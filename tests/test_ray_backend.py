@@ -19,6 +19,7 @@ from conftest import SMALL, kill_9_after_the_first_round, run_generate
 from test_dataset import data_table
 
 from grasp_mars.cli import eval as eval_cli
+from grasp_mars.cli import reproduce as reproduce_cli
 from grasp_mars.data import writer
 from grasp_mars.workers import PROBE_PREFIX
 
@@ -52,6 +53,10 @@ def test_an_unreachable_cluster_is_one_line_and_leaves_nothing(tmp_path, capsys)
     assert run_generate(out, "--rounds=1", *RAY, "--ray.writer=sometimes") != 0
     assert "ray.writer must be one of auto, workers, driver" in capsys.readouterr().err
     assert not out.exists()
+    flags = [*RAY, "--ray.address=127.0.0.1:1", f"--output_dir={out}", f"--results_dir={out}_r"]
+    assert reproduce_cli.main(flags) != 0
+    assert "cannot reach the Ray cluster" in capsys.readouterr().err
+    assert not out.exists() and not Path(f"{out}_r").exists()
 
 
 @pytest.fixture(scope="module")
@@ -74,6 +79,14 @@ def test_ray_writes_the_dataset_local_processes_write(reference, tmp_path, ray_i
     assert not list(out.glob(f"{PROBE_PREFIX}*"))
     rows = json.loads((out / "generate_stats.json").read_text())["per_round"]
     assert [r["index"] for r in rows] == [0, 1, 2]
+
+
+def test_more_workers_than_cpus_runs_on_those_that_start(reference, tmp_path, ray_instance):
+    """3 workers on a 2-CPU instance: the third actor never gets a CPU and never a round (a
+    round waiting on it would hang the run)."""
+    out = tmp_path / "three"
+    assert run_generate(out, "--rounds=3", "--backend=ray", "--workers=3") == 0
+    assert data_table(out).equals(data_table(reference))
 
 
 def _rounds(out: Path) -> list[dict]:
@@ -160,7 +173,7 @@ def test_a_round_out_of_retries_stops_the_run_and_resumes(
     killer.join()
     assert killed and code != 0
     err = [e for e in capsys.readouterr().err.splitlines() if "error:" in e]
-    assert len(err) == 1 and "round " in err[0] and "its Ray worker died 1 time(s)" in err[0]
+    assert len(err) == 1 and "round " in err[0] and "its Ray worker died once" in err[0]
     assert writer.shard_dir(out, 0).exists() and not (out / "meta").exists()
     assert run_generate(out, "--rounds=3", "--resume=true", *RAY) == 0
     assert data_table(out).equals(data_table(reference))

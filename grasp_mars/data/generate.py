@@ -167,12 +167,6 @@ def validate(cfg: GenerateConfig) -> None:
 
 def generate(cfg: GenerateConfig) -> dict:
     validate(cfg)
-    # a Ray cluster that cannot be reached fails here, before the folder is made
-    with backend_session(cfg.backend, cfg.ray, cfg.workers):
-        return _generate(cfg)
-
-
-def _generate(cfg: GenerateConfig) -> dict:
     out = Path(cfg.output_dir).expanduser().resolve()
     if out.exists() and cfg.resume:
         saved_path = out / writer.CONFIG_FILE
@@ -200,6 +194,15 @@ def _generate(cfg: GenerateConfig) -> dict:
         if writer.is_complete(out):
             print(f"{out} is already complete ({cfg.rounds} rounds); nothing to do")
             return read_json_dict(saved_path)
+    # every check is done; a Ray cluster that cannot be reached fails here, before the folder
+    # is made or touched
+    with backend_session(cfg.backend, cfg.ray, cfg.workers):
+        return _record_rounds(cfg, out, cfg_dict)
+
+
+def _record_rounds(cfg: GenerateConfig, out: Path, cfg_dict: dict) -> dict:
+    """Record the rounds ``out`` lacks (a new run, or a resume past its checks) and merge."""
+    if out.exists():
         remove_stale_probes(out)
         dropped = writer.remove_unfinished(out)
         if dropped:
@@ -244,6 +247,8 @@ def _generate(cfg: GenerateConfig) -> dict:
                     init=_init_worker,
                     init_args=(cfg, str(out), probe),
                     task=_record,
+                    ordered=False,  # shards are merged in round order anyway
+                    lost_hint="finished rounds are kept; --resume=true records the rest",
                 )
                 with closing(rounds):  # its workers stop even if a round fails
                     for result in rounds:

@@ -5,19 +5,21 @@ Layout of a generation run's ``output_dir`` while it runs::
     output_dir/
       generate_config.json        the resolved config (a resume must match it)
       rounds/round_000007/        one finalized LeRobot dataset per finished round
-      rounds/round_000008.tmp/    a round being written (removed on resume)
+      rounds/round_000008.tmp-*/  a round being written (removed on resume)
 
-A round is written to ``round_XXXXXX.tmp/`` with ``LeRobotDataset.create`` ... ``finalize()``
-and then renamed: a rename is atomic, so a finished round is never half-written and survives
-SIGKILL as a loadable one-episode dataset. When every round is there, the shards are merged in
-round order with ``lerobot.datasets.aggregate.aggregate_datasets`` into ``output_dir`` itself
-(``meta/``, ``data/``), the merged dataset is checked (episodes and frames), and only then are
-the shards removed.
+A round is written to ``round_XXXXXX.tmp-PID-TOKEN/`` with ``LeRobotDataset.create`` ...
+``finalize()`` and then renamed: a rename is atomic, so a finished round is never half-written
+and survives SIGKILL as a loadable one-episode dataset. When every round is there, the shards
+are merged in round order with ``lerobot.datasets.aggregate.aggregate_datasets`` into
+``output_dir`` itself (``meta/``, ``data/``), the merged dataset is checked (episodes and
+frames), and only then are the shards removed.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import secrets
 import shutil
 from pathlib import Path
 
@@ -46,7 +48,7 @@ def finished_rounds(output_dir: Path) -> dict[int, dict]:
 def remove_unfinished(output_dir: Path) -> list[str]:
     """Delete shards of rounds that were being written when a run died (never finished data)."""
     removed = []
-    for d in (output_dir / ROUNDS_DIR).glob("round_??????.tmp"):
+    for d in (output_dir / ROUNDS_DIR).glob("round_??????.tmp*"):
         shutil.rmtree(d)
         removed.append(d.name)
     return removed
@@ -86,18 +88,23 @@ def write_episodes(root: Path, repo_id: str, features: dict, episodes, tasks=Non
 def write_round_shard(
     output_dir: Path, index: int, frames: list[dict], features: dict, summary: dict
 ) -> Path:
-    """Write one round as a one-episode LeRobot dataset, atomically; a round already written
-    (by an attempt that died after its rename, before it could report) is kept as it is: a
-    round's content depends only on ``(seed, index)``, so the round is recorded once."""
+    """Write one round as a one-episode LeRobot dataset, atomically, in a ``.tmp`` folder of
+    this attempt's own (two attempts at one round, e.g. a Ray retry beside a worker that was
+    only cut off, never share one). A round already in place (by an attempt that got as far as
+    its rename) is kept as it is: its content depends only on ``(seed, index)``, so the round
+    is recorded once."""
     final = shard_dir(output_dir, index)
-    tmp = final.with_name(final.name + ".tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
     if (final / SUMMARY_FILE).exists():
         return final
+    tmp = final.with_name(f"{final.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
     write_episodes(tmp, f"grasp_mars/round_{index:06d}", features, [frames])
     (tmp / SUMMARY_FILE).write_text(json.dumps(summary, default=_jsonable) + "\n")
-    tmp.rename(final)
+    try:
+        tmp.rename(final)
+    except OSError:  # another attempt renamed first
+        if not (final / SUMMARY_FILE).exists():
+            raise
+        shutil.rmtree(tmp)
     return final
 
 

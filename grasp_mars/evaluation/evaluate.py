@@ -31,6 +31,7 @@ from grasp_mars.io import (
     config_to_dict,
     markdown_table,
     prepare_output_dir,
+    refuse_existing,
     versions,
     write_json,
 )
@@ -140,6 +141,8 @@ def evaluate(cfg: EvalConfig) -> dict:
     cfg.interval.validate()
     policy = make_policy(cfg.policy)
     name = policy.name if cfg.policy.path else cfg.policy.type
+    out_path = cfg.output_dir or f"outputs/eval/{name}_{cfg.scene.layout}_seed{cfg.seed}"
+    refuse_existing(Path(out_path).expanduser().resolve())
     cell = GraspCell(cell_config(cfg))  # validates the object set before any folder is made
     results, per_round = [], []
     workers = min(cfg.workers, cfg.rounds)
@@ -147,9 +150,7 @@ def evaluate(cfg: EvalConfig) -> dict:
         stack.callback(cell.close)
         # a Ray cluster that cannot be reached fails here, before the folder is made
         stack.enter_context(backend_session(cfg.backend, cfg.ray, workers))
-        out_dir = prepare_output_dir(
-            cfg.output_dir or f"outputs/eval/{name}_{cfg.scene.layout}_seed{cfg.seed}"
-        )
+        out_dir = prepare_output_dir(out_path)
         t0 = time.perf_counter()
         if workers == 1 and cfg.backend == "local":
             rounds = (_play(cell, policy, cfg, name, out_dir, i) for i in range(cfg.rounds))
@@ -164,6 +165,7 @@ def evaluate(cfg: EvalConfig) -> dict:
                 init=_init_worker,
                 init_args=(cfg, name, str(out_dir), probe),
                 task=_worker_round,
+                lost_hint="no eval_info.json was written; evaluate again into a new output_dir",
             )
             stack.callback(rounds.close)  # its workers stop even if a round fails
         bar = tqdm(rounds, total=cfg.rounds, unit="round", desc=f"eval {name}")

@@ -351,16 +351,17 @@ def reproduce(cfg: ReproduceConfig) -> dict:
             "--results_dir"
         )
     t_start = time.perf_counter()
-    root = Path(cfg.output_dir)
-    root.mkdir(parents=True, exist_ok=True)
-    timings = Timings(root / "timings.json")
-    print(
-        f"grasp_mars reproduce -> {root}, report -> {cfg.results_dir}\n  "
-        f"{cfg.dataset_rounds}-round dataset, seeds {cfg.seeds}, MARS variants {cfg.variants}, "
-        f"baselines {cfg.baselines}, "
-        f"{cfg.rounds} evaluation rounds per policy"
-    )
-    with backend_session(cfg.backend, cfg.ray, cfg.workers):  # one Ray instance for all stages
+    # one Ray instance for every stage, joined before any folder is made
+    with backend_session(cfg.backend, cfg.ray, cfg.workers):
+        root = Path(cfg.output_dir)
+        root.mkdir(parents=True, exist_ok=True)
+        timings = Timings(root / "timings.json")
+        print(
+            f"grasp_mars reproduce -> {root}, report -> {cfg.results_dir}\n  "
+            f"{cfg.dataset_rounds}-round dataset, seeds {cfg.seeds}, MARS variants "
+            f"{cfg.variants}, baselines {cfg.baselines}, "
+            f"{cfg.rounds} evaluation rounds per policy"
+        )
         runs = run_stages(cfg, timings)
     timings.add("last_run_total", time.perf_counter() - t_start)
     return write_report(cfg, Path(cfg.results_dir), runs, timings.values)
