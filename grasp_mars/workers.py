@@ -4,7 +4,8 @@ cluster; :mod:`grasp_mars.ray_backend`).
 
 Round ``i`` draws everything from ``(seed, i)``, so what the workers produce does not depend on
 the backend, on how many workers there are or on which one ran a round. Either backend assigns
-rounds dynamically (a free worker takes the next one) and hands results back in round order.
+rounds dynamically (a free worker takes the next one) and hands results back in round order,
+or as they finish (generation: its shards are merged in round order anyway).
 
 A worker is set up by ``init(*init_args)`` (its own cell and policy) and runs ``task(i)`` per
 round; both are module-level functions, so a Ray worker on another machine imports them.
