@@ -202,3 +202,25 @@ def test_a_round_written_twice_is_kept_once(tmp_path):
     assert first == again
     assert writer.finished_rounds(out) == {4: {"index": 4, "attempt": 1}}
     assert [p.name for p in (out / writer.ROUNDS_DIR).iterdir()] == ["round_000004"]
+
+
+def test_a_resume_waits_for_a_live_writer_of_this_host(tmp_path):
+    """A round still being written by a live process (a killed driver's worker that has not
+    noticed yet) is not deleted under it: the resume waits, or says who still writes."""
+    from grasp_mars.io import UserError
+
+    out = tmp_path / "run"
+    (out / writer.ROUNDS_DIR).mkdir(parents=True)
+    proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(1.0)"])
+    tmp = writer.shard_dir(out, 3).with_name(f"round_000003.tmp-{writer.HOST}-{proc.pid}-ab12")
+    tmp.mkdir()
+    stale = writer.shard_dir(out, 4).with_name(f"round_000004.tmp-{writer.HOST}-99999999-cd34")
+    stale.mkdir()  # its writer is gone
+    with pytest.raises(UserError, match=f"still being written by process {proc.pid}"):
+        writer.remove_unfinished(out, wait_s=0.2)
+    assert tmp.exists() and stale.exists()
+    t0 = time.perf_counter()
+    removed = writer.remove_unfinished(out, wait_s=30)
+    proc.wait()
+    assert sorted(removed) == sorted([tmp.name, stale.name])
+    assert time.perf_counter() - t0 < 20 and not tmp.exists() and not stale.exists()

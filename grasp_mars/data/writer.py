@@ -5,9 +5,10 @@ Layout of a generation run's ``output_dir`` while it runs::
     output_dir/
       generate_config.json        the resolved config (a resume must match it)
       rounds/round_000007/        one finalized LeRobot dataset per finished round
-      rounds/round_000008.tmp-*/  a round being written (removed on resume)
+      rounds/round_000008.tmp-*/  a round being written (removed on resume, once its writer is
+                                  gone)
 
-A round is written to ``round_XXXXXX.tmp-PID-TOKEN/`` with ``LeRobotDataset.create`` ...
+A round is written to ``round_XXXXXX.tmp-HOST-PID-TOKEN/`` with ``LeRobotDataset.create`` ...
 ``finalize()`` and then renamed: a rename is atomic, so a finished round is never half-written
 and survives SIGKILL as a loadable one-episode dataset. When every round is there, the shards
 are merged in round order with ``lerobot.datasets.aggregate.aggregate_datasets`` into
@@ -21,11 +22,14 @@ import json
 import os
 import secrets
 import shutil
+import socket
+import time
 from pathlib import Path
 
 import numpy as np
 
 from grasp_mars.data import features as F
+from grasp_mars.io import UserError
 
 ROUNDS_DIR = "rounds"
 CONFIG_FILE = "generate_config.json"
@@ -45,11 +49,56 @@ def finished_rounds(output_dir: Path) -> dict[int, dict]:
     return out
 
 
-def remove_unfinished(output_dir: Path) -> list[str]:
-    """Delete shards of rounds that were being written when a run died (never finished data)."""
+HOST = socket.gethostname()
+WRITER_WAIT_S = 60.0
+"""How long a resume waits for a process of this host still writing a round of the folder (a
+worker of a driver that was just killed finishes its write before it notices)."""
+
+
+def _tmp_name(final: Path) -> str:
+    """``round_XXXXXX.tmp-HOST-PID-TOKEN``: whose attempt a folder being written is."""
+    return f"{final.name}.tmp-{HOST}-{os.getpid()}-{secrets.token_hex(4)}"
+
+
+def _writer_alive(tmp: Path) -> int | None:
+    """The pid writing ``tmp`` if it is a live process of this host (not this one), else None."""
+    try:
+        host, pid, _ = tmp.name.split(".tmp-", 1)[1].rsplit("-", 2)
+        pid = int(pid)
+    except (IndexError, ValueError):
+        return None
+    if host != HOST or pid == os.getpid():
+        return None
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return None  # gone
+    return None if state in ("Z", "X") else pid  # a zombie writes nothing
+
+
+def remove_unfinished(output_dir: Path, wait_s: float = WRITER_WAIT_S) -> list[str]:
+    """Delete shards of rounds that were being written when a run died (never finished data).
+
+    A shard still being written by a live process of this host (a worker of the killed run
+    that has not noticed yet) is waited for, up to ``wait_s``: deleting it under that writer
+    could leave a half-written round renamed into place. A writer still there after that is a
+    one-line error; writers on other hosts cannot be asked and are not waited for."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        tmps = sorted((output_dir / ROUNDS_DIR).glob("round_??????.tmp*"))
+        live = [(d, pid) for d in tmps if (pid := _writer_alive(d)) is not None]
+        if not live:
+            break
+        if time.monotonic() > deadline:
+            d, pid = live[0]
+            raise UserError(
+                f"{d.name} is still being written by process {pid} (an earlier run of "
+                f"{output_dir} still going?); stop it, then resume"
+            )
+        time.sleep(0.2)
     removed = []
-    for d in (output_dir / ROUNDS_DIR).glob("round_??????.tmp*"):
-        shutil.rmtree(d)
+    for d in tmps:
+        shutil.rmtree(d, ignore_errors=True)
         removed.append(d.name)
     return removed
 
@@ -96,7 +145,7 @@ def write_round_shard(
     final = shard_dir(output_dir, index)
     if (final / SUMMARY_FILE).exists():
         return final
-    tmp = final.with_name(f"{final.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
+    tmp = final.with_name(_tmp_name(final))
     write_episodes(tmp, f"grasp_mars/round_{index:06d}", features, [frames])
     (tmp / SUMMARY_FILE).write_text(json.dumps(summary, default=_jsonable) + "\n")
     try:
