@@ -34,6 +34,7 @@ import numpy as np
 from tqdm import tqdm
 
 from grasp_mars.data import features as F
+from grasp_mars.data import writer
 from grasp_mars.data.loading import DatasetSpec, read_columns, read_info
 from grasp_mars.io import UserError, refuse_existing, versions, write_json
 
@@ -134,7 +135,7 @@ def export(cfg: ExportConfig) -> dict:
                 {DEPTH_IMAGE: image, IMAGE_STATE: state[i], F.ACTION: cols[F.ACTION][i]} for i in g
             ]
 
-    write_image_episodes(out, repo_id, feats, tqdm(episodes(), total=len(groups), desc="export"))
+    writer.write_episodes(out, repo_id, feats, tqdm(episodes(), total=len(groups), desc="export"))
     stats = {
         "source": str(src),
         "episodes": len(groups),
@@ -149,24 +150,3 @@ def export(cfg: ExportConfig) -> dict:
         f"{cfg.episodes}) of {src} to {out} (repo id {repo_id})"
     )
     return stats
-
-
-def write_image_episodes(root: Path, repo_id: str, features: dict, episodes) -> None:
-    """A new LeRobot dataset with image features at ``root`` (which must not exist)."""
-    import datasets
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    datasets.disable_progress_bars()
-    ds = LeRobotDataset.create(
-        repo_id=repo_id,
-        fps=F.FPS,
-        features=features,
-        root=root,
-        robot_type=F.ROBOT_TYPE,
-        use_videos=False,
-    )
-    for frames in episodes:
-        for frame in frames:
-            ds.add_frame(frame | {"task": F.TASK})
-        ds.save_episode()
-    ds.finalize()

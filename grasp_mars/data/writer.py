@@ -113,8 +113,7 @@ def write_episodes(root: Path, repo_id: str, features: dict, episodes, tasks=Non
     import lerobot.datasets.lerobot_dataset as lerobot_dataset
 
     datasets.disable_progress_bars()
-    if any(f["dtype"] in ("image", "video") for f in features.values()):
-        raise ValueError("grasp_mars datasets hold no image/video features")
+    images = any(f["dtype"] in ("image", "video") for f in features.values())
     ds = lerobot_dataset.LeRobotDataset.create(
         repo_id=repo_id,
         fps=F.FPS,
@@ -129,6 +128,9 @@ def write_episodes(root: Path, repo_id: str, features: dict, episodes, tasks=Non
             ds.add_frame(frame | {"task": task})
         # embed_images only embeds image/video files; with none it is a datasets.map copy of
         # the episode that cost ~0.4 s per round (2/3 of writing it), so it is skipped
+        if images:  # (grasp-mars-export-lerobot's views) embedded as lerobot does
+            ds.save_episode()
+            continue
         with mock.patch.object(lerobot_dataset, "embed_images", lambda d: d):
             ds.save_episode()
     ds.finalize()
