@@ -4,6 +4,7 @@ our cell through grasp-mars-eval."""
 from __future__ import annotations
 
 import json
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -170,3 +171,47 @@ def test_a_lerobot_folder_takes_no_mars_flags(exported, tmp_path, capsys):
     )
     assert "applies to mars_td3bc folders" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_reproduce_stage_trains_once_records_and_evaluates_diffusion(
+    reference, exported, tmp_path, capsys
+):
+    """grasp-mars-reproduce's lerobot stages: the export and lerobot-train at the report's
+    Diffusion Policy size (2 steps), recorded so the report can quote the command; a finished
+    folder is reused, an interrupted one trained again; the folder evaluates for one round."""
+    from grasp_mars.experiments import lerobot_stages as ls
+    from grasp_mars.experiments.commands import command_of
+    from grasp_mars.experiments.stages import Timings
+
+    timings = Timings()
+    data = ls.export_stage(tmp_path, reference, "all", timings)
+    assert data.name.startswith("lerobot_all_") and (data / "grasp_mars_export.json").is_file()
+    assert command_of(data) == (
+        f"grasp-mars-export-lerobot --dataset.root={reference} --output_dir={data}"
+    )
+    assert ls.export_stage(tmp_path, reference, "all", timings) == data
+    assert "[cached]" in capsys.readouterr().out
+    folder = ls.train_stage(tmp_path, "diffusion_successes", data, 2, 4, 0, timings)
+    run = folder.parents[2]
+    record = json.loads((run / ls.RECORD).read_text())
+    assert record["policy_type"] == "diffusion" and record["steps"] == 2
+    assert record["dataset_frames"] == load(exported).num_frames
+    assert record["epochs"] == pytest.approx(8 / record["dataset_frames"])
+    assert 20e6 < record["parameters"] < 40e6  # the 128-256-512 U-Net, not lerobot's 261 M
+    line = command_of(folder)
+    assert line == record["command"] and line.startswith("lerobot-train --dataset.repo_id=")
+    assert "--policy.down_dims=[128,256,512]" in shlex.split(line)
+    assert set(timings.values) == {"lerobot_export", "lerobot_train"}
+    mtime = (run / ls.RECORD).stat().st_mtime
+    assert ls.train_stage(tmp_path, "diffusion_successes", data, 2, 4, 0) == folder
+    assert (run / ls.RECORD).stat().st_mtime == mtime  # cached, not trained again
+    out = tmp_path / "eval"
+    flags = ["--rounds=1", *SMALL[:2], f"--policy.path={folder}", f"--output_dir={out}"]
+    assert eval_cli.main(flags) == 0
+    (row,) = json.loads((out / "eval_info.json").read_text())["per_round"]
+    assert row["interactions"] == 2
+    # an interrupted training (no record) is removed and trained again
+    (run / ls.RECORD).unlink()
+    assert ls.train_stage(tmp_path, "diffusion_successes", data, 2, 4, 0) == folder
+    assert "removing the interrupted stage" in capsys.readouterr().out
+    assert (run / ls.RECORD).is_file()

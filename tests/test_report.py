@@ -627,8 +627,10 @@ def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
     (probe / "probe_table.md").write_text("| probe | xy error |\n|---|---|\n| trained | 2 cm |\n")
     runs = Runs(data, enc, encoded, probe)
 
-    def evaluate(method: str, seed, spec: PolicySpec, gsr: float, layout: str = "pile") -> None:
-        out = root / f"eval_{method}_{seed}"
+    def evaluate(
+        method: str, seed, spec: PolicySpec, gsr: float, layout: str = "pile", tag: str = ""
+    ) -> None:
+        out = root / f"eval_{method}_{seed}{tag}"
         out.mkdir()
         ecfg = EvalConfig(policy=spec, rounds=2, output_dir=str(out))
         ecfg.scene.layout = layout
@@ -689,6 +691,32 @@ def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
             actor = PolicySpec(path=str(p), candidates=0, refine_iters=0)
             evaluate("mars_td3bc_actor", seed, actor, gsr / 2)
             evaluate("mars_td3bc_packed", seed, select, gsr - 0.1, "packed")
+            summary = {"steps": 40, "config": {"batch_size": 128}, "transition": "interaction"}
+            summary |= {"transitions_train": 60, "final": {"wall_s": 90.0 + 30 * seed}}
+            summary["config"]["policy"] = {"mars_path": str(m)}
+            write_json(p / "train_summary.json", summary)
+            write_json(m / "train_summary.json", {"steps": 30, "final": {"wall_s": 12.0}})
+    # lerobot's ACT on the successes: one training seed, evaluated on both seeds' scenes
+    from grasp_mars.data.lerobot_export import ExportConfig
+    from grasp_mars.experiments import lerobot_stages
+
+    export = root / "lerobot_successes_x"
+    export.mkdir()
+    ecfg = ExportConfig(dataset=DatasetSpec(root=str(data)), output_dir=str(export))
+    ecfg.episodes = "successes"
+    stats = {"episodes": 50, "frames": 800, "selection": "successes"}
+    write_json(export / "grasp_mars_export.json", {"config": asdict(ecfg), "stats": stats})
+    runs.exports.append(str(export))
+    act = root / "act_successes_y"
+    args = lerobot_stages.train_command(export, "act", act, 20, 8, 0)
+    (act / lerobot_stages.PRETRAINED).mkdir(parents=True)
+    record = {"command": "lerobot-train " + " ".join(args), "episodes": "successes"}
+    record |= {"dataset_episodes": 50, "steps": 20, "batch_size": 8, "epochs": 0.2}
+    record |= {"parameters": 15_545_347, "wall_s": 300.0}
+    write_json(act / lerobot_stages.RECORD, record)
+    folder = str(act / lerobot_stages.PRETRAINED)
+    for j, gsr in enumerate((0.26, 0.18)):  # a better reference than multistep TD3-BC's 0.05
+        evaluate("act_successes", 0, PolicySpec(path=folder), gsr, tag=f"_scenes{j}")
     return cfg, runs
 
 
@@ -711,11 +739,12 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
     assert report.render(saved, (runs.probe_dir / "probe_table.md").read_text()) == text
 
     stages = {(r["seed"], r["stage"]): r["command"] for r in summary["commands"]["stages"]}
-    assert list(stages)[:10] == [
+    assert list(stages)[:11] == [
         (None, "dataset"),
         (None, "encoder"),
         (None, "encoded dataset"),
         (None, "encoder probe"),
+        (None, "export for lerobot"),
         *((None, f"eval {m}{s}") for s in ("", "_packed") for m in SCRIPTED),
     ]
     root = tmp_path / "work"
@@ -793,6 +822,45 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
     assert (pre_config["candidates"], pre_config["refine_iters"]) == (8, 2)
     assert set(summary["pretrained_mb"]) == {"encoder", "mars", "mars_td3bc"}
     assert "candidates 8, refine_iters 2" in _section(text, "Pretrained models")
+
+
+def test_the_lerobot_rows_are_led_costed_and_quoted(tmp_path, monkeypatch):
+    """ACT (one training seed on every seed's scenes) is a row of one seed, a reference the
+    headline must lead, and a line of the training cost; its export and lerobot-train command
+    are quoted from their records."""
+    monkeypatch.setattr(diagnostics, "policy_diagnostics", lambda *a, **k: DIAG)
+    cfg, runs = _fake_run(tmp_path / "work")
+    summary = report.write_report(cfg, Path(cfg.results_dir), runs, {"lerobot_train": 300.0})
+    text = (Path(cfg.results_dir) / "REPORT.md").read_text()
+    act = "ACT (lerobot, successes only)"
+    assert _row(text, act)[1:4] == ["1", "2", "0.220 ± 0.057"]
+    lead = next(c for c in summary["goal"]["conditions"] if c["key"] == "lead_gsr")
+    assert lead["reference"] == "act_successes"
+    assert lead["value"] == pytest.approx(0.25 - 0.22)
+    assert lead["leads"]["multistep_td3bc"] == pytest.approx(0.25 - 0.05)
+    cost = _row(text, act, "Training cost")
+    assert cost[1:] == ["lerobot-train", "50 interactions (successes)", "20 × 8", "0.2",
+                        "15.5 M", "5.0", "-"]  # fmt: skip
+    headline = _row(text, HEADLINE_8_2, "Training cost")
+    assert headline[1:4] == ["grasp-mars-train", "60 interaction transitions", "40 × 128"]
+    assert headline[6:] == ["1.8 ± 0.4", "0.2 ± 0.0"]  # 90 s and 120 s; MARS 12 s a seed
+    stages = {(r["seed"], r["stage"]): r["command"] for r in summary["commands"]["stages"]}
+    root = tmp_path / "work"
+    assert stages[(None, "export for lerobot")] == (
+        f"grasp-mars-export-lerobot --dataset.root={root}/dataset_d "
+        f"--output_dir={root}/lerobot_successes_x --episodes=successes"
+    )
+    train = stages[(0, "act_successes")].split()
+    assert train[:2] == ["lerobot-train", "--dataset.repo_id=grasp_mars/lerobot_successes_x"]
+    assert {"--policy.type=act", "--steps=20", "--policy.chunk_size=16"} <= set(train)
+    assert "lerobot-train (ACT, Diffusion Policy)" in _section(text, "Hardware")
+    assert "training seed 0, evaluated on every evaluation seed" in _section(text, "Setup")
+    assert "and the lerobot rows (one training seed): mean ± std over the evaluation seeds" in (
+        _section(text, "Results")
+    )
+
+
+HEADLINE_8_2 = "MARS-TD3-BC (grasp-map critic, gamma 0, 8 candidates + 2 refinement rounds)"
 
 
 def test_per_seed_scenes_pair_each_training_seed_with_its_own_evaluation_seed(tmp_path):

@@ -26,6 +26,7 @@ imitate a random policy's good episodes).
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -92,6 +93,13 @@ def interactions(columns: dict[str, np.ndarray]) -> list[np.ndarray]:
     return np.split(np.arange(len(key)), starts[1:])
 
 
+def _recorded(cfg: ExportConfig) -> dict:
+    """``cfg`` as the command's flags record it (what the report quotes)."""
+    import draccus
+
+    return json.loads(json.dumps(draccus.encode(cfg), default=str))
+
+
 def export(cfg: ExportConfig) -> dict:
     if not cfg.dataset.root:
         raise UserError("--dataset.root is required (a grasp-mars-generate dataset)")
@@ -144,7 +152,8 @@ def export(cfg: ExportConfig) -> dict:
         "depth_image_range_m": list(DEPTH_IMAGE_RANGE_M),
         "wall_s": time.perf_counter() - t0,
     }
-    write_json(out / EXPORT_FILE, {"stats": stats, "repo_id": repo_id, "versions": versions()})
+    record = {"config": _recorded(cfg), "stats": stats, "repo_id": repo_id, "versions": versions()}
+    write_json(out / EXPORT_FILE, record)
     print(
         f"wrote {stats['episodes']} interaction episodes ({stats['frames']} frames, "
         f"{cfg.episodes}) of {src} to {out} (repo id {repo_id})"

@@ -33,6 +33,9 @@ LABELS = {
     "multistep_td3bc": "Multistep TD3-BC",
     "dense_td3bc": "Dense-observation TD3-BC",
     "frameskip_td3bc": "Frameskip TD3-BC",
+    "act_all": "ACT (lerobot, every interaction)",
+    "act_successes": "ACT (lerobot, successes only)",
+    "diffusion_successes": "Diffusion Policy (lerobot, successes only)",
     "oracle": "oracle (privileged, ceiling)",
     "random": "random depth pick (floor)",
     "random_data": "random mixed pick (recorded the data)",
@@ -42,10 +45,13 @@ CRITIC_NAMES = {"grasp_map": "grasp-map critic", "mlp": "MLP critic"}
 BASELINE_METHODS = ("td3bc", "multistep_td3bc", "dense_td3bc", "frameskip_td3bc")
 ABLATION_METHODS = ("mars_td3bc_no_v", "mars_td3bc_no_dynamics", "mars_td3bc_plain_vae")
 """MARS-TD3-BC on the ablated latent spaces (same critic and selection as the headline)."""
-COMPARISON_METHODS = BASELINE_METHODS + ABLATION_METHODS
+LEROBOT_METHODS = ("act_all", "act_successes", "diffusion_successes")
+"""lerobot's own chunking policies, trained by lerobot-train (imitation, no critic)."""
+COMPARISON_METHODS = BASELINE_METHODS + ABLATION_METHODS + LEROBOT_METHODS
 """What the headline must lead by MARGIN on GSR and DR: methods that differ from it in the
-action representation. Not the paper-faithful and actor-alone rows: those are the headline's
-own method without the changes, reported in "what each change buys"."""
+action representation or in how it is learned. Not the paper-faithful and actor-alone rows:
+those are the headline's own method without the changes, reported in "what each change
+buys"."""
 SINGLE_STEP_METHODS = ("td3bc", "dense_td3bc", "frameskip_td3bc")
 """The single-step baselines the headline's MSR must lead by MARGIN."""
 CHANGE_METHODS = ("mars_td3bc_paper", "mars_td3bc_actor", "mars_td3bc", "random_data", "random")
@@ -337,6 +343,61 @@ def train_log(folder: str | Path) -> list[dict]:
     if not p.is_file():
         return []
     return [json.loads(x) for x in p.read_text().splitlines() if x.strip()]
+
+
+def _train_summary(folder: str | Path) -> dict:
+    p = Path(folder) / "train_summary.json"
+    return json.loads(p.read_text()) if p.is_file() else {}
+
+
+def training_costs(methods: dict[str, dict], encoder_dir: str | Path | None = None) -> dict:
+    """How each trained pile row was trained, and its wall time per training seed: lerobot-train
+    for the lerobot baselines (steps, batch, parameters, data, epochs, from their record),
+    grasp-mars-train for ours (plus, for MARS-TD3-BC rows, the MARS model each read). The
+    actor-alone and packed rows reuse the headline's folders and are left out. ``encoder``:
+    the shared depth encoder's wall time (minutes), which every grasp-mars-train row reads."""
+    from grasp_mars.experiments.lerobot_stages import training_record
+
+    rows: dict[str, dict] = {}
+    for m, r in methods.items():
+        dirs = list(dict.fromkeys(r["policy_dirs"]))
+        if m.endswith(PACKED) or m == "mars_td3bc_actor" or not dirs:
+            continue
+        records = [training_record(d) for d in dirs]
+        if all(records):
+            rec = records[0]
+            rows[m] = {
+                "trained_by": "lerobot-train",
+                "data": f"{rec['dataset_episodes']:,} interactions ({rec['episodes']})",
+                "steps": rec["steps"],
+                "batch_size": rec["batch_size"],
+                "epochs": rec["epochs"],
+                "parameters": rec["parameters"],
+                "wall_min": mean_std([x["wall_s"] / 60 for x in records]),
+                "mars_wall_min": None,
+            }
+            continue
+        summaries = [_train_summary(d) for d in dirs]
+        if not all(s.get("final", {}).get("wall_s") for s in summaries):
+            continue
+        first = summaries[0]
+        mars = [(s.get("config", {}).get("policy") or {}).get("mars_path") for s in summaries]
+        mars_walls = [_train_summary(p).get("final", {}).get("wall_s") for p in mars if p]
+        rows[m] = {
+            "trained_by": "grasp-mars-train",
+            "data": f"{first.get('transitions_train', 0):,} {first.get('transition', '')} "
+            "transitions".replace("  ", " "),
+            "steps": first["steps"],
+            "batch_size": first.get("config", {}).get("batch_size"),
+            "epochs": None,
+            "parameters": None,
+            "wall_min": mean_std([s["final"]["wall_s"] / 60 for s in summaries]),
+            "mars_wall_min": mean_std([w / 60 for w in mars_walls])
+            if all(mars_walls) and mars_walls
+            else None,
+        }
+    enc = _train_summary(encoder_dir).get("final", {}).get("wall_s") if encoder_dir else None
+    return {"rows": rows, "encoder_wall_min": enc / 60 if enc else None}
 
 
 def hardware() -> dict:

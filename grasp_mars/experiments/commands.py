@@ -2,8 +2,10 @@
 
 Every stage records its resolved config: ``train_config.json`` (``grasp-mars-train``,
 ``grasp-mars-train-encoder``), ``generate_config.json``, the ``config`` of ``eval_info.json``,
-``probe.json`` and ``mars_analysis.json``, and an encoded dataset's
-``meta/grasp_mars_encoder.json`` (the encoder and the source dataset it was made from). The
+``probe.json``, ``mars_analysis.json`` and ``grasp_mars_export.json``
+(``grasp-mars-export-lerobot``), and an encoded dataset's ``meta/grasp_mars_encoder.json``
+(the encoder and the source dataset it was made from); a lerobot-train folder of the
+lerobot baselines records its command line itself. The
 report quotes those records as ``grasp-mars-... --section.field=value`` lines holding the flags
 whose recorded value differs from the command's default, so it shows what each stage ran, not
 what the pipeline's code claims to run; :func:`parse` reads such a line back into the config
@@ -21,6 +23,7 @@ import draccus
 
 from grasp_mars.data.encode import EncodeConfig
 from grasp_mars.data.generate import GenerateConfig
+from grasp_mars.data.lerobot_export import EXPORT_FILE, ExportConfig
 from grasp_mars.data.writer import CONFIG_FILE as GENERATE_CONFIG
 from grasp_mars.evaluation.encoder_probe import ProbeEncoderConfig
 from grasp_mars.evaluation.evaluate import EvalConfig
@@ -40,6 +43,7 @@ COMMANDS: dict[str, type] = {
     "grasp-mars-train": TrainConfig,
     "grasp-mars-analyze-mars": AnalyzeMarsConfig,
     "grasp-mars-eval": EvalConfig,
+    "grasp-mars-export-lerobot": ExportConfig,
 }
 """The console scripts whose folders record their config, and the config each parses."""
 
@@ -135,6 +139,7 @@ def recorded_config(folder: str | Path) -> tuple[str, dict, tuple[str, ...]]:
         return "grasp-mars-generate", rec, ("repo_id",) if implied else ()
     for file, prog in (
         ("eval_info.json", "grasp-mars-eval"),
+        (EXPORT_FILE, "grasp-mars-export-lerobot"),
         ("probe.json", "grasp-mars-probe-encoder"),
         ("mars_analysis.json", "grasp-mars-analyze-mars"),
     ):
@@ -158,6 +163,12 @@ def recorded_config(folder: str | Path) -> tuple[str, dict, tuple[str, ...]]:
 
 
 def command_of(folder: str | Path) -> str:
-    """The command line that reproduces ``folder``, from the config it records."""
+    """The command line that reproduces ``folder``, from the config it records (a lerobot-train
+    folder of the lerobot baselines records its command line itself)."""
+    from grasp_mars.experiments.lerobot_stages import training_record
+
+    lerobot = training_record(folder)
+    if lerobot is not None:
+        return lerobot["command"]
     prog, rec, skip = recorded_config(folder)
     return command_line(prog, rec, skip)

@@ -7,10 +7,12 @@
 4. train MARS-TD3-BC (its critic reads the heightmap at the decoded grasp point; it acts by
    ranking its actor's latent and prior latents) and the four baselines (td3bc, multistep,
    dense, frameskip);
-5. evaluate all of them plus the oracle (ceiling), the random policies (floor) and the shipped
+5. train lerobot's own ACT on the successful interactions (``lerobot-train`` on the dataset
+   exported by ``grasp-mars-export-lerobot``);
+6. evaluate all of them plus the oracle (ceiling), the random policies (floor) and the shipped
    ``results/pretrained/mars_td3bc`` (trained at full scale) on pile rounds of test objects,
    each round replayed to ``.rrd``;
-6. print the comparison table, the bar chart's path and the replays' folder.
+7. print the comparison table, the bar chart's path and the replays' folder.
 
 The demo is ``grasp-mars-reproduce``'s small preset (:func:`reproduce_config`): one training
 seed, full MARS only, the pile layout only, fewer candidates, run by the same
@@ -19,10 +21,11 @@ no report, diagnostics or ``pretrained/`` (at this scale their numbers mean noth
 report would refuse to overwrite ``results/``), but a ``grasp-mars-compare`` table and bar chart.
 
 ``--full=true`` runs the real experiment's scale instead (300 rounds, 2,000 encoder and MARS
-steps, 3,000 TD3-BC steps, 15 evaluation rounds; hours on 2 CPU cores); ``grasp-mars-reproduce``
-runs the paper's whole comparison (ablations, three seeds, the report). Every stage is cached
-by its settings (:mod:`grasp_mars.experiments.stages`), so an interrupted demo resumes where it
-stopped and a changed flag only reruns what depends on it.
+steps, 3,000 TD3-BC steps, reproduce's lerobot steps, 15 evaluation rounds; hours on 2 CPU
+cores); ``grasp-mars-reproduce`` runs the paper's whole comparison (ablations, three seeds,
+the report). Every stage is cached by its settings (:mod:`grasp_mars.experiments.stages`), so
+an interrupted demo resumes where it stopped and a changed flag only reruns what depends on
+it.
 """
 
 from __future__ import annotations
@@ -69,6 +72,9 @@ class DemoConfig:
     """Training steps of MARS."""
     td3bc_steps: int = 300
     """Training steps of each TD3-BC policy."""
+    lerobot_steps: int = 100
+    """lerobot-train steps of each lerobot baseline (with --full=true, grasp-mars-reproduce's
+    act_steps and diffusion_steps)."""
     rounds: int = 3
     """Evaluation rounds per policy (the protocol's 15 with --full=true)."""
     dataset_seed: int = 1
@@ -84,6 +90,9 @@ class DemoConfig:
     """Seed of training and of the evaluation rounds."""
     baselines: list[str] = field(default_factory=lambda: list(BASELINES))
     """TD3-BC baselines to train and evaluate next to mars_td3bc."""
+    lerobot_baselines: list[str] = field(default_factory=lambda: ["act_successes"])
+    """lerobot's own policies to train with lerobot-train and evaluate (act_all,
+    act_successes, diffusion_successes; [] for none)."""
     rerun: bool = True
     """Write a Rerun replay of every evaluated round."""
     candidates: int = 16
@@ -112,6 +121,9 @@ def reproduce_config(cfg: DemoConfig) -> ReproduceConfig:
         seeds=[cfg.seed],
         variants=["mars"],
         baselines=list(cfg.baselines),
+        lerobot_baselines=list(cfg.lerobot_baselines),
+        act_steps=ReproduceConfig.act_steps if cfg.full else cfg.lerobot_steps,
+        diffusion_steps=ReproduceConfig.diffusion_steps if cfg.full else cfg.lerobot_steps,
         candidates=cfg.candidates,
         refine_iters=cfg.refine_iters if cfg.candidates else 0,
         paper_row=False,

@@ -20,6 +20,7 @@ from grasp_mars.experiments.aggregate import (
     CRITIC_NAMES,
     GATES,
     GOAL_PACKED,
+    LEROBOT_METHODS,
     METRICS,
     PACKED,
     aggregate_mars,
@@ -31,6 +32,7 @@ from grasp_mars.experiments.aggregate import (
     hardware,
     label,
     train_log,
+    training_costs,
     write_pretrained,
 )
 from grasp_mars.experiments.commands import command_line, command_of
@@ -68,6 +70,8 @@ def stage_commands(runs: Runs) -> list[dict]:
     add(None, "encoder", runs.enc_dir)
     add(None, "encoded dataset", runs.encoded)
     add(None, "encoder probe", runs.probe_dir)
+    for folder in runs.exports:
+        add(None, "export for lerobot", folder)
     for e in runs.evals:
         if e["seed"] is None:
             add(None, f"eval {e['method']}", e["eval"])
@@ -192,6 +196,7 @@ def write_report(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
             for m, r in methods.items()
         },
         "goal": goal_check(methods),
+        "training": training_costs(pile_methods(methods), runs.enc_dir),
         "ablation": {
             v: {k: a[k] for k in ("recon_error_cm", "latent_delta_spearman")}
             for v, a in ablation.items()
@@ -247,6 +252,7 @@ PILE_ORDER = (
     "mars_td3bc_gf",
     *BASELINE_METHODS,
     *ABLATION_METHODS,
+    *LEROBOT_METHODS,
     "oracle",
     "random_data",
     "random",
@@ -268,7 +274,7 @@ def _main_table(methods: dict) -> str:
         rows.append(
             [
                 r["label"],
-                len(r["seeds"]) if r["seeds"][0] is not None else "-",
+                len(set(r["seeds"])) if r["seeds"][0] is not None else "-",
                 r["rounds"],
                 _fmt(r["gsr"]),
                 _fmt(r["dr"]),
@@ -506,8 +512,30 @@ def _setup_md(c: dict, d: dict) -> list[str]:
         f"{gamma_md}. The single-step baselines (vanilla, dense, frameskip) keep sfujim's MLP "
         "critic and gamma 0.99.",
         f"- Acting: MARS-TD3-BC and its ablations {selection}.{paper}",
+        *_lerobot_setup_md(c),
         f"- Evaluation: {c['rounds']} rounds of 6 test objects per layout ({layouts}), "
         f"{_scenes_md(c)}, observation every 16 waypoints.",
+    ]
+
+
+def _lerobot_setup_md(c: dict) -> list[str]:
+    """The setup line of the lerobot baselines (none in a run without them)."""
+    names = c.get("lerobot_baselines") or []
+    if not names:
+        return []
+    from grasp_mars.experiments.lerobot_stages import LEROBOT_BASELINES
+
+    steps = {"act": c["act_steps"], "diffusion": c["diffusion_steps"]}
+    runs = ", ".join(f"{label(n)} {steps[LEROBOT_BASELINES[n][0]]:,} steps" for n in names)
+    return [
+        "- lerobot's own chunking policies, trained by `lerobot-train` (lerobot 0.4.4's code, "
+        "sized to 2 CPU cores, no pretrained weights) on the dataset exported by "
+        "`grasp-mars-export-lerobot` (one episode per interaction; the fresh depth as a 64×64 "
+        "image, the hand position and gripper as state, the 3-d hand targets as actions): "
+        f"{runs}, batch {c['lerobot_batch_size']}, training seed {c['lerobot_seed']}, "
+        "evaluated on every evaluation seed. ACT: 16-step chunks, 2 encoder layers of width "
+        "256; Diffusion Policy: one observation, a 16-step horizon, U-Net 128-256-512. Each "
+        "acts on the fresh observation alone, its 16-step chunk executed as one sequence."
     ]
 
 
@@ -517,11 +545,16 @@ def _per_seed_scenes(c: dict) -> bool:
     return c.get("eval_scenes", "shared") != "shared" and len(c["seeds"]) > 1
 
 
-def _scripted_spread_md(c: dict) -> list[str]:
-    """With per-seed scenes, what a scripted row's ± is (it has no training seeds)."""
+def _scripted_spread_md(c: dict, methods: dict | None = None) -> list[str]:
+    """With per-seed scenes, what a scripted row's ± is (it has no training seeds), and a
+    lerobot row's (one training seed on every seed's scenes)."""
     if not _per_seed_scenes(c):
         return []
-    return ["The scripted rows (no training seeds): mean ± std over the evaluation seeds.", ""]
+    lerobot = any(m in (methods or {}) for m in LEROBOT_METHODS)
+    rows = "The scripted rows (no training seeds)" + (
+        " and the lerobot rows (one training seed)" if lerobot else ""
+    )
+    return [f"{rows}: mean ± std over the evaluation seeds.", ""]
 
 
 def _scenes_md(c: dict) -> str:
@@ -545,6 +578,8 @@ def _wall_table(wall: dict, dataset: dict) -> str:
         "mars": "MARS training (all variants and seeds)",
         "mars_analysis": "MARS analyses",
         "td3bc": "TD3-BC training (all policies and seeds)",
+        "lerobot_export": "export for lerobot (grasp-mars-export-lerobot)",
+        "lerobot_train": "lerobot-train (ACT, Diffusion Policy)",
         "evaluate": "evaluations",
         "last_run_total": "sum of completed grasp-mars-reproduce runs",
     }
@@ -553,6 +588,51 @@ def _wall_table(wall: dict, dataset: dict) -> str:
         0, ["dataset generation (generate_stats.json)", f"{dataset['generate_wall_s'] / 60:.1f}"]
     )
     return markdown_table(["stage", "wall (min)"], rows)
+
+
+def _training_md(training: dict | None, methods: dict) -> list[str]:
+    """The training cost of each trained row, per training seed (none in an older summary)."""
+    if not training or not training.get("rows"):
+        return []
+    rows = []
+    for m in _order(methods):
+        t = training["rows"].get(m)
+        if t is None:
+            continue
+        p = t.get("parameters")
+        mars = t.get("mars_wall_min")
+        rows.append(
+            [
+                _name(methods, m),
+                t["trained_by"],
+                t["data"],
+                f"{t['steps']:,} × {t['batch_size']}",
+                f"{t['epochs']:.1f}" if t.get("epochs") is not None else "-",
+                f"{p / 1e6:.1f} M" if p else "-",
+                _fmt(t["wall_min"], 1)
+                if len(t["wall_min"]["per_seed"]) > 1
+                else f"{t['wall_min']['mean']:.1f}",
+                _fmt(mars, 1) if mars else "-",
+            ]
+        )
+    enc = training.get("encoder_wall_min")
+    enc_md = (
+        f" Every grasp-mars-train row also reads the depth encoder, trained once for all of "
+        f"them in {enc:.1f} min."
+        if enc
+        else ""
+    )
+    header = ["method", "trained by", "data", "steps × batch", "epochs", "parameters",
+              "wall (min)", "+ its MARS (min)"]  # fmt: skip
+    return [
+        "## Training cost (mean ± std over training seeds, pile rows)",
+        "",
+        "Wall time of each row's own training on this machine, per training seed; the "
+        "lerobot rows train their own ResNet-18 image encoder from scratch and run one "
+        f"training seed.{enc_md}",
+        "",
+        markdown_table(header, rows),
+    ]
 
 
 def _commands_md(commands: dict, first_seed) -> list[str]:
@@ -680,7 +760,7 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
         "",
         "## Results on the pile (mean ± std over training seeds)",
         "",
-        *_scripted_spread_md(c),
+        *_scripted_spread_md(c, pile),
         _main_table(pile),
         "![comparison](figures/comparison.png)",
         "",
@@ -690,8 +770,9 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
         f"Goal (the headline MARS-TD3-BC, means over training seeds): GSR and DR ≥ 0.90 on the "
         f"pile, GSR ≥ {GOAL_PACKED:.2f} on the packed layout, MSR ≥ the oracle's − 0.03 and "
         "≥ 0.10 above the best single-step baseline (vanilla, dense, frameskip TD3-BC), GSR and "
-        "DR ≥ 0.10 ahead of every baseline (vanilla, multistep, dense, frameskip TD3-BC) and "
-        "ablation (no v, no dynamics, plain c-VAE) that ran. The paper-faithful and actor-alone "
+        "DR ≥ 0.10 ahead of every baseline (vanilla, multistep, dense, frameskip TD3-BC, "
+        "lerobot's ACT and Diffusion Policy) and ablation (no v, no dynamics, plain c-VAE) "
+        "that ran. The paper-faithful and actor-alone "
         "rows are the headline's method without its changes: they are in the next table, not in "
         "this comparison.",
         "",
@@ -699,6 +780,7 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
         _verdict(goal),
         "",
         *changes_md,
+        *_training_md(summary.get("training"), pile),
         "## Ablation of the latent space (mean ± std over seeds)",
         "",
         _ablation_table(ablation, methods),

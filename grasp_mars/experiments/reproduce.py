@@ -8,6 +8,9 @@
    multistep, dense-observation and frameskip TD3-BC baselines;
 5. every policy evaluated on the 15-round test protocol, plus the oracle (ceiling) and the
    random depth-pick policy (floor);
+5b. lerobot's own ACT (on every interaction, and on the successful ones) and Diffusion Policy
+   (successful ones), trained by ``lerobot-train`` on the dataset exported for it, one training
+   seed, evaluated on every evaluation seed (:mod:`grasp_mars.experiments.lerobot_stages`);
 6. ``results_dir``: REPORT.md, summary.json, the figures, and the seed-0 encoder, MARS and
    MARS-TD3-BC under ``pretrained/``.
 
@@ -25,6 +28,9 @@ from pathlib import Path
 
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.evaluation.mars_analysis import AnalyzeMarsConfig, PolicyPath, analyze_mars
+from grasp_mars.experiments.lerobot_stages import LEROBOT_BASELINES, check_baselines
+from grasp_mars.experiments.lerobot_stages import export_stage as lerobot_export_stage
+from grasp_mars.experiments.lerobot_stages import train_stage as lerobot_train_stage
 from grasp_mars.experiments.report import write_report
 from grasp_mars.experiments.stages import (
     DEPTH_PICK,
@@ -147,6 +153,22 @@ class ReproduceConfig:
     scenes and a mean pools 15 x seeds scenes) | shared (every policy on eval_seed, 15 scenes)."""
     rerun: bool = True
     """Write Rerun replays of the first training seed's evaluation rounds."""
+    lerobot_baselines: list[str] = field(default_factory=lambda: list(LEROBOT_BASELINES))
+    """lerobot's own chunking policies, trained by lerobot-train on the dataset exported for
+    them and evaluated on every evaluation seed (act_all, ACT on every interaction |
+    act_successes, ACT on the interactions that grasped | diffusion_successes, Diffusion Policy
+    on those; [] for none)."""
+    act_steps: int = 1000
+    """lerobot-train steps of each ACT (16 M parameters, about 1.9 steps a second at batch 32
+    on 2 CPU cores)."""
+    diffusion_steps: int = 2000
+    """lerobot-train steps of Diffusion Policy (28 M parameters, about 1.45 steps a second at
+    batch 32 on 2 CPU cores)."""
+    lerobot_batch_size: int = 32
+    """lerobot-train batch size of every lerobot baseline."""
+    lerobot_seed: int = 0
+    """lerobot-train seed of every lerobot baseline (one training seed, evaluated on the scenes
+    of every training seed, so its rows pool the same scenes as the others; std over those)."""
 
 
 def check(cfg: ReproduceConfig) -> None:
@@ -176,6 +198,9 @@ def check(cfg: ReproduceConfig) -> None:
         raise UserError("refine_iters needs candidates > 0")
     if cfg.flip_average and (cfg.candidates == 0 or cfg.critic != "grasp_map"):
         raise UserError("flip_average needs candidates > 0 and the grasp_map critic")
+    check_baselines(cfg.lerobot_baselines)
+    if min(cfg.act_steps, cfg.diffusion_steps, cfg.lerobot_batch_size) < 1:
+        raise UserError("act_steps, diffusion_steps and lerobot_batch_size must be >= 1")
     try:
         RandomPolicy(recording_policy(cfg))
     except ValueError as e:
@@ -339,6 +364,20 @@ def run_stages(
             train_and_evaluate(
                 kind, seed, root / f"{kind}_{k}", train_cfg(kind, seed, cfg.td3bc_steps, **seq)
             )
+    exports: dict[str, Path] = {}
+    for name in cfg.lerobot_baselines:  # after the seeds: a partial run has the others whole
+        policy, episodes = LEROBOT_BASELINES[name]
+        if episodes not in exports:
+            exports[episodes] = lerobot_export_stage(root, data_dir, episodes, timings)
+            runs.exports.append(str(exports[episodes]))
+        steps = cfg.act_steps if policy == "act" else cfg.diffusion_steps
+        folder = lerobot_train_stage(
+            root, name, exports[episodes], steps, cfg.lerobot_batch_size, cfg.lerobot_seed, timings
+        )
+        spec = PolicySpec(path=str(folder))
+        for j, es in enumerate(sorted(set(scenes.values()))):  # every training seed's scenes
+            rerun = cfg.rerun and j == 0
+            evaluate_as(name, cfg.lerobot_seed, spec, folder.parents[2].name, rerun, "pile", es)
     return runs
 
 
@@ -359,7 +398,8 @@ def reproduce(cfg: ReproduceConfig) -> dict:
         print(
             f"grasp_mars reproduce -> {root}, report -> {cfg.results_dir}\n  "
             f"{cfg.dataset_rounds}-round dataset, seeds {cfg.seeds}, MARS variants "
-            f"{cfg.variants}, baselines {cfg.baselines}, "
+            f"{cfg.variants}, baselines {cfg.baselines}, lerobot baselines "
+            f"{cfg.lerobot_baselines}, "
             f"{cfg.rounds} evaluation rounds per policy"
         )
         runs = run_stages(cfg, timings)

@@ -65,6 +65,8 @@ class Runs:
     mars_runs: list[dict] = field(default_factory=list)
     """One per MARS model: variant, seed, dir (its folder), analysis (its analysis folder, or
     None when not analysed)."""
+    exports: list[str] = field(default_factory=list)
+    """The dataset's exports for lerobot's policies (grasp-mars-export-lerobot folders)."""
     evals: list[dict] = field(default_factory=list)
     """One per evaluation, in the order run: method, seed (None: a scripted policy), dir (the
     policy folder, None: scripted), eval (the evaluation folder)."""

@@ -1,0 +1,180 @@
+"""lerobot's own ACT and Diffusion Policy as stages of ``grasp-mars-reproduce``: the dataset
+exported for them (``grasp-mars-export-lerobot``), trained by ``lerobot-train`` (lerobot's entry
+point, run as a subprocess, nothing of it rewritten here), and evaluated like every policy.
+
+Each baseline is a policy type and the interactions it imitates (:data:`LEROBOT_BASELINES`):
+ACT on every recorded interaction, ACT on the successful ones only (filtered BC), Diffusion
+Policy on the successful ones. Both predict a 16-step chunk from one observation, the shape of
+the problem, and are sized to this machine (:data:`POLICY_FLAGS`): lerobot's default ACT
+(52 M parameters) runs 1.6 steps/s at batch 8 on 2 CPU cores, its default Diffusion Policy
+(261 M) 6.8 s a step at batch 32. No pretrained backbone weights: nothing is downloaded.
+
+A training folder is complete when ``lerobot-train`` finished and :data:`RECORD` is written
+(the command, its wall time, the policy's size); an interrupted one is trained again from the
+start, as lerobot-train refuses an existing output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from grasp_mars.data.lerobot_export import EXPORT_FILE, ExportConfig, export
+from grasp_mars.data.loading import DatasetSpec
+from grasp_mars.experiments.stages import Timings, done, fresh, key
+from grasp_mars.io import UserError, read_json_dict, write_json
+
+LEROBOT_BASELINES: dict[str, tuple[str, str]] = {
+    "act_all": ("act", "all"),
+    "act_successes": ("act", "successes"),
+    "diffusion_successes": ("diffusion", "successes"),
+}
+"""Row name -> (lerobot policy type, the exported interactions: all | successes)."""
+
+COMMON_FLAGS = (
+    "--policy.device=cpu",
+    "--policy.push_to_hub=false",
+    "--policy.pretrained_backbone_weights=null",
+    "--wandb.enable=false",
+)
+POLICY_FLAGS: dict[str, tuple[str, ...]] = {
+    # a 16-step chunk executed whole; 16 M parameters (2 encoder layers of width 256, a
+    # 1-layer decoder as lerobot's default, the VAE encoder 2 layers); lr 1e-4 for the
+    # backbone too, as it starts from scratch
+    "act": (
+        "--policy.chunk_size=16",
+        "--policy.n_action_steps=16",
+        "--policy.dim_model=256",
+        "--policy.dim_feedforward=1024",
+        "--policy.n_encoder_layers=2",
+        "--policy.n_vae_encoder_layers=2",
+        "--policy.optimizer_lr=1e-4",
+        "--policy.optimizer_lr_backbone=1e-4",
+    ),
+    # one observation, a 16-step horizon executed whole (no frame of it dropped at an
+    # episode's end: an interaction is an episode); a 28 M-parameter U-Net
+    "diffusion": (
+        "--policy.n_obs_steps=1",
+        "--policy.horizon=16",
+        "--policy.n_action_steps=16",
+        "--policy.drop_n_last_frames=0",
+        "--policy.down_dims=[128,256,512]",
+    ),
+}
+"""lerobot-train flags per policy type, besides :data:`COMMON_FLAGS`."""
+
+RECORD = "grasp_mars_lerobot_train.json"
+"""Written into a training folder when lerobot-train finished: command, wall time, size."""
+PRETRAINED = Path("checkpoints") / "last" / "pretrained_model"
+"""The policy folder inside a lerobot-train output (what grasp-mars-eval --policy.path reads)."""
+
+
+def check_baselines(names: list[str]) -> None:
+    bad = [n for n in names if n not in LEROBOT_BASELINES]
+    if bad:
+        raise UserError(f"lerobot_baselines must be among {list(LEROBOT_BASELINES)}, got {bad}")
+
+
+def export_stage(root: Path, data_dir: Path, episodes: str, timings: Timings | None) -> Path:
+    """``data_dir`` exported for lerobot (``episodes``: all | successes) into ``root``."""
+    out = root / f"lerobot_{episodes}_{key(d=data_dir.name, e=episodes)}"
+    if done(out, EXPORT_FILE):
+        return out
+    fresh(out)
+    t0 = time.perf_counter()
+    export(ExportConfig(dataset=DatasetSpec(root=str(data_dir)), output_dir=str(out),
+                        episodes=episodes))  # fmt: skip
+    if timings is not None:
+        timings.add("lerobot_export", time.perf_counter() - t0)
+    return out
+
+
+def train_command(data: Path, policy: str, out: Path, steps: int, batch: int, seed: int) -> list:
+    """lerobot-train's arguments (without the program) for one baseline."""
+    return [
+        f"--dataset.repo_id=grasp_mars/{data.name}",
+        f"--dataset.root={data}",
+        f"--policy.type={policy}",
+        *COMMON_FLAGS,
+        *POLICY_FLAGS[policy],
+        f"--output_dir={out}",
+        f"--steps={steps}",
+        f"--batch_size={batch}",
+        "--num_workers=2",
+        f"--log_freq={max(1, steps // 10)}",
+        f"--save_freq={steps}",
+        f"--seed={seed}",
+    ]
+
+
+def _parameters(folder: Path) -> int:
+    """Learnable parameters of a saved lerobot policy (as lerobot-train counts them)."""
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class
+
+    cfg = PreTrainedConfig.from_pretrained(str(folder))
+    cfg.device = "cpu"
+    policy = get_policy_class(cfg.type).from_pretrained(str(folder), config=cfg)
+    return int(sum(p.numel() for p in policy.parameters() if p.requires_grad))
+
+
+def train_stage(
+    root: Path,
+    name: str,
+    data: Path,
+    steps: int,
+    batch: int,
+    seed: int,
+    timings: Timings | None = None,
+) -> Path:
+    """lerobot-train the baseline ``name`` on the exported ``data`` into ``root`` unless done;
+    returns its policy folder (``.../checkpoints/last/pretrained_model``)."""
+    policy, _ = LEROBOT_BASELINES[name]
+    flags = POLICY_FLAGS[policy]
+    out = root / f"{name}_{key(x=data.name, steps=steps, b=batch, seed=seed, f=list(flags))}"
+    if done(out, RECORD):
+        return out / PRETRAINED
+    fresh(out)
+    args = train_command(data, policy, out, steps, batch, seed)
+    print(f"lerobot-train {name}: {steps} steps, batch {batch}, seed {seed} -> {out}")
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
+    t0 = time.perf_counter()
+    run = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_train", *args], env=env)
+    wall = time.perf_counter() - t0
+    if run.returncode != 0 or not (out / PRETRAINED / "config.json").is_file():
+        raise UserError(f"lerobot-train of {name} failed (exit {run.returncode}); see its output")
+    exported = read_json_dict(data / EXPORT_FILE, "export record")["stats"]
+    record = {
+        "command": shlex.join(["lerobot-train", *args]),
+        "baseline": name,
+        "policy_type": policy,
+        "episodes": exported["selection"],
+        "dataset": str(data),
+        "dataset_episodes": exported["episodes"],
+        "dataset_frames": exported["frames"],
+        "steps": steps,
+        "batch_size": batch,
+        "seed": seed,
+        "epochs": steps * batch / exported["frames"],
+        "parameters": _parameters(out / PRETRAINED),
+        "wall_s": wall,
+    }
+    write_json(out / RECORD, record)
+    if timings is not None:
+        timings.add("lerobot_train", wall)
+    return out / PRETRAINED
+
+
+def training_record(policy_dir: str | Path) -> dict | None:
+    """The :data:`RECORD` of a lerobot policy folder (``.../checkpoints/last/pretrained_model``)
+    or of its training folder; None for any other folder."""
+    p = Path(policy_dir)
+    for folder in (p, *p.parents[:3]):
+        if (folder / RECORD).is_file():
+            return json.loads((folder / RECORD).read_text())
+    return None
