@@ -23,7 +23,7 @@ test-slow: install
 demo: install
 	.venv/bin/grasp-mars-demo
 
-# the paper's comparison at scale (about 1 h 40 min on 2 cores); flags: make reproduce ARGS="--seeds=[0]"
+# the paper's comparison at scale (about 2 h 50 min on 2 cores from scratch, 1 h 50 min with ARGS="--lerobot_baselines=[]"); flags: make reproduce ARGS="--seeds=[0]"
 reproduce: install
 	.venv/bin/grasp-mars-reproduce $(ARGS)
 

@@ -215,3 +215,39 @@ def test_the_reproduce_stage_trains_once_records_and_evaluates_diffusion(
     assert ls.train_stage(tmp_path, "diffusion_successes", data, 2, 4, 0) == folder
     assert "removing the interrupted stage" in capsys.readouterr().out
     assert (run / ls.RECORD).is_file()
+
+
+def test_the_heightmap_view_is_exported_and_our_evaluator_feeds_it(reference, tmp_path):
+    """--image=heightmap: the top-down heightmap of each interaction's fresh depth (heights in
+    channels 0 and 1, the seen mask in 2); a policy trained on it gets the same view."""
+    from grasp_mars.data.lerobot_export import HEIGHTMAP_IMAGE, heightmap_image
+    from grasp_mars.perception.heightmap import HEIGHTMAP_CELLS
+
+    out = tmp_path / "hm"
+    flags = [f"--dataset.root={reference}", f"--output_dir={out}", "--image=heightmap"]
+    assert export_cli.main(flags) == 0
+    ds = load(out)
+    assert HEIGHTMAP_IMAGE in ds.meta.camera_keys and DEPTH_IMAGE not in ds.meta.features
+    src = read_columns(reference, ["episode_index", F.INTERACTION_INDEX, F.DEPTH])
+    g = interactions(src)[0]
+    want = heightmap_image(src[F.DEPTH][g[0]])
+    assert want.shape == (HEIGHTMAP_CELLS, HEIGHTMAP_CELLS, 3)
+    assert want[..., 0].max() > 20  # the objects stand centimetres above the table
+    assert set(np.unique(want[..., 2])) == {0, 255}  # cells the camera saw, and did not
+    np.testing.assert_allclose(ds[int(g[-1])][HEIGHTMAP_IMAGE].numpy(),
+                               np.moveaxis(want, -1, 0) / 255.0, atol=1e-6)  # fmt: skip
+    run = tmp_path / "act"
+    train = Path(sys.executable).with_name("lerobot-train")
+    cmd = [str(train), f"--dataset.repo_id=grasp_mars/{out.name}", f"--dataset.root={out}",
+           *TINY_ACT, f"--output_dir={run}", "--steps=2", "--batch_size=4", "--num_workers=0",
+           "--save_freq=2", "--wandb.enable=false"]  # fmt: skip
+    subprocess.run(cmd, check=True, capture_output=True)
+    folder = run / "checkpoints" / "last" / "pretrained_model"
+    from grasp_mars.policies.lerobot_chunk import LerobotChunkPolicy
+
+    assert LerobotChunkPolicy(folder).view == "heightmap"
+    ev = tmp_path / "eval"
+    flags = ["--rounds=1", *SMALL[:2], f"--policy.path={folder}", f"--output_dir={ev}"]
+    assert eval_cli.main(flags) == 0
+    (row,) = json.loads((ev / "eval_info.json").read_text())["per_round"]
+    assert row["interactions"] == 2

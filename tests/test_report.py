@@ -838,6 +838,10 @@ def test_the_lerobot_rows_are_led_costed_and_quoted(tmp_path, monkeypatch):
     assert lead["reference"] == "act_successes"
     assert lead["value"] == pytest.approx(0.25 - 0.22)
     assert lead["leads"]["multistep_td3bc"] == pytest.approx(0.25 - 0.05)
+    assert (
+        "Against lerobot's own policies the headline does **not** lead every one by ≥ 0.10: "
+        "ACT (lerobot, successes only) GSR +0.030, DR +0.030." in _section(text, "Goal check")
+    )
     cost = _row(text, act, "Training cost")
     assert cost[1:] == ["lerobot-train", "50 interactions (successes)", "20 × 8", "0.2",
                         "15.5 M", "5.0", "-"]  # fmt: skip
@@ -903,3 +907,25 @@ def test_the_mirror_averaged_selection_is_named_and_checked(tmp_path):
         out = tmp_path / "r"
         assert reproduce_cli.main([f"--output_dir={out}", *bad]) != 0
         assert not out.exists()
+
+
+def test_the_demo_trains_act_small_and_full_scale_takes_reproduces_steps():
+    from grasp_mars.experiments.demo import FULL, DemoConfig, reproduce_config
+
+    small = reproduce_config(DemoConfig())
+    assert small.lerobot_baselines == ["act_successes"] and small.act_steps == 100
+    full = DemoConfig(full=True, lerobot_steps=7)
+    for k, v in FULL.items():
+        setattr(full, k, v)
+    r = reproduce_config(full)
+    assert (r.act_steps, r.diffusion_steps) == (ReproduceConfig.act_steps, 2000)
+    assert reproduce_config(DemoConfig(lerobot_baselines=[])).lerobot_baselines == []
+
+
+def test_reproduce_refuses_an_unknown_lerobot_baseline(tmp_path, capsys):
+    out = tmp_path / "r"
+    flags = [f"--output_dir={out}", "--lerobot_baselines=[act_everything]"]
+    assert reproduce_cli.main(flags) == 2
+    err = capsys.readouterr().err
+    assert "lerobot_baselines must be among" in err and "act_everything" in err
+    assert not out.exists()

@@ -20,6 +20,11 @@ Features (never the privileged ``observation.environment_state``):
 - ``observation.state``: ``(4,)`` the hand position (world, m) and the gripper closure.
 - ``action``: ``(3,)`` the normalised hand target, as in the source dataset.
 
+``--image=heightmap`` exports ``observation.images.heightmap`` instead: the top-down heightmap
+reprojected from the fresh depth (48 x 48 cells over the 30 cm workspace, the grasp-map
+critic's view), where an object's position in the image is its world xy, the frame the hand
+targets live in (:func:`heightmap_image`).
+
 ``--episodes=successes`` keeps only interactions that grasped (filtered BC, the usual way to
 imitate a random policy's good episodes).
 """
@@ -40,10 +45,16 @@ from grasp_mars.data.loading import DatasetSpec, read_columns, read_info
 from grasp_mars.io import UserError, refuse_existing, versions, write_json
 
 DEPTH_IMAGE = "observation.images.depth"
+HEIGHTMAP_IMAGE = "observation.images.heightmap"
 IMAGE_STATE = "observation.state"
 DEPTH_IMAGE_RANGE_M = (0.4, 1.4)
 """Depth mapped to 0..255 (about 4 mm a step): the table and the objects of the side view lie
 between 0.49 and 1.2 m; farther (the empty background) is 255."""
+HEIGHTMAP_RANGE_M = 0.15
+"""Heights above the table mapped to 0..255 (about 0.6 mm a step; the objects are under
+12 cm)."""
+IMAGES = {"depth": DEPTH_IMAGE, "heightmap": HEIGHTMAP_IMAGE}
+"""``--image`` -> the exported image feature."""
 EPISODES = ("all", "successes")
 EXPORT_FILE = "grasp_mars_export.json"
 """Written next to ``meta/``: the source dataset and the settings of the export."""
@@ -57,9 +68,36 @@ def depth_image(depth_m: np.ndarray) -> np.ndarray:
     return np.repeat(gray[..., None], 3, axis=-1)
 
 
-def export_features(height: int, width: int) -> dict[str, dict]:
+def heightmap_image(depth_m: np.ndarray) -> np.ndarray:
+    """``(H, W)`` depth in metres -> ``(C, C, 3)`` uint8: the top-down heightmap reprojected
+    from it (:class:`~grasp_mars.perception.heightmap.Heightmap`, the grasp-map critic's
+    input), height above the table 0..HEIGHTMAP_RANGE_M as 0..255 in channels 0 and 1, the
+    seen mask (0 | 255) in channel 2. Row ``i`` is world x, column ``j`` world y."""
+    from grasp_mars.geometry import CameraConfig
+    from grasp_mars.perception.heightmap import Heightmap
+
+    d = np.asarray(depth_m, dtype=np.float32)
+    h, w = d.shape
+    key = (h, w)
+    if key not in _HEIGHTMAPS:
+        _HEIGHTMAPS[key] = Heightmap(CameraConfig(height=h, width=w))
+    hm = _HEIGHTMAPS[key](d[None])[0].numpy()  # (2, C, C)
+    height = np.round(np.clip(hm[0] / HEIGHTMAP_RANGE_M, 0.0, 1.0) * 255.0).astype(np.uint8)
+    seen = (hm[1] > 0.5).astype(np.uint8) * 255
+    return np.stack([height, height, seen], axis=-1)
+
+
+_HEIGHTMAPS: dict = {}
+
+
+def observation_image(kind: str, depth_m: np.ndarray) -> np.ndarray:
+    """The exported image of ``kind`` (a key of :data:`IMAGES`) from one depth image."""
+    return depth_image(depth_m) if kind == "depth" else heightmap_image(depth_m)
+
+
+def export_features(height: int, width: int, image: str = "depth") -> dict[str, dict]:
     return {
-        DEPTH_IMAGE: {
+        IMAGES[image]: {
             "dtype": "image",
             "shape": (height, width, 3),
             "names": ["height", "width", "channels"],
@@ -82,6 +120,11 @@ class ExportConfig:
     must name."""
     episodes: str = "all"
     """all (every recorded interaction) | successes (only interactions that grasped)."""
+    image: str = "depth"
+    """depth (observation.images.depth, the side view's depth as 64 x 64 x 3) | heightmap
+    (observation.images.heightmap, the top-down heightmap reprojected from it, 48 x 48 cells
+    over the workspace, the grasp-map critic's view, where an object's image position is its
+    world xy)."""
 
 
 def interactions(columns: dict[str, np.ndarray]) -> list[np.ndarray]:
@@ -107,6 +150,8 @@ def export(cfg: ExportConfig) -> dict:
         raise UserError("--output_dir is required (e.g. --output_dir=datasets/NAME_lerobot)")
     if cfg.episodes not in EPISODES:
         raise UserError(f"episodes must be one of {', '.join(EPISODES)}, got {cfg.episodes!r}")
+    if cfg.image not in IMAGES:
+        raise UserError(f"image must be one of {', '.join(IMAGES)}, got {cfg.image!r}")
     src = Path(cfg.dataset.root)
     try:
         info = read_info(src)
@@ -134,14 +179,14 @@ def export(cfg: ExportConfig) -> dict:
     first = np.array([g[0] for g in groups])
     depth = read_columns(src, [F.DEPTH], frames=first)[F.DEPTH]
     state = np.concatenate([cols[F.EE_POS], cols[F.GRIPPER]], axis=1).astype(np.float32)
-    feats = export_features(*depth.shape[1:])
+    key = IMAGES[cfg.image]
+    first_image = observation_image(cfg.image, depth[0])
+    feats = export_features(*first_image.shape[:2], image=cfg.image)
 
     def episodes():
         for g, d in zip(groups, depth, strict=True):
-            image = depth_image(d)
-            yield [
-                {DEPTH_IMAGE: image, IMAGE_STATE: state[i], F.ACTION: cols[F.ACTION][i]} for i in g
-            ]
+            image = observation_image(cfg.image, d)
+            yield [{key: image, IMAGE_STATE: state[i], F.ACTION: cols[F.ACTION][i]} for i in g]
 
     writer.write_episodes(out, repo_id, feats, tqdm(episodes(), total=len(groups), desc="export"))
     stats = {
@@ -149,7 +194,9 @@ def export(cfg: ExportConfig) -> dict:
         "episodes": len(groups),
         "frames": int(sum(len(g) for g in groups)),
         "selection": cfg.episodes,
+        "image": cfg.image,
         "depth_image_range_m": list(DEPTH_IMAGE_RANGE_M),
+        "heightmap_range_m": HEIGHTMAP_RANGE_M,
         "wall_s": time.perf_counter() - t0,
     }
     record = {"config": _recorded(cfg), "stats": stats, "repo_id": repo_id, "versions": versions()}

@@ -36,6 +36,7 @@ LABELS = {
     "act_all": "ACT (lerobot, every interaction)",
     "act_successes": "ACT (lerobot, successes only)",
     "diffusion_successes": "Diffusion Policy (lerobot, successes only)",
+    "act_successes_heightmap": "ACT (lerobot, successes only, heightmap view)",
     "oracle": "oracle (privileged, ceiling)",
     "random": "random depth pick (floor)",
     "random_data": "random mixed pick (recorded the data)",
@@ -45,7 +46,7 @@ CRITIC_NAMES = {"grasp_map": "grasp-map critic", "mlp": "MLP critic"}
 BASELINE_METHODS = ("td3bc", "multistep_td3bc", "dense_td3bc", "frameskip_td3bc")
 ABLATION_METHODS = ("mars_td3bc_no_v", "mars_td3bc_no_dynamics", "mars_td3bc_plain_vae")
 """MARS-TD3-BC on the ablated latent spaces (same critic and selection as the headline)."""
-LEROBOT_METHODS = ("act_all", "act_successes", "diffusion_successes")
+LEROBOT_METHODS = ("act_all", "act_successes", "diffusion_successes", "act_successes_heightmap")
 """lerobot's own chunking policies, trained by lerobot-train (imitation, no critic)."""
 COMPARISON_METHODS = BASELINE_METHODS + ABLATION_METHODS + LEROBOT_METHODS
 """What the headline must lead by MARGIN on GSR and DR: methods that differ from it in the

@@ -29,12 +29,14 @@ from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.experiments.stages import Timings, done, fresh, key
 from grasp_mars.io import UserError, read_json_dict, write_json
 
-LEROBOT_BASELINES: dict[str, tuple[str, str]] = {
-    "act_all": ("act", "all"),
-    "act_successes": ("act", "successes"),
-    "diffusion_successes": ("diffusion", "successes"),
+LEROBOT_BASELINES: dict[str, tuple[str, str, str]] = {
+    "act_all": ("act", "all", "depth"),
+    "act_successes": ("act", "successes", "depth"),
+    "diffusion_successes": ("diffusion", "successes", "depth"),
+    "act_successes_heightmap": ("act", "successes", "heightmap"),
 }
-"""Row name -> (lerobot policy type, the exported interactions: all | successes)."""
+"""Row name -> (lerobot policy type, the exported interactions all | successes, the image
+depth | heightmap)."""
 
 COMMON_FLAGS = (
     "--policy.device=cpu",
@@ -80,15 +82,19 @@ def check_baselines(names: list[str]) -> None:
         raise UserError(f"lerobot_baselines must be among {list(LEROBOT_BASELINES)}, got {bad}")
 
 
-def export_stage(root: Path, data_dir: Path, episodes: str, timings: Timings | None) -> Path:
-    """``data_dir`` exported for lerobot (``episodes``: all | successes) into ``root``."""
-    out = root / f"lerobot_{episodes}_{key(d=data_dir.name, e=episodes)}"
+def export_stage(
+    root: Path, data_dir: Path, episodes: str, timings: Timings | None, image: str = "depth"
+) -> Path:
+    """``data_dir`` exported for lerobot (``episodes`` all | successes, ``image`` depth |
+    heightmap) into ``root``."""
+    view = {} if image == "depth" else {"i": image}
+    out = root / f"lerobot_{episodes}_{key(d=data_dir.name, e=episodes, **view)}"
     if done(out, EXPORT_FILE):
         return out
     fresh(out)
     t0 = time.perf_counter()
-    export(ExportConfig(dataset=DatasetSpec(root=str(data_dir)), output_dir=str(out),
-                        episodes=episodes))  # fmt: skip
+    spec = DatasetSpec(root=str(data_dir))
+    export(ExportConfig(dataset=spec, output_dir=str(out), episodes=episodes, image=image))
     if timings is not None:
         timings.add("lerobot_export", time.perf_counter() - t0)
     return out
@@ -134,7 +140,7 @@ def train_stage(
 ) -> Path:
     """lerobot-train the baseline ``name`` on the exported ``data`` into ``root`` unless done;
     returns its policy folder (``.../checkpoints/last/pretrained_model``)."""
-    policy, _ = LEROBOT_BASELINES[name]
+    policy = LEROBOT_BASELINES[name][0]
     flags = POLICY_FLAGS[policy]
     out = root / f"{name}_{key(x=data.name, steps=steps, b=batch, seed=seed, f=list(flags))}"
     if done(out, RECORD):

@@ -21,6 +21,7 @@ from grasp_mars.experiments.aggregate import (
     GATES,
     GOAL_PACKED,
     LEROBOT_METHODS,
+    MARGIN,
     METRICS,
     PACKED,
     aggregate_mars,
@@ -338,6 +339,23 @@ def _goal_table(goal: dict) -> str:
     return markdown_table(["condition", "value", "target", "met?"], rows)
 
 
+def _lerobot_leads_md(goal: dict, methods: dict) -> list[str]:
+    """The headline's GSR and DR leads over each lerobot row, said plainly (they are part of
+    the lead conditions above, whose reference is only the best of all)."""
+    by = {c["key"]: c for c in (goal or {}).get("conditions", [])}
+    rows = [m for m in LEROBOT_METHODS if m in by.get("lead_gsr", {}).get("leads", {})]
+    if not rows:
+        return []
+    parts = []
+    for m in rows:
+        g, d = by["lead_gsr"]["leads"][m], by["lead_dr"]["leads"].get(m)
+        dr = f", DR {d:+.3f}" if d is not None else ""
+        parts.append(f"{_name(methods, m)} GSR {g:+.3f}{dr}")
+    met = all(by[k]["leads"][m] >= MARGIN - 1e-12 for k in ("lead_gsr", "lead_dr") for m in rows)
+    verdict = "leads every one by ≥ 0.10" if met else "does **not** lead every one by ≥ 0.10"
+    return [f"Against lerobot's own policies the headline {verdict}: " + "; ".join(parts) + ".", ""]
+
+
 def _verdict(goal: dict) -> str:
     """One line: met, or which conditions fail (by how much) and which were not evaluated."""
     if not goal:
@@ -536,6 +554,12 @@ def _lerobot_setup_md(c: dict) -> list[str]:
         "evaluated on every evaluation seed. ACT: 16-step chunks, 2 encoder layers of width "
         "256; Diffusion Policy: one observation, a 16-step horizon, U-Net 128-256-512. Each "
         "acts on the fresh observation alone, its 16-step chunk executed as one sequence."
+        + (
+            " The heightmap-view rows see the 48 × 48 top-down heightmap reprojected from the "
+            "fresh depth (the grasp-map critic's view) instead of the depth image."
+            if any(LEROBOT_BASELINES[n][2] == "heightmap" for n in names)
+            else ""
+        )
     ]
 
 
@@ -779,6 +803,7 @@ def render(summary: dict, probe_md: str = "", analysis_md: str | None = None) ->
         *([_goal_table(goal)] if goal else []),
         _verdict(goal),
         "",
+        *_lerobot_leads_md(goal, pile),
         *changes_md,
         *_training_md(summary.get("training"), pile),
         "## Ablation of the latent space (mean ± std over seeds)",

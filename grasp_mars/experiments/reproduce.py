@@ -153,11 +153,14 @@ class ReproduceConfig:
     scenes and a mean pools 15 x seeds scenes) | shared (every policy on eval_seed, 15 scenes)."""
     rerun: bool = True
     """Write Rerun replays of the first training seed's evaluation rounds."""
-    lerobot_baselines: list[str] = field(default_factory=lambda: list(LEROBOT_BASELINES))
+    lerobot_baselines: list[str] = field(
+        default_factory=lambda: ["act_all", "act_successes", "diffusion_successes"]
+    )
     """lerobot's own chunking policies, trained by lerobot-train on the dataset exported for
     them and evaluated on every evaluation seed (act_all, ACT on every interaction |
     act_successes, ACT on the interactions that grasped | diffusion_successes, Diffusion Policy
-    on those; [] for none)."""
+    on those | act_successes_heightmap, ACT on those, seeing the top-down heightmap instead of
+    the depth image; [] for none)."""
     act_steps: int = 1000
     """lerobot-train steps of each ACT (16 M parameters, about 1.9 steps a second at batch 32
     on 2 CPU cores)."""
@@ -364,16 +367,18 @@ def run_stages(
             train_and_evaluate(
                 kind, seed, root / f"{kind}_{k}", train_cfg(kind, seed, cfg.td3bc_steps, **seq)
             )
-    exports: dict[str, Path] = {}
+    exports: dict[tuple[str, str], Path] = {}
     for name in cfg.lerobot_baselines:  # after the seeds: a partial run has the others whole
-        policy, episodes = LEROBOT_BASELINES[name]
-        if episodes not in exports:
-            exports[episodes] = lerobot_export_stage(root, data_dir, episodes, timings)
-            runs.exports.append(str(exports[episodes]))
+        policy, episodes, image = LEROBOT_BASELINES[name]
+        if (episodes, image) not in exports:
+            e = lerobot_export_stage(root, data_dir, episodes, timings, image)
+            exports[episodes, image] = e
+            runs.exports.append(str(e))
         steps = cfg.act_steps if policy == "act" else cfg.diffusion_steps
         folder = lerobot_train_stage(
-            root, name, exports[episodes], steps, cfg.lerobot_batch_size, cfg.lerobot_seed, timings
-        )
+            root, name, exports[episodes, image], steps, cfg.lerobot_batch_size, cfg.lerobot_seed,
+            timings,
+        )  # fmt: skip
         spec = PolicySpec(path=str(folder))
         for j, es in enumerate(sorted(set(scenes.values()))):  # every training seed's scenes
             rerun = cfg.rerun and j == 0

@@ -4,8 +4,9 @@
 The folder is what ``lerobot-train`` saves (``config.json``, ``model.safetensors`` and its
 pre/post-processors, which hold the dataset's normalisation), trained on a dataset from
 ``grasp-mars-export-lerobot``. At each fresh observation the policy gets what that export
-gave it: the depth image (:func:`grasp_mars.data.lerobot_export.depth_image`) and the hand
-position and gripper closure. Its action queue is cleared and lerobot's own inference step
+gave it: the depth image or the heightmap, as its inputs name
+(:func:`grasp_mars.data.lerobot_export.observation_image`), and the hand position and gripper
+closure. Its action queue is cleared and lerobot's own inference step
 (``lerobot.utils.control_utils.predict_action``: the pre-processor, ``select_action``, the
 post-processor) is called 16 times on that one observation: the policy's chunk, 16 waypoints,
 executed as one sequence with the executor's gripper schedule, like every sequence policy's.
@@ -21,7 +22,7 @@ import numpy as np
 
 from grasp_mars.constants import ACTION_DIM, HORIZON
 from grasp_mars.data import features as F
-from grasp_mars.data.lerobot_export import DEPTH_IMAGE, IMAGE_STATE, depth_image
+from grasp_mars.data.lerobot_export import IMAGE_STATE, IMAGES, observation_image
 
 LEROBOT_TYPES = ("act", "diffusion")
 """lerobot policy types ``grasp-mars-eval --policy.path`` runs."""
@@ -39,11 +40,13 @@ class LerobotChunkPolicy:
         cfg = PreTrainedConfig.from_pretrained(str(path))
         if cfg.type not in LEROBOT_TYPES:
             raise ValueError(f"{path} holds a lerobot {cfg.type!r} policy; runs {LEROBOT_TYPES}")
-        if DEPTH_IMAGE not in cfg.input_features:
+        views = [k for k, key in IMAGES.items() if key in cfg.input_features]
+        if len(views) != 1:
             raise ValueError(
                 f"{path} was not trained on a grasp-mars-export-lerobot dataset (its inputs "
-                f"{sorted(cfg.input_features)} lack {DEPTH_IMAGE!r})"
+                f"{sorted(cfg.input_features)} hold not one of {sorted(IMAGES.values())})"
             )
+        self.view = views[0]
         action = cfg.output_features.get("action")
         if action is None or tuple(action.shape) != (ACTION_DIM,):
             raise ValueError(f"{path}: its action is not a ({ACTION_DIM},) hand target")
@@ -65,7 +68,7 @@ class LerobotChunkPolicy:
         from lerobot.utils.control_utils import predict_action
 
         observation = {
-            DEPTH_IMAGE: depth_image(obs.depth_m),
+            IMAGES[self.view]: observation_image(self.view, obs.depth_m),
             IMAGE_STATE: np.array([*obs.tcp_world_m, obs.gripper_closure], dtype=np.float32),
         }
         if IMAGE_STATE not in self.config.input_features:
