@@ -5,8 +5,9 @@ point, run as a subprocess, nothing of it rewritten here), and evaluated like ev
 Each baseline is a policy type, the interactions it imitates and the view it sees
 (:data:`LEROBOT_BASELINES`): ACT on every recorded interaction, ACT on the successful ones only
 (filtered BC), Diffusion Policy on the successful ones, all three on the depth image (the
-report's rows), and ACT on the successful ones seeing the top-down heightmap (on request). Both predict a 16-step chunk from one observation, the shape of
-the problem, and are sized to this machine (:data:`POLICY_FLAGS`): lerobot's default ACT
+report's rows), and ACT on the successful ones seeing the top-down heightmap (on request).
+Both predict a 16-step chunk from one observation, the shape of the problem, and are sized to
+this machine (:data:`POLICY_FLAGS`): lerobot's default ACT
 (52 M parameters) runs 1.6 steps/s at batch 8 on 2 CPU cores, its default Diffusion Policy
 (261 M) 6.8 s a step at batch 32. No pretrained backbone weights: nothing is downloaded.
 
