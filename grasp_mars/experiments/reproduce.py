@@ -68,6 +68,9 @@ VARIANTS: dict[str, dict] = {
 EVAL_SCENES = ("per_seed", "shared")
 """How the training seeds' policies meet evaluation scenes (``ReproduceConfig.eval_scenes``)."""
 
+REPORT_LEROBOT = ("act_all", "act_successes", "diffusion_successes")
+"""The lerobot baselines the report trains by default (``ReproduceConfig.lerobot_baselines``)."""
+
 SEQUENCE = ("multistep_td3bc",)
 """Baselines whose actions are whole sequences: they get the sequence policies' critic."""
 
@@ -153,9 +156,7 @@ class ReproduceConfig:
     scenes and a mean pools 15 x seeds scenes) | shared (every policy on eval_seed, 15 scenes)."""
     rerun: bool = True
     """Write Rerun replays of the first training seed's evaluation rounds."""
-    lerobot_baselines: list[str] = field(
-        default_factory=lambda: ["act_all", "act_successes", "diffusion_successes"]
-    )
+    lerobot_baselines: list[str] = field(default_factory=lambda: list(REPORT_LEROBOT))
     """lerobot's own chunking policies, trained by lerobot-train on the dataset exported for
     them and evaluated on every evaluation seed (act_all, ACT on every interaction |
     act_successes, ACT on the interactions that grasped | diffusion_successes, Diffusion Policy
