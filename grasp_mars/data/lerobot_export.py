@@ -31,6 +31,7 @@ imitate a random policy's good episodes).
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from dataclasses import dataclass, field
@@ -73,21 +74,20 @@ def heightmap_image(depth_m: np.ndarray) -> np.ndarray:
     from it (:class:`~grasp_mars.perception.heightmap.Heightmap`, the grasp-map critic's
     input), height above the table 0..HEIGHTMAP_RANGE_M as 0..255 in channels 0 and 1, the
     seen mask (0 | 255) in channel 2. Row ``i`` is world x, column ``j`` world y."""
-    from grasp_mars.geometry import CameraConfig
-    from grasp_mars.perception.heightmap import Heightmap
-
     d = np.asarray(depth_m, dtype=np.float32)
-    h, w = d.shape
-    key = (h, w)
-    if key not in _HEIGHTMAPS:
-        _HEIGHTMAPS[key] = Heightmap(CameraConfig(height=h, width=w))
-    hm = _HEIGHTMAPS[key](d[None])[0].numpy()  # (2, C, C)
+    hm = _heightmap(*d.shape)(d[None])[0].numpy()  # (2, C, C)
     height = np.round(np.clip(hm[0] / HEIGHTMAP_RANGE_M, 0.0, 1.0) * 255.0).astype(np.uint8)
     seen = (hm[1] > 0.5).astype(np.uint8) * 255
     return np.stack([height, height, seen], axis=-1)
 
 
-_HEIGHTMAPS: dict = {}
+@functools.cache
+def _heightmap(height: int, width: int):
+    """The reprojection of a ``height x width`` depth image (built once per shape)."""
+    from grasp_mars.geometry import CameraConfig
+    from grasp_mars.perception.heightmap import Heightmap
+
+    return Heightmap(CameraConfig(height=height, width=width))
 
 
 def observation_image(kind: str, depth_m: np.ndarray) -> np.ndarray:

@@ -123,11 +123,10 @@ def train_command(data: Path, policy: str, out: Path, steps: int, batch: int, se
 def _parameters(folder: Path) -> int:
     """Learnable parameters of a saved lerobot policy (as lerobot-train counts them)."""
     from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.policies.factory import get_policy_class
 
-    cfg = PreTrainedConfig.from_pretrained(str(folder))
-    cfg.device = "cpu"
-    policy = get_policy_class(cfg.type).from_pretrained(str(folder), config=cfg)
+    from grasp_mars.policies.lerobot_chunk import lerobot_model
+
+    policy = lerobot_model(PreTrainedConfig.from_pretrained(str(folder)), folder)
     return int(sum(p.numel() for p in policy.parameters() if p.requires_grad))
 
 

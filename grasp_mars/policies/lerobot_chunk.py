@@ -28,13 +28,22 @@ LEROBOT_TYPES = ("act", "diffusion")
 """lerobot policy types ``grasp-mars-eval --policy.path`` runs."""
 
 
+def lerobot_model(cfg, path: str | Path):
+    """The policy of a lerobot ``pretrained_model`` folder (``cfg``: its config), on the CPU,
+    for inference."""
+    from lerobot.policies.factory import get_policy_class
+
+    cfg.device = "cpu"
+    return get_policy_class(cfg.type).from_pretrained(str(path), config=cfg).eval()
+
+
 class LerobotChunkPolicy:
     """A lerobot-trained ACT or Diffusion Policy folder as a sequence policy."""
 
     def __init__(self, path: str | Path):
         import torch
         from lerobot.configs.policies import PreTrainedConfig
-        from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+        from lerobot.policies.factory import make_pre_post_processors
 
         self.path = Path(path)
         cfg = PreTrainedConfig.from_pretrained(str(path))
@@ -50,10 +59,9 @@ class LerobotChunkPolicy:
         action = cfg.output_features.get("action")
         if action is None or tuple(action.shape) != (ACTION_DIM,):
             raise ValueError(f"{path}: its action is not a ({ACTION_DIM},) hand target")
-        cfg.device = "cpu"
+        self.policy = lerobot_model(cfg, path)
         self.config = cfg
         self.device = torch.device("cpu")
-        self.policy = get_policy_class(cfg.type).from_pretrained(str(path), config=cfg).eval()
         self.pre, self.post = make_pre_post_processors(cfg, pretrained_path=str(path))
         self.name = cfg.type
         self.observe_every: int | None = None
