@@ -28,8 +28,8 @@ def main() -> None:
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from grasp_mars.apps import generate as G
     from grasp_mars.data import features as F
-    from grasp_mars.data import generate as G
     from grasp_mars.data import writer
 
     tmp = Path(tempfile.mkdtemp())

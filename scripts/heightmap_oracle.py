@@ -22,7 +22,7 @@ from types import SimpleNamespace
 import numpy as np
 from scipy import ndimage
 
-import grasp_mars.evaluation.evaluate as ev
+import grasp_mars.apps.evaluate as ev
 from grasp_mars.constants import WORKSPACE_ORIGIN_WORLD_M
 from grasp_mars.perception.heightmap import Heightmap
 from grasp_mars.policies.factory import PolicySpec

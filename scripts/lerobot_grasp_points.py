@@ -12,11 +12,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from grasp_mars.analysis.diagnostics import GRASP_WAYPOINT
 from grasp_mars.control.action_space import normalised_to_world
 from grasp_mars.data import features as F
 from grasp_mars.data.chunks import load_chunks, split_by_episode
 from grasp_mars.data.loading import read_columns
-from grasp_mars.evaluation.diagnostics import GRASP_WAYPOINT
 from grasp_mars.perception.probe import objects_xy
 from grasp_mars.policies.lerobot_chunk import LerobotChunkPolicy
 

@@ -11,7 +11,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from grasp_mars.evaluation import diagnostics
+from grasp_mars.analysis import diagnostics
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])

@@ -10,7 +10,7 @@ import pytest
 from grasp_mars.cli import compare as compare_cli
 from grasp_mars.cli import eval as eval_cli
 from grasp_mars.cli import replay as replay_cli
-from grasp_mars.evaluation.rollout import EVAL_STREAM, round_rngs
+from grasp_mars.rollout.loop import EVAL_STREAM, round_rngs
 
 SMALL = ["--scene.num_objects=2", "--interactions=2"]
 
@@ -112,7 +112,8 @@ def test_random_intervals_observe_wherever_the_arm_is(tmp_path):
 
 def test_compare_writes_table_json_and_chart(oracle_eval, tmp_path, capsys):
     out = tmp_path / "cmp"
-    assert compare_cli.main([str(oracle_eval), str(oracle_eval), f"--output_dir={out}"]) == 0
+    args = [f"--eval_dirs=[{oracle_eval},{oracle_eval}]", f"--output_dir={out}"]
+    assert compare_cli.main(args) == 0
     text = capsys.readouterr().out
     assert "GSR" in text and "±" in text
     rows = json.loads((out / "comparison.json").read_text())["rows"]
@@ -121,8 +122,18 @@ def test_compare_writes_table_json_and_chart(oracle_eval, tmp_path, capsys):
     per = [r["dr"] for r in info["per_round"]]
     assert rows[0]["dr_round_std"] == pytest.approx(float(np.std(per)))
     assert (out / "comparison.png").stat().st_size > 5000
-    assert compare_cli.main([str(tmp_path), f"--output_dir={tmp_path / 'c2'}"]) == 2
-    assert compare_cli.main([str(oracle_eval), f"--output_dir={out}"]) == 2  # never overwrites
+    assert compare_cli.main([f"--eval_dirs=[{tmp_path}]", f"--output_dir={tmp_path / 'c2'}"]) == 2
+    # never overwrites
+    assert compare_cli.main([f"--eval_dirs=[{oracle_eval}]", f"--output_dir={out}"]) == 2
+    # labels name the rows, one per folder
+    args = [f"--eval_dirs=[{oracle_eval}]", "--labels=[ceiling]", f"--output_dir={tmp_path / 'c3'}"]
+    assert compare_cli.main(args) == 0
+    assert (
+        json.loads((tmp_path / "c3" / "comparison.json").read_text())["rows"][0]["name"]
+        == "ceiling"
+    )
+    args = [f"--eval_dirs=[{oracle_eval}]", "--labels=[a,b]", f"--output_dir={tmp_path / 'c4'}"]
+    assert compare_cli.main(args) == 2 and not (tmp_path / "c4").exists()
 
 
 def test_an_object_glob_that_matches_nothing_is_one_line(tmp_path, capsys):

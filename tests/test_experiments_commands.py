@@ -10,16 +10,16 @@ from pathlib import Path
 import draccus
 import pytest
 
-from grasp_mars.data.encode import EncoderPath
-from grasp_mars.data.generate import GenerateConfig
+from grasp_mars.analysis.encoder_probe import ProbeEncoderConfig
+from grasp_mars.analysis.mars_analysis import AnalyzeMarsConfig, PolicyPath
+from grasp_mars.apps.evaluate import EvalConfig
+from grasp_mars.apps.generate import GenerateConfig
 from grasp_mars.data.loading import DatasetSpec
-from grasp_mars.evaluation.encoder_probe import ProbeEncoderConfig
-from grasp_mars.evaluation.evaluate import EvalConfig
-from grasp_mars.evaluation.mars_analysis import AnalyzeMarsConfig, PolicyPath
 from grasp_mars.experiments import commands
 from grasp_mars.experiments.reproduce import ReproduceConfig
 from grasp_mars.experiments.stages import policy_config
 from grasp_mars.io import UserError, config_to_dict, flat, write_json
+from grasp_mars.perception.encoded import EncoderPath
 from grasp_mars.policies.factory import PolicySpec
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import TrainConfig
@@ -207,7 +207,7 @@ def test_the_reproduce_line_lists_only_changed_flags():
         "grasp-mars-reproduce", asdict(cfg), ("overwrite_results",), ReproduceConfig
     )
     assert line == (
-        "grasp-mars-reproduce --dataset_rounds=40 --backend=ray --ray.address=auto "
+        "grasp-mars-reproduce --backend=ray --ray.address=auto --dataset_rounds=40 "
         "--seeds=[0,1] --variants=[mars]"
     )
     _, back = commands.parse(line, ReproduceConfig)

@@ -214,19 +214,28 @@ def _eval_dir(tmp_path: Path, name: str, content: str) -> Path:
         (json.dumps(_eval_info(per_round=[{"dr": 1.0, "msr": 0.5}])), ["per_round[0].gsr"]),
         (json.dumps(_eval_info(config={})), ["config.policy"]),
         (json.dumps([1, 2]), ["config"]),
+        (
+            json.dumps(_eval_info(aggregated={"gsr": float("nan"), "dr": 1, "msr": 0})),
+            ["aggregated.gsr", "nan"],
+        ),
+        (
+            json.dumps(_eval_info(aggregated={"gsr": 7.5, "dr": 1, "msr": 0})),
+            ["aggregated.gsr", "[0, 1]"],
+        ),
+        (json.dumps(_eval_info(per_round=[])), ["per_round is empty"]),
     ],
 )
 def test_compare_names_file_and_key(tmp_path, capsys, content, needles):
     bad = _eval_dir(tmp_path, "bad", content)
     out = tmp_path / "cmp"
-    rc = compare_cli.main([str(bad), f"--output_dir={out}"])
+    rc = compare_cli.main([f"--eval_dirs=[{bad}]", f"--output_dir={out}"])
     assert_one_line_error(rc, capsys, out, str(bad / "eval_info.json"), *needles)
 
 
 def test_compare_accepts_a_minimal_valid_file(tmp_path, capsys):
     good = _eval_dir(tmp_path, "good", json.dumps(_eval_info()))
     out = tmp_path / "cmp"
-    assert compare_cli.main([str(good), f"--output_dir={out}"]) == 0
+    assert compare_cli.main([f"--eval_dirs=[{good}]", f"--output_dir={out}"]) == 0
     rows = json.loads((out / "comparison.json").read_text())["rows"]
     assert rows[0]["name"] == "oracle" and rows[0]["gsr"] == 1.0
     assert rows[0]["mean_jerk_m_s3"] == 3.0 and rows[0]["time_per_object_s"] is None

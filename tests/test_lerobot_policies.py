@@ -13,16 +13,16 @@ import numpy as np
 import pytest
 from conftest import SMALL
 
+from grasp_mars.apps.export_lerobot import interactions
 from grasp_mars.cli import eval as eval_cli
 from grasp_mars.cli import export_lerobot as export_cli
 from grasp_mars.constants import HORIZON
 from grasp_mars.data import features as F
-from grasp_mars.data.lerobot_export import (
+from grasp_mars.data.lerobot_format import (
     DEPTH_IMAGE,
     DEPTH_IMAGE_RANGE_M,
     IMAGE_STATE,
     depth_image,
-    interactions,
 )
 from grasp_mars.data.loading import read_columns
 
@@ -220,7 +220,7 @@ def test_the_reproduce_stage_trains_once_records_and_evaluates_diffusion(
 def test_the_heightmap_view_is_exported_and_our_evaluator_feeds_it(reference, tmp_path):
     """--image=heightmap: the top-down heightmap of each interaction's fresh depth (heights in
     channels 0 and 1, the seen mask in 2); a policy trained on it gets the same view."""
-    from grasp_mars.data.lerobot_export import HEIGHTMAP_IMAGE, heightmap_image
+    from grasp_mars.data.lerobot_format import HEIGHTMAP_IMAGE, heightmap_image
     from grasp_mars.perception.heightmap import HEIGHTMAP_CELLS
 
     out = tmp_path / "hm"

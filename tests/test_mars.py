@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 import torch
 
+from grasp_mars.analysis import mars_analysis
 from grasp_mars.cli import analyze_mars as analyze_cli
 from grasp_mars.cli import train as train_cli
 from grasp_mars.data import features as F
 from grasp_mars.data.chunks import build_chunks
-from grasp_mars.evaluation import mars_analysis
 from grasp_mars.policies.mars import MarsConfig, MarsPolicy, kl_divergence, transition_scale
-from grasp_mars.policies.mars.training import encoder_state_frames
+from grasp_mars.policies.mars.data import encoder_state_frames
 
 SMALL = dict(state_dim=12, hidden_dim=32, latent_dim=4)
 

@@ -1,6 +1,6 @@
 import pytest
 
-from grasp_mars.evaluation.metrics import (
+from grasp_mars.rollout.metrics import (
     RoundResult,
     aggregate,
     declutter_rate,
@@ -69,7 +69,7 @@ def _line(points):
 def test_shaking_counts_back_and_forth_but_not_the_grasp_stop():
     import numpy as np
 
-    from grasp_mars.evaluation.metrics import shaking_time_s
+    from grasp_mars.rollout.metrics import shaking_time_s
 
     seg = np.full(16, 0.5)
     # a straight run: nothing reverses
@@ -100,7 +100,7 @@ def test_shaking_counts_back_and_forth_but_not_the_grasp_stop():
 def test_msr_subtracts_shaking_and_jerk_has_a_known_answer():
     import numpy as np
 
-    from grasp_mars.evaluation.metrics import RoundResult, aggregate, jerk_stats
+    from grasp_mars.rollout.metrics import RoundResult, aggregate, jerk_stats
 
     r = RoundResult(0, 0, 6, 6, 3, 3, 0, 6, motion_s=20.0, total_s=40.0, shaking_s=4.0)
     assert r.msr == pytest.approx(16.0 / 40.0)

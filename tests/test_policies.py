@@ -3,13 +3,13 @@ import pytest
 
 from grasp_mars.cell import CellConfig, GraspCell
 from grasp_mars.control.action_space import normalised_to_world
-from grasp_mars.evaluation.rollout import run_round
 from grasp_mars.policies.scripted import (
     OraclePolicy,
     RandomConfig,
     RandomPolicy,
     grasp_sequence_world,
 )
+from grasp_mars.rollout.loop import run_round
 from grasp_mars.sim.scene import SceneConfig
 
 CYLINDER = "sim_assets/primitives/cylinder_03.urdf"
@@ -132,11 +132,11 @@ def test_same_seed_same_round():
 @pytest.mark.slow
 def test_oracle_meets_the_foundation_goal_on_20_pile_rounds():
     """The acceptance run: 20 pile rounds of test objects, seed 0, GSR >= 0.85, DR >= 0.80."""
-    from grasp_mars.evaluation.metrics import aggregate
-    from grasp_mars.evaluation.rollout import run_rounds
+    from grasp_mars.rollout.loop import run_round
+    from grasp_mars.rollout.metrics import aggregate
 
     cell = GraspCell(CellConfig())
-    results = [r for r, _ in run_rounds(cell, OraclePolicy(), rounds=20, seed=0)]
+    results = [run_round(cell, OraclePolicy(), 0, i) for i in range(20)]
     cell.close()
     agg = aggregate(results)
     assert agg["gsr"] >= 0.85 and agg["dr"] >= 0.80, agg

@@ -21,7 +21,7 @@ from test_dataset import data_table
 from grasp_mars.cli import eval as eval_cli
 from grasp_mars.cli import reproduce as reproduce_cli
 from grasp_mars.data import writer
-from grasp_mars.workers import PROBE_PREFIX
+from grasp_mars.rollout.runner import PROBE_PREFIX
 
 RAY = ["--backend=ray", "--workers=2"]
 SHIPPED = Path(__file__).parents[1] / "results" / "pretrained" / "mars_td3bc"
@@ -30,7 +30,7 @@ SHIPPED = Path(__file__).parents[1] / "results" / "pretrained" / "mars_td3bc"
 def test_ray_is_imported_only_for_the_ray_backend():
     code = (
         "import sys, grasp_mars.cli.generate, grasp_mars.cli.eval, grasp_mars.cli.reproduce; "
-        "from grasp_mars.data.generate import GenerateConfig, validate; "
+        "from grasp_mars.apps.generate import GenerateConfig, validate; "
         "validate(GenerateConfig(output_dir='x', backend='ray')); "
         "assert 'ray' not in sys.modules, 'ray imported'"
     )
@@ -61,8 +61,8 @@ def test_an_unreachable_cluster_is_one_line_and_leaves_nothing(tmp_path, capsys)
 
 @pytest.fixture(scope="module")
 def ray_instance():
-    from grasp_mars import ray_backend
-    from grasp_mars.workers import RayConfig
+    from grasp_mars.rollout import ray_backend
+    from grasp_mars.rollout.runner import RayConfig
 
     ray_backend.connect(RayConfig(), workers=2)
     yield

@@ -9,18 +9,18 @@ import draccus
 import numpy as np
 import pytest
 
+from grasp_mars.analysis import diagnostics
+from grasp_mars.analysis.encoder_probe import ProbeEncoderConfig
+from grasp_mars.analysis.mars_analysis import AnalyzeMarsConfig, PolicyPath
+from grasp_mars.apps.evaluate import EvalConfig
+from grasp_mars.apps.generate import GenerateConfig
 from grasp_mars.cli import reproduce as reproduce_cli
-from grasp_mars.data.encode import EncoderPath
-from grasp_mars.data.generate import GenerateConfig
 from grasp_mars.data.loading import DatasetSpec
-from grasp_mars.evaluation import diagnostics
-from grasp_mars.evaluation.encoder_probe import ProbeEncoderConfig
-from grasp_mars.evaluation.evaluate import EvalConfig
-from grasp_mars.evaluation.mars_analysis import AnalyzeMarsConfig, PolicyPath
 from grasp_mars.experiments import aggregate, figures, report
 from grasp_mars.experiments.reproduce import ReproduceConfig
 from grasp_mars.experiments.stages import Runs, policy_config
 from grasp_mars.io import config_to_dict, write_json
+from grasp_mars.perception.encoded import EncoderPath
 from grasp_mars.policies.factory import PolicySpec
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import TrainConfig
@@ -697,7 +697,7 @@ def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
             write_json(p / "train_summary.json", summary)
             write_json(m / "train_summary.json", {"steps": 30, "final": {"wall_s": 12.0}})
     # lerobot's ACT on the successes: one training seed, evaluated on both seeds' scenes
-    from grasp_mars.data.lerobot_export import ExportConfig
+    from grasp_mars.apps.export_lerobot import ExportConfig
     from grasp_mars.experiments import lerobot_stages
 
     export = root / "lerobot_successes_x"
@@ -769,7 +769,7 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
             set(packed)
         )
     assert stages[(None, "dataset")] == (
-        f"grasp-mars-generate --output_dir={root}/dataset_d --rounds=12 --workers=2 "
+        f"grasp-mars-generate --workers=2 --output_dir={root}/dataset_d --rounds=12 "
         "--policy.random.pick=depth"
     )
     assert stages[(None, "eval random")] == (

@@ -132,3 +132,67 @@ def test_cycle_finder_finds_a_cycle():
     """The checker itself: a two-module cycle and a self-contained chain."""
     assert _cycles({"a": {"b"}, "b": {"a"}, "c": {"a"}}) == [["a", "b"]]
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
+
+
+LAYERS = (
+    ("constants", "io", "geometry", "timing", "reward"),
+    ("sim",),
+    ("control",),
+    ("perception",),
+    ("cell",),
+    ("rollout",),
+    ("data",),
+    ("policies",),
+    ("training",),
+    ("analysis", "apps"),
+    ("experiments",),
+    ("cli",),
+)
+"""STYLE.md's pipeline, bottom up: a module imports only its own layer and the ones below."""
+
+
+def _layer(module: str) -> int:
+    top = module.split(".")[1] if "." in module else ""
+    for k, names in enumerate(LAYERS):
+        if top in names:
+            return k
+    raise AssertionError(f"{module} is in no layer of LAYERS")
+
+
+def test_no_layer_imports_upward():
+    """Every import of every module points to its own layer or a lower one (the round loop
+    under generation and evaluation, the drivers above the policies)."""
+    graph = {k: v for k, v in _graph().items() if k != "grasp_mars"}
+    upward = sorted(
+        (name, t) for name, targets in graph.items() for t in targets if _layer(t) > _layer(name)
+    )
+    assert upward == []
+
+
+def test_acting_code_never_imports_training_code():
+    """No module outside training/, analysis/, experiments/ and cli/ imports a trainer (a
+    ``*.training`` module or grasp_mars.training), except the trainers themselves."""
+
+    def is_training(m: str) -> bool:
+        return m.startswith("grasp_mars.training") or m.endswith(".training")
+
+    allowed = (
+        "grasp_mars.training",
+        "grasp_mars.analysis",
+        "grasp_mars.experiments",
+        "grasp_mars.cli",
+    )
+    bad = sorted(
+        (name, t)
+        for name, targets in _graph().items()
+        if not name.startswith(allowed) and not is_training(name)
+        for t in targets
+        if is_training(t)
+    )
+    assert bad == []
+
+
+def test_the_layer_check_finds_an_upward_import():
+    """The checker itself: sim importing policies is upward, policies importing sim is not."""
+    assert _layer("grasp_mars.policies.scripted") > _layer("grasp_mars.sim.scene")
+    assert _layer("grasp_mars.rollout.loop") < _layer("grasp_mars.data.recorder")

@@ -370,8 +370,8 @@ def test_eval_candidates_flag_applies_to_mars_td3bc_only(trained, tmp_path, caps
 
 
 def test_policy_diagnostics_on_held_out_interactions(trained, encoded_reference):
+    from grasp_mars.analysis.diagnostics import policy_diagnostics
     from grasp_mars.data.chunks import load_chunks
-    from grasp_mars.evaluation.diagnostics import policy_diagnostics
 
     chunks, _ = load_chunks(encoded_reference)
     _, val = chunks.split_by_episode(0.1)

@@ -1,9 +1,9 @@
-"""``grasp-mars-analyze-mars`` -> :mod:`grasp_mars.evaluation.mars_analysis`."""
+"""``grasp-mars-analyze-mars`` -> :mod:`grasp_mars.analysis.mars_analysis`."""
 
 from __future__ import annotations
 
+from grasp_mars.analysis.mars_analysis import AnalyzeMarsConfig, analyze_mars
 from grasp_mars.cli.common import run_cli
-from grasp_mars.evaluation.mars_analysis import AnalyzeMarsConfig, analyze_mars
 
 
 def main(argv: list[str] | None = None) -> int:

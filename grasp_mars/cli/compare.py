@@ -1,34 +1,17 @@
-"""``grasp-mars-compare`` -> :mod:`grasp_mars.evaluation.compare`."""
+"""``grasp-mars-compare`` -> :mod:`grasp_mars.apps.compare`."""
 
 from __future__ import annotations
 
-import argparse
-import sys
+from grasp_mars.apps.compare import CompareConfig, compare
+from grasp_mars.cli.common import run_cli
 
-from grasp_mars.evaluation.compare import compare
+
+def _compare(cfg: CompareConfig) -> dict:
+    return compare(cfg.eval_dirs, cfg.output_dir, cfg.labels)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="grasp-mars-compare", description="Compare grasp-mars-eval results (GSR, DR, MSR)."
-    )
-    ap.add_argument("eval_dirs", nargs="+", help="evaluation folders, each with eval_info.json")
-    ap.add_argument(
-        "--output_dir",
-        default="outputs/compare",
-        help="folder for comparison.md/.json/.png; must not exist or be empty "
-        "(default: outputs/compare)",
-    )
-    try:
-        args = ap.parse_args(argv)
-    except SystemExit as e:  # --help, or argparse's own one-line error
-        return int(e.code or 0)
-    try:
-        compare(args.eval_dirs, args.output_dir)
-    except (ValueError, FileExistsError, KeyError) as e:
-        print(f"grasp-mars-compare: error: {e}", file=sys.stderr)
-        return 2
-    return 0
+    return run_cli(CompareConfig, _compare, "grasp-mars-compare", argv)
 
 
 if __name__ == "__main__":

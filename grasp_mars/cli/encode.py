@@ -1,9 +1,9 @@
-"""``grasp-mars-encode`` -> :mod:`grasp_mars.data.encode`."""
+"""``grasp-mars-encode`` -> :mod:`grasp_mars.apps.encode`."""
 
 from __future__ import annotations
 
+from grasp_mars.apps.encode import EncodeConfig, encode
 from grasp_mars.cli.common import run_cli
-from grasp_mars.data.encode import EncodeConfig, encode
 
 
 def main(argv: list[str] | None = None) -> int:

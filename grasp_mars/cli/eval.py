@@ -1,9 +1,9 @@
-"""``grasp-mars-eval`` -> :mod:`grasp_mars.evaluation.evaluate`."""
+"""``grasp-mars-eval`` -> :mod:`grasp_mars.apps.evaluate`."""
 
 from __future__ import annotations
 
+from grasp_mars.apps.evaluate import EvalConfig, PolicySpec, cell_config, evaluate
 from grasp_mars.cli.common import run_cli
-from grasp_mars.evaluation.evaluate import EvalConfig, PolicySpec, cell_config, evaluate
 
 __all__ = ["main", "EvalConfig", "PolicySpec", "cell_config", "evaluate"]
 

@@ -1,9 +1,9 @@
-"""``grasp-mars-export-lerobot`` -> :mod:`grasp_mars.data.lerobot_export`."""
+"""``grasp-mars-export-lerobot`` -> :mod:`grasp_mars.apps.export_lerobot`."""
 
 from __future__ import annotations
 
+from grasp_mars.apps.export_lerobot import ExportConfig, export
 from grasp_mars.cli.common import run_cli
-from grasp_mars.data.lerobot_export import ExportConfig, export
 
 
 def main(argv: list[str] | None = None) -> int:

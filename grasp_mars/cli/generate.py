@@ -1,9 +1,9 @@
-"""``grasp-mars-generate`` -> :mod:`grasp_mars.data.generate`."""
+"""``grasp-mars-generate`` -> :mod:`grasp_mars.apps.generate`."""
 
 from __future__ import annotations
 
+from grasp_mars.apps.generate import GenerateConfig, generate
 from grasp_mars.cli.common import run_cli
-from grasp_mars.data.generate import GenerateConfig, generate
 
 __all__ = ["main"]
 

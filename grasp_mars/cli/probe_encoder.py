@@ -1,9 +1,9 @@
-"""``grasp-mars-probe-encoder`` -> :mod:`grasp_mars.evaluation.encoder_probe`."""
+"""``grasp-mars-probe-encoder`` -> :mod:`grasp_mars.analysis.encoder_probe`."""
 
 from __future__ import annotations
 
+from grasp_mars.analysis.encoder_probe import ProbeEncoderConfig, probe_encoder
 from grasp_mars.cli.common import run_cli
-from grasp_mars.evaluation.encoder_probe import ProbeEncoderConfig, probe_encoder
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,5 +1,5 @@
 """Record one round of the cell as LeRobot frames: an observer of the one round loop
-(:func:`grasp_mars.evaluation.rollout.run_round`, which owns intervals, budgets and limits).
+(:func:`grasp_mars.rollout.loop.run_round`, which owns intervals, budgets and limits).
 
 Frame ``t`` is one executed waypoint: its observation is the cell's state *before* the waypoint
 runs (depth rendered with the arm hidden, at every frame), ``action`` is that waypoint's
@@ -18,8 +18,8 @@ import numpy as np
 
 from grasp_mars.cell import GraspCell
 from grasp_mars.data import features as F
-from grasp_mars.evaluation.rollout import IntervalConfig, RoundObserver, run_round
 from grasp_mars.reward import RewardConfig, frame_rewards
+from grasp_mars.rollout.loop import IntervalConfig, RoundObserver, run_round
 
 
 @dataclass

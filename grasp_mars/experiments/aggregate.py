@@ -301,12 +301,12 @@ def diagnosed_candidates(method: str, candidates: int) -> int | None:
 def first_seed_diagnostics(
     evals: list[dict], first_seed: int, encoded: str | Path, candidates: int = 0
 ) -> tuple[dict[str, dict], dict[str, str]]:
-    """:func:`~grasp_mars.evaluation.diagnostics.policy_diagnostics` of the first seed's
+    """:func:`~grasp_mars.analysis.diagnostics.policy_diagnostics` of the first seed's
     interaction-level policies, each with the candidates it acts with
     (:func:`diagnosed_candidates`, recorded as ``candidates_ranked``), and the reasons of those
     that could not be diagnosed (e.g. a diverged critic's NaN values: no ranking to give),
     which the report lists instead of stopping."""
-    from grasp_mars.evaluation.diagnostics import policy_diagnostics
+    from grasp_mars.analysis.diagnostics import policy_diagnostics
 
     diagnostics: dict[str, dict] = {}
     skipped: dict[str, str] = {}

@@ -21,13 +21,13 @@ from pathlib import Path
 
 import draccus
 
-from grasp_mars.data.encode import EncodeConfig
-from grasp_mars.data.generate import GenerateConfig
-from grasp_mars.data.lerobot_export import EXPORT_FILE, ExportConfig
+from grasp_mars.analysis.encoder_probe import ProbeEncoderConfig
+from grasp_mars.analysis.mars_analysis import AnalyzeMarsConfig
+from grasp_mars.apps.encode import EncodeConfig
+from grasp_mars.apps.evaluate import EvalConfig
+from grasp_mars.apps.export_lerobot import EXPORT_FILE, ExportConfig
+from grasp_mars.apps.generate import GenerateConfig
 from grasp_mars.data.writer import CONFIG_FILE as GENERATE_CONFIG
-from grasp_mars.evaluation.encoder_probe import ProbeEncoderConfig
-from grasp_mars.evaluation.evaluate import EvalConfig
-from grasp_mars.evaluation.mars_analysis import AnalyzeMarsConfig
 from grasp_mars.io import UserError, flat, read_json_dict
 from grasp_mars.perception.encoded import ENCODER_META
 from grasp_mars.policies.registry import register_all

@@ -30,21 +30,20 @@ it.
 
 from __future__ import annotations
 
-import copy
 import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from grasp_mars.evaluation.compare import compare
+from grasp_mars.apps.compare import compare
 from grasp_mars.experiments.reproduce import ReproduceConfig, check, run_stages
-from grasp_mars.experiments.stages import Timings, eval_stage, fresh, key
+from grasp_mars.experiments.stages import Timings, eval_stage, fresh, key, runner_fields
 from grasp_mars.io import UserError
 from grasp_mars.policies.factory import PolicySpec
 from grasp_mars.policies.registry import BASELINES
+from grasp_mars.rollout.runner import RunnerConfig, runner_session
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import DEFAULT_STEPS
-from grasp_mars.workers import RayConfig, backend_session
 
 FULL = {
     "dataset_rounds": 300,
@@ -57,8 +56,13 @@ FULL = {
 
 
 @dataclass
-class DemoConfig:
-    """Run the whole pipeline (small by default, --full=true for the real experiment)."""
+class DemoConfig(RunnerConfig):
+    """Run the whole pipeline (small by default, --full=true for the real experiment;
+    --workers, --backend, --ray.*: where its rounds run, one Ray session for every stage)."""
+
+    workers: int = 2
+    """Workers for the dataset's rounds and for every evaluation's rounds (local processes, or
+    Ray workers with --backend=ray)."""
 
     output_dir: str = "outputs/demo"
     """Folder for every stage's results (one subfolder per stage and settings)."""
@@ -79,13 +83,6 @@ class DemoConfig:
     """Evaluation rounds per policy (the protocol's 15 with --full=true)."""
     dataset_seed: int = 1
     """Generation seed of the dataset (evaluation scenes never repeat generated ones)."""
-    workers: int = 2
-    """Workers for the dataset's rounds and for every evaluation's rounds (local processes, or
-    Ray workers with --backend=ray)."""
-    backend: str = "local"
-    """Where those rounds run, local (forked processes) | ray (Ray actors, here or on a
-    cluster, see --ray.*). No result depends on it."""
-    ray: RayConfig = field(default_factory=RayConfig)
     seed: int = 0
     """Seed of training and of the evaluation rounds."""
     baselines: list[str] = field(default_factory=lambda: list(BASELINES))
@@ -112,9 +109,7 @@ def reproduce_config(cfg: DemoConfig) -> ReproduceConfig:
         output_dir=cfg.output_dir,
         dataset_rounds=cfg.dataset_rounds,
         dataset_seed=cfg.dataset_seed,
-        workers=cfg.workers,
-        backend=cfg.backend,
-        ray=copy.deepcopy(cfg.ray),
+        **runner_fields(cfg),
         encoder_steps=cfg.encoder_steps,
         mars_steps=cfg.mars_steps,
         td3bc_steps=cfg.td3bc_steps,
@@ -149,7 +144,7 @@ def demo(cfg: DemoConfig) -> dict:
         + ("" if cfg.full else " (small: the numbers only show the pipeline works; --full=true)")
     )
     timings = Timings()
-    with backend_session(cfg.backend, cfg.ray, cfg.workers):  # one Ray instance, every stage
+    with runner_session(cfg):  # one Ray instance, every stage
         runs = run_stages(rcfg, timings, encoder_seed=cfg.seed, analyse=False)
         if cfg.pretrained:
             src = Path(cfg.pretrained)
@@ -167,9 +162,7 @@ def demo(cfg: DemoConfig) -> dict:
                 cfg.rounds,
                 cfg.seed,
                 cfg.rerun,
-                workers=cfg.workers,
-                backend=cfg.backend,
-                ray=cfg.ray,
+                runner=cfg,
             )
             timings.add("pretrained", time.perf_counter() - t0)
             runs.evals.append({"method": "pretrained", "seed": -1, "dir": str(src), "eval": str(e)})

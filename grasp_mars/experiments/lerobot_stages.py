@@ -26,7 +26,7 @@ import sys
 import time
 from pathlib import Path
 
-from grasp_mars.data.lerobot_export import EXPORT_FILE, ExportConfig, export
+from grasp_mars.apps.export_lerobot import EXPORT_FILE, ExportConfig, export
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.experiments.stages import Timings, done, fresh, key
 from grasp_mars.io import UserError, read_json_dict, write_json

@@ -26,8 +26,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from grasp_mars.analysis.mars_analysis import AnalyzeMarsConfig, PolicyPath, analyze_mars
 from grasp_mars.data.loading import DatasetSpec
-from grasp_mars.evaluation.mars_analysis import AnalyzeMarsConfig, PolicyPath, analyze_mars
 from grasp_mars.experiments.lerobot_stages import LEROBOT_BASELINES, check_baselines
 from grasp_mars.experiments.lerobot_stages import export_stage as lerobot_export_stage
 from grasp_mars.experiments.lerobot_stages import train_stage as lerobot_train_stage
@@ -50,9 +50,9 @@ from grasp_mars.policies.factory import PolicySpec
 from grasp_mars.policies.mars.configuration_mars import ENCODER_STATES, MarsConfig
 from grasp_mars.policies.registry import BASELINES
 from grasp_mars.policies.scripted import RandomConfig, RandomPolicy
+from grasp_mars.rollout.runner import RunnerConfig, runner_session
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import DEFAULT_STEPS, TrainConfig
-from grasp_mars.workers import RayConfig, backend_session, validate_backend
 
 CRITICS: dict[str, dict] = {"grasp_map": {"grasp_map": True}, "mlp": {}}
 """The sequence policies' critic: TD3BCConfig fields."""
@@ -76,8 +76,14 @@ SEQUENCE = ("multistep_td3bc",)
 
 
 @dataclass
-class ReproduceConfig:
-    """Reproduce the MARS paper's grasping comparison: every method, several seeds, a report."""
+class ReproduceConfig(RunnerConfig):
+    """Reproduce the MARS paper's grasping comparison: every method, several seeds, a report
+    (--workers, --backend, --ray.*: where the dataset's and every evaluation's rounds run, one
+    Ray session for every stage; no result depends on them)."""
+
+    workers: int = 2
+    """Workers for the dataset's rounds and for every evaluation's rounds (local processes, or
+    Ray workers with --backend=ray)."""
 
     output_dir: str = "outputs/reproduce"
     """Folder of every stage's results (one subfolder per stage and settings; reused)."""
@@ -89,13 +95,6 @@ class ReproduceConfig:
     """Rounds of the random-policy dataset (about 2.4 s each with 2 workers on 2 cores)."""
     dataset_seed: int = 0
     """Generation seed of the dataset (evaluation scenes never repeat generated ones)."""
-    workers: int = 2
-    """Workers for the dataset's rounds and for every evaluation's rounds (local processes, or
-    Ray workers with --backend=ray)."""
-    backend: str = "local"
-    """Where those rounds run, local (forked processes) | ray (Ray actors, here or on a
-    cluster, see --ray.*, one Ray session for every stage). No result depends on it."""
-    ray: RayConfig = field(default_factory=RayConfig)
     encoder_steps: int = TrainEncoderConfig.steps
     """Training steps of the depth encoder (grasp-mars-train-encoder's default)."""
     mars_steps: int = DEFAULT_STEPS["mars"]
@@ -177,7 +176,7 @@ class ReproduceConfig:
 
 def check(cfg: ReproduceConfig) -> None:
     """UserError on settings no stage could run (before any folder is made)."""
-    validate_backend(cfg.backend, cfg.ray, cfg.workers)
+    cfg.validate_runner()
     if cfg.dataset_rounds < 2 or cfg.rounds < 1 or not cfg.seeds:
         raise UserError("dataset_rounds >= 2, rounds >= 1 and at least one seed are needed")
     if len(set(cfg.seeds)) != len(cfg.seeds):
@@ -235,15 +234,7 @@ def run_stages(
     root = Path(cfg.output_dir)
     root.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    data_dir = dataset_stage(
-        root,
-        cfg.dataset_rounds,
-        cfg.dataset_seed,
-        cfg.workers,
-        recording_policy(cfg),
-        cfg.backend,
-        cfg.ray,
-    )
+    data_dir = dataset_stage(root, cfg.dataset_rounds, cfg.dataset_seed, cfg, recording_policy(cfg))
     timings.add("dataset", time.perf_counter() - t0)
     t0 = time.perf_counter()
     enc_dir, encoded, probe_dir = encoder_stage(root, data_dir, cfg.encoder_steps, encoder_seed)
@@ -272,9 +263,7 @@ def run_stages(
             rerun,
             timings,
             layout,
-            cfg.workers,
-            cfg.backend,
-            cfg.ray,
+            cfg,
         )
         runs.evals.append({"method": method, "seed": seed, "dir": spec.path, "eval": str(e)})
 
@@ -397,7 +386,7 @@ def reproduce(cfg: ReproduceConfig) -> dict:
         )
     t_start = time.perf_counter()
     # one Ray instance for every stage, joined before any folder is made
-    with backend_session(cfg.backend, cfg.ray, cfg.workers):
+    with runner_session(cfg):
         root = Path(cfg.output_dir)
         root.mkdir(parents=True, exist_ok=True)
         timings = Timings(root / "timings.json")

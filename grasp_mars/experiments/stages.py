@@ -17,22 +17,22 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from grasp_mars.analysis.encoder_probe import ProbeEncoderConfig, probe_encoder
+from grasp_mars.apps.encode import EncodeConfig, encode
+from grasp_mars.apps.evaluate import EvalConfig, evaluate
+from grasp_mars.apps.generate import GenerateConfig, generate
 from grasp_mars.data import writer
-from grasp_mars.data.encode import EncodeConfig, EncoderPath, encode
-from grasp_mars.data.generate import GenerateConfig, generate
 from grasp_mars.data.loading import DatasetSpec
-from grasp_mars.evaluation.encoder_probe import ProbeEncoderConfig, probe_encoder
-from grasp_mars.evaluation.evaluate import EvalConfig, evaluate
-from grasp_mars.evaluation.metrics import METRICS_VERSION
 from grasp_mars.io import write_json
-from grasp_mars.perception.encoded import ENCODER_META
+from grasp_mars.perception.encoded import ENCODER_META, EncoderPath
 from grasp_mars.policies.factory import PolicySpec
 from grasp_mars.policies.registry import register_all
 from grasp_mars.policies.scripted import RandomConfig
+from grasp_mars.rollout.metrics import METRICS_VERSION
+from grasp_mars.rollout.runner import RUNNER_FIELDS, RunnerConfig
 from grasp_mars.training.encoder import TrainEncoderConfig, train_encoder
 from grasp_mars.training.loop import SUMMARY_FILE
 from grasp_mars.training.train import TrainConfig, train
-from grasp_mars.workers import RayConfig
 
 
 def key(**params) -> str:
@@ -116,19 +116,22 @@ DEPTH_PICK = RandomConfig(pick="depth")
 issue): a depth-pixel pick in every interaction."""
 
 
+def runner_fields(runner: RunnerConfig | None) -> dict:
+    """``runner``'s fields (copies), to set on a command config that runs rounds."""
+    runner = runner or RunnerConfig()
+    return {f: copy.deepcopy(getattr(runner, f)) for f in RUNNER_FIELDS}
+
+
 def dataset_stage(
     root: Path,
     rounds: int,
     seed: int,
-    workers: int,
+    runner: RunnerConfig | None = None,
     policy: RandomConfig | None = None,
-    backend: str = "local",
-    ray: RayConfig | None = None,
 ) -> Path:
     """A random-policy dataset of training-object pile rounds, recorded by ``policy`` (the
-    depth-pixel pick by default; its folder name is unchanged for that one). ``workers``,
-    ``backend`` and ``ray`` (where its rounds run) are not part of its key: the dataset does not
-    depend on them."""
+    depth-pixel pick by default; its folder name is unchanged for that one). ``runner`` (where
+    its rounds run) is not part of its key: the dataset does not depend on it."""
     policy = policy or DEPTH_PICK
     settings = {} if policy == DEPTH_PICK else {"p": asdict(policy)}
     data_dir = root / f"dataset_{key(r=rounds, s=seed, **settings)}"
@@ -138,11 +141,9 @@ def dataset_stage(
     gen = GenerateConfig(
         output_dir=str(data_dir),
         rounds=rounds,
-        workers=workers,
         seed=seed,
         resume=data_dir.exists(),
-        backend=backend,
-        ray=copy.deepcopy(ray or RayConfig()),
+        **runner_fields(runner),
     )
     gen.policy.random = copy.deepcopy(policy)
     generate(gen)
@@ -205,16 +206,13 @@ def eval_stage(
     rerun: bool,
     timings: Timings | None = None,
     layout: str = "pile",
-    workers: int = 1,
-    backend: str = "local",
-    ray: RayConfig | None = None,
+    runner: RunnerConfig | None = None,
 ) -> Path:
     """Evaluate ``spec`` on the protocol's rounds (``layout`` pile or packed) into
     ``root/eval_KEY_NAME``.
 
-    ``ident`` names what is evaluated (a policy folder's name, or the scripted type); ``workers``,
-    ``backend`` and ``ray`` (where its rounds run) are not part of the key: the metrics do not
-    depend on them."""
+    ``ident`` names what is evaluated (a policy folder's name, or the scripted type); ``runner``
+    (where its rounds run) is not part of the key: the metrics do not depend on it."""
     extra = {} if layout == "pile" else {"l": layout}
     # the metrics' version: an evaluation cached under an older metric definition reruns
     out = root / f"eval_{key(p=ident, r=rounds, s=seed, m=METRICS_VERSION, **extra)}_{name}"
@@ -228,9 +226,7 @@ def eval_stage(
         seed=seed,
         output_dir=str(out),
         rerun=rerun,
-        workers=workers,
-        backend=backend,
-        ray=copy.deepcopy(ray or RayConfig()),
+        **runner_fields(runner),
     )
     cfg.scene.layout = layout
     evaluate(cfg)

@@ -1,16 +1,33 @@
 """Which encoder made an encoded dataset's ``observation.state``: the record written beside
-the data by ``grasp-mars-encode`` and read back by every trainer that needs the encoder."""
+the data by ``grasp-mars-encode`` and read back by every trainer that needs the encoder, and
+the encoder folder a command names (``--encoder.path``)."""
 
 from __future__ import annotations
 
 import hashlib
+from dataclasses import dataclass
 from pathlib import Path
 
 from grasp_mars.io import UserError, read_json_dict
-from grasp_mars.perception.encoder import CONFIG_FILE, WEIGHTS_FILE
+from grasp_mars.perception.encoder import CONFIG_FILE, WEIGHTS_FILE, DepthEncoder
 
 ENCODER_META = "grasp_mars_encoder.json"
 """``meta/ENCODER_META`` of an encoded dataset."""
+
+
+@dataclass
+class EncoderPath:
+    """A trained encoder folder."""
+
+    path: str | None = None
+    """Folder written by grasp-mars-train-encoder (config.json, model.safetensors,
+    normalization.json)."""
+
+
+def load_encoder(path: str | None) -> DepthEncoder:
+    if not path:
+        raise UserError("--encoder.path is required")
+    return DepthEncoder.from_pretrained(path)
 
 
 def encoder_identity(path: str | Path) -> dict:

@@ -5,7 +5,7 @@ The folder is what ``lerobot-train`` saves (``config.json``, ``model.safetensors
 pre/post-processors, which hold the dataset's normalisation), trained on a dataset from
 ``grasp-mars-export-lerobot``. At each fresh observation the policy gets what that export
 gave it: the depth image or the heightmap, as its inputs name
-(:func:`grasp_mars.data.lerobot_export.observation_image`), and the hand position and gripper
+(:func:`grasp_mars.data.lerobot_format.observation_image`), and the hand position and gripper
 closure. Its action queue is cleared and lerobot's own inference step
 (``lerobot.utils.control_utils.predict_action``: the pre-processor, ``select_action``, the
 post-processor) is called 16 times on that one observation: the policy's chunk, 16 waypoints,
@@ -22,7 +22,7 @@ import numpy as np
 
 from grasp_mars.constants import ACTION_DIM, HORIZON
 from grasp_mars.data import features as F
-from grasp_mars.data.lerobot_export import IMAGE_STATE, IMAGES, observation_image
+from grasp_mars.data.lerobot_format import IMAGE_STATE, IMAGES, observation_image
 
 LEROBOT_TYPES = ("act", "diffusion")
 """lerobot policy types ``grasp-mars-eval --policy.path`` runs."""

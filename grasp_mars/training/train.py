@@ -52,15 +52,15 @@ class _InTrainingEval:
         self.rounds, self.seed = rounds, seed
 
     def __call__(self, trainer) -> dict:
-        from grasp_mars.evaluation.metrics import aggregate
-        from grasp_mars.evaluation.rollout import run_rounds
         from grasp_mars.policies.learned import LearnedPolicy
+        from grasp_mars.rollout.loop import run_round
+        from grasp_mars.rollout.metrics import aggregate
 
         model = trainer.policy
         was_training = model.training
         model.eval()
         policy = LearnedPolicy(model=model)
-        results = [r for r, _ in run_rounds(self.cell, policy, self.rounds, self.seed)]
+        results = [run_round(self.cell, policy, self.seed, i) for i in range(self.rounds)]
         model.train(was_training)
         agg = aggregate(results)
         return {"eval_gsr": agg["gsr"], "eval_dr": agg["dr"], "eval_msr": agg["msr"]}

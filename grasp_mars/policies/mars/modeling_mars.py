@@ -157,6 +157,23 @@ class MarsPolicy(GraspMarsPolicy):
         log_std = self.enc_log_std(x).clamp(self.config.log_std_min, self.config.log_std_max)
         return self.enc_mean(x), log_std
 
+    @torch.no_grad()
+    def encode_latents(
+        self,
+        u: Tensor,
+        mask: Tensor,
+        cond_states: Tensor,
+        generator: torch.Generator | None = None,
+    ) -> tuple[Tensor, Tensor]:
+        """The latent z of each recorded sequence (the encoder's mean, or with ``generator`` a
+        sample of q(z | u, s, v)) and its transition scale v: ``(B, latent_dim)``, ``(B,)``."""
+        v = transition_scale(u, mask, self.config.scale_bound)
+        mean, log_std = self.encode(u, mask, cond_states, v if self.config.use_scale else None)
+        if generator is not None:
+            noise = torch.randn(mean.shape, generator=generator, device=mean.device)
+            mean = mean + noise * log_std.exp()
+        return mean, v
+
     # ---- decoder ---------------------------------------------------------------------
     def decoder_features(self, state: Tensor, z: Tensor, v: Tensor | None = None) -> Tensor:
         """Output of the shared trunk p_psi0 for raw states ``(B, state_dim)`` and latents."""

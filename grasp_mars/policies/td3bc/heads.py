@@ -129,7 +129,7 @@ class LatentHead(ActionHead):
         return self.mars.decode(state, z_unit, self.mars.scale_from_unit(v_unit))
 
     def targets(self, chunks, states, idx=None, clip=True):
-        from grasp_mars.policies.mars.training import MarsData, encode_latents
+        from grasp_mars.policies.mars.data import MarsData, encode_latents
 
         mars = self.mars
         idx = np.arange(len(chunks)) if idx is None else idx

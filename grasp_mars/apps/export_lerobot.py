@@ -14,16 +14,16 @@ stop at the interaction's end (lerobot pads them), never reaching into the next 
 Features (never the privileged ``observation.environment_state``):
 
 - ``observation.images.depth``: ``(H, W, 3)`` uint8, the depth in metres mapped linearly from
-  :data:`DEPTH_IMAGE_RANGE_M` to 0..255 (clipped; the empty background, 2 m, is 255) and
-  repeated to 3 channels, as lerobot's ResNet backbones expect; the evaluator makes the same
-  image (:func:`depth_image`).
+  ``DEPTH_IMAGE_RANGE_M`` to 0..255 (clipped; the empty background, 2 m, is 255) and repeated
+  to 3 channels, as lerobot's ResNet backbones expect; the evaluator makes the same image
+  (:mod:`grasp_mars.data.lerobot_format`, where both are defined).
 - ``observation.state``: ``(4,)`` the hand position (world, m) and the gripper closure.
 - ``action``: ``(3,)`` the normalised hand target, as in the source dataset.
 
 ``--image=heightmap`` exports ``observation.images.heightmap`` instead: the top-down heightmap
 reprojected from the fresh depth (48 x 48 cells over the 30 cm workspace, the grasp-map
 critic's view), where an object's position in the image is its world xy, the frame the hand
-targets live in (:func:`heightmap_image`).
+targets live in (:func:`~grasp_mars.data.lerobot_format.heightmap_image`).
 
 ``--episodes=successes`` keeps only interactions that grasped (filtered BC, the usual way to
 imitate a random policy's good episodes).
@@ -31,7 +31,6 @@ imitate a random policy's good episodes).
 
 from __future__ import annotations
 
-import functools
 import json
 import time
 from dataclasses import dataclass, field
@@ -42,69 +41,20 @@ from tqdm import tqdm
 
 from grasp_mars.data import features as F
 from grasp_mars.data import writer
+from grasp_mars.data.lerobot_format import (
+    DEPTH_IMAGE_RANGE_M,
+    HEIGHTMAP_RANGE_M,
+    IMAGE_STATE,
+    IMAGES,
+    export_features,
+    observation_image,
+)
 from grasp_mars.data.loading import DatasetSpec, read_columns, read_info
 from grasp_mars.io import UserError, refuse_existing, versions, write_json
 
-DEPTH_IMAGE = "observation.images.depth"
-HEIGHTMAP_IMAGE = "observation.images.heightmap"
-IMAGE_STATE = "observation.state"
-DEPTH_IMAGE_RANGE_M = (0.4, 1.4)
-"""Depth mapped to 0..255 (about 4 mm a step): the table and the objects of the side view lie
-between 0.49 and 1.2 m; farther (the empty background) is 255."""
-HEIGHTMAP_RANGE_M = 0.15
-"""Heights above the table mapped to 0..255 (about 0.6 mm a step; the objects are under
-12 cm)."""
-IMAGES = {"depth": DEPTH_IMAGE, "heightmap": HEIGHTMAP_IMAGE}
-"""``--image`` -> the exported image feature."""
 EPISODES = ("all", "successes")
 EXPORT_FILE = "grasp_mars_export.json"
 """Written next to ``meta/``: the source dataset and the settings of the export."""
-
-
-def depth_image(depth_m: np.ndarray) -> np.ndarray:
-    """``(H, W)`` depth in metres -> ``(H, W, 3)`` uint8, the exported image."""
-    lo, hi = DEPTH_IMAGE_RANGE_M
-    scaled = np.clip((np.asarray(depth_m, dtype=np.float32) - lo) / (hi - lo), 0.0, 1.0)
-    gray = np.round(scaled * 255.0).astype(np.uint8)
-    return np.repeat(gray[..., None], 3, axis=-1)
-
-
-def heightmap_image(depth_m: np.ndarray) -> np.ndarray:
-    """``(H, W)`` depth in metres -> ``(C, C, 3)`` uint8: the top-down heightmap reprojected
-    from it (:class:`~grasp_mars.perception.heightmap.Heightmap`, the grasp-map critic's
-    input), height above the table 0..HEIGHTMAP_RANGE_M as 0..255 in channels 0 and 1, the
-    seen mask (0 | 255) in channel 2. Row ``i`` is world x, column ``j`` world y."""
-    d = np.asarray(depth_m, dtype=np.float32)
-    hm = _heightmap(*d.shape)(d[None])[0].numpy()  # (2, C, C)
-    height = np.round(np.clip(hm[0] / HEIGHTMAP_RANGE_M, 0.0, 1.0) * 255.0).astype(np.uint8)
-    seen = (hm[1] > 0.5).astype(np.uint8) * 255
-    return np.stack([height, height, seen], axis=-1)
-
-
-@functools.cache
-def _heightmap(height: int, width: int):
-    """The reprojection of a ``height x width`` depth image (built once per shape)."""
-    from grasp_mars.geometry import CameraConfig
-    from grasp_mars.perception.heightmap import Heightmap
-
-    return Heightmap(CameraConfig(height=height, width=width))
-
-
-def observation_image(kind: str, depth_m: np.ndarray) -> np.ndarray:
-    """The exported image of ``kind`` (a key of :data:`IMAGES`) from one depth image."""
-    return depth_image(depth_m) if kind == "depth" else heightmap_image(depth_m)
-
-
-def export_features(height: int, width: int, image: str = "depth") -> dict[str, dict]:
-    return {
-        IMAGES[image]: {
-            "dtype": "image",
-            "shape": (height, width, 3),
-            "names": ["height", "width", "channels"],
-        },
-        IMAGE_STATE: {"dtype": "float32", "shape": (4,), "names": ["x", "y", "z", "gripper"]},
-        F.ACTION: {"dtype": "float32", "shape": (3,), "names": ["x", "y", "z"]},
-    }
 
 
 @dataclass

@@ -1,6 +1,8 @@
-"""Workers that run rounds (``grasp-mars-generate``, ``grasp-mars-eval``): local forked
-processes (``--backend=local``, the default) or Ray actors (``--backend=ray``, one machine or a
-cluster; :mod:`grasp_mars.ray_backend`).
+"""Where rounds run (``grasp-mars-generate``, ``grasp-mars-eval``, the demo and reproduce):
+local forked processes (``--backend=local``, the default) or Ray actors (``--backend=ray``, one
+machine or a cluster; :mod:`grasp_mars.rollout.ray_backend`). :class:`RunnerConfig` is the one
+config of it (``--workers``, ``--backend``, ``--ray.*``), the base of every command config that
+runs rounds; :func:`run_rounds` the one function that runs them on workers.
 
 Round ``i`` draws everything from ``(seed, i)``, so what the workers produce does not depend on
 the backend, on how many workers there are or on which one ran a round. Either backend assigns
@@ -18,13 +20,14 @@ import secrets
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 
-from grasp_mars import ray_backend
 from grasp_mars.cell import CellConfig, GraspCell
 from grasp_mars.io import UserError
-from grasp_mars.ray_backend import RayConfig
+from grasp_mars.rollout import ray_backend
+from grasp_mars.rollout.ray_backend import RayConfig
 
 START_METHOD = "fork"
 """Local workers are forked, which saves each of them re-importing torch and lerobot (~5 s of a
@@ -34,12 +37,30 @@ BACKENDS = ("local", "ray")
 PROBE_PREFIX = ".grasp_mars_probe_"
 
 
-def validate_backend(backend: str, ray: RayConfig, workers: int) -> None:
-    if backend not in BACKENDS:
-        raise UserError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    if workers < 1:
-        raise UserError(f"workers must be >= 1, got {workers}")
-    ray.validate()
+@dataclass
+class RunnerConfig:
+    """Where a command's rounds run: the base of every config that runs rounds, so each has
+    the same --workers, --backend and --ray.* flags."""
+
+    workers: int = 1
+    """Workers running rounds in parallel, each with its own simulator and policy (local
+    processes, or Ray workers with --backend=ray); what the rounds produce does not depend on
+    it."""
+    backend: str = "local"
+    """local (forked processes on this machine) | ray (Ray actors, here or on a cluster; see
+    --ray.*). What the rounds produce does not depend on it."""
+    ray: RayConfig = field(default_factory=RayConfig)
+
+    def validate_runner(self) -> None:
+        if self.backend not in BACKENDS:
+            raise UserError(f"backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
+        if self.workers < 1:
+            raise UserError(f"workers must be >= 1, got {self.workers}")
+        self.ray.validate()
+
+
+RUNNER_FIELDS = ("workers", "backend", "ray")
+"""The fields of :class:`RunnerConfig`: where a run runs, never part of what it produces."""
 
 
 def fork_pool(workers: int, initializer, initargs: tuple) -> ProcessPoolExecutor:
@@ -65,27 +86,28 @@ def worker_cell(config: CellConfig) -> GraspCell:
 
 def run_rounds(
     indices: Iterable[int],
+    runner: RunnerConfig,
     *,
-    backend: str,
-    workers: int,
-    ray: RayConfig,
     init: Callable,
     init_args: tuple,
     task: Callable[[int], object],
     ordered: bool = True,
     lost_hint: str = "",
 ) -> Iterator:
-    """``task(i)`` for every index on ``workers`` workers of ``backend``: in index order, or
-    (``ordered=False``) each as it finishes, so that nothing waits behind a slow round.
-    ``lost_hint`` ends the error of a round whose Ray worker died too often."""
+    """``task(i)`` for every index on ``runner.workers`` workers (at most one per index) of
+    ``runner.backend``: in index order, or (``ordered=False``) each as it finishes, so that
+    nothing waits behind a slow round. ``lost_hint`` ends the error of a round whose Ray worker
+    died too often."""
     indices = list(indices)
-    if backend == "ray":
-        with ray_backend.session(ray, workers):
-            yield from ray_backend.run_rounds(
-                indices, workers, init, init_args, task, ray.round_retries, ordered, lost_hint
-            )
+    workers = min(runner.workers, len(indices))
+    if runner.backend == "ray":
+        with ray_backend.session(runner.ray, workers):
+            yield from ray_backend.map_rounds(
+                indices, workers, init, init_args, task, runner.ray.round_retries, ordered,
+                lost_hint,
+            )  # fmt: skip
         return
-    with fork_pool(min(workers, len(indices)), init, init_args) as pool:
+    with fork_pool(workers, init, init_args) as pool:
         if ordered:
             yield from pool.map(task, indices)
         else:
@@ -94,26 +116,27 @@ def run_rounds(
 
 
 @contextmanager
-def backend_session(backend: str, ray: RayConfig, workers: int):
+def runner_session(runner: RunnerConfig, workers: int | None = None):
     """Keep one Ray instance (and its warm workers) for several runs, e.g. every stage of
-    grasp-mars-reproduce; a no-op for the local backend."""
-    if backend != "ray":
+    grasp-mars-reproduce; a no-op for the local backend. ``workers`` defaults to
+    ``runner.workers``."""
+    if runner.backend != "ray":
         yield
         return
-    with ray_backend.session(ray, workers):
+    with ray_backend.session(runner.ray, runner.workers if workers is None else workers):
         yield
 
 
 @contextmanager
-def output_probe(output_dir: Path, backend: str, ray: RayConfig):
+def output_probe(output_dir: Path, runner: RunnerConfig):
     """What tells a worker whether it writes into ``output_dir``: ``None`` (it does: local
     workers, or ``ray.writer=workers``) or the path of a file it writes only if it sees
     (``auto``: the driver writes it; ``driver``: nobody does). Removed afterwards."""
-    if backend != "ray" or ray.writer == "workers":
+    if runner.backend != "ray" or runner.ray.writer == "workers":
         yield None
         return
     probe = output_dir / f"{PROBE_PREFIX}{secrets.token_hex(8)}"
-    if ray.writer == "auto":
+    if runner.ray.writer == "auto":
         probe.write_text("written by the grasp_mars driver; a worker that sees it writes here\n")
     try:
         yield str(probe)

@@ -1,4 +1,5 @@
-"""The Ray backend of :func:`grasp_mars.workers.run_rounds` (``--backend=ray``).
+"""The Ray backend of :func:`grasp_mars.rollout.runner.run_rounds` (``--backend=ray``),
+:func:`map_rounds`.
 
 One actor per worker (one CPU each), kept for the whole Ray session and reused by every run in
 it (the stages of grasp-mars-reproduce share them): an actor sets itself up for a run the first
@@ -187,7 +188,7 @@ def actors(workers: int) -> list:
     return _actors[:workers]
 
 
-def run_rounds(
+def map_rounds(
     indices: list[int],
     workers: int,
     init,

@@ -18,10 +18,9 @@ import numpy as np
 import torch
 
 from grasp_mars.data import features as F
-from grasp_mars.data.encode import EncoderPath, load_encoder
 from grasp_mars.data.loading import DatasetSpec, read_columns, read_info, require_feature
 from grasp_mars.io import UserError, markdown_table, prepare_output_dir, versions, write_json
-from grasp_mars.perception.encoded import encoder_identity
+from grasp_mars.perception.encoded import EncoderPath, encoder_identity, load_encoder
 from grasp_mars.perception.encoder import DepthEncoder
 from grasp_mars.perception.probe import ProbeConfig, probe_states
 

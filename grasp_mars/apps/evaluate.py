@@ -2,7 +2,8 @@
 
     grasp-mars-eval --policy.type=oracle --rounds=20 --seed=0 --output_dir=outputs/eval/oracle
 
-Writes ``eval_info.json`` (``per_round``, ``aggregated``, the resolved ``config``, ``versions``)
+Writes ``eval_info.json`` (``policy``: the type and folder evaluated, ``per_round``,
+``aggregated``, the resolved ``config``, ``versions``)
 and ``eval_table.md`` into ``output_dir``, which must not exist or be empty.
 
 ``--workers=N`` runs rounds in N forked processes (or N Ray workers with ``--backend=ray``),
@@ -23,9 +24,6 @@ from tqdm import tqdm
 
 from grasp_mars.cell import CellConfig, GraspCell
 from grasp_mars.control.executor import ExecutorConfig
-from grasp_mars.evaluation.metrics import RoundResult, aggregate
-from grasp_mars.evaluation.replay import RoundReplay
-from grasp_mars.evaluation.rollout import IntervalConfig, run_round
 from grasp_mars.io import (
     UserError,
     config_to_dict,
@@ -36,22 +34,24 @@ from grasp_mars.io import (
     write_json,
 )
 from grasp_mars.policies.factory import PolicySpec, make_policy
-from grasp_mars.sim.camera import CameraConfig
-from grasp_mars.sim.scene import SceneConfig
-from grasp_mars.workers import (
-    RayConfig,
-    backend_session,
+from grasp_mars.rollout.loop import IntervalConfig, Policy, run_round
+from grasp_mars.rollout.metrics import RoundResult, aggregate
+from grasp_mars.rollout.replay import RoundReplay
+from grasp_mars.rollout.runner import (
+    RunnerConfig,
     output_probe,
     run_rounds,
+    runner_session,
     sees_output,
-    validate_backend,
     worker_cell,
 )
+from grasp_mars.sim.camera import CameraConfig
+from grasp_mars.sim.scene import SceneConfig
 
 
 @dataclass
-class EvalConfig:
-    """Evaluate a policy over grasp rounds."""
+class EvalConfig(RunnerConfig):
+    """Evaluate a policy over grasp rounds (--workers, --backend, --ray.*: where they run)."""
 
     policy: PolicySpec = field(default_factory=PolicySpec)
     scene: SceneConfig = field(default_factory=SceneConfig)
@@ -71,13 +71,6 @@ class EvalConfig:
     outputs/eval/POLICY_LAYOUT_seedSEED)."""
     rerun: bool = False
     """Write a Rerun replay of every round to output_dir/replays/round_NNN.rrd."""
-    workers: int = 1
-    """Workers running rounds in parallel, each with its own simulator and policy (local
-    processes, or Ray workers with --backend=ray); the metrics do not depend on it."""
-    backend: str = "local"
-    """local (forked processes on this machine) | ray (Ray actors, here or on a cluster; see
-    --ray.*). The metrics do not depend on it."""
-    ray: RayConfig = field(default_factory=RayConfig)
 
 
 def cell_config(cfg: EvalConfig) -> CellConfig:
@@ -103,13 +96,16 @@ def _play(cell: GraspCell, policy, cfg: EvalConfig, name: str, out_dir: Path, i:
 _worker: dict = {}
 
 
-def _init_worker(cfg: EvalConfig, name: str, out_dir: str, probe: str | None = None):
-    """A worker's cell and policy; it writes replays into ``out_dir`` if it sees it (see
-    :func:`grasp_mars.workers.output_probe`), else sends them back to the driver as bytes."""
+def _init_worker(
+    cfg: EvalConfig, name: str, out_dir: str, probe: str | None = None, policy: Policy | None = None
+):
+    """A worker's cell and policy (its own, or a copy of the ``policy`` the caller gave); it
+    writes replays into ``out_dir`` if it sees it (see
+    :func:`grasp_mars.rollout.runner.output_probe`), else sends them back to the driver as bytes."""
     cell = worker_cell(cell_config(cfg))
     _worker.update(
         cell=cell,
-        policy=make_policy(cfg.policy),
+        policy=make_policy(cfg.policy) if policy is None else policy,
         cfg=cfg,
         name=name,
         out=Path(out_dir),
@@ -129,18 +125,25 @@ def _worker_round(i: int) -> tuple[RoundResult, float, str | bytes | None]:
         return result, wall_s, Path(replay).read_bytes()
 
 
-def evaluate(cfg: EvalConfig) -> dict:
+def evaluate(cfg: EvalConfig, policy: Policy | None = None) -> dict:
+    """Evaluate ``cfg.policy``, or ``policy``: any object with the round loop's
+    :class:`~grasp_mars.rollout.loop.Policy` interface (as vgn's clutter removal takes any
+    planner; workers get copies of it). Returns what ``eval_info.json`` holds."""
     # every check comes before the output folder is made: bad input leaves nothing behind
     if cfg.rounds < 1:
         raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
     if cfg.interactions < 1:  # else a round has no attempt and GSR reads 0.000 of nothing
         raise UserError(f"interactions must be >= 1, got {cfg.interactions}")
-    validate_backend(cfg.backend, cfg.ray, cfg.workers)
+    cfg.validate_runner()
     cfg.scene.validate()
     cfg.camera.validate()
     cfg.interval.validate()
-    policy = make_policy(cfg.policy)
-    name = policy.name if cfg.policy.path else cfg.policy.type
+    given = policy
+    if policy is None:
+        policy = make_policy(cfg.policy)
+    name = policy.name if cfg.policy.path or given is not None else cfg.policy.type
+    if cfg.policy.path or given is not None:
+        cfg.policy.type = name  # the record says what was evaluated, not the default type
     out_path = cfg.output_dir or f"outputs/eval/{name}_{cfg.scene.layout}_seed{cfg.seed}"
     refuse_existing(Path(out_path).expanduser().resolve())
     cell = GraspCell(cell_config(cfg))  # validates the object set before any folder is made
@@ -149,21 +152,19 @@ def evaluate(cfg: EvalConfig) -> dict:
     with ExitStack() as stack:
         stack.callback(cell.close)
         # a Ray cluster that cannot be reached fails here, before the folder is made
-        stack.enter_context(backend_session(cfg.backend, cfg.ray, workers))
+        stack.enter_context(runner_session(cfg, workers))
         out_dir = prepare_output_dir(out_path)
         t0 = time.perf_counter()
         if workers == 1 and cfg.backend == "local":
             rounds = (_play(cell, policy, cfg, name, out_dir, i) for i in range(cfg.rounds))
         else:
             cell.close()  # each worker makes its own
-            probe = stack.enter_context(output_probe(out_dir, cfg.backend, cfg.ray))
+            probe = stack.enter_context(output_probe(out_dir, cfg))
             rounds = run_rounds(  # dynamic, in round order
                 range(cfg.rounds),
-                backend=cfg.backend,
-                workers=workers,
-                ray=cfg.ray,
+                cfg,
                 init=_init_worker,
-                init_args=(cfg, name, str(out_dir), probe),
+                init_args=(cfg, name, str(out_dir), probe, given),
                 task=_worker_round,
                 lost_hint="no eval_info.json was written; evaluate again into a new output_dir",
             )
@@ -184,6 +185,7 @@ def evaluate(cfg: EvalConfig) -> dict:
             bar.set_postfix(gsr=f"{agg['gsr']:.2f}", dr=f"{agg['dr']:.2f}")
     aggregated = aggregate(results) | {"eval_s": time.perf_counter() - t0}
     info = {
+        "policy": {"type": name, "path": cfg.policy.path},
         "per_round": per_round,
         "aggregated": aggregated,
         "config": config_to_dict(cfg),

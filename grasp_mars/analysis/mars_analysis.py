@@ -32,8 +32,8 @@ from grasp_mars.control.action_space import normalised_to_world
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.io import UserError, markdown_table, prepare_output_dir, versions, write_json
 from grasp_mars.policies.mars import MarsPolicy
+from grasp_mars.policies.mars.data import encode_latents, load_mars_data
 from grasp_mars.policies.mars.modeling_mars import dynamics_error
-from grasp_mars.policies.mars.training import encode_latents, load_mars_data
 
 
 @dataclass

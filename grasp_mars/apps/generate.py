@@ -25,7 +25,6 @@ from grasp_mars.control.executor import ExecutorConfig
 from grasp_mars.data import features as F
 from grasp_mars.data import writer
 from grasp_mars.data.recorder import record_round
-from grasp_mars.evaluation.rollout import IntervalConfig
 from grasp_mars.io import (
     UserError,
     config_diff,
@@ -36,18 +35,19 @@ from grasp_mars.io import (
 )
 from grasp_mars.policies.factory import PolicySpec, make_policy
 from grasp_mars.reward import RewardConfig
-from grasp_mars.sim.camera import CameraConfig
-from grasp_mars.sim.scene import SceneConfig, load_object_set
-from grasp_mars.workers import (
-    RayConfig,
-    backend_session,
+from grasp_mars.rollout.loop import IntervalConfig
+from grasp_mars.rollout.runner import (
+    RUNNER_FIELDS,
+    RunnerConfig,
     output_probe,
     remove_stale_probes,
     run_rounds,
+    runner_session,
     sees_output,
-    validate_backend,
     worker_cell,
 )
+from grasp_mars.sim.camera import CameraConfig
+from grasp_mars.sim.scene import SceneConfig, load_object_set
 
 
 # Defaults that differ from the shared configs are class defaults, not default_factory lambdas:
@@ -70,19 +70,14 @@ class GenerateSceneConfig(SceneConfig):
 
 
 @dataclass
-class GenerateConfig:
-    """Record rounds of a policy in the cell as a LeRobot dataset."""
+class GenerateConfig(RunnerConfig):
+    """Record rounds of a policy in the cell as a LeRobot dataset (--workers, --backend,
+    --ray.*: where the rounds run)."""
 
     output_dir: str | None = None
     """Dataset folder (required), e.g. datasets/random_pile. Must not exist unless --resume."""
     rounds: int = 8
     """Rounds (episodes) to record."""
-    workers: int = 1
-    """Workers recording rounds in parallel, local processes or Ray workers with --backend=ray
-    (the content does not depend on it)."""
-    backend: str = "local"
-    """local (forked processes on this machine) | ray (Ray actors, here or on a cluster; see
-    --ray.*). The dataset does not depend on it."""
     seed: int = 0
     """Generation seed; round i uses seeds derived from (seed, i)."""
     resume: bool = False
@@ -98,11 +93,10 @@ class GenerateConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
-    ray: RayConfig = field(default_factory=RayConfig)
 
 
 # fields that may differ between a run and its resume
-RESUME_FREE_FIELDS = ("resume", "workers", "output_dir", "backend", "ray")
+RESUME_FREE_FIELDS = ("resume", "output_dir", *RUNNER_FIELDS)
 """Where and how a run runs is not part of it: a moved or copied folder resumes, on either
 backend."""
 
@@ -111,7 +105,7 @@ _worker: dict = {}
 
 def _init_worker(cfg: GenerateConfig, output_dir: str, probe: str | None = None):
     """A worker's cell and policy; it writes its rounds into ``output_dir`` if it sees it (see
-    :func:`grasp_mars.workers.output_probe`), else hands them back to the driver."""
+    :func:`grasp_mars.rollout.runner.output_probe`), else hands them back to the driver."""
     _worker["cfg"] = cfg
     _worker["out"] = Path(output_dir)
     _worker["writes"] = sees_output(probe)
@@ -155,7 +149,7 @@ def validate(cfg: GenerateConfig) -> None:
         raise UserError("--output_dir is required (e.g. --output_dir=datasets/random_pile)")
     if cfg.rounds < 1:
         raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
-    validate_backend(cfg.backend, cfg.ray, cfg.workers)
+    cfg.validate_runner()
     if cfg.interactions < 1:
         raise UserError(f"interactions must be >= 1, got {cfg.interactions}")
     cfg.scene.validate()
@@ -196,7 +190,7 @@ def generate(cfg: GenerateConfig) -> dict:
             return read_json_dict(saved_path)
     # every check is done; a Ray cluster that cannot be reached fails here, before the folder
     # is made or touched
-    with backend_session(cfg.backend, cfg.ray, cfg.workers):
+    with runner_session(cfg):
         return _record_rounds(cfg, out, cfg_dict)
 
 
@@ -238,12 +232,10 @@ def _record_rounds(cfg: GenerateConfig, out: Path, cfg_dict: dict) -> dict:
             for i in todo:
                 on_done(_record(i))
         elif todo:
-            with output_probe(out, cfg.backend, cfg.ray) as probe:
+            with output_probe(out, cfg) as probe:
                 rounds = run_rounds(
                     todo,
-                    backend=cfg.backend,
-                    workers=cfg.workers,
-                    ray=cfg.ray,
+                    cfg,
                     init=_init_worker,
                     init_args=(cfg, str(out), probe),
                     task=_record,

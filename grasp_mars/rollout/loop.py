@@ -3,11 +3,11 @@
 Evaluation (``grasp-mars-eval``), dataset generation (``grasp-mars-generate``, whose recorder is
 an observer), Rerun replays (an observer) and the evaluation rounds during training all run
 rounds through :func:`run_round`, so intervals, budgets, cut sequences and the time limit are
-written once.
+written once; :mod:`grasp_mars.rollout.runner` runs many of them on workers.
 
 Round ``i`` of a run with seed ``S`` draws its scene, its policy randomness and its intervals
-from ``np.random.SeedSequence([S, i, stream])`` (:mod:`grasp_mars.seeding`), so a round does not
-depend on which rounds ran before it.
+from ``np.random.SeedSequence([S, i, stream])`` (:mod:`grasp_mars.rollout.seeding`), so a round
+does not depend on which rounds ran before it.
 
 When observations arrive (:class:`IntervalConfig`, or the policy's own ``observe_every``):
 
@@ -26,8 +26,7 @@ A round also ends when the table is clear, or once its sim time reaches
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -35,8 +34,8 @@ import numpy as np
 
 from grasp_mars.cell import GraspCell, InteractionResult, Observation
 from grasp_mars.constants import HORIZON
-from grasp_mars.evaluation.metrics import RoundResult, jerk_stats, shaking_time_s
-from grasp_mars.seeding import EVAL_STREAM, round_rngs
+from grasp_mars.rollout.metrics import RoundResult, jerk_stats, shaking_time_s
+from grasp_mars.rollout.seeding import EVAL_STREAM, round_rngs
 
 SECONDS_PER_OBJECT = 30.0
 """Sim-time limit of a round per object in it (the MARS authors' protocol: 30 s per object)."""
@@ -182,20 +181,3 @@ def run_round(
     for o in observers:
         o.on_round_end(result)
     return result
-
-
-def run_rounds(
-    cell: GraspCell,
-    policy: Policy,
-    rounds: int,
-    seed: int,
-    interval: IntervalConfig | None = None,
-    observers_for: Callable[[int], Sequence[RoundObserver]] | None = None,
-) -> Iterator[tuple[RoundResult, float]]:
-    """Yield ``(result, wall_s)`` for evaluation rounds ``0..rounds-1``; ``observers_for(i)``
-    gives round i's observers."""
-    for i in range(rounds):
-        t0 = time.perf_counter()
-        observers = observers_for(i) if observers_for is not None else ()
-        result = run_round(cell, policy, seed, i, interval, observers)
-        yield result, time.perf_counter() - t0

@@ -27,17 +27,12 @@ from grasp_mars.data.loading import (
     require_feature,
 )
 from grasp_mars.io import UserError, write_json
-from grasp_mars.perception.encoded import ENCODER_META, encoder_identity
-from grasp_mars.perception.encoder import DepthEncoder
-
-
-@dataclass
-class EncoderPath:
-    """A trained encoder folder."""
-
-    path: str | None = None
-    """Folder written by grasp-mars-train-encoder (config.json, model.safetensors,
-    normalization.json)."""
+from grasp_mars.perception.encoded import (
+    ENCODER_META,
+    EncoderPath,
+    encoder_identity,
+    load_encoder,
+)
 
 
 @dataclass
@@ -52,12 +47,6 @@ class EncodeConfig:
     """Repo id of the derived dataset (default grasp_mars/DIRNAME)."""
     batch_size: int = 256
     """Images per encoder batch."""
-
-
-def load_encoder(path: str | None) -> DepthEncoder:
-    if not path:
-        raise UserError("--encoder.path is required")
-    return DepthEncoder.from_pretrained(path)
 
 
 def encode(cfg: EncodeConfig) -> dict:

@@ -1,4 +1,5 @@
-"""Rerun replays (``.rrd``) of evaluated rounds and of dataset episodes.
+"""Rerun replays (``.rrd``) of rounds as they run (:class:`RoundReplay`, an observer of the
+round loop) and of recorded episodes (:func:`log_episode`); the only module that imports Rerun.
 
 Entity paths (timeline ``sim_time``, seconds of the round, and ``interaction``):
 
@@ -27,8 +28,8 @@ from grasp_mars.constants import (
     WORKSPACE_SIZE_M,
 )
 from grasp_mars.control.action_space import normalised_to_world
-from grasp_mars.evaluation.rollout import RoundObserver
 from grasp_mars.reward import frame_rewards
+from grasp_mars.rollout.loop import RoundObserver
 
 
 def _recording(path: Path, name: str):
@@ -123,37 +124,37 @@ class RoundReplay(RoundObserver):
         self.rec.disconnect()
 
 
-def episode_replay(root: str | Path, episode: int, path: str | Path) -> Path:
-    """An ``.rrd`` of dataset episode ``episode``: depth at fresh frames, hand path, actions,
-    objects (from the environment state), gripper closure and reward."""
+def log_episode(
+    path: Path,
+    name: str,
+    sim_time_s: np.ndarray,
+    fresh: np.ndarray,
+    depth_m: np.ndarray,
+    objects_world_m: list[np.ndarray],
+    hand_world_m: np.ndarray,
+    action: np.ndarray,
+    gripper_closure: np.ndarray,
+    reward: np.ndarray,
+) -> Path:
+    """An ``.rrd`` of one recorded episode of ``T`` frames: ``sim_time_s (T,)``, ``fresh (T,)``
+    bool, ``depth_m (T, H, W)`` (logged at fresh frames), ``objects_world_m`` (T arrays of
+    object centres), ``hand_world_m (T, 3)``, normalised ``action (T, 3)``,
+    ``gripper_closure (T,)`` and ``reward (T,)``."""
     import rerun as rr
 
-    from grasp_mars.data import features as F
-    from grasp_mars.data.loading import read_columns
-
-    keys = [F.DEPTH, F.SIM_TIME, F.FRESH, F.EE_POS, F.GRIPPER, F.ENV_STATE, F.ACTION, F.REWARD]
-    cols = read_columns(root, [*keys, "episode_index"])
-    sel = np.flatnonzero(cols["episode_index"] == episode)
-    if len(sel) == 0:
-        raise ValueError(f"dataset {root} has no episode {episode}")
-    path = Path(path)
-    rec = _recording(path, f"episode_{episode}")
-    t = cols[F.SIM_TIME][sel, 0]
-    t = t - t[0]
-    ee = cols[F.EE_POS][sel]
-    for k, f in enumerate(sel):
+    rec = _recording(path, name)
+    t = sim_time_s - sim_time_s[0]
+    for k in range(len(t)):
         rec.set_time("sim_time", duration=float(t[k]))
         rec.set_time("frame", sequence=k)
-        if cols[F.FRESH][f, 0]:
-            rec.log("camera/depth", rr.DepthImage(cols[F.DEPTH][f], meter=1.0))
-            env = cols[F.ENV_STATE][f].reshape(-1, 8)
-            pts = env[env[:, 7] > 0.5, :3]
-            rec.log("world/objects", rr.Points3D(pts, radii=0.01))
-        rec.log("world/hand", rr.LineStrips3D([ee[: k + 1]]))
-        target = normalised_to_world(cols[F.ACTION][f].astype(np.float64))
+        if fresh[k]:
+            rec.log("camera/depth", rr.DepthImage(depth_m[k], meter=1.0))
+            rec.log("world/objects", rr.Points3D(objects_world_m[k], radii=0.01))
+        rec.log("world/hand", rr.LineStrips3D([hand_world_m[: k + 1]]))
+        target = normalised_to_world(action[k].astype(np.float64))
         rec.log("world/plan", rr.Points3D([target], radii=0.004))
-        rec.log("gripper/closure", rr.Scalars(float(cols[F.GRIPPER][f, 0])))
-        rec.log("metrics/reward", rr.Scalars(float(cols[F.REWARD][f, 0])))
+        rec.log("gripper/closure", rr.Scalars(float(gripper_closure[k])))
+        rec.log("metrics/reward", rr.Scalars(float(reward[k])))
     rec.flush()
     rec.disconnect()
     return path

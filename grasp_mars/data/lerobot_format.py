@@ -1,0 +1,71 @@
+"""The features of grasp_mars's dataset as lerobot's own visual policies see it: what
+``grasp-mars-export-lerobot`` writes and what the evaluator gives a lerobot-trained policy at
+each fresh observation (:mod:`grasp_mars.policies.lerobot_chunk`). One definition, so training
+and acting see the same image.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from grasp_mars.data import features as F
+
+DEPTH_IMAGE = "observation.images.depth"
+HEIGHTMAP_IMAGE = "observation.images.heightmap"
+IMAGE_STATE = "observation.state"
+DEPTH_IMAGE_RANGE_M = (0.4, 1.4)
+"""Depth mapped to 0..255 (about 4 mm a step): the table and the objects of the side view lie
+between 0.49 and 1.2 m; farther (the empty background) is 255."""
+HEIGHTMAP_RANGE_M = 0.15
+"""Heights above the table mapped to 0..255 (about 0.6 mm a step; the objects are under
+12 cm)."""
+IMAGES = {"depth": DEPTH_IMAGE, "heightmap": HEIGHTMAP_IMAGE}
+"""``--image`` -> the exported image feature."""
+
+
+def depth_image(depth_m: np.ndarray) -> np.ndarray:
+    """``(H, W)`` depth in metres -> ``(H, W, 3)`` uint8, the exported image."""
+    lo, hi = DEPTH_IMAGE_RANGE_M
+    scaled = np.clip((np.asarray(depth_m, dtype=np.float32) - lo) / (hi - lo), 0.0, 1.0)
+    gray = np.round(scaled * 255.0).astype(np.uint8)
+    return np.repeat(gray[..., None], 3, axis=-1)
+
+
+def heightmap_image(depth_m: np.ndarray) -> np.ndarray:
+    """``(H, W)`` depth in metres -> ``(C, C, 3)`` uint8: the top-down heightmap reprojected
+    from it (:class:`~grasp_mars.perception.heightmap.Heightmap`, the grasp-map critic's
+    input), height above the table 0..HEIGHTMAP_RANGE_M as 0..255 in channels 0 and 1, the
+    seen mask (0 | 255) in channel 2. Row ``i`` is world x, column ``j`` world y."""
+    d = np.asarray(depth_m, dtype=np.float32)
+    hm = _heightmap(*d.shape)(d[None])[0].numpy()  # (2, C, C)
+    height = np.round(np.clip(hm[0] / HEIGHTMAP_RANGE_M, 0.0, 1.0) * 255.0).astype(np.uint8)
+    seen = (hm[1] > 0.5).astype(np.uint8) * 255
+    return np.stack([height, height, seen], axis=-1)
+
+
+@functools.cache
+def _heightmap(height: int, width: int):
+    """The reprojection of a ``height x width`` depth image (built once per shape)."""
+    from grasp_mars.geometry import CameraConfig
+    from grasp_mars.perception.heightmap import Heightmap
+
+    return Heightmap(CameraConfig(height=height, width=width))
+
+
+def observation_image(kind: str, depth_m: np.ndarray) -> np.ndarray:
+    """The exported image of ``kind`` (a key of :data:`IMAGES`) from one depth image."""
+    return depth_image(depth_m) if kind == "depth" else heightmap_image(depth_m)
+
+
+def export_features(height: int, width: int, image: str = "depth") -> dict[str, dict]:
+    return {
+        IMAGES[image]: {
+            "dtype": "image",
+            "shape": (height, width, 3),
+            "names": ["height", "width", "channels"],
+        },
+        IMAGE_STATE: {"dtype": "float32", "shape": (4,), "names": ["x", "y", "z", "gripper"]},
+        F.ACTION: {"dtype": "float32", "shape": (3,), "names": ["x", "y", "z"]},
+    }
