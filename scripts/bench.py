@@ -177,7 +177,7 @@ def bench_decision(
     import torch
 
     from grasp_mars.data import features as F
-    from grasp_mars.policies.learned import load_pretrained
+    from grasp_mars.policies.factory import load_pretrained
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)

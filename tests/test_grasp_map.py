@@ -12,7 +12,7 @@ from grasp_mars.cli import train as train_cli
 from grasp_mars.constants import WORKSPACE_ORIGIN_WORLD_M, WORKSPACE_SIZE_M
 from grasp_mars.data import features as F
 from grasp_mars.perception.heightmap import Heightmap
-from grasp_mars.policies.learned import load_pretrained
+from grasp_mars.policies.factory import load_pretrained
 from grasp_mars.policies.td3bc.grasp_map import HEIGHT_SCALE_M, GraspMapCritic
 
 CELLS, CROP, S = 16, 5, 4

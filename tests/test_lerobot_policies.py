@@ -159,6 +159,36 @@ def test_lerobot_trains_act_on_the_export_and_our_evaluator_runs_it(exported, tm
     (row,) = info["per_round"]
     assert row["interactions"] == 2 and info["aggregated"]["attempts"] >= 0
     assert 0.0 < info["aggregated"]["msr"] <= 1.0
+    assert info["policy"] == {"type": "act", "path": str(folder)}  # what was evaluated
+    assert info["config"]["policy"]["type"] == "act"
+    _a_crafted_processor_step_is_refused(folder, tmp_path)
+
+
+def _a_crafted_processor_step_is_refused(folder: Path, tmp_path: Path) -> None:
+    """A pretrained_model whose policy_preprocessor.json names a class that is not one of
+    lerobot's registered steps (here subprocess.Popen, which lerobot would import and call) is
+    refused in one line before anything of it runs: no command ran, no output folder."""
+    import shutil
+
+    crafted = tmp_path / "crafted"
+    shutil.copytree(folder, crafted)
+    pre = crafted / "policy_preprocessor.json"
+    spec = json.loads(pre.read_text())
+    marker = tmp_path / "ran"
+    spec["steps"].insert(
+        0, {"class": "subprocess.Popen", "config": {"args": ["touch", str(marker)]}}
+    )
+    pre.write_text(json.dumps(spec))
+    out = tmp_path / "eval_crafted"
+    proc = subprocess.run(
+        [sys.executable, "-m", "grasp_mars.cli.eval", f"--policy.path={crafted}",
+         f"--output_dir={out}", "--rounds=1"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert "subprocess.Popen" in proc.stderr and "registered processor steps" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not marker.exists() and not out.exists()
 
 
 def test_a_lerobot_folder_takes_no_mars_flags(exported, tmp_path, capsys):

@@ -175,3 +175,23 @@ def test_a_one_target_policy_cannot_grasp_whatever_it_observes(every):
     assert sum(r.successes for r in full) > 0  # the same plans, executed whole, grasp
     assert sum(r.attempts for r in one) > 0
     assert sum(r.successes for r in one) == 0
+
+
+def test_the_heightmap_oracle_finds_each_object_as_a_blob():
+    """heightmap_oracle (the oracle's rule on the heightmap, no privileged state): on scenes
+    of three separate objects, one blob per object, each centred within 1.5 cm of it."""
+    from grasp_mars.policies.factory import PolicySpec, make_policy
+
+    policy = make_policy(PolicySpec(type="heightmap_oracle"))
+    cell = GraspCell(CellConfig(scene=SceneConfig(num_objects=3)))
+    for seed in (1, 2):
+        cell.reset(np.random.default_rng(seed))
+        obs, _ = cell.observe()
+        blobs = policy.blobs(obs)
+        centres = [o.vertices_world_m[:, :2].mean(0) for o in obs.objects]
+        assert len(blobs) == len(centres) == 3
+        for b in blobs:
+            c = b.vertices_world_m[:, :2].mean(0)
+            assert min(np.linalg.norm(o - c) for o in centres) < 0.015
+        assert policy.select_sequence(obs).shape == (16, 3)
+    cell.close()

@@ -13,8 +13,7 @@ from grasp_mars.cli import eval as eval_cli
 from grasp_mars.cli import train as train_cli
 from grasp_mars.data import features as F
 from grasp_mars.data.chunks import build_chunks
-from grasp_mars.policies.learned import LearnedPolicy, load_pretrained
-from grasp_mars.policies.registry import TD3BC_TYPES
+from grasp_mars.policies.factory import TD3BC_TYPES, PolicySpec, load_pretrained, make_policy
 from grasp_mars.policies.td3bc import TD3BCPolicy
 from grasp_mars.policies.td3bc.core import (
     TD3BC,
@@ -214,7 +213,7 @@ def test_eval_runs_a_trained_folder_and_refuses_others(trained, tiny_mars, tmp_p
     assert eval_cli.main([f"--policy.path={path}", f"--output_dir={out}", *flags]) == 0
     info = json.loads((out / "eval_info.json").read_text())
     assert info["per_round"][0]["interactions"] == 2
-    dense = LearnedPolicy(trained["dense_td3bc"])
+    dense = make_policy(PolicySpec(path=str(trained["dense_td3bc"])))
     assert dense.observe_every == 12
     out2 = tmp_path / "ev2"
     assert (
@@ -483,9 +482,12 @@ def test_grasp_features_train_save_and_reload(encoded_reference, tiny_mars, tmp_
 
 
 def test_refine_iters_override_applies_to_mars_td3bc_only(trained):
-    p = LearnedPolicy(trained["mars_td3bc"], candidates=4, refine_iters=2)
+    """The acting overrides reach a mars_td3bc folder's config and are validated there."""
+    p = make_policy(PolicySpec(path=str(trained["mars_td3bc"]), candidates=4, refine_iters=2))
     assert p.model.config.candidates == 4 and p.model.config.refine_iters == 2
     with pytest.raises(ValueError, match="refine_iters applies to mars_td3bc"):
-        LearnedPolicy(trained["multistep_td3bc"], refine_iters=2)
+        make_policy(PolicySpec(path=str(trained["multistep_td3bc"]), refine_iters=2))
     with pytest.raises(ValueError, match="refine_iters must be >= 0"):
-        LearnedPolicy(trained["mars_td3bc"], refine_iters=-1)
+        make_policy(PolicySpec(path=str(trained["mars_td3bc"]), refine_iters=-1))
+    with pytest.raises(ValueError, match="needs --policy.path"):
+        make_policy(PolicySpec(type="oracle", candidates=4))

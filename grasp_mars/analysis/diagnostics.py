@@ -83,7 +83,7 @@ def policy_diagnostics(
     from grasp_mars.control.action_space import normalised_to_world
     from grasp_mars.data import features as F
     from grasp_mars.data.chunks import load_chunks, split_by_episode
-    from grasp_mars.policies.learned import load_pretrained
+    from grasp_mars.policies.factory import load_pretrained
     from grasp_mars.policies.td3bc.core import min_q
     from grasp_mars.policies.td3bc.training import policy_states
 

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from grasp_mars.cli.common import run_cli
-from grasp_mars.policies.registry import register_all
+from grasp_mars.policies.factory import register_configs
 from grasp_mars.training.train import TrainConfig, train
 
-register_all()  # --policy.type=... must know every type before draccus parses
+register_configs()  # --policy.type=... must know every type before draccus parses
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -30,7 +30,7 @@ from grasp_mars.apps.generate import GenerateConfig
 from grasp_mars.data.writer import CONFIG_FILE as GENERATE_CONFIG
 from grasp_mars.io import UserError, flat, read_json_dict
 from grasp_mars.perception.encoded import ENCODER_META
-from grasp_mars.policies.registry import register_all
+from grasp_mars.policies.factory import register_configs
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.loop import CONFIG_FILE as TRAIN_CONFIG
 from grasp_mars.training.train import TrainConfig
@@ -79,7 +79,7 @@ def _encoded(cfg) -> dict:
 
 
 def _parse(config_cls: type, args: list[str]):
-    register_all()  # --policy.type=... must know every type
+    register_configs()  # --policy.type=... must know every type
     return draccus.parse(config_class=config_cls, args=args)
 
 

@@ -39,8 +39,7 @@ from grasp_mars.apps.compare import compare
 from grasp_mars.experiments.reproduce import ReproduceConfig, check, run_stages
 from grasp_mars.experiments.stages import Timings, eval_stage, fresh, key, runner_fields
 from grasp_mars.io import UserError
-from grasp_mars.policies.factory import PolicySpec
-from grasp_mars.policies.registry import BASELINES
+from grasp_mars.policies.factory import BASELINES, PolicySpec
 from grasp_mars.rollout.runner import RunnerConfig, runner_session
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import DEFAULT_STEPS

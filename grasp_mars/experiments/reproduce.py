@@ -46,9 +46,8 @@ from grasp_mars.experiments.stages import (
     train_stage,
 )
 from grasp_mars.io import UserError
-from grasp_mars.policies.factory import PolicySpec
+from grasp_mars.policies.factory import BASELINES, PolicySpec
 from grasp_mars.policies.mars.configuration_mars import ENCODER_STATES, MarsConfig
-from grasp_mars.policies.registry import BASELINES
 from grasp_mars.policies.scripted import RandomConfig, RandomPolicy
 from grasp_mars.rollout.runner import RunnerConfig, runner_session
 from grasp_mars.training.encoder import TrainEncoderConfig

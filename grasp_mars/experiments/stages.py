@@ -25,8 +25,7 @@ from grasp_mars.data import writer
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.io import write_json
 from grasp_mars.perception.encoded import ENCODER_META, EncoderPath
-from grasp_mars.policies.factory import PolicySpec
-from grasp_mars.policies.registry import register_all
+from grasp_mars.policies.factory import PolicySpec, register_configs
 from grasp_mars.policies.scripted import RandomConfig
 from grasp_mars.rollout.metrics import METRICS_VERSION
 from grasp_mars.rollout.runner import RUNNER_FIELDS, RunnerConfig
@@ -107,7 +106,7 @@ def policy_config(kind: str, **fields):
     """The registered config class of ``--policy.type=kind`` with ``fields`` set."""
     from grasp_mars.policies.base import GraspMarsPolicyConfig
 
-    register_all()
+    register_configs()
     return GraspMarsPolicyConfig.get_choice_class(kind)(**fields)
 
 

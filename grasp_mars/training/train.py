@@ -1,7 +1,8 @@
 """``grasp-mars-train``: offline training of a grasp_mars model on an encoded dataset, through
 the one loop of :mod:`grasp_mars.training.loop` (output folder, checkpoints and ``--resume``
-are described there). The trainer of each ``--policy.type`` comes from the policy registry
-(:mod:`grasp_mars.policies.registry`)."""
+are described there). The types it trains are the learned rows of the one policy table
+(:data:`grasp_mars.policies.factory.POLICY_TYPES`); :func:`get_trainer_class` names each one's
+trainer."""
 
 from __future__ import annotations
 
@@ -11,13 +12,27 @@ from pathlib import Path
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.io import UserError
 from grasp_mars.policies.base import GraspMarsPolicyConfig
-from grasp_mars.policies.registry import TRAINABLE, trainer_class
+from grasp_mars.policies.factory import TD3BC_TYPES, TRAINABLE
 from grasp_mars.training.loop import LoopConfig, run
 
 DEFAULT_STEPS = {"mars": 2000, **{kind: 3000 for kind in TRAINABLE if kind != "mars"}}
 """Updates per policy type when --steps is not given: the one source of these defaults (demo,
 reproduce and the README use them). TD3-BC 3,000: the interaction-level critics diverge later
 on our datasets (results/REPORT.md); MARS 2,000: its held-out loss has levelled off by then."""
+
+
+def get_trainer_class(kind: str) -> type:
+    """The trainer of learned policy type ``kind`` (the interface of
+    :mod:`grasp_mars.training.loop`), imported on first use."""
+    if kind == "mars":
+        from grasp_mars.policies.mars.training import MarsTrainer
+
+        return MarsTrainer
+    if kind in TD3BC_TYPES:
+        from grasp_mars.policies.td3bc.training import TD3BCTrainer
+
+        return TD3BCTrainer
+    raise UserError(f"--policy.type={kind} is not a grasp_mars model; one of {list(TRAINABLE)}")
 
 
 @dataclass
@@ -59,7 +74,7 @@ class _InTrainingEval:
         model = trainer.policy
         was_training = model.training
         model.eval()
-        policy = LearnedPolicy(model=model)
+        policy = LearnedPolicy(model)
         results = [run_round(self.cell, policy, self.seed, i) for i in range(self.rounds)]
         model.train(was_training)
         agg = aggregate(results)
@@ -81,7 +96,7 @@ def train(cfg: TrainConfig) -> dict:
         cfg.steps = DEFAULT_STEPS.get(kind, 1)
     if cfg.eval_every and kind == "mars":
         raise UserError("--eval_every needs a policy; MARS is an action decoder (train mars_td3bc)")
-    trainer_cls = trainer_class(kind)
+    trainer_cls = get_trainer_class(kind)
     evaluator = _InTrainingEval(cfg.eval_rounds, cfg.eval_seed) if cfg.eval_every else None
     try:
         summary = run(

@@ -96,6 +96,10 @@ class TD3BCConfig(GraspMarsPolicyConfig):
         """Waypoints between observations at evaluation (None = the protocol's interval)."""
         return None
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.validate()
+
     def validate(self) -> None:
         if not self.hidden_dims or min(self.hidden_dims) < 1:
             raise ValueError("policy.hidden_dims must be positive")
@@ -206,6 +210,8 @@ class MarsTD3BCConfig(TD3BCConfig):
             raise ValueError(f"policy.refine_iters must be >= 0, got {self.refine_iters}")
         if self.refine_elites < 1:
             raise ValueError(f"policy.refine_elites must be >= 1, got {self.refine_elites}")
+        if self.flip_average and not self.grasp_map:
+            raise ValueError("policy.flip_average needs a grasp-map critic (policy.grasp_map=true)")
 
     @property
     def action_head(self) -> type[ActionHead]:

@@ -143,7 +143,6 @@ class TD3BCPolicy(GraspMarsPolicy):
 
     def __init__(self, config: TD3BCConfig, encoder_path: str | None = None, **kwargs):
         super().__init__(config)
-        config.validate()
         self.config = config
         base = Path(config.pretrained_path) if config.pretrained_path else None
         self.encoder_source = _resolve(
@@ -262,6 +261,20 @@ class TD3BCPolicy(GraspMarsPolicy):
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         """The actor's raw output ``(B, act_dim)`` in [-1, 1] (target, sequence or z and v)."""
         return self.actor(self.normalize_state(self._state(batch)))
+
+    def set_acting(self, **settings) -> None:
+        """Override acting settings of a trained policy (``candidates``, ``refine_iters``,
+        ``flip_average`` of a mars_td3bc policy), validated by its config like every other
+        field."""
+        for flag, value in settings.items():
+            if not hasattr(self.config, flag):
+                raise ValueError(
+                    f"policy.{flag} applies to mars_td3bc policies, this is {self.config.type}"
+                )
+            setattr(self.config, flag, value)
+        self.config.validate()
+        if isinstance(self.critic, GraspMapCritic):
+            self.critic.flip_average = bool(self.config.flip_average)
 
     def reseed_candidates(self, seed: int) -> None:
         """Seed the draws of ``candidates`` (the round runner does it per round)."""
