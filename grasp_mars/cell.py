@@ -90,6 +90,7 @@ class GraspCell:
     def __init__(self, config: CellConfig | None = None, timers: Timers | None = None):
         self.config = config or CellConfig()
         self.config.scene.validate()
+        self.config.executor.validate()
         self.timers = timers or Timers()
         self.object_set = load_object_set(self.config.scene.objects, self.config.scene.object_scale)
         self.world = World(timers=self.timers)

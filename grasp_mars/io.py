@@ -10,7 +10,9 @@ import dataclasses
 import json
 import math
 import os
+import socket
 import sys
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 
@@ -52,8 +54,51 @@ def read_json_dict(path: str | os.PathLike, what: str = "") -> dict:
     return obj
 
 
+LOCK_FILE = ".grasp_mars.lock"
+"""The file in an output folder that a run holds an exclusive lock on (:func:`output_lock`)."""
+
+
+@contextmanager
+def output_lock(folder: str | os.PathLike):
+    """Hold an exclusive lock on ``folder`` for the block (``fcntl.flock`` on its
+    :data:`LOCK_FILE`, released when the process and the workers it forked end, however they
+    end): a second run into the same folder is refused in one line before it touches anything,
+    instead of mixing its data with this one's. The file is removed when the block ends
+    without an error."""
+    import fcntl
+
+    path = Path(folder) / LOCK_FILE
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise UserError(
+            f"another run is using {Path(folder)} (it holds {LOCK_FILE}); wait for it to end "
+            "or choose another folder"
+        ) from None
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{socket.gethostname()} {os.getpid()}\n".encode())
+        yield path
+        path.unlink(missing_ok=True)  # a finished run leaves its folder as it made it
+    finally:
+        os.close(fd)
+
+
 def write_json(path: Path, obj) -> None:
-    path.write_text(json.dumps(obj, indent=2, default=float) + "\n")
+    """Write ``obj`` as JSON atomically (a temporary file beside it, then a rename): a full disk
+    or a kill leaves the old file or none, never a truncated one."""
+    write_text_atomic(Path(path), json.dumps(obj, indent=2, default=float) + "\n")
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def finite_json(obj) -> str:

@@ -239,3 +239,67 @@ def test_compare_accepts_a_minimal_valid_file(tmp_path, capsys):
     rows = json.loads((out / "comparison.json").read_text())["rows"]
     assert rows[0]["name"] == "oracle" and rows[0]["gsr"] == 1.0
     assert rows[0]["mean_jerk_m_s3"] == 3.0 and rows[0]["time_per_object_s"] is None
+
+
+# ---- executor flags, config files, disk ----------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "flag, needle",
+    [
+        ("--executor.record_every_steps=0", "executor.record_every_steps"),
+        ("--executor.limits.max_velocity_rad_s=0", "executor.limits.max_velocity_rad_s"),
+        ("--executor.gripper.close_after=99", "close_after <= check_after"),
+        ("--executor.hold_s_per_waypoint=-1", "executor.hold_s_per_waypoint"),
+        ("--executor.gripper.close_s=nan", "executor.gripper.close_s"),
+    ],
+)
+def test_an_executor_setting_no_sequence_runs_with_is_one_line(tmp_path, capsys, flag, needle):
+    """Settings that used to divide by zero, crash ruckig or silently record 0 attempts."""
+    for rc, out in run_both(tmp_path, [flag]):
+        assert_one_line_error(rc, capsys, out, needle)
+
+
+def test_a_malformed_config_file_names_the_file_line_and_reason(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("rounds: [1\n")
+    out = tmp_path / "ev"
+    rc = eval_cli.main([f"--config_path={bad}", f"--output_dir={out}"])
+    assert_one_line_error(rc, capsys, out, str(bad), "line 2", "expected ',' or ']'")
+
+
+def test_a_run_bigger_than_the_disk_is_refused_before_any_folder(tmp_path, capsys):
+    """--rounds=1000000000 no longer builds its index list after making the folder."""
+    out = tmp_path / "gen"
+    rc = generate_cli.main([*SMALL[1:], "--rounds=1000000000", f"--output_dir={out}"])
+    assert_one_line_error(rc, capsys, out, "1000000000 rounds need at least", "GB free")
+
+
+def test_an_output_folder_that_cannot_be_made_is_one_line(tmp_path, capsys):
+    """An OSError making the output folder (a read-only disk, no permission; here a parent
+    that is a file, which root cannot write through either) is one line, for eval and
+    generate, not a traceback."""
+    parent = tmp_path / "a_file"
+    parent.write_text("")
+    for cli in (eval_cli, generate_cli):
+        rc = cli.main([*SMALL, f"--output_dir={parent}/x"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and "Not a directory" in err[0], err
+
+
+def test_write_json_is_atomic(tmp_path, monkeypatch):
+    """A write that fails half-way (a full disk) leaves the old file, not a truncated one."""
+    from grasp_mars import io
+
+    path = tmp_path / "eval_info.json"
+    io.write_json(path, {"a": 1})
+
+    def full_disk(self, text, *a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_text", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        io.write_json(path, {"a": 2})
+    monkeypatch.undo()
+    assert json.loads(path.read_text()) == {"a": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["eval_info.json"]

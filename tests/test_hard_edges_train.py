@@ -261,3 +261,26 @@ def test_encoder_training_checkpoints_and_resumes_exactly(reference, tmp_path):
     a, b = load_file(part / "model.safetensors"), load_file(whole / "model.safetensors")
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert DepthEncoder.from_pretrained(part).config.state_dim == EncoderConfig().state_dim
+
+
+def test_an_encoder_changed_since_it_encoded_the_dataset_is_refused(encoded_reference, tmp_path):
+    """meta/grasp_mars_encoder.json records the encoder's weights digest; a policy bundles the
+    encoder its path holds, so one modified since (not the one that made the training states)
+    is refused by name, before any training."""
+    from grasp_mars.io import UserError
+    from grasp_mars.perception.encoded import ENCODER_META, dataset_encoder
+
+    meta = json.loads((encoded_reference / "meta" / ENCODER_META).read_text())
+    enc = tmp_path / "encoder"
+    shutil.copytree(meta["encoder"]["path"], enc)
+    root = tmp_path / "ds"
+    (root / "meta").mkdir(parents=True)
+    meta["encoder"]["path"] = str(enc)
+    (root / "meta" / ENCODER_META).write_text(json.dumps(meta))
+    assert dataset_encoder(root) == enc
+    model = DepthEncoder.from_pretrained(enc)
+    with torch.no_grad():
+        next(model.parameters()).add_(1.0)
+    model.save_pretrained(enc)
+    with pytest.raises(UserError, match="is not the one that encoded"):
+        dataset_encoder(root)

@@ -14,6 +14,8 @@ scripted and the shipped learned policy).
 
 from __future__ import annotations
 
+import shutil
+import sys
 import tempfile
 import time
 from contextlib import ExitStack
@@ -28,6 +30,7 @@ from grasp_mars.io import (
     UserError,
     config_to_dict,
     markdown_table,
+    output_lock,
     prepare_output_dir,
     refuse_existing,
     versions,
@@ -128,32 +131,27 @@ def _worker_round(i: int) -> tuple[RoundResult, float, str | bytes | None]:
 def evaluate(cfg: EvalConfig, policy: Policy | None = None) -> dict:
     """Evaluate ``cfg.policy``, or ``policy``: any object with the round loop's
     :class:`~grasp_mars.rollout.loop.Policy` interface (as vgn's clutter removal takes any
-    planner; workers get copies of it). Returns what ``eval_info.json`` holds."""
-    # every check comes before the output folder is made: bad input leaves nothing behind
-    if cfg.rounds < 1:
-        raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
-    if cfg.interactions < 1:  # else a round has no attempt and GSR reads 0.000 of nothing
-        raise UserError(f"interactions must be >= 1, got {cfg.interactions}")
-    cfg.validate_runner()
-    cfg.scene.validate()
-    cfg.camera.validate()
-    cfg.interval.validate()
+    planner; workers get copies of it). Returns what ``eval_info.json`` holds.
+
+    The output folder is locked for the run (a second run into it is refused) and removed if
+    the run stops before ``eval_info.json`` is written (Ctrl-C, a failed round), so nothing of
+    it blocks a rerun."""
     given = policy
-    if policy is None:
-        policy = make_policy(cfg.policy)
+    policy = _checked(cfg, policy)  # every check comes before the output folder is made
     name = policy.name if cfg.policy.path or given is not None else cfg.policy.type
     if cfg.policy.path or given is not None:
         cfg.policy.type = name  # the record says what was evaluated, not the default type
     out_path = cfg.output_dir or f"outputs/eval/{name}_{cfg.scene.layout}_seed{cfg.seed}"
     refuse_existing(Path(out_path).expanduser().resolve())
     cell = GraspCell(cell_config(cfg))  # validates the object set before any folder is made
-    results, per_round = [], []
     workers = min(cfg.workers, cfg.rounds)
     with ExitStack() as stack:
         stack.callback(cell.close)
         # a Ray cluster that cannot be reached fails here, before the folder is made
         stack.enter_context(runner_session(cfg, workers))
         out_dir = prepare_output_dir(out_path)
+        stack.enter_context(output_lock(out_dir))
+        stack.push(_discard_unfinished(out_dir))  # runs after the workers below have stopped
         t0 = time.perf_counter()
         if workers == 1 and cfg.backend == "local":
             rounds = (_play(cell, policy, cfg, name, out_dir, i) for i in range(cfg.rounds))
@@ -166,51 +164,79 @@ def evaluate(cfg: EvalConfig, policy: Policy | None = None) -> dict:
                 init=_init_worker,
                 init_args=(cfg, name, str(out_dir), probe, given),
                 task=_worker_round,
-                lost_hint="no eval_info.json was written; evaluate again into a new output_dir",
+                lost_hint="nothing was kept; evaluate again",
             )
             stack.callback(rounds.close)  # its workers stop even if a round fails
-        bar = tqdm(rounds, total=cfg.rounds, unit="round", desc=f"eval {name}")
-        for result, wall_s, replay in bar:
-            if isinstance(replay, bytes):  # from a worker that does not see out_dir
-                path = out_dir / "replays" / f"round_{result.index:03d}.rrd"
-                path.parent.mkdir(exist_ok=True)
-                path.write_bytes(replay)
-                replay = str(path)
-            results.append(result)
-            row = result.to_dict() | {"wall_s": wall_s}
-            if replay is not None:
-                row["replay"] = replay
-            per_round.append(row)
-            agg = aggregate(results)
-            bar.set_postfix(gsr=f"{agg['gsr']:.2f}", dr=f"{agg['dr']:.2f}")
-    aggregated = aggregate(results) | {"eval_s": time.perf_counter() - t0}
-    info = {
-        "policy": {"type": name, "path": cfg.policy.path},
-        "per_round": per_round,
-        "aggregated": aggregated,
-        "config": config_to_dict(cfg),
-        "versions": versions(),
-    }
-    write_json(out_dir / "eval_info.json", info)
-    table = markdown_table(
-        ["policy", "layout", "objects", "rounds", "GSR", "DR", "MSR", "attempts", "successes"],
-        [
-            [
-                name,
-                cfg.scene.layout,
-                cfg.scene.objects,
-                cfg.rounds,
-                aggregated["gsr"],
-                aggregated["dr"],
-                aggregated["msr"],
-                aggregated["attempts"],
-                aggregated["successes"],
-            ]
-        ],
-    )
-    (out_dir / "eval_table.md").write_text(table)
-    print(table)
+        per_round, results = _collect(rounds, cfg, name, out_dir)
+        aggregated = aggregate(results) | {"eval_s": time.perf_counter() - t0}
+        info = {
+            "policy": {"type": name, "path": cfg.policy.path},
+            "per_round": per_round,
+            "aggregated": aggregated,
+            "config": config_to_dict(cfg),
+            "versions": versions(),
+        }
+        write_json(out_dir / "eval_info.json", info)
+    _write_table(out_dir, cfg, name, aggregated)
     print(f"wrote {out_dir / 'eval_info.json'}")
     if cfg.rerun:
         print(f"replays: {out_dir / 'replays'} (rerun FILE.rrd)")
     return info
+
+
+def _checked(cfg: EvalConfig, policy: Policy | None) -> Policy:
+    """``policy``, or the one ``cfg.policy`` builds, after every check of ``cfg``."""
+    if cfg.rounds < 1:
+        raise UserError(f"rounds must be >= 1, got {cfg.rounds}")
+    if cfg.interactions < 1:  # else a round has no attempt and GSR reads 0.000 of nothing
+        raise UserError(f"interactions must be >= 1, got {cfg.interactions}")
+    cfg.validate_runner()
+    cfg.scene.validate()
+    cfg.camera.validate()
+    cfg.interval.validate()
+    cfg.executor.validate()
+    return make_policy(cfg.policy) if policy is None else policy
+
+
+def _discard_unfinished(out_dir: Path):
+    """An exit callback: remove ``out_dir`` (made by this run) if the block ended in an error
+    or an interrupt before ``eval_info.json`` was written."""
+
+    def discard(exc_type, exc, tb) -> bool:
+        if exc_type is not None and not (out_dir / "eval_info.json").exists():
+            shutil.rmtree(out_dir, ignore_errors=True)
+            print(f"removed the unfinished evaluation {out_dir}", file=sys.stderr)
+        return False
+
+    return discard
+
+
+def _collect(rounds, cfg: EvalConfig, name: str, out_dir: Path) -> tuple[list[dict], list]:
+    """Each round's row for ``per_round`` and its result, as the rounds finish (replays sent
+    back by workers that do not see ``out_dir`` are written here)."""
+    results, per_round = [], []
+    bar = tqdm(rounds, total=cfg.rounds, unit="round", desc=f"eval {name}")
+    for result, wall_s, replay in bar:
+        if isinstance(replay, bytes):  # from a worker that does not see out_dir
+            path = out_dir / "replays" / f"round_{result.index:03d}.rrd"
+            path.parent.mkdir(exist_ok=True)
+            path.write_bytes(replay)
+            replay = str(path)
+        results.append(result)
+        row = result.to_dict() | {"wall_s": wall_s}
+        if replay is not None:
+            row["replay"] = replay
+        per_round.append(row)
+        agg = aggregate(results)
+        bar.set_postfix(gsr=f"{agg['gsr']:.2f}", dr=f"{agg['dr']:.2f}")
+    return per_round, results
+
+
+def _write_table(out_dir: Path, cfg: EvalConfig, name: str, aggregated: dict) -> None:
+    keys = ("gsr", "dr", "msr", "attempts", "successes")
+    table = markdown_table(
+        ["policy", "layout", "objects", "rounds", "GSR", "DR", "MSR", "attempts", "successes"],
+        [[name, cfg.scene.layout, cfg.scene.objects, cfg.rounds, *(aggregated[k] for k in keys)]],
+    )
+    (out_dir / "eval_table.md").write_text(table)
+    print(table)

@@ -13,6 +13,7 @@ the same dataset an uninterrupted run would. Load the result offline with
 
 from __future__ import annotations
 
+import shutil
 import time
 from contextlib import closing
 from dataclasses import dataclass, field
@@ -29,6 +30,7 @@ from grasp_mars.io import (
     UserError,
     config_diff,
     config_to_dict,
+    output_lock,
     read_json_dict,
     versions,
     write_json,
@@ -155,6 +157,7 @@ def validate(cfg: GenerateConfig) -> None:
     cfg.scene.validate()
     cfg.camera.validate()
     cfg.interval.validate()
+    cfg.executor.validate()
     make_policy(cfg.policy)
     load_object_set(cfg.scene.objects, cfg.scene.object_scale)  # parses every URDF
 
@@ -190,20 +193,47 @@ def generate(cfg: GenerateConfig) -> dict:
             return read_json_dict(saved_path)
     # every check is done; a Ray cluster that cannot be reached fails here, before the folder
     # is made or touched
+    _check_free_space(out, cfg.rounds)
     with runner_session(cfg):
         return _record_rounds(cfg, out, cfg_dict)
 
 
+MIN_BYTES_PER_ROUND = 100_000
+"""A lower bound of a recorded round's size on disk (about 0.3 MB measured at the default
+camera, generate_stats.json's bytes_per_round), for the free-space check before a run."""
+
+
+def _check_free_space(out: Path, rounds: int) -> None:
+    """Refuse, before anything is made, a run whose rounds cannot fit on the disk."""
+    parent = next(p for p in (out, *out.parents) if p.exists())
+    free = shutil.disk_usage(parent).free
+    need = rounds * MIN_BYTES_PER_ROUND * 2  # the round shards, then the merged copy
+    if need > free:
+        raise UserError(
+            f"{rounds} rounds need at least {need / 1e9:.1f} GB on disk, {parent} has "
+            f"{free / 1e9:.1f} GB free; record fewer rounds or free space"
+        )
+
+
 def _record_rounds(cfg: GenerateConfig, out: Path, cfg_dict: dict) -> dict:
-    """Record the rounds ``out`` lacks (a new run, or a resume past its checks) and merge."""
-    if out.exists():
-        remove_stale_probes(out)
-        dropped = writer.remove_unfinished(out)
-        if dropped:
-            print(f"removed {len(dropped)} unfinished round(s): {', '.join(dropped)}")
-    else:
-        (out / writer.ROUNDS_DIR).mkdir(parents=True)
-        write_json(out / writer.CONFIG_FILE, {"config": cfg_dict, "versions": versions()})
+    """Record the rounds ``out`` lacks (a new run, or a resume past its checks) and merge,
+    holding the folder's lock: a second run (or resume) of the same folder is refused before
+    it removes or writes anything."""
+    if not out.exists():
+        out.mkdir(parents=True)
+    with output_lock(out):
+        if (out / writer.CONFIG_FILE).exists():
+            remove_stale_probes(out)
+            dropped = writer.remove_unfinished(out)
+            if dropped:
+                print(f"removed {len(dropped)} unfinished round(s): {', '.join(dropped)}")
+        else:
+            (out / writer.ROUNDS_DIR).mkdir()
+            write_json(out / writer.CONFIG_FILE, {"config": cfg_dict, "versions": versions()})
+        return _record_locked(cfg, out)
+
+
+def _record_locked(cfg: GenerateConfig, out: Path) -> dict:
 
     done = writer.finished_rounds(out)
     todo = [i for i in range(cfg.rounds) if i not in done]

@@ -24,16 +24,24 @@ def run_cli(
         )
     except SystemExit as e:  # --help, or argparse's own one-line error
         return int(e.code or 0)
-    except Exception as e:  # draccus decoding errors
-        print(
-            f"{prog}: error: {str(e).splitlines()[-1] if str(e) else type(e).__name__}",
-            file=sys.stderr,
-        )
+    except Exception as e:  # draccus decoding errors, a --config_path file's YAML errors
+        print(f"{prog}: error: {_parse_error(e)}", file=sys.stderr)
         return 2
     try:
         fn(cfg)
-    except (UserError, ValueError, FileExistsError, FileNotFoundError) as e:
+    except (UserError, ValueError, OSError) as e:  # OSError: a read-only or full disk, ...
         print(f"{prog}: error: {str(e).splitlines()[0] if str(e) else type(e).__name__}",
               file=sys.stderr)  # fmt: skip
         return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
     return 0
+
+
+def _parse_error(e: Exception) -> str:
+    """One line: where and why a YAML file is malformed, else the error's last line."""
+    mark, problem = getattr(e, "problem_mark", None), getattr(e, "problem", None)
+    if mark is not None and problem:
+        return f"{mark.name}, line {mark.line + 1}: {problem}"
+    return str(e).splitlines()[-1] if str(e) else type(e).__name__

@@ -10,6 +10,7 @@ interface below (the cell's PyBullet arm, or a fake in tests).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -64,6 +65,18 @@ class GripperSchedule:
     open_s: float = 0.3
     """Sim seconds the arm holds still while the fingers open."""
 
+    def validate(self) -> None:
+        order = (self.close_after, self.check_after, self.open_after)
+        if not 0 <= self.close_after <= self.check_after <= self.open_after < HORIZON:
+            raise ValueError(
+                "executor.gripper needs 0 <= close_after <= check_after <= open_after <= "
+                f"{HORIZON - 1} (waypoint indices of a {HORIZON}-step sequence), got {order}"
+            )
+        for name in ("settle_before_close_s", "close_s", "open_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"executor.gripper.{name} must be >= 0 seconds, got {value}")
+
 
 @dataclass
 class ExecutorConfig:
@@ -73,6 +86,19 @@ class ExecutorConfig:
     """Sim seconds the arm holds still for each masked-out (invalid) waypoint."""
     record_every_steps: int = 8
     """Record the hand's path every this many physics steps (30 Hz at dt 1/240)."""
+
+    def validate(self) -> None:
+        """ValueError naming the flag of a setting no sequence could run with."""
+        self.limits.validate()
+        self.gripper.validate()
+        if not (math.isfinite(self.hold_s_per_waypoint) and self.hold_s_per_waypoint >= 0):
+            raise ValueError(
+                f"executor.hold_s_per_waypoint must be >= 0 seconds, got {self.hold_s_per_waypoint}"
+            )
+        if self.record_every_steps < 1:
+            raise ValueError(
+                f"executor.record_every_steps must be >= 1, got {self.record_every_steps}"
+            )
 
 
 @dataclass

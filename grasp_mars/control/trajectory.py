@@ -11,6 +11,7 @@ in position, velocity and acceleration and stays within the limits.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,12 @@ class JointLimits:
     """Joint acceleration limit."""
     max_jerk_rad_s3: float = 100.0
     """Joint jerk limit (what makes the motion smooth)."""
+
+    def validate(self) -> None:
+        for name in ("max_velocity_rad_s", "max_acceleration_rad_s2", "max_jerk_rad_s3"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"executor.limits.{name} must be a positive number, got {value}")
 
 
 @dataclass

@@ -41,16 +41,26 @@ def encoder_identity(path: str | Path) -> dict:
 
 
 def dataset_encoder(root: str | Path) -> Path:
-    """The encoder folder that made the encoded dataset's ``observation.state``."""
+    """The encoder folder that made the encoded dataset's ``observation.state``, checked
+    against the weights digest recorded when it did (a policy bundles that encoder: one changed
+    since would not be the one its training states came from)."""
     meta = Path(root) / "meta" / ENCODER_META
     if not meta.is_file():
         raise UserError(
             f"dataset {root} has no meta/{ENCODER_META}; make it with grasp-mars-encode"
         )
     try:
-        path = Path(read_json_dict(meta)["encoder"]["path"])
+        record = read_json_dict(meta)["encoder"]
+        path = Path(record["path"])
     except (KeyError, TypeError):
         raise UserError(f"{meta} does not name an encoder (encoder.path)") from None
     if not path.is_dir():
         raise UserError(f"the encoder {path} that encoded {root} is gone")
+    recorded = record.get("weights_sha256")
+    now = hashlib.sha256((path / WEIGHTS_FILE).read_bytes()).hexdigest()
+    if recorded != now:
+        raise UserError(
+            f"the encoder {path} is not the one that encoded {root} (its weights' sha256 "
+            f"{now[:12]}, recorded {str(recorded)[:12]}); encode the dataset again with it"
+        )
     return path

@@ -16,9 +16,13 @@ round; both are module-level functions, so a Ray worker on another machine impor
 from __future__ import annotations
 
 import atexit
+import os
 import secrets
+import signal
+import sys
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -73,10 +77,28 @@ def fork_pool(workers: int, initializer, initargs: tuple) -> ProcessPoolExecutor
     )
 
 
+def die_with_parent() -> None:
+    """On Linux, have the kernel kill this process when its parent (the driver) dies: a
+    driver killed with SIGKILL leaves no workers running behind it (``PR_SET_PDEATHSIG``)."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() == 1:  # the driver died before the line above: nobody to work for
+        os._exit(1)
+
+
+PR_SET_PDEATHSIG = 1
+
+
 def worker_cell(config: CellConfig) -> GraspCell:
-    """A worker's setup: torch on one thread (one core per worker: IK batches are tiny) and its
-    own cell, closed when the process exits."""
+    """A worker's setup: it dies with its driver, torch on one thread (one core per worker: IK
+    batches are tiny) and its own cell, closed when the process exits."""
     import torch
+
+    die_with_parent()
 
     torch.set_num_threads(1)
     cell = GraspCell(config)
@@ -107,12 +129,18 @@ def run_rounds(
                 lost_hint,
             )  # fmt: skip
         return
-    with fork_pool(workers, init, init_args) as pool:
-        if ordered:
-            yield from pool.map(task, indices)
-        else:
-            for future in as_completed([pool.submit(task, i) for i in indices]):
-                yield future.result()
+    try:
+        with fork_pool(workers, init, init_args) as pool:
+            if ordered:
+                yield from pool.map(task, indices)
+            else:
+                for future in as_completed([pool.submit(task, i) for i in indices]):
+                    yield future.result()
+    except BrokenProcessPool:
+        raise UserError(
+            "a worker process died while running rounds (killed, or out of memory)"
+            + (f"; {lost_hint}" if lost_hint else "")
+        ) from None
 
 
 @contextmanager
