@@ -255,6 +255,19 @@ def _data_digest(root: Path) -> str:
     return h.hexdigest()
 
 
+BEFORE_SELECTION = (64, 3)
+"""The shipped policy's candidates and refinement rounds until 2026-12-17: the decision's
+baseline, measured in the same run."""
+
+
+def _decisions(policy_path: str) -> dict:
+    """The shipped policy's decision, with the earlier selection's beside it (same run)."""
+    out = bench_decision(policy_path)
+    k, iters = BEFORE_SELECTION
+    out["before"] = bench_decision(policy_path, candidates=k, refine=iters)
+    return out
+
+
 SECTIONS = (
     "decision",
     "td3bc",
@@ -490,7 +503,7 @@ def main() -> None:
     if unknown:
         ap.error(f"unknown --only sections {unknown}; choose from {list(SECTIONS)}")
     run = {
-        "decision": lambda: bench_decision(args.policy) if args.policy else None,
+        "decision": lambda: _decisions(args.policy) if args.policy else None,
         "td3bc": lambda: bench_td3bc(args.td3bc_updates, repeats=8),
         "evaluation": lambda: bench_eval(args.eval_rounds),
         "demo": lambda: None if args.no_demo else bench_demo(),
@@ -614,6 +627,12 @@ def report(res: dict, args) -> None:
             goal = " (goal <= 20)" if name == "decision_total" else ""
             print(f"| {name}{goal} | {v:.2f} |")
         print(f"| decision / render | {decision['decision_over_render']:.2f} |")
+        before = decision["before"]
+        print(
+            f"| the same with {before['candidates']} candidates and {before['refine_iters']} "
+            f"refinements (the selection until 2026-12-17) | {before['ms']['decision_total']:.2f} "
+            f"(ratio **{decision['ms']['decision_total'] / before['ms']['decision_total']:.2f}**) |"
+        )
 
 
 if __name__ == "__main__":

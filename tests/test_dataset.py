@@ -87,6 +87,7 @@ def test_two_workers_give_the_same_dataset(reference, tmp_path):
     assert data_table(out).equals(data_table(reference))
 
 
+@pytest.mark.integration  # a process killed mid-run
 def test_kill_9_then_resume_equals_uninterrupted(reference, tmp_path):
     """SIGKILL mid-run keeps finished rounds loadable; --resume=true completes the same dataset."""
     out = tmp_path / "killed"

@@ -231,3 +231,20 @@ def test_grasp_map_is_refused_for_single_step_policies(encoded_reference, tmp_pa
     args = ["--policy.type=td3bc", "--policy.grasp_map=true"]
     rc = train_cli.main([*args, f"--dataset.root={encoded_reference}", f"--output_dir={bad}"])
     assert rc == 2 and not bad.exists()
+
+
+def test_rank_heads_ranks_by_q1_alone_or_the_min_of_all(grasp_map_policy):
+    """rank_heads=1: the candidates' score is Q1's value alone; 0: the min over every head; a
+    count above the critic's heads is refused by the config."""
+    policy = load_pretrained(grasp_map_policy)
+    d = torch.rand(2, 64, 64) * 0.3 + 0.5
+    with torch.no_grad():
+        s_n = policy.normalize_state(policy._state({F.DEPTH: d}))
+        cand = torch.rand(2, 5, policy.act_dim) * 2 - 1
+        heads = policy.critic.score(s_n, cand)
+        assert torch.equal(policy.score(s_n, cand), torch.stack(heads).min(0).values)
+        policy.set_acting(rank_heads=1)
+        assert torch.equal(policy.score(s_n, cand), heads[0])
+    assert not torch.equal(heads[0], torch.stack(heads).min(0).values)
+    with pytest.raises(ValueError, match="rank_heads must be in 0..2"):
+        policy.set_acting(rank_heads=3)

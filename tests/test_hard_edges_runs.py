@@ -12,11 +12,14 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from conftest import SMALL, kill_9_after_the_first_round, run_generate
 
 from grasp_mars.cli import eval as eval_cli
 from grasp_mars.data.loading import read_info
 from grasp_mars.io import LOCK_FILE
+
+pytestmark = pytest.mark.integration  # real processes, started and killed
 
 EVAL = [sys.executable, "-m", "grasp_mars.cli.eval", "--scene.num_objects=2", "--interactions=2"]
 

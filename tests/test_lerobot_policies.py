@@ -131,6 +131,7 @@ TINY_ACT = [
 ]
 
 
+@pytest.mark.integration  # lerobot-train in a subprocess
 def test_lerobot_trains_act_on_the_export_and_our_evaluator_runs_it(exported, tmp_path):
     """lerobot-train (lerobot's own entry point) for a few steps, then one evaluation round:
     the chunk is executed as one 16-waypoint sequence per observation."""
@@ -203,6 +204,7 @@ def test_a_lerobot_folder_takes_no_mars_flags(exported, tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.integration  # lerobot-train in a subprocess
 def test_the_reproduce_stage_trains_once_records_and_evaluates_diffusion(
     reference, exported, tmp_path, capsys
 ):
@@ -247,6 +249,7 @@ def test_the_reproduce_stage_trains_once_records_and_evaluates_diffusion(
     assert (run / ls.RECORD).is_file()
 
 
+@pytest.mark.integration  # lerobot-train in a subprocess
 def test_the_heightmap_view_is_exported_and_our_evaluator_feeds_it(reference, tmp_path):
     """--image=heightmap: the top-down heightmap of each interaction's fresh depth (heights in
     channels 0 and 1, the seen mask in 2); a policy trained on it gets the same view."""

@@ -23,6 +23,8 @@ from grasp_mars.cli import reproduce as reproduce_cli
 from grasp_mars.data import writer
 from grasp_mars.rollout.runner import PROBE_PREFIX
 
+pytestmark = pytest.mark.integration  # Ray instances and killed processes
+
 RAY = ["--backend=ray", "--workers=2"]
 SHIPPED = Path(__file__).parents[1] / "results" / "pretrained" / "mars_td3bc"
 

@@ -14,6 +14,7 @@ what the pipeline's code claims to run; :func:`parse` reads such a line back int
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 import shlex
@@ -83,6 +84,22 @@ def _parse(config_cls: type, args: list[str]):
     return draccus.parse(config_class=config_cls, args=args)
 
 
+@functools.lru_cache(maxsize=64)
+def _defaults(config_cls: type, types: tuple[tuple[str, str], ...]) -> dict:
+    """The encoded default config of ``config_cls`` with its choice sections of ``types``
+    (``(dotted key, type)`` pairs), decoded without a command-line parser (draccus's reads every
+    field's docstring from the source, seconds a config). Read-only; cached."""
+    register_configs()  # every --policy.type
+    nested: dict = {}
+    for key, kind in types:
+        *path, last = key.split(".")
+        node = nested
+        for part in path:
+            node = node.setdefault(part, {})
+        node[last] = kind
+    return _encoded(draccus.decode(config_cls, nested))
+
+
 def command_line(
     prog: str, recorded: dict, skip: tuple[str, ...] = (), config_cls: type | None = None
 ) -> str:
@@ -94,12 +111,12 @@ def command_line(
     flags are compared with are that type's."""
     config_cls = config_cls or COMMANDS[prog]
     rec = flat(recorded)
-    plain = _encoded(_parse(config_cls, []))
+    plain = _defaults(config_cls, ())
     types = [
         k for k in rec if (k == "type" or k.endswith(".type")) and plain.get(k, _MISSING) != rec[k]
     ]
     type_flags = [_flag(k, rec[k]) for k in types]
-    default = _encoded(_parse(config_cls, type_flags))
+    default = _defaults(config_cls, tuple((k, rec[k]) for k in types))
     left_out = set(types) | set(skip) | set(NOT_QUOTED)
     flags = [
         _flag(k, v) for k, v in rec.items() if k not in left_out and default.get(k, _MISSING) != v

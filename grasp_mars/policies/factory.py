@@ -50,7 +50,7 @@ TRAINABLE = tuple(k for k, t in POLICY_TYPES.items() if t.family == LEARNED)
 TD3BC_TYPES = tuple(k for k in TRAINABLE if k != "mars")
 BASELINES = tuple(k for k, t in POLICY_TYPES.items() if t.baseline)
 LEROBOT_TYPES = tuple(k for k, t in POLICY_TYPES.items() if t.family == LEROBOT)
-SELECTION_FLAGS = ("candidates", "refine_iters", "flip_average")
+SELECTION_FLAGS = ("candidates", "refine_iters", "flip_average", "rank_heads")
 """Acting settings of a mars_td3bc folder that ``--policy.*`` overrides."""
 
 
@@ -124,6 +124,9 @@ class PolicySpec:
     flip_average: bool | None = None
     """With path to a mars_td3bc folder with a grasp-map critic, override its flip_average
     (rank candidates by each crop's value averaged over its four mirror images)."""
+    rank_heads: int | None = None
+    """With path to a mars_td3bc folder, override its rank_heads (critic heads whose min ranks
+    the candidates, 0 = all, 1 = Q1 alone); default the folder's own."""
     oracle: OracleConfig = field(default_factory=OracleConfig)
     random: RandomConfig = field(default_factory=RandomConfig)
 

@@ -77,6 +77,10 @@ def fork_pool(workers: int, initializer, initargs: tuple) -> ProcessPoolExecutor
     )
 
 
+PR_SET_PDEATHSIG = 1
+"""prctl(2)'s option: the signal this process gets when its parent dies."""
+
+
 def die_with_parent() -> None:
     """On Linux, have the kernel kill this process when its parent (the driver) dies: a
     driver killed with SIGKILL leaves no workers running behind it (``PR_SET_PDEATHSIG``)."""
@@ -90,16 +94,12 @@ def die_with_parent() -> None:
         os._exit(1)
 
 
-PR_SET_PDEATHSIG = 1
-
-
 def worker_cell(config: CellConfig) -> GraspCell:
     """A worker's setup: it dies with its driver, torch on one thread (one core per worker: IK
     batches are tiny) and its own cell, closed when the process exits."""
     import torch
 
     die_with_parent()
-
     torch.set_num_threads(1)
     cell = GraspCell(config)
     atexit.register(cell.close)

@@ -196,6 +196,10 @@ class MarsTD3BCConfig(TD3BCConfig):
     grasp-mars-eval --policy.refine_iters=N overrides it for a trained folder."""
     refine_elites: int = 8
     """Candidates the refinement's Gaussian is fitted to."""
+    rank_heads: int = 0
+    """Acting only, with candidates K > 0. Critic heads whose min ranks the candidates: 0 = all
+    (min of the twin Q, as the TD3 target), 1 = Q1 alone (as TD3's actor loss uses; half the
+    critic's work per decision). grasp-mars-eval --policy.rank_heads=N overrides it."""
     flip_average: bool = False
     """Acting only, with a grasp-map critic. Rank candidates by the mean of each crop's value
     over its four mirror images (the critic was trained on mirrored crops; test-time
@@ -210,6 +214,9 @@ class MarsTD3BCConfig(TD3BCConfig):
             raise ValueError(f"policy.refine_iters must be >= 0, got {self.refine_iters}")
         if self.refine_elites < 1:
             raise ValueError(f"policy.refine_elites must be >= 1, got {self.refine_elites}")
+        heads = self.grasp_map_heads if self.grasp_map else 2
+        if not 0 <= self.rank_heads <= heads:
+            raise ValueError(f"policy.rank_heads must be in 0..{heads}, got {self.rank_heads}")
         if self.flip_average and not self.grasp_map:
             raise ValueError("policy.flip_average needs a grasp-map critic (policy.grasp_map=true)")
 

@@ -164,10 +164,11 @@ class GraspMapCritic(nn.Module):
         x, gz = self.local_input(state, action)
         return self._local(x, gz, 1) + self._global(self.split(state)[0], action, 1)
 
-    def score(self, state: Tensor, actions: Tensor) -> tuple[Tensor, ...]:
+    def score(self, state: Tensor, actions: Tensor, heads: int | None = None) -> tuple[Tensor, ...]:
         """Each head's values ``(B, n)`` of ``n`` actions per state, ``actions (B, n,
         action_dim)``: the same values as ``forward`` on each state repeated ``n`` times,
-        without repeating the heightmap (what ranking candidates at every decision costs)."""
+        without repeating the heightmap (what ranking candidates at every decision costs).
+        ``heads``: only the first this many (default all)."""
         b, n, d = actions.shape
         s, hmap = self.split(state)
         a = actions.reshape(b * n, d)
@@ -175,5 +176,5 @@ class GraspMapCritic(nn.Module):
         x, gz = self._crops(hmap, g)
         return tuple(
             (self._local(x, gz, i) + self._global(s, a, i, n)).reshape(b, n)
-            for i in range(1, self.heads + 1)
+            for i in range(1, (heads or self.heads) + 1)
         )

@@ -292,13 +292,16 @@ class TD3BCPolicy(GraspMarsPolicy):
         return cand, self.score(state_n, cand)
 
     def score(self, state_n: Tensor, actions: Tensor) -> Tensor:
-        """min(Q1, Q2) ``(B, n)`` of ``n`` actions per state (``actions (B, n, act_dim)``); the
-        min over all heads of a grasp-map critic with more than two."""
+        """The value that ranks ``n`` actions per state (``actions (B, n, act_dim)``), ``(B, n)``:
+        min(Q1, Q2), the min over all heads of a grasp-map critic with more than two, or with
+        ``rank_heads=1`` Q1 alone (half the critic's work)."""
         b, n, d = actions.shape
+        heads = int(getattr(self.config, "rank_heads", 0)) or None
         if hasattr(self.critic, "score"):  # the grasp-map critic: no repeated heightmaps
-            qs = self.critic.score(state_n, actions)
+            qs = self.critic.score(state_n, actions, heads)
         else:
             qs = self.critic(state_n.repeat_interleave(n, 0), actions.reshape(-1, d))
+            qs = qs[:heads] if heads else qs
         return min_q(qs).reshape(b, n)
 
     def refine(self, state_n: Tensor, cand: Tensor, q: Tensor, k: int, iters: int, elites: int):
@@ -324,7 +327,7 @@ class TD3BCPolicy(GraspMarsPolicy):
             cand, q = self.refine(state_n, cand, q, k, iters, elites)
         return cand[torch.arange(len(cand)), q.argmax(1)]
 
-    @torch.no_grad()
+    @torch.inference_mode()  # as no_grad, the same values, without autograd's bookkeeping
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         state = self._state(batch)
         state_n = self.normalize_state(state)
