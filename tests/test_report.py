@@ -896,7 +896,7 @@ def test_reproduce_refuses_unknown_eval_scenes(tmp_path, capsys):
 def test_the_mirror_averaged_selection_is_named_and_checked(tmp_path):
     config = asdict(ReproduceConfig(flip_average=True))
     assert aggregate.label("mars_td3bc", config) == (
-        "MARS-TD3-BC (grasp-map critic, gamma 0, 64 candidates + 3 refinement rounds, "
+        "MARS-TD3-BC (grasp-map critic, gamma 0, 32 candidates + 3 refinement rounds, "
         "mirror-averaged crops)"
     )
     assert "mirror" not in aggregate.label("mars_td3bc", asdict(ReproduceConfig()))

@@ -125,8 +125,8 @@ class PolicySpec:
     """With path to a mars_td3bc folder with a grasp-map critic, override its flip_average
     (rank candidates by each crop's value averaged over its four mirror images)."""
     rank_heads: int | None = None
-    """With path to a mars_td3bc folder, override its rank_heads (critic heads whose min ranks
-    the candidates, 0 = all, 1 = Q1 alone); default the folder's own."""
+    """With path to a mars_td3bc folder, override its rank_heads (how many critic heads rank the
+    candidates by their min, 0 for all, 1 for Q1 alone); default the folder's own."""
     oracle: OracleConfig = field(default_factory=OracleConfig)
     random: RandomConfig = field(default_factory=RandomConfig)
 

@@ -68,13 +68,19 @@ RUNNER_FIELDS = ("workers", "backend", "ray")
 
 
 def fork_pool(workers: int, initializer, initargs: tuple) -> ProcessPoolExecutor:
-    """``workers`` forked processes, each running ``initializer(*initargs)`` first."""
+    """``workers`` forked processes that die with this one, each running
+    ``initializer(*initargs)`` first."""
     return ProcessPoolExecutor(
         max_workers=workers,
         mp_context=get_context(START_METHOD),
-        initializer=initializer,
-        initargs=initargs,
+        initializer=_local_worker,
+        initargs=(initializer, initargs),
     )
+
+
+def _local_worker(initializer, initargs: tuple) -> None:
+    die_with_parent()
+    initializer(*initargs)
 
 
 PR_SET_PDEATHSIG = 1
@@ -83,7 +89,9 @@ PR_SET_PDEATHSIG = 1
 
 def die_with_parent() -> None:
     """On Linux, have the kernel kill this process when its parent (the driver) dies: a
-    driver killed with SIGKILL leaves no workers running behind it (``PR_SET_PDEATHSIG``)."""
+    driver killed with SIGKILL leaves no workers running behind it (``PR_SET_PDEATHSIG``).
+    Local workers only: the signal follows the thread that forked, and Ray's workers are
+    Ray's to stop."""
     if not sys.platform.startswith("linux"):
         return
     import ctypes
@@ -95,11 +103,10 @@ def die_with_parent() -> None:
 
 
 def worker_cell(config: CellConfig) -> GraspCell:
-    """A worker's setup: it dies with its driver, torch on one thread (one core per worker: IK
-    batches are tiny) and its own cell, closed when the process exits."""
+    """A worker's setup: torch on one thread (one core per worker: IK batches are tiny) and its
+    own cell, closed when the process exits."""
     import torch
 
-    die_with_parent()
     torch.set_num_threads(1)
     cell = GraspCell(config)
     atexit.register(cell.close)

@@ -197,9 +197,10 @@ class MarsTD3BCConfig(TD3BCConfig):
     refine_elites: int = 8
     """Candidates the refinement's Gaussian is fitted to."""
     rank_heads: int = 0
-    """Acting only, with candidates K > 0. Critic heads whose min ranks the candidates: 0 = all
-    (min of the twin Q, as the TD3 target), 1 = Q1 alone (as TD3's actor loss uses; half the
-    critic's work per decision). grasp-mars-eval --policy.rank_heads=N overrides it."""
+    """Acting only, with candidates K > 0. How many critic heads rank the candidates by their
+    min, 0 for all (min of the twin Q, as the TD3 target) or 1 for Q1 alone (as TD3's actor loss
+    uses; half the critic's work, measured 3-4 points worse). grasp-mars-eval
+    --policy.rank_heads=N overrides it."""
     flip_average: bool = False
     """Acting only, with a grasp-map critic. Rank candidates by the mean of each crop's value
     over its four mirror images (the critic was trained on mirrored crops; test-time
