@@ -4,7 +4,7 @@ STAMP := .venv/.installed
 export HF_HUB_OFFLINE := 1
 export HF_DATASETS_OFFLINE := 1
 
-.PHONY: install test test-integration test-slow demo reproduce experiments bench lint assets clean
+.PHONY: install test test-fast test-integration test-slow demo reproduce experiments bench lint assets clean
 
 install: $(STAMP)
 
@@ -15,6 +15,9 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: install
+	$(PY) -m pytest -q -m "not slow" tests
+
+test-fast: install
 	$(PY) -m pytest -q -m "not slow and not integration" tests
 
 test-integration: install
