@@ -40,7 +40,7 @@ def test_each_experiment_is_the_first_seed_with_one_change(tmp_path):
 def test_no_experiment_names_a_row_the_pipeline_no_longer_writes():
     """The rows of the old 16-candidate experiment (mars_td3bc_c16, _gf_c16) are gone: every
     experiment's rows are among the methods reproduce evaluates."""
-    from grasp_mars.experiments.aggregate import LABELS
+    from grasp_mars.experiments.methods import METHODS as LABELS
 
     for name, exp in experiments_table.EXPERIMENTS.items():
         assert set(exp.methods) <= set(LABELS), name

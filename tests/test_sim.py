@@ -128,3 +128,16 @@ def test_oracle_grasps_a_lone_cube():
     assert res.removed == ["box_01"] and res.objects_left == 0
     assert res.record.ik_residual_m.max() < 1e-3
     cell.close()
+
+
+def test_a_physics_client_prints_nothing_into_the_progress_bars(capfd):
+    """PyBullet's C code prints argv[0]= on connect; World silences it (fd 1 and 2)."""
+    from grasp_mars.sim.world import World
+
+    import ctypes
+
+    capfd.readouterr()
+    World()
+    ctypes.CDLL(None).fflush(None)  # C's buffered output, as at exit
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""

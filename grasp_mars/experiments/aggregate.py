@@ -18,49 +18,29 @@ from pathlib import Path
 
 import numpy as np
 
+from grasp_mars.experiments.methods import (
+    COMPARISON,
+    HEADLINE,
+    METHODS,
+    PACKED,
+    SINGLE_STEP,
+    base,
+    diagnosed_candidates,
+    in_group,
+)
+
 METRICS = ("gsr", "dr", "msr")
-PACKED = "_packed"
-"""Suffix of a method evaluated on the packed layout instead of the pile."""
-LABELS = {
-    "mars_td3bc": "MARS-TD3-BC (headline)",
-    "mars_td3bc_actor": "MARS-TD3-BC, actor alone",
-    "mars_td3bc_paper": "MARS-TD3-BC, paper-faithful (MLP critic, gamma 0.99, actor alone)",
-    "mars_td3bc_no_v": "MARS-TD3-BC, no v (ablation)",
-    "mars_td3bc_no_dynamics": "MARS-TD3-BC, no dynamics (ablation)",
-    "mars_td3bc_plain_vae": "MARS-TD3-BC, plain c-VAE (ablation)",
-    "mars_td3bc_gf": "MARS-TD3-BC, grasp-feature critic (gamma 0.99, actor alone)",
-    "td3bc": "TD3-BC (vanilla)",
-    "multistep_td3bc": "Multistep TD3-BC",
-    "dense_td3bc": "Dense-observation TD3-BC",
-    "frameskip_td3bc": "Frameskip TD3-BC",
-    "act_all": "ACT (lerobot, every interaction)",
-    "act_successes": "ACT (lerobot, successes only)",
-    "diffusion_successes": "Diffusion Policy (lerobot, successes only)",
-    "act_successes_heightmap": "ACT (lerobot, successes only, heightmap view)",
-    "oracle": "oracle (privileged, ceiling)",
-    "random": "random depth pick (floor)",
-    "random_data": "random mixed pick (recorded the data)",
-}
-"""Static labels; :func:`label` with the run's config names the headline's settings instead."""
 CRITIC_NAMES = {"grasp_map": "grasp-map critic", "mlp": "MLP critic"}
-BASELINE_METHODS = ("td3bc", "multistep_td3bc", "dense_td3bc", "frameskip_td3bc")
-ABLATION_METHODS = ("mars_td3bc_no_v", "mars_td3bc_no_dynamics", "mars_td3bc_plain_vae")
-"""MARS-TD3-BC on the ablated latent spaces (same critic and selection as the headline)."""
-LEROBOT_METHODS = ("act_all", "act_successes", "diffusion_successes", "act_successes_heightmap")
-"""lerobot's own chunking policies, trained by lerobot-train (imitation, no critic)."""
-COMPARISON_METHODS = BASELINE_METHODS + ABLATION_METHODS + LEROBOT_METHODS
+COMPARISON_METHODS = in_group(COMPARISON)
 """What the headline must lead by MARGIN on GSR and DR: methods that differ from it in the
 action representation or in how it is learned. Not the paper-faithful and actor-alone rows:
 those are the headline's own method without the changes, reported in "what each change
 buys"."""
-SINGLE_STEP_METHODS = ("td3bc", "dense_td3bc", "frameskip_td3bc")
+SINGLE_STEP_METHODS = in_group(SINGLE_STEP)
 """The single-step baselines the headline's MSR must lead by MARGIN."""
 CHANGE_METHODS = ("mars_td3bc_paper", "mars_td3bc_actor", "mars_td3bc", "random_data", "random")
-"""Rows of "what each change buys": the paper's configuration, then each change added."""
-SELECTING_METHODS = ("mars_td3bc", *ABLATION_METHODS)
-"""Rows that act by ranking candidates (cfg.candidates): diagnosed with those candidates."""
-ACTOR_METHODS = ("mars_td3bc_actor", "mars_td3bc_paper", "mars_td3bc_gf", "multistep_td3bc")
-"""Sequence rows that act with the actor alone: diagnosed without candidates."""
+"""Rows of "what each change buys" in its order: the paper's configuration, then each change
+added (the rows of group CHANGE)."""
 GOAL_PILE = 0.90
 """GSR and DR the headline must reach on the pile."""
 GOAL_PACKED = 0.85
@@ -103,9 +83,10 @@ def label(method: str, config: dict | None = None) -> str:
     rows whose settings are flags (the headline, multistep TD3-BC, the recording policy) name
     them, so a table read alone says which configuration it shows."""
     if method.endswith(PACKED):
-        return f"{label(method.removesuffix(PACKED), config)} (packed)"
+        return f"{label(base(method), config)} (packed)"
+    static = METHODS[method].label if method in METHODS else method
     if config is None or "critic" not in config:
-        return LABELS.get(method, method)
+        return static
     critic = CRITIC_NAMES.get(config["critic"], f"{config['critic']} critic")
     gamma = f"gamma {_g(float(config['discount']))}"
     k, r = int(config.get("candidates", 0)), int(config.get("refine_iters", 0))
@@ -120,7 +101,7 @@ def label(method: str, config: dict | None = None) -> str:
         return f"Multistep TD3-BC ({critic}, {gamma})"
     if method == "random_data":
         return f"{_recorder(config)} (recorded the data)"
-    return LABELS.get(method, method)
+    return static
 
 
 def mean_std(values: list[float]) -> dict:
@@ -207,7 +188,7 @@ def _lead(key: str, what: str, methods: dict, head: str, metric: str, among) -> 
     return c | {"kind": "lead", "reference": best, "reference_value": best_v, "leads": leads}
 
 
-def goal_check(methods: dict[str, dict], method: str = "mars_td3bc") -> dict:
+def goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dict:
     """``method`` (the headline MARS-TD3-BC, means over training seeds) against the grasp
     issue's goal, one condition per line of it: GSR and DR >= GOAL_PILE on the pile; GSR >=
     GOAL_PACKED on the packed layout; MSR >= the oracle's minus MSR_TOLERANCE, and >= MARGIN
@@ -286,18 +267,6 @@ def aggregate_mars(mars_runs: list[dict]) -> dict[str, dict]:
     return out
 
 
-def diagnosed_candidates(method: str, candidates: int) -> int | None:
-    """The candidates ``method``'s diagnostics rank: the run's ``candidates`` for the rows that
-    act by selection, 0 for the sequence rows that act with the actor alone, None for rows not
-    diagnosed (single-step policies have no interaction-level critic; a _packed row is the same
-    folder as its pile row, and the held-out data have no layout)."""
-    if method in SELECTING_METHODS:
-        return candidates
-    if method in ACTOR_METHODS:
-        return 0
-    return None
-
-
 def first_seed_diagnostics(
     evals: list[dict], first_seed: int, encoded: str | Path, candidates: int = 0
 ) -> tuple[dict[str, dict], dict[str, str]]:
@@ -362,7 +331,8 @@ def training_costs(methods: dict[str, dict], encoder_dir: str | Path | None = No
     rows: dict[str, dict] = {}
     for m, r in methods.items():
         dirs = list(dict.fromkeys(r["policy_dirs"]))
-        if m.endswith(PACKED) or m == "mars_td3bc_actor" or not dirs:
+        reused = m in METHODS and METHODS[m].reuses  # the headline's folders
+        if m.endswith(PACKED) or reused or not dirs:
             continue
         records = [training_record(d) for d in dirs]
         if all(records):

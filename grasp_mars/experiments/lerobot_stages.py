@@ -2,10 +2,11 @@
 exported for them (``grasp-mars-export-lerobot``), trained by ``lerobot-train`` (lerobot's entry
 point, run as a subprocess, nothing of it rewritten here), and evaluated like every policy.
 
-Each baseline is a policy type, the interactions it imitates and the view it sees
-(:data:`LEROBOT_BASELINES`): ACT on every recorded interaction, ACT on the successful ones only
-(filtered BC), Diffusion Policy on the successful ones, all three on the depth image (the
-report's rows), and ACT on the successful ones seeing the top-down heightmap (on request).
+Each baseline is a policy type, the interactions it imitates and the view it sees (its row of
+:data:`grasp_mars.experiments.methods.METHODS`): ACT on every recorded interaction, ACT on the
+successful ones only (filtered BC), Diffusion Policy on the successful ones, all three on the
+depth image (the report's rows), and ACT on the successful ones seeing the top-down heightmap
+(on request).
 Both predict a 16-step chunk from one observation, the shape of the problem, and are sized to
 this machine (:data:`POLICY_FLAGS`): lerobot's default ACT
 (52 M parameters) runs 1.6 steps/s at batch 8 on 2 CPU cores, its default Diffusion Policy
@@ -28,17 +29,9 @@ from pathlib import Path
 
 from grasp_mars.apps.export_lerobot import EXPORT_FILE, ExportConfig, export
 from grasp_mars.data.loading import DatasetSpec
+from grasp_mars.experiments.methods import METHODS
 from grasp_mars.experiments.stages import Timings, done, fresh, key
 from grasp_mars.io import UserError, read_json_dict, write_json
-
-LEROBOT_BASELINES: dict[str, tuple[str, str, str]] = {
-    "act_all": ("act", "all", "depth"),
-    "act_successes": ("act", "successes", "depth"),
-    "diffusion_successes": ("diffusion", "successes", "depth"),
-    "act_successes_heightmap": ("act", "successes", "heightmap"),
-}
-"""Row name -> (lerobot policy type, the exported interactions all | successes, the image
-depth | heightmap)."""
 
 COMMON_FLAGS = (
     "--policy.device=cpu",
@@ -76,12 +69,6 @@ RECORD = "grasp_mars_lerobot_train.json"
 """Written into a training folder when lerobot-train finished: command, wall time, size."""
 PRETRAINED = Path("checkpoints") / "last" / "pretrained_model"
 """The policy folder inside a lerobot-train output (what grasp-mars-eval --policy.path reads)."""
-
-
-def check_baselines(names: list[str]) -> None:
-    bad = [n for n in names if n not in LEROBOT_BASELINES]
-    if bad:
-        raise UserError(f"lerobot_baselines must be among {list(LEROBOT_BASELINES)}, got {bad}")
 
 
 def export_stage(
@@ -141,7 +128,7 @@ def train_stage(
 ) -> Path:
     """lerobot-train the baseline ``name`` on the exported ``data`` into ``root`` unless done;
     returns its policy folder (``.../checkpoints/last/pretrained_model``)."""
-    policy = LEROBOT_BASELINES[name][0]
+    policy = METHODS[name].policy
     flags = POLICY_FLAGS[policy]
     out = root / f"{name}_{key(x=data.name, steps=steps, b=batch, seed=seed, f=list(flags))}"
     if done(out, RECORD):

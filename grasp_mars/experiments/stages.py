@@ -115,6 +115,14 @@ DEPTH_PICK = RandomConfig(pick="depth")
 issue): a depth-pixel pick in every interaction."""
 
 
+def recording_policy(cfg) -> RandomConfig:
+    """The recording policy of a pipeline config's pick fields (pick, uniform_fraction,
+    pick_jitter_m)."""
+    return RandomConfig(
+        pick=cfg.pick, uniform_fraction=cfg.uniform_fraction, pick_jitter_m=cfg.pick_jitter_m
+    )
+
+
 def runner_fields(runner: RunnerConfig | None) -> dict:
     """``runner``'s fields (copies), to set on a command config that runs rounds."""
     runner = runner or RunnerConfig()

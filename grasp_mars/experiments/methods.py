@@ -1,0 +1,236 @@
+"""The experiments' methods: one row per line of the report's tables (:data:`METHODS`).
+
+Everything the experiments do to a method reads its row here: ``grasp-mars-reproduce`` and
+``grasp-mars-demo`` train and evaluate the rows their config selects (:func:`selected`, run by
+:mod:`grasp_mars.experiments.reproduce`), the aggregation names and groups them
+(:mod:`~.aggregate`), the report orders its tables by the table's order (:mod:`~.report`), and
+the lerobot stages read a lerobot row's export (:mod:`~.lerobot_stages`). A new method is one
+new row (and, for a new kind of training, one branch in ``reproduce``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+SCRIPTED, MARS, BASELINE, LEROBOT = "scripted", "mars", "baseline", "lerobot"
+"""Kinds of row: a scripted policy (no training); MARS-TD3-BC on one of MARS's latent spaces
+(needs that MARS model, trained per seed); a TD3-BC baseline on the encoded dataset; one of
+lerobot's policies, trained by ``lerobot-train`` on the dataset exported for it."""
+
+SELECT, ACTOR, OWN = "select", "actor", "own"
+"""How a trained row acts: SELECT, by ranking candidates with the run's selection
+(ReproduceConfig.candidates, refine_iters, flip_average); ACTOR, the actor's latent alone
+(candidates 0, whatever the folder says); OWN, as its folder's config says."""
+
+RUN_CRITIC, MLP_CRITIC = "run", "mlp"
+"""A TD3-BC row's critic: RUN_CRITIC, the run's sequence critic and gamma (ReproduceConfig.critic
+and discount); MLP_CRITIC, TD3BCConfig's defaults (sfujim's MLP, gamma 0.99)."""
+
+COMPARISON, SINGLE_STEP, CHANGE, PATHS = "comparison", "single_step", "change", "paths"
+"""Groups: COMPARISON, what the headline must lead by the goal's margin on GSR and DR (methods
+that differ from it in the action representation or in how it is learned); SINGLE_STEP, the
+baselines whose MSR it must lead; CHANGE, the rows of "what each change buys" (the paper's
+configuration, then each change added); PATHS, the rows whose first-seed round 0 the report's
+``replay_paths.png`` shows."""
+
+HEADLINE = "mars_td3bc"
+"""The row the goal is about."""
+
+VARIANTS: dict[str, dict] = {
+    "mars": {},
+    "no_v": {"use_scale": False},
+    "no_dynamics": {"use_dynamics": False},
+    "plain_vae": {"use_scale": False, "use_dynamics": False},
+}
+"""MARS and its ablations (ReproduceConfig.variants): MarsConfig fields that differ from MARS's."""
+
+CRITICS: dict[str, dict] = {"grasp_map": {"grasp_map": True}, "mlp": {}}
+"""The sequence rows' critic (ReproduceConfig.critic): TD3BCConfig fields."""
+
+
+@dataclass(frozen=True)
+class Method:
+    label: str
+    """The report's name (:func:`grasp_mars.experiments.aggregate.label` names a few rows'
+    settings from the run's config instead)."""
+    kind: str
+    """SCRIPTED | MARS | BASELINE | LEROBOT."""
+    policy: str
+    """The policy type evaluated (``--policy.type``; lerobot's type for a LEROBOT row)."""
+    latent: str = ""
+    """MARS rows: the MARS latent space (a key of :data:`VARIANTS`) the row acts in."""
+    critic: str = ""
+    """TD3-BC rows: RUN_CRITIC | MLP_CRITIC."""
+    train: dict = field(default_factory=dict)
+    """TD3-BC rows: policy config fields on top of the critic's."""
+    acting: str = OWN
+    """Trained rows: SELECT | ACTOR | OWN."""
+    reuses: str = ""
+    """A row that evaluates another row's trained folders instead of training its own."""
+    needs: str = ""
+    """What else must hold for the run to include the row: a ReproduceConfig flag that must be
+    true (paper_row, grasp_features), "candidates" (> 0: the actor-alone row is what the
+    selection adds to), or "recorder" (the recording policy is not the depth pick)."""
+    folder: str = ""
+    """Trained rows: the training folder's name prefix (default: the row's name)."""
+    groups: tuple[str, ...] = ()
+    """Of COMPARISON, SINGLE_STEP, CHANGE, PATHS."""
+    packed: bool = False
+    """Also evaluated on the packed layout (ReproduceConfig.packed); its row is NAME_packed."""
+    episodes: str = ""
+    """LEROBOT rows: the exported interactions (all | successes)."""
+    image: str = ""
+    """LEROBOT rows: the image the policy sees (depth | heightmap)."""
+
+    @property
+    def sequence(self) -> bool:
+        """A learned row whose actions are whole sequences (diagnosed with its critic)."""
+        return self.kind == MARS or (self.kind == BASELINE and self.critic == RUN_CRITIC)
+
+
+METHODS: dict[str, Method] = {
+    "mars_td3bc": Method(
+        "MARS-TD3-BC (headline)", MARS, "mars_td3bc", latent="mars", critic=RUN_CRITIC,
+        acting=SELECT, folder="mars_td3bc_mars", groups=(CHANGE, PATHS), packed=True,
+    ),
+    "mars_td3bc_actor": Method(
+        "MARS-TD3-BC, actor alone", MARS, "mars_td3bc", latent="mars", critic=RUN_CRITIC,
+        acting=ACTOR, reuses="mars_td3bc", needs="candidates", groups=(CHANGE,),
+    ),
+    "mars_td3bc_paper": Method(
+        "MARS-TD3-BC, paper-faithful (MLP critic, gamma 0.99, actor alone)", MARS, "mars_td3bc",
+        latent="mars", critic=MLP_CRITIC, needs="paper_row", folder="mars_td3bc_mars",
+        groups=(CHANGE, PATHS),
+    ),
+    "mars_td3bc_gf": Method(
+        "MARS-TD3-BC, grasp-feature critic (gamma 0.99, actor alone)", MARS, "mars_td3bc",
+        latent="mars", critic=MLP_CRITIC, train={"grasp_features": True}, needs="grasp_features",
+    ),
+    "td3bc": Method(
+        "TD3-BC (vanilla)", BASELINE, "td3bc", critic=MLP_CRITIC,
+        groups=(COMPARISON, SINGLE_STEP, PATHS),
+    ),
+    "multistep_td3bc": Method(
+        "Multistep TD3-BC", BASELINE, "multistep_td3bc", critic=RUN_CRITIC,
+        groups=(COMPARISON, PATHS),
+    ),
+    "dense_td3bc": Method(
+        "Dense-observation TD3-BC", BASELINE, "dense_td3bc", critic=MLP_CRITIC,
+        groups=(COMPARISON, SINGLE_STEP),
+    ),
+    "frameskip_td3bc": Method(
+        "Frameskip TD3-BC", BASELINE, "frameskip_td3bc", critic=MLP_CRITIC,
+        groups=(COMPARISON, SINGLE_STEP),
+    ),
+    **{
+        f"mars_td3bc_{v}": Method(
+            f"MARS-TD3-BC, {what} (ablation)", MARS, "mars_td3bc", latent=v, critic=RUN_CRITIC,
+            acting=SELECT, groups=(COMPARISON,),
+        )
+        for v, what in (
+            ("no_v", "no v"), ("no_dynamics", "no dynamics"), ("plain_vae", "plain c-VAE")
+        )
+    },
+    "act_all": Method(
+        "ACT (lerobot, every interaction)", LEROBOT, "act", episodes="all", image="depth",
+        groups=(COMPARISON,),
+    ),
+    "act_successes": Method(
+        "ACT (lerobot, successes only)", LEROBOT, "act", episodes="successes", image="depth",
+        groups=(COMPARISON,),
+    ),
+    "diffusion_successes": Method(
+        "Diffusion Policy (lerobot, successes only)", LEROBOT, "diffusion",
+        episodes="successes", image="depth", groups=(COMPARISON,),
+    ),
+    "act_successes_heightmap": Method(
+        "ACT (lerobot, successes only, heightmap view)", LEROBOT, "act", episodes="successes",
+        image="heightmap", groups=(COMPARISON,),
+    ),
+    "oracle": Method("oracle (privileged, ceiling)", SCRIPTED, "oracle", groups=(PATHS,),
+                     packed=True),
+    "random_data": Method(
+        "random mixed pick (recorded the data)", SCRIPTED, "random", needs="recorder",
+        groups=(CHANGE, PATHS), packed=True,
+    ),
+    "random": Method(
+        "random depth pick (floor)", SCRIPTED, "random", groups=(CHANGE, PATHS), packed=True
+    ),
+}  # fmt: skip
+"""Every row, in the report's order: the headline and its own variants, what it must lead
+(baselines, ablations, lerobot's policies), then the ceiling and the floors."""
+
+PACKED = "_packed"
+"""Suffix of a row evaluated on the packed layout instead of the pile."""
+
+
+def of_kind(kind: str) -> tuple[str, ...]:
+    return tuple(m for m, r in METHODS.items() if r.kind == kind)
+
+
+def in_group(group: str) -> tuple[str, ...]:
+    return tuple(m for m, r in METHODS.items() if group in r.groups)
+
+
+BASELINE_METHODS = of_kind(BASELINE)
+"""The paper's TD3-BC baselines (the policy types of ``policies.factory.BASELINES``)."""
+ABLATION_METHODS = tuple(m for m in of_kind(MARS) if METHODS[m].latent != "mars")
+"""MARS-TD3-BC on the ablated latent spaces (same critic and selection as the headline)."""
+LEROBOT_METHODS = of_kind(LEROBOT)
+"""lerobot's own chunking policies, trained by lerobot-train (imitation, no critic)."""
+LEROBOT_BASELINES = {m: METHODS[m] for m in LEROBOT_METHODS}
+"""ReproduceConfig.lerobot_baselines' choices."""
+
+
+def base(method: str) -> str:
+    """The row of ``method`` (NAME for NAME_packed)."""
+    return method.removesuffix(PACKED)
+
+
+def pile_methods(methods: dict) -> dict:
+    """The rows of ``methods`` (a name -> row dict) evaluated on the pile."""
+    return {m: r for m, r in methods.items() if not m.endswith(PACKED)}
+
+
+def packed_methods(methods: dict) -> dict:
+    """The rows of ``methods`` evaluated on the packed layout."""
+    return {m: r for m, r in methods.items() if m.endswith(PACKED)}
+
+
+def diagnosed_candidates(method: str, candidates: int) -> int | None:
+    """The candidates ``method``'s diagnostics rank: the run's ``candidates`` for the rows that
+    act by selection, 0 for the sequence rows that act with the actor alone, None for rows not
+    diagnosed (single-step policies have no interaction-level critic; a _packed row is the same
+    folder as its pile row, and the held-out data have no layout; rows not in the table)."""
+    r = METHODS.get(method)
+    if r is None or r.kind not in (MARS, BASELINE):
+        return None
+    if r.acting == SELECT:
+        return candidates
+    return 0 if r.sequence else None
+
+
+def selected(cfg) -> list[str]:
+    """The rows a reproduce-style config (``grasp_mars.experiments.reproduce.PipelineConfig``)
+    runs, in table order: its variants' MARS-TD3-BC rows, its baselines, its lerobot baselines,
+    the scripted rows, and the rows whose ``needs`` its flags meet."""
+    from grasp_mars.experiments.stages import DEPTH_PICK, recording_policy
+
+    def needed(r: Method) -> bool:
+        if r.needs == "candidates":
+            return cfg.candidates > 0
+        if r.needs == "recorder":
+            return recording_policy(cfg) != DEPTH_PICK
+        return not r.needs or bool(getattr(cfg, r.needs))
+
+    out = []
+    for m, r in METHODS.items():
+        chosen = {
+            SCRIPTED: True,
+            MARS: r.latent in cfg.variants,
+            BASELINE: m in cfg.baselines,
+            LEROBOT: m in cfg.lerobot_baselines,
+        }[r.kind]
+        if chosen and needed(r):
+            out.append(m)
+    return out

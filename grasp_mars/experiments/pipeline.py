@@ -1,0 +1,394 @@
+"""The experiments' pipeline: the stage settings every preset shares (:class:`PipelineConfig`)
+and :func:`run_stages`, which trains and evaluates every row of the method table
+(:mod:`grasp_mars.experiments.methods`) a config selects.
+
+1. a random-policy dataset (training objects) of ``dataset_rounds`` rounds;
+2. the depth encoder, the encoded dataset and the encoder probe;
+3. for every training seed: each selected MARS latent space (MARS and its ablations), analysed on
+   the held-out episodes when ``mars_analysis``; then the rows that act in it (MARS-TD3-BC and
+   its variants), then the TD3-BC baselines, each evaluated right after its training;
+4. the scripted rows (oracle, random policies) first, on every training seed's scenes;
+5. lerobot's policies last (:mod:`grasp_mars.experiments.lerobot_stages`), one training seed,
+   evaluated on every training seed's scenes.
+
+``grasp-mars-reproduce`` (:mod:`~.reproduce`) runs it at the paper's scale and writes the report;
+``grasp-mars-demo`` (:mod:`~.demo`) is its small preset. Every stage is cached by its settings
+(:mod:`~.stages`), so an interrupted run resumes where it stopped and a changed flag reruns only
+what depends on it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from grasp_mars.analysis.mars_analysis import AnalyzeMarsConfig, PolicyPath, analyze_mars
+from grasp_mars.data.loading import DatasetSpec
+from grasp_mars.experiments import lerobot_stages
+from grasp_mars.experiments.methods import (
+    ACTOR,
+    BASELINE,
+    CRITICS,
+    LEROBOT_BASELINES,
+    MARS,
+    METHODS,
+    PACKED,
+    RUN_CRITIC,
+    SCRIPTED,
+    SELECT,
+    VARIANTS,
+    selected,
+)
+from grasp_mars.experiments.stages import (
+    DEPTH_PICK,
+    Runs,
+    Timings,
+    dataset_stage,
+    done,
+    encoder_stage,
+    eval_stage,
+    fresh,
+    key,
+    policy_config,
+    recording_policy,
+    train_stage,
+)
+from grasp_mars.io import UserError
+from grasp_mars.policies.factory import BASELINES, PolicySpec
+from grasp_mars.policies.mars.configuration_mars import ENCODER_STATES, MarsConfig
+from grasp_mars.policies.scripted import RandomPolicy
+from grasp_mars.rollout.runner import RunnerConfig
+from grasp_mars.training.encoder import TrainEncoderConfig
+from grasp_mars.training.train import DEFAULT_STEPS, TrainConfig
+
+EVAL_SCENES = ("per_seed", "shared")
+"""How the training seeds' policies meet evaluation scenes (``PipelineConfig.eval_scenes``)."""
+
+REPORT_LEROBOT = ("act_all", "act_successes", "diffusion_successes")
+"""The lerobot baselines the report trains by default (``PipelineConfig.lerobot_baselines``)."""
+
+
+@dataclass
+class PipelineConfig(RunnerConfig):
+    """The stages' settings (--workers, --backend, --ray.*: where the dataset's and every
+    evaluation's rounds run, one Ray session for every stage; no result depends on them)."""
+
+    workers: int = 2
+    """Workers for the dataset's rounds and for every evaluation's rounds (local processes, or
+    Ray workers with --backend=ray)."""
+
+    output_dir: str = "outputs/reproduce"
+    """Folder of every stage's results (one subfolder per stage and settings; reused)."""
+    dataset_rounds: int = 400
+    """Rounds of the random-policy dataset (about 2.4 s each with 2 workers on 2 cores)."""
+    dataset_seed: int = 0
+    """Generation seed of the dataset (evaluation scenes never repeat generated ones)."""
+    encoder_steps: int = TrainEncoderConfig.steps
+    """Training steps of the depth encoder (grasp-mars-train-encoder's default)."""
+    encoder_seed: int = 0
+    """Training seed of the depth encoder (one encoder for every training seed)."""
+    mars_steps: int = DEFAULT_STEPS["mars"]
+    """Training steps of each MARS model (grasp-mars-train's default for mars)."""
+    mars_encoder_states: str = MarsConfig.encoder_states
+    """MARS's encoder condition (MarsConfig's default), sequence (s_t..s_t+c, the paper's) |
+    endpoints | start (s_t only; smaller, 4x faster, and the lowest held-out reconstruction
+    error on our data)."""
+    mars_analysis: bool = True
+    """Analyse every MARS model on the held-out episodes (reconstruction error, latent
+    smoothness, t-SNE; the report's ablation table)."""
+    td3bc_steps: int = DEFAULT_STEPS["mars_td3bc"]
+    """Training steps of each TD3-BC policy (grasp-mars-train's default for the TD3-BC family,
+    the interaction-level critics diverge later)."""
+    alpha: float = 2.5
+    """TD3-BC's alpha for every policy."""
+    seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
+    """Training seeds (MARS and TD3-BC); tables give mean and std over them."""
+    variants: list[str] = field(default_factory=lambda: list(VARIANTS))
+    """MARS latent spaces to train MARS-TD3-BC on (mars, no_v, no_dynamics, plain_vae)."""
+    baselines: list[str] = field(default_factory=lambda: list(BASELINES))
+    """TD3-BC baselines (td3bc, multistep_td3bc, dense_td3bc, frameskip_td3bc)."""
+    pick: str = "mix"
+    """The recording policy's picks (RandomConfig.pick), mix (uniform_fraction uniform picks,
+    the rest depth picks with pick_jitter_m, so the data holds misses near and far from
+    objects) | depth (the paper-faithful pipeline's, a depth pick every time) | uniform."""
+    uniform_fraction: float = 0.3
+    """The share of uniform picks (pick=mix only)."""
+    pick_jitter_m: float = 0.01
+    """Std of the xy jitter of the depth picks."""
+    critic: str = "grasp_map"
+    """Critic of the sequence policies (every MARS-TD3-BC and multistep TD3-BC), grasp_map (a
+    CNN on the heightmap crop at the decoded grasp point, plus sfujim's MLP) | mlp (sfujim's
+    MLP over the state and the action, the paper's)."""
+    discount: float = 0.0
+    """gamma of the sequence policies, per interaction (0 = each interaction's own reward, a
+    grasp's value is its outcome; 0.99 = the paper's, across the round)."""
+    candidates: int = 32
+    """MARS-TD3-BC (every latent space) acts by ranking the actor's latent and this many prior
+    latents with the critic (0 = the actor alone). 32 since 2026-12-17: on eval seeds 0-2 the
+    shipped policy grasps 0.925 with 32 against 0.891 with 64, in 0.67 of the decision time."""
+    refine_iters: int = 3
+    """Cross-entropy rounds over the critic after the candidates (--policy.refine_iters)."""
+    flip_average: bool = False
+    """Rank the candidates by each heightmap crop's value averaged over its four mirror images
+    (--policy.flip_average; grasp-map critic only)."""
+    paper_row: bool = True
+    """Also train and evaluate the paper-faithful MARS-TD3-BC on the same data and MARS (MLP
+    critic, gamma 0.99, the actor alone; row mars_td3bc_paper)."""
+    packed: bool = True
+    """Also evaluate MARS-TD3-BC, the oracle and the random policies on the packed layout."""
+    grasp_features: bool = False
+    """Also train MARS-TD3-BC (full MARS) with --policy.grasp_features=true, a critic that sees
+    the encoder's features under the grasp point (rows mars_td3bc_gf, and _gf_cK)."""
+    rounds: int = 15
+    """Evaluation rounds per policy (the protocol's 15)."""
+    eval_seed: int = 0
+    """Seed of the evaluation rounds (the first training seed's, with eval_scenes=per_seed)."""
+    eval_scenes: str = "per_seed"
+    """per_seed (the policies of the j-th training seed are evaluated on evaluation seed
+    eval_seed + j, and the scripted policies on each of those, so every method meets the same
+    scenes and a mean pools 15 x seeds scenes) | shared (every policy on eval_seed, 15 scenes)."""
+    rerun: bool = True
+    """Write Rerun replays of the first training seed's evaluation rounds."""
+    lerobot_baselines: list[str] = field(default_factory=lambda: list(REPORT_LEROBOT))
+    """lerobot's own chunking policies, trained by lerobot-train on the dataset exported for
+    them and evaluated on every evaluation seed (act_all, ACT on every interaction |
+    act_successes, ACT on the interactions that grasped | diffusion_successes, Diffusion Policy
+    on those | act_successes_heightmap, ACT on those, seeing the top-down heightmap instead of
+    the depth image; [] for none)."""
+    act_steps: int = 1000
+    """lerobot-train steps of each ACT (16 M parameters, about 1.9 steps a second at batch 32
+    on 2 CPU cores)."""
+    diffusion_steps: int = 2000
+    """lerobot-train steps of Diffusion Policy (28 M parameters, about 1.45 steps a second at
+    batch 32 on 2 CPU cores)."""
+    lerobot_batch_size: int = 32
+    """lerobot-train batch size of every lerobot baseline."""
+    lerobot_seed: int = 0
+    """lerobot-train seed of every lerobot baseline (one training seed, evaluated on the scenes
+    of every training seed, so its rows pool the same scenes as the others; std over those)."""
+
+
+def _one_of(name: str, values: list, allowed) -> None:
+    bad = [v for v in values if v not in allowed]
+    if bad:
+        raise UserError(f"{name} must be among {list(allowed)}, got {values}")
+
+
+def check(cfg: PipelineConfig) -> None:
+    """UserError on settings no stage could run (before any folder is made)."""
+    cfg.validate_runner()
+    if cfg.dataset_rounds < 2 or cfg.rounds < 1 or not cfg.seeds:
+        raise UserError("dataset_rounds >= 2, rounds >= 1 and at least one seed are needed")
+    if len(set(cfg.seeds)) != len(cfg.seeds):
+        raise UserError(f"seeds must differ, got {cfg.seeds}")
+    if not cfg.variants:
+        raise UserError(f"variants must be among {list(VARIANTS)}, got {cfg.variants}")
+    _one_of("variants", cfg.variants, VARIANTS)
+    _one_of("baselines", cfg.baselines, BASELINES)
+    if cfg.mars_encoder_states not in ENCODER_STATES:
+        raise UserError("mars_encoder_states must be sequence | endpoints | start")
+    if cfg.critic not in CRITICS:
+        raise UserError(f"critic must be one of {list(CRITICS)}, got {cfg.critic!r}")
+    if not 0.0 <= cfg.discount <= 1.0:
+        raise UserError(f"discount must be in [0, 1], got {cfg.discount}")
+    if cfg.eval_scenes not in EVAL_SCENES:
+        raise UserError(f"eval_scenes must be one of {list(EVAL_SCENES)}, got {cfg.eval_scenes!r}")
+    if cfg.candidates < 0 or cfg.refine_iters < 0:
+        raise UserError("candidates and refine_iters must be >= 0")
+    if cfg.refine_iters > 0 and cfg.candidates == 0:
+        raise UserError("refine_iters needs candidates > 0")
+    if cfg.flip_average and (cfg.candidates == 0 or cfg.critic != "grasp_map"):
+        raise UserError("flip_average needs candidates > 0 and the grasp_map critic")
+    bad = [b for b in cfg.lerobot_baselines if b not in LEROBOT_BASELINES]
+    if bad:
+        raise UserError(f"lerobot_baselines must be among {list(LEROBOT_BASELINES)}, got {bad}")
+    if min(cfg.act_steps, cfg.diffusion_steps, cfg.lerobot_batch_size) < 1:
+        raise UserError("act_steps, diffusion_steps and lerobot_batch_size must be >= 1")
+    try:
+        RandomPolicy(recording_policy(cfg))
+    except ValueError as e:
+        raise UserError(str(e)) from None
+
+
+def eval_seeds(cfg: PipelineConfig) -> dict[int, int]:
+    """Training seed -> the evaluation seed of its policies (``eval_scenes``)."""
+    if cfg.eval_scenes == "shared":
+        return {seed: cfg.eval_seed for seed in cfg.seeds}
+    return {seed: cfg.eval_seed + j for j, seed in enumerate(cfg.seeds)}
+
+
+def selection(cfg: PipelineConfig) -> tuple[dict, str]:
+    """The run's selection (SELECT rows' acting flags) and its suffix of an evaluation's name."""
+    fields: dict = {"candidates": cfg.candidates, "refine_iters": cfg.refine_iters}
+    suffix = f"_c{cfg.candidates}_r{cfg.refine_iters}" if cfg.candidates else ""
+    if cfg.flip_average and cfg.candidates:
+        fields["flip_average"] = True
+        suffix += "_flip"
+    return fields, suffix
+
+
+class _Pipeline:
+    """One run of :func:`run_stages`: the shared stages' folders, the scenes, the timings."""
+
+    def __init__(self, cfg: PipelineConfig, timings: Timings):
+        self.cfg, self.timings = cfg, timings
+        self.root = Path(cfg.output_dir)
+        self.scenes = eval_seeds(cfg)
+        self.rows = selected(cfg)
+
+    def timed(self, name: str, fn, *args, **kwargs):
+        t0 = time.perf_counter()
+        out = fn(*args, **kwargs)
+        self.timings.add(name, time.perf_counter() - t0)
+        return out
+
+    def shared_stages(self) -> Runs:
+        cfg = self.cfg
+        data = self.timed("dataset", dataset_stage, self.root, cfg.dataset_rounds,
+                          cfg.dataset_seed, cfg, recording_policy(cfg))  # fmt: skip
+        stages = self.timed("encoder", encoder_stage, self.root, data, cfg.encoder_steps,
+                            cfg.encoder_seed)  # fmt: skip
+        self.runs = Runs(data, *stages)
+        return self.runs
+
+    def evaluate(self, method: str, seed, spec: PolicySpec, ident: str, rerun: bool,
+                 layout: str = "pile", eval_seed: int | None = None) -> None:  # fmt: skip
+        """``spec`` on the protocol's rounds, recorded as row ``method`` (NAME_packed on the
+        packed layout) of training seed ``seed`` (None: scripted)."""
+        es = self.scenes[seed] if eval_seed is None else eval_seed
+        name = method if layout == "pile" else method + PACKED
+        e = eval_stage(self.root, name, spec, ident, self.cfg.rounds, es, rerun, self.timings,
+                       layout, self.cfg)  # fmt: skip
+        self.runs.evals.append({"method": name, "seed": seed, "dir": spec.path, "eval": str(e)})
+
+    def every_scene(self, method: str, seed, spec: PolicySpec, ident: str, layout="pile"):
+        """A row without training seeds of its own, on the scenes of every training seed
+        (replays of the first only)."""
+        for j, es in enumerate(sorted(set(self.scenes.values()))):
+            self.evaluate(method, seed, spec, ident, self.cfg.rerun and j == 0, layout, es)
+
+    def scripted(self) -> None:
+        layouts = ["pile", "packed"] if self.cfg.packed else ["pile"]
+        for layout in layouts:
+            for m in self.rows:
+                r = METHODS[m]
+                if r.kind != SCRIPTED or (layout != "pile" and not r.packed):
+                    continue
+                spec, ident = PolicySpec(type=r.policy), m
+                if m == "random":
+                    spec.random = DEPTH_PICK
+                elif m == "random_data":
+                    spec.random = recording_policy(self.cfg)
+                    ident = f"random_{key(p=asdict(spec.random))}"
+                self.every_scene(m, None, spec, ident, layout)
+
+    def mars(self, variant: str, seed: int) -> Path:
+        """MARS on latent space ``variant`` (and its analysis), trained for ``seed``."""
+        cfg, encoded = self.cfg, self.runs.encoded
+        fields = {"encoder_states": cfg.mars_encoder_states, **VARIANTS[variant]}
+        k = key(d=encoded.name, steps=cfg.mars_steps, seed=seed, f=fields)
+        m = self.root / f"mars_{variant}_{k}"
+        tcfg = self.train_config("mars", seed, cfg.mars_steps, fields)
+        train_stage(m, tcfg, self.timings, "mars")
+        a = self.root / f"analysis_{m.name}" if cfg.mars_analysis else None
+        if a is not None and not done(a, "mars_analysis.json"):
+            fresh(a)
+            spec = DatasetSpec(root=str(encoded))
+            acfg = AnalyzeMarsConfig(
+                policy=PolicyPath(path=str(m)), dataset=spec, output_dir=str(a)
+            )
+            self.timed("mars_analysis", analyze_mars, acfg)
+        self.runs.mars_runs.append(
+            {"variant": variant, "seed": seed, "dir": str(m), "analysis": str(a) if a else None}
+        )
+        return m
+
+    def train_config(self, kind: str, seed: int, steps: int, fields: dict) -> TrainConfig:
+        if kind != "mars":
+            fields = {**fields, "alpha": self.cfg.alpha}
+        return TrainConfig(
+            dataset=DatasetSpec(root=str(self.runs.encoded)),
+            policy=policy_config(kind, **fields),
+            steps=steps,
+            seed=seed,
+            save_every=1000,
+        )
+
+    def td3bc_folder(self, method: str, seed: int, source: Path) -> tuple[Path, TrainConfig]:
+        """The training folder and config of TD3-BC row ``method`` on ``source`` (its MARS
+        model, or the encoded dataset). The folder names are those of earlier runs, so their
+        caches stay valid: a MARS row's critic settings under ``f``, a baseline's spread."""
+        cfg, r = self.cfg, METHODS[method]
+        seq = {**CRITICS[cfg.critic], "discount": cfg.discount} if r.critic == RUN_CRITIC else {}
+        common = {"u": source.name, "steps": cfg.td3bc_steps, "seed": seed, "a": cfg.alpha}
+        fields = {**seq, **r.train}
+        if r.kind == MARS:
+            fields["mars_path"] = str(source)
+            k = key(**common, **({"f": seq} if seq else {}))
+        else:
+            k = key(**common, **seq)
+        out = self.root / f"{r.folder or method}_{k}"
+        return out, self.train_config(r.policy, seed, cfg.td3bc_steps, fields)
+
+    def acting(self, method: str, out: Path) -> tuple[PolicySpec, str]:
+        """How row ``method`` acts with folder ``out``: its policy spec and evaluation ident."""
+        acting = METHODS[method].acting
+        if acting == SELECT:
+            fields, suffix = selection(self.cfg)
+            return PolicySpec(path=str(out), **fields), out.name + suffix
+        if acting == ACTOR:
+            return PolicySpec(path=str(out), candidates=0, refine_iters=0), f"{out.name}_c0"
+        return PolicySpec(path=str(out)), out.name
+
+    def trained(self, method: str, seed: int, source: Path) -> None:
+        """Train row ``method`` on ``source`` and evaluate it, then the rows that reuse its
+        folder, then those of them evaluated on the packed layout too."""
+        out, tcfg = self.td3bc_folder(method, seed, source)
+        train_stage(out, tcfg, self.timings, "td3bc")
+        group = [method, *(m for m in self.rows if METHODS[m].reuses == method)]
+        first = self.cfg.rerun and seed == self.cfg.seeds[0]
+        for m in group:
+            spec, ident = self.acting(m, out)
+            self.evaluate(m, seed, spec, ident, first and METHODS[m].acting != ACTOR)
+        for m in group if self.cfg.packed else []:
+            if METHODS[m].packed:
+                self.evaluate(m, seed, *self.acting(m, out), False, "packed")
+
+    def lerobot(self, method: str, exports: dict) -> None:
+        cfg, r = self.cfg, METHODS[method]
+        if (r.episodes, r.image) not in exports:
+            e = lerobot_stages.export_stage(self.root, self.runs.data_dir, r.episodes,
+                                            self.timings, r.image)  # fmt: skip
+            exports[r.episodes, r.image] = e
+            self.runs.exports.append(str(e))
+        steps = cfg.act_steps if r.policy == "act" else cfg.diffusion_steps
+        folder = lerobot_stages.train_stage(self.root, method, exports[r.episodes, r.image],
+                                            steps, cfg.lerobot_batch_size, cfg.lerobot_seed,
+                                            self.timings)  # fmt: skip
+        spec = PolicySpec(path=str(folder))
+        self.every_scene(method, cfg.lerobot_seed, spec, folder.parents[2].name)
+
+
+def run_stages(cfg: PipelineConfig, timings: Timings) -> Runs:
+    """Every stage of ``cfg`` into ``cfg.output_dir`` (each cached): the dataset, the encoder,
+    the scripted rows, then seed by seed each MARS latent space and the rows that act in it,
+    the baselines, and lerobot's rows last (so a partial run has whole seeds). Returns the
+    folders, for the report (or the demo's comparison)."""
+    Path(cfg.output_dir).mkdir(parents=True, exist_ok=True)
+    p = _Pipeline(cfg, timings)
+    runs = p.shared_stages()
+    p.scripted()
+    for seed in cfg.seeds:
+        for variant in cfg.variants:
+            m = p.mars(variant, seed)
+            for method in p.rows:
+                r = METHODS[method]
+                if r.kind == MARS and r.latent == variant and not r.reuses:
+                    p.trained(method, seed, m)
+        for method in (m for m in p.rows if METHODS[m].kind == BASELINE):
+            p.trained(method, seed, runs.encoded)
+    exports: dict = {}
+    for method in cfg.lerobot_baselines:
+        p.lerobot(method, exports)
+    return runs

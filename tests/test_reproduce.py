@@ -1,0 +1,214 @@
+"""grasp-mars-reproduce and grasp-mars-demo: bad flags refused before any work, the demo preset."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+import pytest
+from report_fixtures import (
+    CONFIG,
+    _section,
+    _summary,
+)
+
+from grasp_mars.cli import reproduce as reproduce_cli
+from grasp_mars.experiments import aggregate, report
+from grasp_mars.experiments.reproduce import ReproduceConfig
+
+
+def test_reproduce_never_overwrites_a_report(tmp_path, capsys):
+    res = tmp_path / "results"
+    res.mkdir()
+    (res / "REPORT.md").write_text("mine")
+    out = tmp_path / "work"
+    code = reproduce_cli.main([f"--results_dir={res}", f"--output_dir={out}"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "overwrite_results" in err
+    assert (res / "REPORT.md").read_text() == "mine" and not out.exists()
+
+
+@pytest.mark.parametrize(
+    "flag",
+    ["--variants=[mars,bogus]", "--baselines=[nope]", "--seeds=[0,0]", "--mars_encoder_states=all"],
+)
+def test_reproduce_refuses_bad_flags_before_any_work(tmp_path, capsys, flag):
+    out = tmp_path / "work"
+    code = reproduce_cli.main([flag, f"--results_dir={tmp_path / 'r'}", f"--output_dir={out}"])
+    assert code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_per_seed_scenes_pair_each_training_seed_with_its_own_evaluation_seed(tmp_path):
+    from grasp_mars.experiments.pipeline import eval_seeds
+
+    cfg = ReproduceConfig(seeds=[4, 7, 9], eval_seed=10)
+    assert eval_seeds(cfg) == {4: 10, 7: 11, 9: 12}
+    cfg.eval_scenes = "shared"
+    assert eval_seeds(cfg) == {4: 10, 7: 10, 9: 10}
+    summary = _summary(tmp_path, [0.95, 0.93, 0.97], [0.80, 0.82, 0.78])
+    text = report.render(summary, analysis_md="")
+    setup = _section(text, "Setup")
+    assert "evaluation seeds 0..2, one per training seed" in setup and "pools 45 scenes" in setup
+    assert "mean ± std over the evaluation seeds" in _section(text, "Results on the pile")
+    summary["config"] = {k: v for k, v in CONFIG.items() if k != "eval_scenes"}  # an old run
+    text = report.render(summary, analysis_md="")
+    assert "evaluation seed 0 (the same scenes for every method)" in _section(text, "Setup")
+    assert "over the evaluation seeds" not in text
+
+
+def test_reproduce_refuses_unknown_eval_scenes(tmp_path, capsys):
+    code = reproduce_cli.main(
+        ["--eval_scenes=mine", f"--results_dir={tmp_path / 'r'}", f"--output_dir={tmp_path / 'w'}"]
+    )
+    assert code == 2 and "eval_scenes" in capsys.readouterr().err
+    assert not (tmp_path / "w").exists()
+
+
+def test_the_mirror_averaged_selection_is_named_and_checked(tmp_path):
+    config = asdict(ReproduceConfig(flip_average=True))
+    assert aggregate.label("mars_td3bc", config) == (
+        "MARS-TD3-BC (grasp-map critic, gamma 0, 32 candidates + 3 refinement rounds, "
+        "mirror-averaged crops)"
+    )
+    assert "mirror" not in aggregate.label("mars_td3bc", asdict(ReproduceConfig()))
+    for bad in (
+        ["--flip_average=true", "--candidates=0", "--refine_iters=0"],
+        ["--flip_average=true", "--critic=mlp"],
+    ):
+        out = tmp_path / "r"
+        assert reproduce_cli.main([f"--output_dir={out}", *bad]) != 0
+        assert not out.exists()
+
+
+def test_reproduce_refuses_an_unknown_lerobot_baseline(tmp_path, capsys):
+    out = tmp_path / "r"
+    flags = [f"--output_dir={out}", "--lerobot_baselines=[act_everything]"]
+    assert reproduce_cli.main(flags) == 2
+    err = capsys.readouterr().err
+    assert "lerobot_baselines must be among" in err and "act_everything" in err
+    assert not out.exists()
+
+
+def test_the_demo_is_reproduces_preset_and_full_scale_takes_reproduces_steps():
+    from dataclasses import fields
+
+    from grasp_mars.experiments.demo import FULL, DemoConfig, apply_full
+    from grasp_mars.experiments.pipeline import PipelineConfig
+
+    small = DemoConfig()
+    assert isinstance(small, PipelineConfig)
+    demo_fields = {f.name for f in fields(DemoConfig)}
+    reproduce_fields = {f.name for f in fields(ReproduceConfig)}
+    # every pipeline flag is a demo flag; only the report's own two are not
+    assert reproduce_fields - demo_fields == {"results_dir", "overwrite_results"}
+    assert demo_fields - reproduce_fields == {"full", "pretrained"}
+    assert small.lerobot_baselines == ["act_successes"] and small.act_steps == 100
+    assert (small.seeds, small.variants, small.packed, small.paper_row) == (
+        [0],
+        ["mars"],
+        False,
+        False,
+    )
+    full = apply_full(DemoConfig(full=True, act_steps=7))
+    assert (full.act_steps, full.diffusion_steps) == (ReproduceConfig.act_steps, 2000)
+    assert all(getattr(full, k) == v for k, v in FULL.items())
+    assert apply_full(DemoConfig(act_steps=7)).act_steps == 7
+
+
+def test_one_method_table_names_every_row_once():
+    from grasp_mars.experiments import aggregate, methods
+    from grasp_mars.experiments.lerobot_stages import POLICY_FLAGS
+    from grasp_mars.policies.factory import BASELINES, POLICY_TYPES
+
+    rows = methods.METHODS
+    assert methods.BASELINE_METHODS == BASELINES
+    assert len({r.label for r in rows.values()}) == len(rows)
+    assert set(aggregate.CHANGE_METHODS) == set(methods.in_group(methods.CHANGE))
+    for name, r in rows.items():
+        if r.kind == methods.LEROBOT:
+            assert r.policy in POLICY_FLAGS and r.episodes in ("all", "successes"), name
+        else:
+            assert r.policy in POLICY_TYPES, name
+        if r.kind == methods.MARS:
+            assert r.latent in methods.VARIANTS, name
+        assert not r.reuses or rows[r.reuses].kind == r.kind, name
+    assert methods.diagnosed_candidates("mars_td3bc", 32) == 32
+    assert methods.diagnosed_candidates("multistep_td3bc", 32) == 0
+    assert methods.diagnosed_candidates("td3bc", 32) is None
+    assert methods.diagnosed_candidates("mars_td3bc_packed", 32) is None
+
+
+def test_a_configs_flags_select_its_rows():
+    from grasp_mars.experiments.methods import selected
+
+    every = selected(ReproduceConfig())
+    assert every[:3] == ["mars_td3bc", "mars_td3bc_actor", "mars_td3bc_paper"]
+    assert "mars_td3bc_gf" not in every and "act_successes_heightmap" not in every
+    assert every[-3:] == ["oracle", "random_data", "random"]
+    few = selected(
+        ReproduceConfig(
+            candidates=0, refine_iters=0, paper_row=False, pick="depth", pick_jitter_m=0.0,
+            variants=["no_v"], baselines=["dense_td3bc"], lerobot_baselines=[],
+            grasp_features=True,
+        )
+    )  # fmt: skip
+    # no actor-alone row without a selection to compare with; gf needs full MARS; the depth
+    # pick recorded the data, so it is the random row itself
+    assert few == ["dense_td3bc", "mars_td3bc_no_v", "oracle", "random"]
+
+
+def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_before(
+    tmp_path, monkeypatch
+):
+    """The method table's loop gives the stage folders the pipeline named before it (so the
+    caches of earlier runs stay valid) and evaluates each row as before."""
+    from grasp_mars.experiments import pipeline
+    from grasp_mars.experiments.stages import key
+
+    trained, evals = [], []
+
+    def fake_train(out, tcfg, timings=None, name=""):
+        trained.append((out.name, tcfg.policy.type, tcfg.seed))
+
+    def fake_eval(root, name, spec, ident, rounds, seed, rerun, timings=None, layout="pile",
+                  runner=None):  # fmt: skip
+        evals.append((name, ident, seed, rerun, layout))
+        return root / f"eval_{name}"
+
+    root = tmp_path / "out"
+    runs = pipeline.Runs(root / "dataset_x", root / "encoder_y", root / "encoded_z", root / "p")
+    monkeypatch.setattr(pipeline, "dataset_stage", lambda *a, **k: runs.data_dir)
+    monkeypatch.setattr(
+        pipeline, "encoder_stage", lambda *a, **k: (runs.enc_dir, runs.encoded, runs.probe_dir)
+    )
+    monkeypatch.setattr(pipeline, "train_stage", fake_train)
+    monkeypatch.setattr(pipeline, "eval_stage", fake_eval)
+    cfg = ReproduceConfig(
+        output_dir=str(root), seeds=[5], variants=["mars"], baselines=["td3bc", "multistep_td3bc"],
+        lerobot_baselines=[], mars_analysis=False,
+    )  # fmt: skip
+    pipeline.run_stages(cfg, pipeline.Timings())
+    fields = {"encoder_states": cfg.mars_encoder_states}
+    mars = f"mars_mars_{key(d='encoded_z', steps=cfg.mars_steps, seed=5, f=fields)}"
+    seq = {"grasp_map": True, "discount": 0.0}
+    common = {"steps": cfg.td3bc_steps, "seed": 5, "a": 2.5}
+    head = f"mars_td3bc_mars_{key(u=mars, **common, f=seq)}"
+    paper = f"mars_td3bc_mars_{key(u=mars, **common)}"
+    assert trained == [
+        (mars, "mars", 5),
+        (head, "mars_td3bc", 5),
+        (paper, "mars_td3bc", 5),
+        (f"td3bc_{key(u='encoded_z', **common)}", "td3bc", 5),
+        (f"multistep_td3bc_{key(u='encoded_z', **common, **seq)}", "multistep_td3bc", 5),
+    ]
+    learned = [e for e in evals if e[0].startswith(("mars", "td3bc", "multistep"))]
+    assert learned[:5] == [
+        ("mars_td3bc", f"{head}_c32_r3", 0, True, "pile"),
+        ("mars_td3bc_actor", f"{head}_c0", 0, False, "pile"),
+        ("mars_td3bc_packed", f"{head}_c32_r3", 0, False, "packed"),
+        ("mars_td3bc_paper", paper, 0, True, "pile"),
+        ("td3bc", learned[4][1], 0, True, "pile"),
+    ]
+    scripted = [e[0] for e in evals[:6]]
+    assert scripted == ["oracle", "random_data", "random", *(m + "_packed" for m in scripted[:3])]
+    assert evals[3][3] is True  # the scripted rows' replays, packed too
