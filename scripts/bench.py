@@ -294,7 +294,6 @@ def bench_generate(rounds: int) -> dict:
 
     from grasp_mars.cli.generate import GenerateConfig, generate
 
-    os.environ.setdefault("HF_HUB_OFFLINE", "1")
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         os.environ.setdefault("HF_DATASETS_CACHE", str(Path(tmp) / "hf_cache"))
@@ -616,7 +615,7 @@ def report(res: dict, args) -> None:
             f"(Ray / local speed **{evaluation['ray_over_local_2']:.2f}**, start-up included) |"
         )
     if demo is not None:
-        print(f"| grasp-mars-demo, fresh folder (goal <= 900) | {demo['wall_s']:.0f} |")
+        print(f"| grasp-mars-demo, fresh folder (goal <= 600) | {demo['wall_s']:.0f} |")
     if decision is not None:
         print(
             f"\n| decision per interaction, one core ({decision['policy']}, "

@@ -20,12 +20,13 @@ import tempfile
 import time
 from pathlib import Path
 
+import grasp_mars  # noqa: F401  (sets HF_HUB_OFFLINE before lerobot is imported)
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("rounds", type=int, help="small rounds to generate and merge")
     args = ap.parse_args()
-    os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from grasp_mars.apps import generate as G

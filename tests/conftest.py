@@ -90,8 +90,7 @@ def kill_9_after_the_first_round(out: Path, *flags: str) -> Path:
 
 @pytest.fixture(autouse=True, scope="session")
 def offline_cache(tmp_path_factory):
-    """Offline, with datasets' Arrow cache in a temp dir."""
-    os.environ["HF_HUB_OFFLINE"] = "1"
+    """datasets' Arrow cache in a temp dir (offline: grasp_mars/__init__.py)."""
     os.environ["HF_DATASETS_CACHE"] = str(tmp_path_factory.mktemp("hf_cache"))
 
 

@@ -132,9 +132,9 @@ def test_oracle_grasps_a_lone_cube():
 
 def test_a_physics_client_prints_nothing_into_the_progress_bars(capfd):
     """PyBullet's C code prints argv[0]= on connect; World silences it (fd 1 and 2)."""
-    from grasp_mars.sim.world import World
-
     import ctypes
+
+    from grasp_mars.sim.world import World
 
     capfd.readouterr()
     World()

@@ -130,11 +130,30 @@ def test_the_lerobot_rows_are_led_costed_and_quoted(tmp_path, monkeypatch):
     """ACT (one training seed on every seed's scenes) is a row of one seed, a reference the
     headline must lead, and a line of the training cost; its export and lerobot-train command
     are quoted from their records."""
+    from grasp_mars.analysis import grasp_points
+
     monkeypatch.setattr(diagnostics, "policy_diagnostics", lambda *a, **k: DIAG)
     cfg, runs = _fake_run(tmp_path / "work")
+    seen = []
+    point = {"nearest_object_xy_cm": 3.9, "within_1_5cm": 0.08,
+             "error_to_recorded_successes_cm": 4.5, "xy_spread_cm": 0.0}  # fmt: skip
+
+    def fake_points(dataset, encoded, folders):
+        seen.append((dataset, encoded, folders))
+        rec = point | {"xy_spread_cm": 7.2}
+        return {"held_out_interactions": 240, "recorded": rec, **{str(f): point for f in folders}}
+
+    monkeypatch.setattr(grasp_points, "lerobot_grasp_points", fake_points)
     summary = summary_mod.write_report(cfg, Path(cfg.results_dir), runs, {"lerobot_train": 300.0})
     text = (Path(cfg.results_dir) / "REPORT.md").read_text()
     act = "ACT (lerobot, successes only)"
+    act_dir = next(e["dir"] for e in runs.evals if e["method"] == "act_successes")
+    assert seen == [(runs.data_dir, runs.encoded, [act_dir])]  # one folder per row
+    assert summary["lerobot_grasp_points"]["rows"] == {"act_successes": point}
+    where = _section(text, "Where lerobot's policies grasp")
+    assert "240 held-out interactions" in where
+    assert _row(text, act, "Where lerobot")[1:] == ["3.90", "0.08", "4.50", "0.00"]
+    assert _row(text, "recorded picks", "Where lerobot")[4] == "7.20"
     assert _row(text, act)[1:4] == ["1", "2", "0.220 ± 0.057"]
     lead = next(c for c in summary["goal"]["conditions"] if c["key"] == "lead_gsr")
     assert lead["reference"] == "act_successes"

@@ -80,125 +80,170 @@ def policy_diagnostics(
       the others."""
     import torch
 
-    from grasp_mars.control.action_space import normalised_to_world
+    from grasp_mars.data import features as F
+    from grasp_mars.perception.probe import objects_xy
+
+    policy, chunks, cols, val, s = _held_out(policy_dir, encoded_root)
+    success = chunks.success[val]
+    out: dict = {"held_out_interactions": int(len(val))}
+    gen = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        s_n = policy.normalize_state(s)
+        q = _critic_ranking(policy, chunks, cols[F.STATE].astype(np.float32), val, s_n, gen, out)
+        a = policy.actor(s_n)
+        out["actor_saturated"] = float((a.abs() > 0.99).float().mean())
+        seq = policy.actions_to_sequence(s, a).clamp(-1, 1).numpy()
+        k = int(getattr(policy.config, "candidates", 0) if candidates is None else candidates)
+        executed, cand_points, cand_q = (seq, None, None)
+        if k > 0:  # what the policy chooses among, and what it executes
+            executed, cand_points, cand_q = _candidates(policy, s, s_n, a, k)
+        prior = _decoder_checks(policy, s, a, seq, gen, out) if policy.head.needs_mars else None
+    mine, recorded, centre = _grasp_point_errors(chunks, val, seq, out)
+    objs = objects_xy(cols[F.ENV_STATE][chunks.start[val]], max_z_m=0.12)
+    out["gates"] = _gates(out["critic_auc"], q, success, objs, recorded, executed, cand_points,
+                          cand_q)  # fmt: skip
+    out["nearest_object_xy_cm"] = {
+        "policy": _nearest(mine, objs),
+        "recorded": _nearest(recorded, objs),
+        "constant": _nearest(np.broadcast_to(centre, mine.shape), objs),
+    }
+    if prior is not None:
+        out["nearest_object_xy_cm"]["prior_samples"] = _nearest(prior, objs)
+    out["held_out_success_rate"] = float(success.astype(bool).mean())
+    return out
+
+
+def _held_out(policy_dir, encoded_root):
+    """The policy (eval mode), the encoded dataset's chunks and columns, the held-out chunk
+    indices (the policy's own validation split) and their policy states."""
+    import torch
+
     from grasp_mars.data import features as F
     from grasp_mars.data.chunks import load_chunks, split_by_episode
     from grasp_mars.policies.factory import load_pretrained
-    from grasp_mars.policies.td3bc.core import min_q
     from grasp_mars.policies.td3bc.training import policy_states
 
     policy = load_pretrained(policy_dir).eval()
-    cfg = policy.config
-    head = policy.head
-    if cfg.transition != "interaction" or not head.whole_sequence:
+    if policy.config.transition != "interaction" or not policy.head.whole_sequence:
         raise ValueError(f"{policy_dir}: diagnostics need an interaction-level sequence policy")
-    from grasp_mars.perception.probe import objects_xy
-
     chunks, cols = load_chunks(encoded_root, (F.STATE, F.ENV_STATE))
     states = cols[F.STATE].astype(np.float32)
     train_cfg = json.loads((Path(policy_dir) / "train_config.json").read_text())
     _, val = split_by_episode(chunks.episode, float(train_cfg.get("val_fraction", 0.1)))
     s = torch.as_tensor(policy_states(policy, encoded_root, states, chunks.start[val]))
-    out: dict = {"held_out_interactions": int(len(val))}
-    with torch.no_grad():
-        s_n = policy.normalize_state(s)
-        target, _ = head.targets(chunks, states, val, clip=False)
-        if head.needs_mars:
-            out["bc_target_clipped"] = float((np.abs(target) > 1).mean())
-        data_action = torch.as_tensor(np.clip(target, -1, 1), dtype=torch.float32)
-        q = min_q(policy.critic(s_n, data_action))[:, 0].numpy()
-        out["critic_auc"] = auc(q, chunks.success[val])
-        gen = torch.Generator().manual_seed(0)
-        others = []
-        for _ in range(16):
-            perm = torch.randperm(len(val), generator=gen)
-            others.append(min_q(policy.critic(s_n, data_action[perm]))[:, 0])
-        adv = q - torch.stack(others).mean(0).numpy()
-        out["critic_advantage_auc"] = auc(adv, chunks.success[val])
-        a = policy.actor(s_n)
-        out["actor_saturated"] = float((a.abs() > 0.99).float().mean())
-        seq = policy.actions_to_sequence(s, a).clamp(-1, 1).numpy()
-        k = int(getattr(cfg, "candidates", 0) if candidates is None else candidates)
-        cand_points = cand_q = None
-        executed = seq
-        if k > 0:  # what the policy chooses among, and what it executes
-            policy.reseed_candidates(0)
-            cand, cand_q = policy.candidates(s_n, a, k)
-            best = cand[torch.arange(len(cand)), cand_q.argmax(1)]
-            executed = policy.actions_to_sequence(s, best).clamp(-1, 1).numpy()
-            flat = policy.actions_to_sequence(
-                s.repeat_interleave(k + 1, 0), cand.reshape(-1, cand.shape[-1])
-            )
-            cand_points = normalised_to_world(flat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT]).reshape(
-                len(val), k + 1, 3
-            )
-            cand_q = cand_q.numpy()
-        prior = None
-        if head.needs_mars:
-            mars = policy.mars
-            # does the decoder read the scene? the same latents decoded in shuffled states
-            perm = torch.randperm(len(val), generator=gen)
-            shuffled = policy.actions_to_sequence(s[perm], a).clamp(-1, 1).numpy()
-            moved = normalised_to_world(shuffled[:, GRASP_WAYPOINT]) - normalised_to_world(
-                seq[:, GRASP_WAYPOINT]
-            )
-            out["decoder_state_sensitivity_cm"] = float(np.linalg.norm(moved, axis=1).mean() * 100)
-            z = torch.randn(len(val), a.shape[1] - 1, generator=gen)
-            v = mars.scale_from_unit(a[:, -1]) if mars.config.use_scale else None
-            u_hat, _ = mars.decode_latent(s[:, : cfg.state_dim], z, v)
-            prior = normalised_to_world(u_hat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT])
+    return policy, chunks, cols, val, s
+
+
+def _critic_ranking(policy, chunks, states, val, s_n, gen, out: dict) -> np.ndarray:
+    """The critic's AUC on the recorded sequences, and its advantage AUC (the mean Q of 16
+    other recorded sequences in the same state subtracted), into ``out``; returns the Q."""
+    import torch
+
+    from grasp_mars.policies.td3bc.core import min_q
+
+    target, _ = policy.head.targets(chunks, states, val, clip=False)
+    if policy.head.needs_mars:
+        out["bc_target_clipped"] = float((np.abs(target) > 1).mean())
+    data_action = torch.as_tensor(np.clip(target, -1, 1), dtype=torch.float32)
+    q = min_q(policy.critic(s_n, data_action))[:, 0].numpy()
+    out["critic_auc"] = auc(q, chunks.success[val])
+    others = []
+    for _ in range(16):
+        perm = torch.randperm(len(val), generator=gen)
+        others.append(min_q(policy.critic(s_n, data_action[perm]))[:, 0])
+    adv = q - torch.stack(others).mean(0).numpy()
+    out["critic_advantage_auc"] = auc(adv, chunks.success[val])
+    return q
+
+
+def _candidates(policy, s, s_n, a, k: int):
+    """What the policy chooses among (K + 1 candidates' grasp points, their Q) and what it
+    executes (the best one's sequence)."""
+    import torch
+
+    from grasp_mars.control.action_space import normalised_to_world
+
+    policy.reseed_candidates(0)
+    cand, cand_q = policy.candidates(s_n, a, k)
+    best = cand[torch.arange(len(cand)), cand_q.argmax(1)]
+    executed = policy.actions_to_sequence(s, best).clamp(-1, 1).numpy()
+    flat = policy.actions_to_sequence(
+        s.repeat_interleave(k + 1, 0), cand.reshape(-1, cand.shape[-1])
+    )
+    points = normalised_to_world(flat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT])
+    return executed, points.reshape(len(s), k + 1, 3), cand_q.numpy()
+
+
+def _decoder_checks(policy, s, a, seq, gen, out: dict) -> np.ndarray:
+    """Does MARS's decoder read the scene (the actor's latents decoded in shuffled states,
+    into ``out``)? Returns the grasp points of latents drawn from its prior."""
+    import torch
+
+    from grasp_mars.control.action_space import normalised_to_world
+
+    mars = policy.mars
+    perm = torch.randperm(len(s), generator=gen)
+    shuffled = policy.actions_to_sequence(s[perm], a).clamp(-1, 1).numpy()
+    moved = normalised_to_world(shuffled[:, GRASP_WAYPOINT]) - normalised_to_world(
+        seq[:, GRASP_WAYPOINT]
+    )
+    out["decoder_state_sensitivity_cm"] = float(np.linalg.norm(moved, axis=1).mean() * 100)
+    z = torch.randn(len(s), a.shape[1] - 1, generator=gen)
+    v = mars.scale_from_unit(a[:, -1]) if mars.config.use_scale else None
+    u_hat, _ = mars.decode_latent(s[:, : policy.config.state_dim], z, v)
+    return normalised_to_world(u_hat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT])
+
+
+def _ok_mean(x: np.ndarray, ok: np.ndarray) -> float:
+    return float(x[ok].mean()) if ok.any() else float("nan")
+
+
+def _grasp_point_errors(chunks, val, seq, out: dict):
+    """The policy's grasp point against the recorded one over recorded successes (and a
+    constant mean pick's), into ``out``; returns (policy's, recorded, the mean pick)."""
+    from grasp_mars.control.action_space import normalised_to_world
+
     ok = chunks.success[val].astype(bool)
     mine = normalised_to_world(seq[:, GRASP_WAYPOINT])
     recorded = normalised_to_world(chunks.actions[val, GRASP_WAYPOINT])
-    err = np.linalg.norm(mine - recorded, axis=1) * 100
-    out["grasp_point_error_cm"] = float(err[ok].mean()) if ok.any() else float("nan")
-    out["grasp_point_xy_error_cm"] = (
-        float((np.linalg.norm((mine - recorded)[:, :2], axis=1) * 100)[ok].mean())
-        if ok.any()
-        else float("nan")
-    )
+    out["grasp_point_error_cm"] = _ok_mean(np.linalg.norm(mine - recorded, axis=1) * 100, ok)
+    xy = np.linalg.norm((mine - recorded)[:, :2], axis=1) * 100
+    out["grasp_point_xy_error_cm"] = _ok_mean(xy, ok)
     train = np.setdiff1d(np.arange(len(chunks)), val)
     centre = normalised_to_world(chunks.actions[train, GRASP_WAYPOINT]).mean(0)
-    out["grasp_point_error_constant_cm"] = (
-        float((np.linalg.norm(recorded - centre, axis=1) * 100)[ok].mean())
-        if ok.any()
-        else float("nan")
+    const = np.linalg.norm(recorded - centre, axis=1) * 100
+    out["grasp_point_error_constant_cm"] = _ok_mean(const, ok)
+    return mine, recorded, centre
+
+
+def _dist_cm(points: np.ndarray, objs) -> np.ndarray:
+    """Per held-out interaction, xy distance (cm) to the nearest object (NaN: none)."""
+    pairs = zip(points, objs, strict=True)
+    return np.array(
+        [np.linalg.norm(o - p[:2], axis=1).min() * 100 if len(o) else np.nan for p, o in pairs]
     )
-    objs = objects_xy(cols[F.ENV_STATE][chunks.start[val]], max_z_m=0.12)
 
-    def dist_cm(points: np.ndarray) -> np.ndarray:
-        """Per held-out interaction, xy distance (cm) to the nearest object (NaN: none)."""
-        pairs = zip(points, objs, strict=True)
-        return np.array(
-            [np.linalg.norm(o - p[:2], axis=1).min() * 100 if len(o) else np.nan for p, o in pairs]
-        )
 
-    def nearest(points: np.ndarray) -> float:
-        d = dist_cm(points)
-        return float(np.nanmean(d)) if np.isfinite(d).any() else float("nan")
+def _nearest(points: np.ndarray, objs) -> float:
+    d = _dist_cm(points, objs)
+    return float(np.nanmean(d)) if np.isfinite(d).any() else float("nan")
 
-    d_rec = dist_cm(recorded)
-    near = d_rec < NEAR_OBJECT_CM
+
+def _gates(critic_auc, q, success, objs, recorded, executed, cand_points, cand_q) -> dict:
+    """The grasp issue's held-out gates (see :func:`policy_diagnostics`)."""
+    from grasp_mars.control.action_space import normalised_to_world
+
+    near = _dist_cm(recorded, objs) < NEAR_OBJECT_CM
+    executed_points = normalised_to_world(executed[:, GRASP_WAYPOINT])
     gates = {
-        "critic_auc": out["critic_auc"],
-        "critic_auc_near_object": auc(q[near], chunks.success[val][near]),
+        "critic_auc": critic_auc,
+        "critic_auc_near_object": auc(q[near], success[near]),
         "near_object_interactions": int(near.sum()),
-        "policy_within_1_5cm": float(np.mean(dist_cm(normalised_to_world(
-            executed[:, GRASP_WAYPOINT])) < ON_OBJECT_CM)),
-    }  # fmt: skip
+        "policy_within_1_5cm": float(np.mean(_dist_cm(executed_points, objs) < ON_OBJECT_CM)),
+    }
     if cand_points is not None:
-        d_c = np.stack([dist_cm(cand_points[:, j]) for j in range(cand_points.shape[1])], 1)
+        d_c = np.stack([_dist_cm(cand_points[:, j], objs) for j in range(cand_points.shape[1])], 1)
         on = d_c < ON_OBJECT_CM
         gates["candidates_within_1_5cm"] = float(on.mean())
         gates["candidate_ranking_auc"] = auc(cand_q.reshape(-1), on.reshape(-1))
-    out["gates"] = gates
-
-    out["nearest_object_xy_cm"] = {
-        "policy": nearest(mine),
-        "recorded": nearest(recorded),
-        "constant": nearest(np.broadcast_to(centre, mine.shape)),
-    }
-    if prior is not None:
-        out["nearest_object_xy_cm"]["prior_samples"] = nearest(prior)
-    out["held_out_success_rate"] = float(ok.mean())
-    return out
+    return gates

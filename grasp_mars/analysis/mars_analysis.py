@@ -77,10 +77,8 @@ def latent_delta_spearman(z: np.ndarray, delta: np.ndarray) -> float:
     return float(spearmanr(_pairwise(z), _pairwise(delta)).statistic)
 
 
-def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
-    if not cfg.policy.path or not cfg.dataset.root or not cfg.output_dir:
-        raise UserError("--policy.path, --dataset.root and --output_dir are required")
-    policy = MarsPolicy.from_pretrained(cfg.policy.path)
+def _val_fraction(cfg: AnalyzeMarsConfig) -> float:
+    """``--val_fraction``, or the MARS run's own (its held-out episodes), or 0.1."""
     val_fraction = cfg.val_fraction
     train_cfg = Path(cfg.policy.path) / "train_config.json"
     if val_fraction is None:
@@ -91,13 +89,12 @@ def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
         )
     if not 0 < val_fraction < 1:
         raise UserError(f"val_fraction must be in (0, 1), got {val_fraction}")
-    data = load_mars_data(cfg.dataset.root, policy.config, policy.config.device or "cpu")
-    _, held = data.chunks.split_by_episode(val_fraction)
-    if len(held) < 2:
-        raise UserError(f"dataset {cfg.dataset.root} has too few held-out chunks")
-    out = prepare_output_dir(cfg.output_dir)
-    rng = np.random.default_rng(cfg.seed)
+    return val_fraction
 
+
+def _reconstruction(policy: MarsPolicy, data, held: np.ndarray):
+    """The held-out chunks' latents (z, v), the state deltas, the dynamics prediction and the
+    reconstruction error (m) of every waypoint."""
     with torch.no_grad():
         z, v = encode_latents(policy, data, held, sample=False)
         b = data.batch(held)
@@ -108,21 +105,32 @@ def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
         delta = (
             policy.normalize_state(b["next_state"]) - policy.normalize_state(b["state"])
         ).numpy()
-    mask = data.chunks.mask[held]
     err_m = np.linalg.norm(
         normalised_to_world(u_hat) - normalised_to_world(data.chunks.actions[held]), axis=-1
     )
+    return z, v, delta, delta_hat, err_m
+
+
+def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
+    if not cfg.policy.path or not cfg.dataset.root or not cfg.output_dir:
+        raise UserError("--policy.path, --dataset.root and --output_dir are required")
+    policy = MarsPolicy.from_pretrained(cfg.policy.path)
+    val_fraction = _val_fraction(cfg)
+    data = load_mars_data(cfg.dataset.root, policy.config, policy.config.device or "cpu")
+    _, held = data.chunks.split_by_episode(val_fraction)
+    if len(held) < 2:
+        raise UserError(f"dataset {cfg.dataset.root} has too few held-out chunks")
+    out = prepare_output_dir(cfg.output_dir)
+    rng = np.random.default_rng(cfg.seed)
+    z, v, delta, delta_hat, err_m = _reconstruction(policy, data, held)
+    mask = data.chunks.mask[held]
     per_step = [float(err_m[mask[:, k], k].mean() * 100) for k in range(mask.shape[1])]
     errs = err_m[mask]
     has_next = data.chunks.next_start[held] >= 0
     pick = np.flatnonzero(has_next)
     pick = rng.choice(pick, size=min(cfg.pairs_points, len(pick)), replace=False)
     rho = latent_delta_spearman(z[pick], delta[pick])
-    inside = float(
-        np.mean(
-            np.all((z >= policy.latent_low.numpy()) & (z <= policy.latent_high.numpy()), axis=1)
-        )
-    )
+    bounds = (z >= policy.latent_low.numpy()) & (z <= policy.latent_high.numpy())
     dyn_err = None
     if delta_hat is not None:  # the loss's dyn term (Eq. 7) on the held-out chunks
         dyn_err = float(
@@ -142,7 +150,7 @@ def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
         "latent_delta_spearman": rho,
         "spearman_chunks": int(len(pick)),
         "dynamics_error": dyn_err,
-        "held_out_latents_inside_bounds": inside,
+        "held_out_latents_inside_bounds": float(np.mean(np.all(bounds, axis=1))),
         "scale_v": {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())},
         "config": asdict(cfg) | {"val_fraction": val_fraction},
         "versions": versions(),
@@ -158,6 +166,12 @@ def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
     )
     result["tsne_png"] = str(out / "tsne.png")
     write_json(out / "mars_analysis.json", result)
+    _write_table(out, result)
+    print(f"wrote {out / 'mars_analysis.json'} and {out / 'tsne.png'}")
+    return result
+
+
+def _write_table(out: Path, result: dict) -> None:
     table = markdown_table(
         ["variant", "recon error (cm)", "median (cm)", "latent-delta Spearman", "held-out chunks"],
         [
@@ -165,15 +179,13 @@ def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
                 result["variant"],
                 result["recon_error_cm"],
                 result["recon_error_median_cm"],
-                rho,
-                len(held),
+                result["latent_delta_spearman"],
+                result["held_out_chunks"],
             ]
         ],
     )
     (out / "mars_analysis.md").write_text(table)
     print(table, end="")
-    print(f"wrote {out / 'mars_analysis.json'} and {out / 'tsne.png'}")
-    return result
 
 
 def _tsne_plot(z, colour, has_next, path: Path, title: str, seed: int) -> None:

@@ -25,7 +25,9 @@ from pathlib import Path
 from tqdm import tqdm
 
 from grasp_mars.cell import CellConfig, GraspCell
+from grasp_mars.constants import INTERACTIONS_PER_ROUND
 from grasp_mars.control.executor import ExecutorConfig
+from grasp_mars.geometry import CameraConfig
 from grasp_mars.io import (
     UserError,
     config_to_dict,
@@ -48,7 +50,6 @@ from grasp_mars.rollout.runner import (
     sees_output,
     worker_cell,
 )
-from grasp_mars.sim.camera import CameraConfig
 from grasp_mars.sim.scene import SceneConfig
 
 
@@ -63,7 +64,7 @@ class EvalConfig(RunnerConfig):
     rounds: int = 15
     """Number of rounds (the paper's 15; each with scene.num_objects objects from the test
     split and `interactions` observations, at most 30 s of sim time per object)."""
-    interactions: int = 6
+    interactions: int = INTERACTIONS_PER_ROUND
     """Interactions (observations) per round."""
     seed: int = 0
     """Evaluation seed; round i draws its scene and policy noise from (seed, i, eval stream),

@@ -22,10 +22,12 @@ from pathlib import Path
 from tqdm import tqdm
 
 from grasp_mars.cell import CellConfig
+from grasp_mars.constants import INTERACTIONS_PER_ROUND
 from grasp_mars.control.executor import ExecutorConfig
 from grasp_mars.data import features as F
 from grasp_mars.data import writer
 from grasp_mars.data.recorder import record_round
+from grasp_mars.geometry import CameraConfig
 from grasp_mars.io import (
     UserError,
     config_diff,
@@ -48,7 +50,6 @@ from grasp_mars.rollout.runner import (
     sees_output,
     worker_cell,
 )
-from grasp_mars.sim.camera import CameraConfig
 from grasp_mars.sim.scene import SceneConfig, load_object_set
 
 
@@ -86,7 +87,7 @@ class GenerateConfig(RunnerConfig):
     """Finish an interrupted run in output_dir (its saved config must match this one)."""
     repo_id: str | None = None
     """LeRobot repo id recorded in the dataset (default grasp_mars/DIRNAME)."""
-    interactions: int = 6
+    interactions: int = INTERACTIONS_PER_ROUND
     """Interactions per round (with random intervals, the round executes interactions x 16
     waypoints in all)."""
     policy: GeneratePolicySpec = field(default_factory=GeneratePolicySpec)

@@ -111,7 +111,7 @@ class DemoConfig(PipelineConfig):
     diffusion_steps: int = 100
     """lerobot-train steps of Diffusion Policy."""
     lerobot_batch_size: int = 8
-    """lerobot-train batch size of every lerobot baseline (8: a quarter of the time of 32)."""
+    """lerobot-train batch size of every lerobot baseline (a quarter of the time of batch 32)."""
 
 
 def apply_full(cfg: DemoConfig) -> DemoConfig:

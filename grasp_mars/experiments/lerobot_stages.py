@@ -136,7 +136,7 @@ def train_stage(
     fresh(out)
     args = train_command(data, policy, out, steps, batch, seed)
     print(f"lerobot-train {name}: {steps} steps, batch {batch}, seed {seed} -> {out}")
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
+    env = {**os.environ, "WANDB_MODE": "disabled"}  # offline: grasp_mars/__init__.py
     t0 = time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_train", *args], env=env)
     wall = time.perf_counter() - t0

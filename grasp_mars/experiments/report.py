@@ -23,7 +23,7 @@ from grasp_mars.experiments.methods import (
     packed_methods,
     pile_methods,
 )
-from grasp_mars.io import UserError, read_json_dict, write_text_atomic
+from grasp_mars.io import UserError, markdown_table, read_json_dict, write_text_atomic
 
 
 def _setup_md(c: dict, d: dict) -> list[str]:
@@ -305,6 +305,30 @@ def _diagnostics(s: dict) -> list[str]:
     ]
 
 
+def _lerobot_points(s: dict) -> list[str]:
+    """Where lerobot's policies put their grasp point (none in a summary without them)."""
+    lp = s.get("lerobot_grasp_points") or {}
+    if not lp.get("rows"):
+        return []
+    header = ["grasp points", "nearest object xy (cm)", "within 1.5 cm",
+              "error to recorded successes (cm)", "xy spread over scenes (cm)"]  # fmt: skip
+    keys = ("nearest_object_xy_cm", "within_1_5cm", "error_to_recorded_successes_cm",
+            "xy_spread_cm")  # fmt: skip
+    rows = [["recorded picks", *(f"{lp['recorded'][k]:.2f}" for k in keys)]]
+    for m, r in lp["rows"].items():
+        rows.append([tables.name(s["methods"], m), *(f"{r[k]:.2f}" for k in keys)])
+    return [
+        "## Where lerobot's policies grasp",
+        "",
+        f"The grasp point (waypoint 7) of each lerobot row's policy on the "
+        f"{lp['held_out_interactions']} held-out interactions, from the depth image each "
+        "recorded; the object positions are the privileged state, read here only. A spread "
+        "near 0 is one constant pick, whatever the scene.",
+        "",
+        markdown_table(header, rows),
+    ]
+
+
 def _probe(s: dict) -> list[str]:
     return ["## Encoder probe", "", s["encoder_probe"].get("table_md", "")]
 
@@ -367,8 +391,8 @@ def _hardware(s: dict) -> list[str]:
 
 SECTIONS = (
     _title, _setup, _pile, _packed, _goal, _changes_section, _training, _ablation,
-    _curves_and_paths, _gates, _diagnostics, _probe, _analysis, _pretrained, _commands,
-    _hardware,
+    _curves_and_paths, _gates, _diagnostics, _lerobot_points, _probe, _analysis, _pretrained,
+    _commands, _hardware,
 )  # fmt: skip
 """REPORT.md's sections in order; each takes the summary (``_analysis`` also analysis.md)."""
 

@@ -38,6 +38,7 @@ from grasp_mars.experiments.figures import (
 )
 from grasp_mars.experiments.methods import (
     HEADLINE,
+    LEROBOT_METHODS,
     PATHS,
     in_group,
     packed_methods,
@@ -172,6 +173,29 @@ def encoder_probe(probe_dir: Path) -> dict:
     }
 
 
+def lerobot_points(runs: Runs) -> dict:
+    """Where each lerobot row's policy grasps on the held-out interactions
+    (:func:`~grasp_mars.analysis.grasp_points.lerobot_grasp_points`); {} without lerobot rows,
+    ``{"skipped": why}`` when a folder cannot be read."""
+    from grasp_mars.analysis import grasp_points
+
+    folders = {}
+    for e in runs.evals:
+        if e["method"] in LEROBOT_METHODS and e["dir"]:
+            folders.setdefault(e["method"], e["dir"])
+    if not folders:
+        return {}
+    try:
+        points = grasp_points.lerobot_grasp_points(
+            runs.data_dir, runs.encoded, list(folders.values())
+        )
+    except (OSError, ValueError, KeyError) as e:
+        print(f"lerobot grasp points skipped: {e}")
+        return {"skipped": str(e).splitlines()[0] if str(e) else type(e).__name__}
+    rows = {m: points[str(d)] for m, d in folders.items()}
+    return {k: points[k] for k in ("held_out_interactions", "recorded")} | {"rows": rows}
+
+
 def summarize(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
     """Everything the report of the run ``cfg`` (a ReproduceConfig) says, as summary.json
     holds it; draws ``results_dir/figures/`` and writes ``results_dir/pretrained/`` on the way."""
@@ -198,6 +222,7 @@ def summarize(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
         "diagnostics_first_seed": diagnostics,
         "diagnostics_skipped": skipped,
         "gates_first_seed": gate_checks(diagnostics),
+        "lerobot_grasp_points": lerobot_points(runs),
         "pretrained_mb": pretrained,
         "pretrained_acting": acting,
         "replays": replays,

@@ -15,12 +15,10 @@ Every learned model (the MARS VAE, the TD3-BC family) is a lerobot ``PreTrainedC
 from __future__ import annotations
 
 import json
-import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-import torch
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import PolicyFeature
 from lerobot.optim.optimizers import AdamConfig
@@ -182,12 +180,3 @@ class GraspMarsPolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         return None
-
-
-def resolve_device(device: str | None) -> str:
-    """``cuda`` when asked and available, else ``cpu`` (with a warning when it was asked)."""
-    if device and device.startswith("cuda"):
-        if torch.cuda.is_available():
-            return device
-        logging.getLogger(__name__).warning("cuda is not available, using the cpu")
-    return "cpu"

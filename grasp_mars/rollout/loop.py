@@ -94,6 +94,56 @@ class RoundObserver:
         """The round is over."""
 
 
+@dataclass
+class _Tally:
+    """A round's counts and motion sums, one interaction at a time."""
+
+    stops: tuple[int, int]
+    """The gripper's close and open waypoints (the shaking time's stops)."""
+    attempts: int = 0
+    successes: int = 0
+    removed: int = 0
+    lost: int = 0
+    interactions: int = 0
+    executed: int = 0
+    motion_s: float = 0.0
+    shaking_s: float = 0.0
+    jerk_sum: float = 0.0
+    jerk_n: int = 0
+
+    def add(self, res: InteractionResult, waypoints: int) -> None:
+        self.executed += waypoints
+        self.interactions += 1
+        self.attempts += res.attempted
+        self.successes += res.success
+        self.removed += len(res.removed)
+        self.lost += len(res.lost)
+        rec = res.record
+        self.motion_s += rec.motion_s
+        self.shaking_s += shaking_time_s(
+            rec.commanded_world_m, rec.valid, rec.segment_motion_s, self.stops
+        )
+        js, jn = jerk_stats(rec.path_time_s, rec.path_world_m)
+        self.jerk_sum, self.jerk_n = self.jerk_sum + js, self.jerk_n + jn
+
+    def result(self, seed: int, index: int, cell: GraspCell) -> RoundResult:
+        return RoundResult(
+            seed=seed,
+            index=index,
+            objects=cell.objects_at_start,
+            attempts=self.attempts,
+            successes=self.successes,
+            removed=self.removed,
+            lost=self.lost,
+            interactions=self.interactions,
+            motion_s=self.motion_s,
+            total_s=cell.round_time_s,
+            shaking_s=self.shaking_s,
+            jerk_sum=self.jerk_sum,
+            jerk_samples=self.jerk_n,
+        )
+
+
 def run_round(
     cell: GraspCell,
     policy: Policy,
@@ -114,25 +164,23 @@ def run_round(
     intermittent = every is not None or interval.kind == "random"
     budget = cell.config.interactions * HORIZON  # waypoints, when intermittent
     time_limit_s = SECONDS_PER_OBJECT * cell.objects_at_start
-    stops = (cell.config.executor.gripper.close_after, cell.config.executor.gripper.open_after)
+    gripper = cell.config.executor.gripper
+    tally = _Tally(stops=(gripper.close_after, gripper.open_after))
     feedback = getattr(policy, "feedback", None)
-    attempts = successes = removed = lost = interactions = executed = 0
-    motion_s = shaking_s = jerk_sum = 0.0
-    jerk_n = 0
 
     def on_waypoint(i: int, success: bool) -> None:
         for o in observers:
             o.on_waypoint(i, success)
 
     while cell.round_time_s < time_limit_s and (
-        (bool(cell.scene.objects) and executed < budget) if intermittent else not cell.done
+        (bool(cell.scene.objects) and tally.executed < budget) if intermittent else not cell.done
     ):
-        obs, observe_s = cell.observe(move=not intermittent or interactions == 0)
+        obs, observe_s = cell.observe(move=not intermittent or tally.interactions == 0)
         out = policy.select_sequence(obs)
         seq, policy_mask = out if isinstance(out, tuple) else (out, None)
         if intermittent:
             j = every if every is not None else int(interval_rng.integers(1, interval.max + 1))
-            j = min(j, budget - executed)
+            j = min(j, budget - tally.executed)
         else:
             j = interval.max
         mask = np.arange(HORIZON) < j
@@ -152,32 +200,8 @@ def run_round(
             feedback(res)
         for o in observers:
             o.on_interaction(obs, seq, mask, res)
-        executed += int(mask.sum())
-        interactions += 1
-        attempts += res.attempted
-        successes += res.success
-        removed += len(res.removed)
-        lost += len(res.lost)
-        rec = res.record
-        motion_s += rec.motion_s
-        shaking_s += shaking_time_s(rec.commanded_world_m, rec.valid, rec.segment_motion_s, stops)
-        js, jn = jerk_stats(rec.path_time_s, rec.path_world_m)
-        jerk_sum, jerk_n = jerk_sum + js, jerk_n + jn
-    result = RoundResult(
-        seed=seed,
-        index=index,
-        objects=cell.objects_at_start,
-        attempts=attempts,
-        successes=successes,
-        removed=removed,
-        lost=lost,
-        interactions=interactions,
-        motion_s=motion_s,
-        total_s=cell.round_time_s,
-        shaking_s=shaking_s,
-        jerk_sum=jerk_sum,
-        jerk_samples=jerk_n,
-    )
+        tally.add(res, int(mask.sum()))
+    result = tally.result(seed, index, cell)
     for o in observers:
         o.on_round_end(result)
     return result

@@ -188,6 +188,93 @@ def actors(workers: int) -> list:
     return _actors[:workers]
 
 
+class _Dispatch:
+    """One :func:`map_rounds` run's bookkeeping: the rounds left, the rounds in flight on each
+    actor, the actors still starting (a ready probe each) and those left idle."""
+
+    def __init__(self, indices: list[int], setup, retries: int, lost_hint: str):
+        self.todo = deque(indices)
+        self.setup, self.retries, self.lost_hint = setup, retries, lost_hint
+        self.deaths: dict[int, int] = {}
+        self.in_flight: dict = {}  # object ref -> (actor, index)
+        self.starting: dict = {}  # ready probe -> actor
+        self.idle: list = []  # started, nothing left to give them (until a round comes back)
+
+    def busy(self) -> bool:
+        return bool(self.in_flight or (self.starting and self.todo))  # idle: todo is empty
+
+    def probe(self, actor) -> None:
+        self.starting[actor.__ray_ready__.remote()] = actor
+
+    def submit(self, actor) -> None:
+        if self.todo:
+            index = self.todo.popleft()
+            self.in_flight[actor.run.remote(self.setup, index)] = (actor, index)
+        else:
+            self.idle.append(actor)
+
+    def _lost(self, what: str) -> UserError:
+        return UserError(what + (f" ({self.lost_hint})" if self.lost_hint else ""))
+
+    def started(self, ref) -> None:
+        """A ready probe came back: the actor takes a round, is asked again while it restarts,
+        or is dropped when it died for good."""
+        import ray
+
+        actor = self.starting.pop(ref)
+        try:
+            ray.get(ref)
+        except ray.exceptions.ActorUnavailableError:  # restarting: ask again
+            time.sleep(0.1)
+            self.probe(actor)
+            return
+        except ray.exceptions.ActorDiedError:  # gone for good
+            _actors.remove(actor)
+            if not self.in_flight and not self.starting:
+                raise self._lost("every Ray worker died and none restarts") from None
+            return
+        self.submit(actor)
+
+    def finished(self, ref):
+        """A round came back: (index, result), or None when its worker died and the round
+        went back to the front of the queue."""
+        import ray
+
+        actor, index = self.in_flight.pop(ref)
+        try:
+            result = ray.get(ref)
+        except ray.exceptions.RayTaskError as e:
+            if isinstance(e.cause, UserError):  # a one-line error stays one line
+                raise e.cause from None
+            raise  # anything else with the worker's traceback
+        except ray.exceptions.RayActorError as e:
+            self.deaths[index] = self.deaths.get(index, 0) + 1
+            if self.retries != -1 and self.deaths[index] > self.retries:
+                reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+                n = self.deaths[index]
+                tries = "once" if n == 1 else f"{n} times"
+                raise self._lost(
+                    f"round {index}: its Ray worker died {tries}, the last time: {reason}"
+                ) from None
+            self.todo.appendleft(index)
+            self.probe(actor)  # takes rounds again when restarted
+            if self.idle:  # or a free worker takes this one now
+                self.submit(self.idle.pop())
+            return None
+        self.submit(actor)
+        return index, result
+
+    def stop(self) -> None:
+        """Stop the rounds still running (an early stop: they must not go on writing into
+        this run), with their actors."""
+        import ray
+
+        for actor in {id(a): a for a, _ in self.in_flight.values()}.values():
+            ray.kill(actor, no_restart=True)
+            if actor in _actors:
+                _actors.remove(actor)
+
+
 def map_rounds(
     indices: list[int],
     workers: int,
@@ -213,80 +300,27 @@ def map_rounds(
 
     pool = actors(min(workers, len(indices)))
     setup = (next(_setups), (ray.put((init, init_args, task)),))
-    todo = deque(indices)
-    deaths: dict[int, int] = {}
-    in_flight: dict = {}  # object ref -> (actor, index)
-    starting: dict = {}  # ready probe -> actor
-    idle: list = []  # started, nothing left to give them (until a round comes back)
-
-    def probe(actor) -> None:
-        starting[actor.__ray_ready__.remote()] = actor
-
-    def submit(actor) -> None:
-        if todo:
-            index = todo.popleft()
-            in_flight[actor.run.remote(setup, index)] = (actor, index)
-        else:
-            idle.append(actor)
-
+    run = _Dispatch(indices, setup, retries, lost_hint)
     for actor in pool:
-        probe(actor)
-    finished: dict = {}
+        run.probe(actor)
+    done: dict = {}
     waiting = iter(indices)
     next_index = next(waiting, None)
     try:
-        while in_flight or (starting and todo):  # (idle workers mean todo is empty)
-            (ref,), _ = ray.wait([*in_flight, *starting], num_returns=1)
-            if ref in starting:
-                actor = starting.pop(ref)
-                try:
-                    ray.get(ref)
-                except ray.exceptions.ActorUnavailableError:  # restarting: ask again
-                    time.sleep(0.1)
-                    probe(actor)
-                    continue
-                except ray.exceptions.ActorDiedError:  # gone for good
-                    _actors.remove(actor)
-                    if not in_flight and not starting:
-                        raise UserError(
-                            "every Ray worker died and none restarts"
-                            + (f" ({lost_hint})" if lost_hint else "")
-                        ) from None
-                    continue
-                submit(actor)
+        while run.busy():
+            (ref,), _ = ray.wait([*run.in_flight, *run.starting], num_returns=1)
+            if ref in run.starting:
+                run.started(ref)
                 continue
-            actor, index = in_flight.pop(ref)
-            try:
-                result = ray.get(ref)
-            except ray.exceptions.RayTaskError as e:
-                if isinstance(e.cause, UserError):  # a one-line error stays one line
-                    raise e.cause from None
-                raise  # anything else with the worker's traceback
-            except ray.exceptions.RayActorError as e:
-                deaths[index] = deaths.get(index, 0) + 1
-                if retries != -1 and deaths[index] > retries:
-                    reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-                    tries = "once" if deaths[index] == 1 else f"{deaths[index]} times"
-                    raise UserError(
-                        f"round {index}: its Ray worker died {tries}, the last time: {reason}"
-                        + (f" ({lost_hint})" if lost_hint else "")
-                    ) from None
-                todo.appendleft(index)
-                probe(actor)  # takes rounds again when restarted
-                if idle:  # or a free worker takes this one now
-                    submit(idle.pop())
+            finished = run.finished(ref)
+            if finished is None:
                 continue
-            submit(actor)
             if not ordered:
-                yield result
+                yield finished[1]
                 continue
-            finished[index] = result
-            while next_index is not None and next_index in finished:
-                yield finished.pop(next_index)
+            done[finished[0]] = finished[1]
+            while next_index is not None and next_index in done:
+                yield done.pop(next_index)
                 next_index = next(waiting, None)
     finally:
-        # an early stop: the rounds still running must not go on writing into this run
-        for actor in {id(a): a for a, _ in in_flight.values()}.values():
-            ray.kill(actor, no_restart=True)
-            if actor in _actors:
-                _actors.remove(actor)
+        run.stop()

@@ -182,6 +182,61 @@ def load_training_state(path: Path) -> dict:
     return state
 
 
+def _resume_point(cfg: LoopConfig, out: Path, cfg_dict: dict, free: tuple[str, ...]):
+    """(step, training state, its path) to resume from: (0, None, None) for a fresh run, whose
+    folder must not hold another run."""
+    if not cfg.resume:
+        refuse_existing(out)
+        return 0, None, None
+    saved = read_json_dict(out / CONFIG_FILE, "training config")
+    diff = config_diff(saved, cfg_dict, free)
+    if diff:
+        raise UserError(
+            f"--resume=true with flags that differ from the run in {out}: {', '.join(diff)} "
+            f"(only {', '.join(RESUME_FREE[2:])} may change)"
+        )
+    start_step, state_path = last_checkpoint(out)
+    if start_step >= cfg.steps and (out / SUMMARY_FILE).is_file():
+        raise UserError(f"{out} already finished {start_step} >= {cfg.steps} steps")
+    state = load_training_state(state_path)
+    if state["step"] != start_step:
+        raise UserError(f"{state_path} holds step {state['step']}, not {start_step}")
+    return start_step, state, state_path
+
+
+def _read_history(log_path: Path, start_step: int) -> list[dict]:
+    """The log's rows up to ``start_step`` (a resumed run rewrites the rest)."""
+    history = []
+    if log_path.exists():
+        for n, line in enumerate(log_path.read_text().splitlines()):
+            if not line.strip():
+                continue
+            try:
+                history.append(json.loads(line))
+            except json.JSONDecodeError:
+                raise UserError(f"{log_path} line {n + 1} is not JSON") from None
+    return [h for h in history if h.get("step", 0) <= start_step]
+
+
+def _restore(trainer: Trainer, rng: np.random.Generator, state: dict, path: Path) -> None:
+    """The trainer's weights and optimisers and both random generators, from a checkpoint."""
+    try:
+        trainer.load_state_dict(state["trainer"])
+        rng.bit_generator.state = state["numpy_rng"]
+        torch.set_rng_state(state["torch_rng"])
+    except (KeyError, RuntimeError, TypeError, ValueError) as e:
+        raise UserError(f"{path} does not fit this model ({first_line(e)})") from None
+
+
+def _diverged(out: Path, row: dict, bad: str, step: int) -> UserError:
+    last = out / "checkpoints" / "last"
+    kept = int(last.read_text()) if last.is_file() else None
+    return UserError(
+        f"training diverged: {bad} is {row[bad]} at step {step}; stopped, "
+        + (f"the checkpoint of step {kept} is kept" if kept else "no model written")
+    )
+
+
 def run(
     cfg: LoopConfig,
     make_trainer: Callable[[], Trainer],
@@ -197,25 +252,7 @@ def run(
     cfg.validate_loop()
     out = Path(cfg.output_dir).expanduser().resolve()
     cfg_dict = json.loads(json.dumps(draccus.encode(cfg), default=str))
-    free = RESUME_FREE + tuple(free)
-    start_step, state = 0, None
-    if cfg.resume:
-        saved = read_json_dict(out / CONFIG_FILE, "training config")
-        diff = config_diff(saved, cfg_dict, free)
-        if diff:
-            raise UserError(
-                f"--resume=true with flags that differ from the run in {out}: {', '.join(diff)} "
-                f"(only {', '.join(RESUME_FREE[2:])} may change)"
-            )
-        start_step, state_path = last_checkpoint(out)
-        if start_step >= cfg.steps and (out / SUMMARY_FILE).is_file():
-            raise UserError(f"{out} already finished {start_step} >= {cfg.steps} steps")
-        state = load_training_state(state_path)
-        if state["step"] != start_step:
-            raise UserError(f"{state_path} holds step {state['step']}, not {start_step}")
-    else:
-        refuse_existing(out)
-
+    start_step, state, state_path = _resume_point(cfg, out, cfg_dict, RESUME_FREE + tuple(free))
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     trainer = make_trainer()  # loads and checks the data: bad input leaves nothing behind
@@ -223,24 +260,10 @@ def run(
         out.mkdir(parents=True, exist_ok=True)
         write_json(out / CONFIG_FILE, cfg_dict)
     else:
-        try:
-            trainer.load_state_dict(state["trainer"])
-            rng.bit_generator.state = state["numpy_rng"]
-            torch.set_rng_state(state["torch_rng"])
-        except (KeyError, RuntimeError, TypeError, ValueError) as e:
-            raise UserError(f"{state_path} does not fit this model ({first_line(e)})") from None
+        _restore(trainer, rng, state, state_path)
 
     log_path = out / "train_log.jsonl"
-    history = []
-    if log_path.exists():
-        for n, line in enumerate(log_path.read_text().splitlines()):
-            if not line.strip():
-                continue
-            try:
-                history.append(json.loads(line))
-            except json.JSONDecodeError:
-                raise UserError(f"{log_path} line {n + 1} is not JSON") from None
-        history = [h for h in history if h.get("step", 0) <= start_step]
+    history = _read_history(log_path, start_step)
     t0 = time.perf_counter()
     wall0 = history[-1]["wall_s"] if history else 0.0
     bar = tqdm(
@@ -262,15 +285,7 @@ def run(
                 row = {"step": step, **info, **trainer.validate()}
                 bad = non_finite(row)
                 if bad is not None:
-                    kept = (
-                        int((out / "checkpoints" / "last").read_text())
-                        if (out / "checkpoints" / "last").is_file()
-                        else None
-                    )
-                    raise UserError(
-                        f"training diverged: {bad} is {row[bad]} at step {step}; stopped, "
-                        + (f"the checkpoint of step {kept} is kept" if kept else "no model written")
-                    )
+                    raise _diverged(out, row, bad, step)
                 if eval_now:
                     row |= evaluate(trainer)
                 row["wall_s"] = wall0 + time.perf_counter() - t0
@@ -283,12 +298,11 @@ def run(
     save_checkpoint(out, cfg.steps, trainer, rng)
     final = trainer.finalize()
     check_finite(trainer.state_dict(), f"the final model of {out}")
-    steps_run = cfg.steps - start_step
     elapsed = time.perf_counter() - t0
     summary = {
         "name": name,
         "steps": cfg.steps,
-        "steps_per_s": steps_run / elapsed if elapsed > 0 else None,
+        "steps_per_s": (cfg.steps - start_step) / elapsed if elapsed > 0 else None,
         "final": history[-1] if history else {},
         "finalize": final,
         **trainer.counts(),
