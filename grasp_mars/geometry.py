@@ -108,3 +108,18 @@ def camera_pose(cfg: CameraConfig) -> np.ndarray:
     t[:3, :3] = np.stack([x, y, z], axis=1)
     t[:3, 3] = eye
     return t
+
+
+def camera_from_dict(d: dict | None, where: object) -> CameraConfig:
+    """A recorded camera section as a CameraConfig (None: the default camera); ValueError
+    naming ``where`` for unknown fields or an invalid camera."""
+    from dataclasses import fields
+
+    if d is None:
+        return CameraConfig()
+    names = {f.name for f in fields(CameraConfig)}
+    if not isinstance(d, dict) or set(d) - names:
+        raise ValueError(f"{where}: camera {d!r} is not a camera config ({sorted(names)})")
+    cam = CameraConfig(**d)
+    cam.validate()
+    return cam

@@ -80,6 +80,7 @@ def test_action_chunks_load_as_16_by_3_with_pad_mask(reference):
     assert ds[last_of_round0]["action_is_pad"].sum() == HORIZON - 1
 
 
+@pytest.mark.integration  # forks worker processes
 def test_two_workers_give_the_same_dataset(reference, tmp_path):
     """Round i depends only on (seed, i): 2 workers write exactly what 1 worker wrote."""
     out = tmp_path / "w2"

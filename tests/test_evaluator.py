@@ -149,6 +149,7 @@ def _rounds(out):
     return [{k: v for k, v in r.items() if k not in ("wall_s", "replay")} for r in rows]
 
 
+@pytest.mark.integration  # forks worker processes
 @pytest.mark.parametrize("policy", ["oracle", "pretrained"])
 def test_parallel_rounds_give_the_same_metrics(tmp_path, policy):
     from pathlib import Path

@@ -99,7 +99,7 @@ def test_ctrl_c_of_an_evaluation_leaves_nothing_behind(tmp_path):
     """SIGINT mid-evaluation: one line, exit 130, no traceback, and the unfinished folder (its
     replays) removed, so the same command runs again."""
     out = tmp_path / "ev"
-    cmd = [*EVAL, "--rounds=4", "--rerun=true", f"--output_dir={out}"]
+    cmd = [*EVAL, "--rounds=30", "--rerun=true", f"--output_dir={out}"]  # far from done
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     _wait_for(lambda: (out / "replays").exists() and any((out / "replays").iterdir()),
               "the first replay")  # fmt: skip

@@ -39,7 +39,7 @@ from grasp_mars.io import (
     write_json,
 )
 from grasp_mars.policies.factory import PolicySpec, make_policy
-from grasp_mars.rollout.loop import IntervalConfig, Policy, run_round
+from grasp_mars.rollout.loop import IntervalConfig, Policy, fit_camera, run_round
 from grasp_mars.rollout.metrics import RoundResult, aggregate
 from grasp_mars.rollout.replay import RoundReplay
 from grasp_mars.rollout.runner import (
@@ -107,9 +107,11 @@ def _init_worker(
     writes replays into ``out_dir`` if it sees it (see
     :func:`grasp_mars.rollout.runner.output_probe`), else sends them back to the driver as bytes."""
     cell = worker_cell(cell_config(cfg))
+    policy = make_policy(cfg.policy) if policy is None else policy
+    fit_camera(policy, cfg.camera)
     _worker.update(
         cell=cell,
-        policy=make_policy(cfg.policy) if policy is None else policy,
+        policy=policy,
         cfg=cfg,
         name=name,
         out=Path(out_dir),
@@ -196,7 +198,9 @@ def _checked(cfg: EvalConfig, policy: Policy | None) -> Policy:
     cfg.camera.validate()
     cfg.interval.validate()
     cfg.executor.validate()
-    return make_policy(cfg.policy) if policy is None else policy
+    policy = make_policy(cfg.policy) if policy is None else policy
+    fit_camera(policy, cfg.camera)  # a learned policy refuses another camera than its data's
+    return policy
 
 
 def _discard_unfinished(out_dir: Path):

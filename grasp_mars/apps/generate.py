@@ -39,7 +39,7 @@ from grasp_mars.io import (
 )
 from grasp_mars.policies.factory import PolicySpec, make_policy
 from grasp_mars.reward import RewardConfig
-from grasp_mars.rollout.loop import IntervalConfig
+from grasp_mars.rollout.loop import IntervalConfig, fit_camera
 from grasp_mars.rollout.runner import (
     RUNNER_FIELDS,
     RunnerConfig,
@@ -118,6 +118,7 @@ def _init_worker(cfg: GenerateConfig, output_dir: str, probe: str | None = None)
         )
     )
     _worker["policy"] = make_policy(cfg.policy)
+    fit_camera(_worker["policy"], cfg.camera)
     _worker["features"] = F.dataset_features(cfg.camera.height, cfg.camera.width)
     return _worker["cell"]
 
@@ -159,7 +160,7 @@ def validate(cfg: GenerateConfig) -> None:
     cfg.camera.validate()
     cfg.interval.validate()
     cfg.executor.validate()
-    make_policy(cfg.policy)
+    fit_camera(make_policy(cfg.policy), cfg.camera)
     load_object_set(cfg.scene.objects, cfg.scene.object_scale)  # parses every URDF
 
 

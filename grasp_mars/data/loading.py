@@ -40,6 +40,18 @@ def read_info(root: str | Path) -> dict:
     return info
 
 
+def dataset_camera(root: str | Path):
+    """The camera a dataset was recorded with: the ``camera`` section of its
+    ``generate_config.json`` (the default camera for a dataset that records none)."""
+    from grasp_mars.geometry import CameraConfig, camera_from_dict
+
+    path = Path(root) / "generate_config.json"
+    if not path.is_file():
+        return CameraConfig()
+    config = read_json_dict(path, "generation config").get("config")
+    return camera_from_dict(config.get("camera") if isinstance(config, dict) else None, path)
+
+
 def require_feature(info: dict, key: str, root: str | Path) -> dict:
     if key not in info["features"]:
         raise ValueError(f"dataset {root} has no {key!r} feature")

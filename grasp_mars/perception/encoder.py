@@ -24,6 +24,8 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
+from grasp_mars.geometry import CameraConfig, camera_from_dict
+
 STATE_DIM = 512
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
@@ -75,6 +77,9 @@ class DepthEncoder(nn.Module):
         super().__init__()
         self.config = cfg = config or EncoderConfig()
         cfg.validate()
+        self.camera = CameraConfig(height=cfg.height, width=cfg.width)
+        """The camera of the images it was trained on (recorded in config.json; the default
+        camera for an encoder that records none)."""
         layers: list[nn.Module] = []
         c_in = 1
         for i, c in enumerate(cfg.channels):
@@ -131,13 +136,27 @@ class DepthEncoder(nn.Module):
         self.train(was_training)
         return np.concatenate(out) if out else np.zeros((0, self.config.state_dim), np.float32)
 
+    def set_camera(self, camera: CameraConfig) -> None:
+        """Record the camera of the training images (its image size must be the encoder's)."""
+        if (camera.height, camera.width) != (self.config.height, self.config.width):
+            raise ValueError(
+                f"the camera gives {camera.height}x{camera.width} images, the encoder expects "
+                f"{self.config.height}x{self.config.width}"
+            )
+        self.camera = camera
+
     # -- folders ---------------------------------------------------------------------------
     def save_pretrained(self, path: str | Path, extra: dict | None = None) -> None:
         path = Path(path)
         path.mkdir(parents=True, exist_ok=True)
         (path / CONFIG_FILE).write_text(
             json.dumps(
-                {"type": "grasp_mars_depth_encoder", **asdict(self.config), **(extra or {})},
+                {
+                    "type": "grasp_mars_depth_encoder",
+                    **asdict(self.config),
+                    "camera": asdict(self.camera),
+                    **(extra or {}),
+                },
                 indent=2,
             )
             + "\n"
@@ -168,7 +187,7 @@ class DepthEncoder(nn.Module):
         if not isinstance(raw, dict) or raw.get("type") != "grasp_mars_depth_encoder":
             raise ValueError(f"{path / CONFIG_FILE} is not a grasp_mars depth encoder config")
         fields = EncoderConfig.__dataclass_fields__
-        unknown = sorted(set(raw) - set(fields) - {"type", "training"})
+        unknown = sorted(set(raw) - set(fields) - {"type", "training", "camera"})
         if unknown:
             raise ValueError(f"{path / CONFIG_FILE} has unknown fields {unknown}")
         config = EncoderConfig(**{k: v for k, v in raw.items() if k in fields})
@@ -188,6 +207,8 @@ class DepthEncoder(nn.Module):
             model = cls(config)
         except (ValueError, TypeError, RuntimeError) as e:
             raise ValueError(f"{path / CONFIG_FILE} does not describe an encoder ({e})") from None
+        if raw.get("camera") is not None:
+            model.set_camera(camera_from_dict(raw["camera"], path / CONFIG_FILE))
         try:
             state = load_file(path / WEIGHTS_FILE)
         except (SafetensorError, OSError) as e:

@@ -47,6 +47,11 @@ class HeightmapOraclePolicy(OraclePolicy):
         super().__init__(config)
         self.hm = Heightmap(cells=cells)
 
+    def use_camera(self, camera) -> None:
+        """The heightmap of the camera the depth comes from (any camera: a rule, not trained)."""
+        if camera != self.hm.camera:
+            self.hm = Heightmap(camera, cells=self.hm.cells)
+
     def blobs(self, obs) -> list[Blob]:
         """The heightmap's connected blobs of at least 3 cells, each cell a column from its top
         down to the table."""

@@ -32,6 +32,19 @@ class LearnedPolicy:
         self.name = model.config.type
         self.observe_every: int | None = model.config.dense_every_waypoints
 
+    def use_camera(self, camera) -> None:
+        """Refuse a camera other than the one the policy's training images came from (its
+        encoder records it): the heightmap and the image features would both be wrong."""
+        own = self.model.encoder.camera
+        if camera != own:
+            diff = [f"{k} {getattr(camera, k)} (trained with {getattr(own, k)})"
+                    for k in vars(own) if getattr(camera, k) != getattr(own, k)]  # fmt: skip
+            raise ValueError(
+                "the camera differs from the one this policy was trained with: "
+                + ", ".join(diff)
+                + "; evaluate with its camera (--camera.*) or train on data from this one"
+            )
+
     def reset(self, rng: np.random.Generator) -> None:
         # deterministic, except candidate latents: drawn from the round's generator
         if getattr(self.model.config, "candidates", 0) > 0:

@@ -144,6 +144,15 @@ class _Tally:
         )
 
 
+def fit_camera(policy: Policy, camera) -> None:
+    """Tell a policy that reads the depth image which camera it comes from (its optional
+    ``use_camera(camera)``): a learned policy refuses a camera other than its training data's
+    (ValueError), a scripted rule adapts."""
+    use = getattr(policy, "use_camera", None)
+    if use is not None:
+        use(camera)
+
+
 def run_round(
     cell: GraspCell,
     policy: Policy,

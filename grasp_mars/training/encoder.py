@@ -21,7 +21,13 @@ import torch
 from torch import nn
 
 from grasp_mars.data import features as F
-from grasp_mars.data.loading import DatasetSpec, read_columns, read_info, require_feature
+from grasp_mars.data.loading import (
+    DatasetSpec,
+    dataset_camera,
+    read_columns,
+    read_info,
+    require_feature,
+)
 from grasp_mars.io import UserError
 from grasp_mars.perception.encoder import DepthDecoder, DepthEncoder, EncoderConfig
 from grasp_mars.perception.probe import ProbeConfig, heatmaps, objects_xy
@@ -77,6 +83,7 @@ class EncoderTrainer:
         self.train_idx, self.val_idx = np.flatnonzero(~val), np.flatnonzero(val)
 
         enc = DepthEncoder(cfg.encoder)
+        enc.set_camera(dataset_camera(cfg.dataset.root))  # recorded with the weights
         inputs = depth[self.train_idx]
         if cfg.encoder.subtract_background:
             # objects are nearer than the table and cover any one pixel in a minority of frames:

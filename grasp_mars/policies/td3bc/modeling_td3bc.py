@@ -23,7 +23,6 @@ from torch import Tensor
 
 from grasp_mars.constants import GRIPPER_CLOSE_AFTER
 from grasp_mars.data import features as F
-from grasp_mars.geometry import CameraConfig
 from grasp_mars.perception.encoder import DepthEncoder
 from grasp_mars.perception.heightmap import Heightmap
 from grasp_mars.policies.base import GraspMarsPolicy
@@ -92,10 +91,10 @@ class GraspUV:
     action. Shared (not copied) by a critic's target copy."""
 
     def __init__(self, policy: TD3BCPolicy):
-        from grasp_mars.geometry import CameraConfig, camera_intrinsics, camera_pose
+        from grasp_mars.geometry import camera_intrinsics, camera_pose
 
         self.point = GraspPoint(policy)
-        cam = CameraConfig(height=policy.encoder.config.height, width=policy.encoder.config.width)
+        cam = policy.encoder.camera  # the camera of its training images
         t = camera_pose(cam)
         self.k = _f32(camera_intrinsics(cam))
         self.r, self.t = _f32(t[:3, :3]), _f32(t[:3, 3])
@@ -168,8 +167,7 @@ class TD3BCPolicy(GraspMarsPolicy):
         self.register_buffer("state_std", torch.ones(config.state_dim))
         self.heightmap: Heightmap | None = None
         if config.grasp_map:
-            cam = CameraConfig(height=self.encoder.config.height, width=self.encoder.config.width)
-            self.heightmap = Heightmap(cam, config.grasp_map_cells)
+            self.heightmap = Heightmap(self.encoder.camera, config.grasp_map_cells)
             self.actor = SliceActor(config.state_dim, self.act_dim, config.hidden_dims)
         else:
             self.actor = Actor(config.state_dim, self.act_dim, config.hidden_dims)
