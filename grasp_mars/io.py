@@ -133,6 +133,25 @@ def config_diff(saved: dict, now: dict, free: tuple[str, ...]) -> list[str]:
     return sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
 
 
+def check_free_space(out: Path, need_bytes: float, what: str, advice: str) -> None:
+    """Refuse, before anything is made, a run whose output (``what``, at least ``need_bytes``)
+    cannot fit on the disk of ``out`` (its nearest existing parent)."""
+    import shutil
+
+    out = Path(out).expanduser().resolve()
+    parent = next(p for p in (out, *out.parents) if p.exists())
+    free = shutil.disk_usage(parent).free
+    if need_bytes > free:
+        raise UserError(
+            f"{what} need at least {_size(need_bytes)} on disk, {parent} has {_size(free)} "
+            f"free; {advice}"
+        )
+
+
+def _size(n: float) -> str:
+    return f"{n / 1e9:.1f} GB" if n >= 1e9 else f"{n / 1e6:.1f} MB"
+
+
 def prepare_output_dir(path: str | os.PathLike) -> Path:
     """Create ``path``; refuse one that exists and is not empty (never overwrite results)."""
     out = Path(path).expanduser().resolve()

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from functools import partial
 from pathlib import Path
@@ -330,44 +331,15 @@ def bench_generate(rounds: int) -> dict:
 
 
 def _sfujim_reference(state, action, next_state, reward, not_done, actor, critic, batch):
-    """sfujim/TD3_BC's ReplayBuffer.sample + TD3_BC.train, minimal, for the ratio."""
-    import copy
+    """sfujim/TD3_BC's ReplayBuffer.sample + TD3_BC.train (tests/sfujim_reference.py, the copy
+    the number-for-number test checks), for the ratio."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from sfujim_reference import SfujimTD3BC, replay_sample
 
-    import torch
-    import torch.nn.functional as Fn
-
-    actor_t, critic_t = copy.deepcopy(actor), copy.deepcopy(critic)
-    a_opt = torch.optim.Adam(actor.parameters(), lr=1e-4)
-    c_opt = torch.optim.Adam(critic.parameters(), lr=3e-4)
-    it = [0]
+    ref = SfujimTD3BC(actor, critic, actor_lr=1e-4, critic_lr=3e-4)
 
     def update():
-        it[0] += 1
-        ind = np.random.randint(0, len(state), size=batch)
-        s, a = torch.FloatTensor(state[ind]), torch.FloatTensor(action[ind])
-        s2, r = torch.FloatTensor(next_state[ind]), torch.FloatTensor(reward[ind])
-        nd = torch.FloatTensor(not_done[ind])
-        with torch.no_grad():
-            noise = (torch.randn_like(a) * 0.2).clamp(-0.5, 0.5)
-            a2 = (actor_t(s2) + noise).clamp(-1, 1)
-            tq1, tq2 = critic_t(s2, a2)
-            tq = r + nd * 0.99 * torch.min(tq1, tq2)
-        q1, q2 = critic(s, a)
-        c_loss = Fn.mse_loss(q1, tq) + Fn.mse_loss(q2, tq)
-        c_opt.zero_grad()
-        c_loss.backward()
-        c_opt.step()
-        if it[0] % 2 == 0:
-            pi = actor(s)
-            q = critic.Q1(s, pi)
-            a_loss = -(2.5 / q.abs().mean().detach()) * q.mean() + Fn.mse_loss(pi, a)
-            a_opt.zero_grad()
-            a_loss.backward()
-            a_opt.step()
-            with torch.no_grad():
-                for net, tgt in ((critic, critic_t), (actor, actor_t)):
-                    for p, tp in zip(net.parameters(), tgt.parameters(), strict=True):
-                        tp.data.copy_(0.005 * p.data + 0.995 * tp.data)
+        ref.train(*replay_sample(state, action, next_state, reward, not_done, batch), stats=False)
 
     return update
 

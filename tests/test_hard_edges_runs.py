@@ -100,7 +100,13 @@ def test_ctrl_c_of_an_evaluation_leaves_nothing_behind(tmp_path):
     replays) removed, so the same command runs again."""
     out = tmp_path / "ev"
     cmd = [*EVAL, "--rounds=30", "--rerun=true", f"--output_dir={out}"]  # far from done
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # SIGINT as a terminal sends it, even when this suite runs in the background (where a
+    # shell starts children with SIGINT ignored, and Python then keeps ignoring it)
+    def default_sigint() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)  # fmt: skip
     _wait_for(lambda: (out / "replays").exists() and any((out / "replays").iterdir()),
               "the first replay")  # fmt: skip
     proc.send_signal(signal.SIGINT)

@@ -284,3 +284,44 @@ def test_an_encoder_changed_since_it_encoded_the_dataset_is_refused(encoded_refe
     model.save_pretrained(enc)
     with pytest.raises(UserError, match="is not the one that encoded"):
         dataset_encoder(root)
+
+
+def test_a_disk_too_full_for_the_checkpoints_or_the_replays_is_one_line(
+    encoded_reference, tmp_path, capsys, monkeypatch
+):
+    """Checked before any folder: training needs room for its checkpoints, an evaluation with
+    replays for them (their size is known up front)."""
+    import collections
+
+    usage = collections.namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**9, 10**9 - 500_000, 500_000))
+    out = tmp_path / "run"
+    rc = train_cli.main([*MARS, f"--dataset.root={encoded_reference}", f"--output_dir={out}",
+                         "--steps=2"])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "the checkpoints need at least" in err[0], err
+    assert "0.5 MB free; free space" in err[0] and not out.exists()
+    ev = tmp_path / "ev"
+    flags = ["--rounds=20", "--rerun=true", f"--output_dir={ev}"]
+    assert eval_cli.main(flags) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "20 rounds' results need at least 41.0 MB" in err[0], err
+    assert not ev.exists()
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**12, 0, 10**12))
+    assert train_cli.main([*MARS, f"--dataset.root={encoded_reference}", f"--output_dir={out}",
+                           "--steps=2"]) == 0  # fmt: skip
+
+
+def test_a_training_folder_that_cannot_be_made_is_one_line(encoded_reference, tmp_path, capsys):
+    """An OSError making the output folder (a read-only disk; here a parent that is a file,
+    which root cannot write through either) is one line for train and train-encoder too."""
+    parent = tmp_path / "a_file"
+    parent.write_text("")
+    runs = [
+        (train_cli, [*MARS, f"--dataset.root={encoded_reference}", "--steps=2"]),
+        (train_encoder_cli, [f"--dataset.root={encoded_reference}", "--steps=2"]),
+    ]
+    for cli, flags in runs:
+        rc = cli.main([*flags, f"--output_dir={parent}/x"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and "Not a directory" in err[0], err

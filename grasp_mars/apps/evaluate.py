@@ -30,6 +30,7 @@ from grasp_mars.control.executor import ExecutorConfig
 from grasp_mars.geometry import CameraConfig
 from grasp_mars.io import (
     UserError,
+    check_free_space,
     config_to_dict,
     markdown_table,
     output_lock,
@@ -97,6 +98,11 @@ def _play(cell: GraspCell, policy, cfg: EvalConfig, name: str, out_dir: Path, i:
     return result, time.perf_counter() - t0, str(replay.path) if replay else None
 
 
+REPLAY_BYTES_PER_ROUND = 2_000_000
+"""An upper bound of one round's Rerun replay (0.8-0.9 MB measured at the default camera)."""
+RESULT_BYTES = 1_000_000
+"""eval_info.json and eval_table.md, with room to spare."""
+
 _worker: dict = {}
 
 
@@ -146,6 +152,8 @@ def evaluate(cfg: EvalConfig, policy: Policy | None = None) -> dict:
         cfg.policy.type = name  # the record says what was evaluated, not the default type
     out_path = cfg.output_dir or f"outputs/eval/{name}_{cfg.scene.layout}_seed{cfg.seed}"
     refuse_existing(Path(out_path).expanduser().resolve())
+    need = cfg.rounds * (REPLAY_BYTES_PER_ROUND if cfg.rerun else 0) + RESULT_BYTES
+    check_free_space(Path(out_path), need, f"{cfg.rounds} rounds' results", "free space")
     cell = GraspCell(cell_config(cfg))  # validates the object set before any folder is made
     workers = min(cfg.workers, cfg.rounds)
     with ExitStack() as stack:

@@ -13,7 +13,6 @@ the same dataset an uninterrupted run would. Load the result offline with
 
 from __future__ import annotations
 
-import shutil
 import time
 from contextlib import closing
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ from grasp_mars.data.recorder import record_round
 from grasp_mars.geometry import CameraConfig
 from grasp_mars.io import (
     UserError,
+    check_free_space,
     config_diff,
     config_to_dict,
     output_lock,
@@ -207,14 +207,8 @@ camera, generate_stats.json's bytes_per_round), for the free-space check before 
 
 def _check_free_space(out: Path, rounds: int) -> None:
     """Refuse, before anything is made, a run whose rounds cannot fit on the disk."""
-    parent = next(p for p in (out, *out.parents) if p.exists())
-    free = shutil.disk_usage(parent).free
     need = rounds * MIN_BYTES_PER_ROUND * 2  # the round shards, then the merged copy
-    if need > free:
-        raise UserError(
-            f"{rounds} rounds need at least {need / 1e9:.1f} GB on disk, {parent} has "
-            f"{free / 1e9:.1f} GB free; record fewer rounds or free space"
-        )
+    check_free_space(out, need, f"{rounds} rounds", "record fewer rounds or free space")
 
 
 def _record_rounds(cfg: GenerateConfig, out: Path, cfg_dict: dict) -> dict:

@@ -38,6 +38,7 @@ from tqdm import tqdm
 
 from grasp_mars.io import (
     UserError,
+    check_free_space,
     config_diff,
     finite_json,
     first_line,
@@ -218,6 +219,18 @@ def _read_history(log_path: Path, start_step: int) -> list[dict]:
     return [h for h in history if h.get("step", 0) <= start_step]
 
 
+def _tensors(obj):
+    """Every tensor in a nested state dict (optimiser states included)."""
+    if isinstance(obj, torch.Tensor):
+        yield obj
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            yield from _tensors(v)
+    elif isinstance(obj, list | tuple):
+        for v in obj:
+            yield from _tensors(v)
+
+
 def _restore(trainer: Trainer, rng: np.random.Generator, state: dict, path: Path) -> None:
     """The trainer's weights and optimisers and both random generators, from a checkpoint."""
     try:
@@ -256,6 +269,9 @@ def run(
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     trainer = make_trainer()  # loads and checks the data: bad input leaves nothing behind
+    size = sum(t.numel() * t.element_size() for t in _tensors(trainer.state_dict()))
+    # two checkpoints (the last and the one before it is replaced) and the final model
+    check_free_space(out, 3 * size + 1_000_000, "the checkpoints", "free space")
     if state is None:
         out.mkdir(parents=True, exist_ok=True)
         write_json(out / CONFIG_FILE, cfg_dict)
