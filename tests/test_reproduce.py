@@ -144,7 +144,7 @@ def test_a_configs_flags_select_its_rows():
     every = selected(ReproduceConfig())
     assert every[:3] == ["mars_td3bc", "mars_td3bc_actor", "mars_td3bc_paper"]
     assert "mars_td3bc_gf" not in every and "act_successes_heightmap" not in every
-    assert every[-3:] == ["oracle", "random_data", "random"]
+    assert every[-4:] == ["oracle", "heightmap_oracle", "random_data", "random"]
     few = selected(
         ReproduceConfig(
             candidates=0, refine_iters=0, paper_row=False, pick="depth", pick_jitter_m=0.0,
@@ -154,7 +154,7 @@ def test_a_configs_flags_select_its_rows():
     )  # fmt: skip
     # no actor-alone row without a selection to compare with; gf needs full MARS; the depth
     # pick recorded the data, so it is the random row itself
-    assert few == ["dense_td3bc", "mars_td3bc_no_v", "oracle", "random"]
+    assert few == ["dense_td3bc", "mars_td3bc_no_v", "oracle", "heightmap_oracle", "random"]
 
 
 def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_before(
@@ -209,6 +209,7 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
         ("mars_td3bc_paper", paper, 0, True, "pile"),
         ("td3bc", learned[4][1], 0, True, "pile"),
     ]
-    scripted = [e[0] for e in evals[:6]]
-    assert scripted == ["oracle", "random_data", "random", *(m + "_packed" for m in scripted[:3])]
-    assert evals[3][3] is True  # the scripted rows' replays, packed too
+    scripted = [e[0] for e in evals[:7]]
+    packed = ["oracle_packed", "random_data_packed", "random_packed"]  # not the heightmap rule
+    assert scripted == ["oracle", "heightmap_oracle", "random_data", "random", *packed]
+    assert evals[4][3] is True  # the scripted rows' replays, packed too

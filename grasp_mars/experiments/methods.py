@@ -149,6 +149,10 @@ METHODS: dict[str, Method] = {
     ),
     "oracle": Method("oracle (privileged, ceiling)", SCRIPTED, "oracle", groups=(PATHS,),
                      packed=True),
+    "heightmap_oracle": Method(
+        "oracle's rule on the heightmap (the depth image's perception ceiling)", SCRIPTED,
+        "heightmap_oracle",
+    ),
     "random_data": Method(
         "random mixed pick (recorded the data)", SCRIPTED, "random", needs="recorder",
         groups=(CHANGE, PATHS), packed=True,

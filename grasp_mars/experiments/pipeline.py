@@ -19,6 +19,7 @@ what depends on it.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -277,7 +278,7 @@ class _Pipeline:
                     continue
                 spec, ident = PolicySpec(type=r.policy), m
                 if m == "random":
-                    spec.random = DEPTH_PICK
+                    spec.random = copy.deepcopy(DEPTH_PICK)
                 elif m == "random_data":
                     spec.random = recording_policy(self.cfg)
                     ident = f"random_{key(p=asdict(spec.random))}"
