@@ -86,9 +86,14 @@ def test_ray_writes_the_dataset_local_processes_write(reference, tmp_path, ray_i
 def test_more_workers_than_cpus_runs_on_those_that_start(reference, tmp_path, ray_instance):
     """3 workers on a 2-CPU instance: the third actor never gets a CPU and never a round (a
     round waiting on it would hang the run)."""
+    from grasp_mars.rollout import ray_backend
+
     out = tmp_path / "three"
     assert run_generate(out, "--rounds=3", "--backend=ray", "--workers=3") == 0
     assert data_table(out).equals(data_table(reference))
+    assert len(ray_backend._actors) == 3
+    # the next 2-worker run keeps two actors, not the one that never got a CPU as well
+    assert len(ray_backend.actors(2)) == 2 and len(ray_backend._actors) == 2
 
 
 def _rounds(out: Path) -> list[dict]:

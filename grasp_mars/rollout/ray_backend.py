@@ -177,11 +177,18 @@ def session(cfg: RayConfig, workers: int):
 
 
 def actors(workers: int) -> list:
-    """``workers`` round actors of this session (made once, then reused)."""
+    """``workers`` round actors of this session (made once, then reused). Actors beyond
+    ``workers`` are stopped, not kept: one still waiting for a CPU (a run with more workers than
+    the cluster has CPUs made it) would otherwise take the CPU a restarting actor of this pool
+    needs, and a later run could be given two actors that never start while the CPUs sit with
+    idle ones behind them in the cache."""
     import ray
 
     if _actors and not ray.is_initialized():
         _actors.clear()
+    for extra in _actors[workers:]:
+        ray.kill(extra, no_restart=True)
+    del _actors[workers:]
     if len(_actors) < workers:
         actor_class = ray.remote(num_cpus=1, max_restarts=-1)(RoundWorker)
         _actors.extend(actor_class.remote() for _ in range(workers - len(_actors)))
