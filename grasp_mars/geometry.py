@@ -3,6 +3,7 @@ side-view camera's configuration, intrinsics and pose, and back-projection of de
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -123,3 +124,19 @@ def camera_from_dict(d: dict | None, where: object) -> CameraConfig:
     cam = CameraConfig(**d)
     cam.validate()
     return cam
+
+
+def check_camera(camera: CameraConfig, trained: CameraConfig) -> None:
+    """ValueError naming the fields where ``camera`` differs from the one a policy's training
+    images came from (``trained``)."""
+    diff = [
+        f"{f.name} {getattr(camera, f.name)} (trained with {getattr(trained, f.name)})"
+        for f in dataclasses.fields(CameraConfig)
+        if getattr(camera, f.name) != getattr(trained, f.name)
+    ]
+    if diff:
+        raise ValueError(
+            "the camera differs from the one this policy was trained with: "
+            + ", ".join(diff)
+            + "; evaluate with its camera (--camera.*) or train on data from this one"
+        )

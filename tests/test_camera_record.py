@@ -77,3 +77,29 @@ def test_the_heightmap_rule_reads_the_camera_it_is_given():
     assert policy.hm.camera == CameraConfig()
     fit_camera(policy, CameraConfig(**TILTED))
     assert policy.hm.camera == CameraConfig(**TILTED)
+
+
+def test_a_lerobot_policy_refuses_another_camera_than_its_exports(tmp_path):
+    """lerobot-train's train_config.json names the exported dataset, whose export record
+    names the camera; a folder that records neither is not checked."""
+    from types import SimpleNamespace
+
+    from grasp_mars.data.lerobot_format import EXPORT_FILE
+    from grasp_mars.policies.lerobot_chunk import LerobotChunkPolicy
+
+    export, folder = tmp_path / "export", tmp_path / "pretrained_model"
+    export.mkdir()
+    folder.mkdir()
+    tilted = CameraConfig(**TILTED)
+    stats = {"camera": {k: getattr(tilted, k) for k in vars(tilted)}, "source": "gone"}
+    (export / EXPORT_FILE).write_text(json.dumps({"stats": stats}))
+    (folder / "train_config.json").write_text(json.dumps({"dataset": {"root": str(export)}}))
+    fake = SimpleNamespace(path=folder)
+    fake.trained_camera = lambda: LerobotChunkPolicy.trained_camera(fake)
+    assert fake.trained_camera() == tilted
+    LerobotChunkPolicy.use_camera(fake, tilted)
+    with pytest.raises(ValueError, match=r"polar_rad 1.047.* \(trained with 0.5\)"):
+        LerobotChunkPolicy.use_camera(fake, CameraConfig())
+    (folder / "train_config.json").unlink()
+    assert fake.trained_camera() is None
+    LerobotChunkPolicy.use_camera(fake, CameraConfig())  # nothing recorded: nothing to refuse

@@ -101,6 +101,7 @@ def test_successes_only_keeps_the_interactions_that_grasped(tmp_path):
     assert ds.num_frames == sum(len(g) for g in grasped)
     stats = json.loads((out / "grasp_mars_export.json").read_text())["stats"]
     assert stats["selection"] == "successes" and stats["episodes"] == len(grasped)
+    assert stats["camera"]["polar_rad"] == pytest.approx(1.0471975511965976)  # recorded
 
 
 def test_export_refuses_an_existing_folder_and_bad_flags(reference, exported, capsys):

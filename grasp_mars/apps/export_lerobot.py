@@ -33,14 +33,14 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from grasp_mars.data import features as F
-from grasp_mars.data import writer
+from grasp_mars.data import lerobot_format, writer
 from grasp_mars.data.lerobot_format import (
     DEPTH_IMAGE_RANGE_M,
     HEIGHTMAP_RANGE_M,
@@ -49,12 +49,11 @@ from grasp_mars.data.lerobot_format import (
     export_features,
     observation_image,
 )
-from grasp_mars.data.loading import DatasetSpec, read_columns, read_info
+from grasp_mars.data.loading import DatasetSpec, dataset_camera, read_columns, read_info
 from grasp_mars.io import UserError, refuse_existing, versions, write_json
 
 EPISODES = ("all", "successes")
-EXPORT_FILE = "grasp_mars_export.json"
-"""Written next to ``meta/``: the source dataset and the settings of the export."""
+EXPORT_FILE = lerobot_format.EXPORT_FILE
 
 
 @dataclass
@@ -141,6 +140,7 @@ def export(cfg: ExportConfig) -> dict:
     writer.write_episodes(out, repo_id, feats, tqdm(episodes(), total=len(groups), desc="export"))
     stats = {
         "source": str(src),
+        "camera": asdict(dataset_camera(src)),
         "episodes": len(groups),
         "frames": int(sum(len(g) for g in groups)),
         "selection": cfg.episodes,

@@ -22,6 +22,9 @@ HEIGHTMAP_RANGE_M = 0.15
 """Heights above the table mapped to 0..255 (about 0.6 mm a step; the objects are under
 12 cm)."""
 IMAGES = {"depth": DEPTH_IMAGE, "heightmap": HEIGHTMAP_IMAGE}
+EXPORT_FILE = "grasp_mars_export.json"
+"""Written next to an export's ``meta/`` (grasp-mars-export-lerobot): the source dataset, the
+settings and the camera of the export."""
 """``--image`` -> the exported image feature."""
 
 

@@ -35,15 +35,9 @@ class LearnedPolicy:
     def use_camera(self, camera) -> None:
         """Refuse a camera other than the one the policy's training images came from (its
         encoder records it): the heightmap and the image features would both be wrong."""
-        own = self.model.encoder.camera
-        if camera != own:
-            diff = [f"{k} {getattr(camera, k)} (trained with {getattr(own, k)})"
-                    for k in vars(own) if getattr(camera, k) != getattr(own, k)]  # fmt: skip
-            raise ValueError(
-                "the camera differs from the one this policy was trained with: "
-                + ", ".join(diff)
-                + "; evaluate with its camera (--camera.*) or train on data from this one"
-            )
+        from grasp_mars.geometry import check_camera
+
+        check_camera(camera, self.model.encoder.camera)
 
     def reset(self, rng: np.random.Generator) -> None:
         # deterministic, except candidate latents: drawn from the round's generator

@@ -22,8 +22,8 @@ import numpy as np
 
 from grasp_mars.constants import ACTION_DIM, HORIZON
 from grasp_mars.data import features as F
-from grasp_mars.data.lerobot_format import IMAGE_STATE, IMAGES, observation_image
-from grasp_mars.io import read_json_dict
+from grasp_mars.data.lerobot_format import EXPORT_FILE, IMAGE_STATE, IMAGES, observation_image
+from grasp_mars.io import UserError, read_json_dict
 
 PROCESSOR_FILES = ("policy_preprocessor.json", "policy_postprocessor.json")
 """What lerobot-train saves beside the weights: the pre- and post-processor pipelines."""
@@ -99,6 +99,32 @@ class LerobotChunkPolicy:
         self.pre, self.post = make_pre_post_processors(cfg, pretrained_path=str(path))
         self.name = cfg.type
         self.observe_every: int | None = None
+
+    def trained_camera(self):
+        """The camera of the images it was trained on: lerobot-train's ``train_config.json``
+        names the exported dataset, whose export record names the camera (or the source
+        dataset, for an export that predates the record); None when neither is found."""
+        from grasp_mars.data.loading import dataset_camera
+        from grasp_mars.geometry import camera_from_dict
+
+        train = self.path / "train_config.json"
+        try:
+            root = Path(read_json_dict(train)["dataset"]["root"])
+            stats = read_json_dict(root / EXPORT_FILE)["stats"]
+        except (UserError, ValueError, KeyError, TypeError):  # not recorded, or moved
+            return None
+        if stats.get("camera") is not None:
+            return camera_from_dict(stats["camera"], root / EXPORT_FILE)
+        source = stats.get("source")
+        return dataset_camera(source) if source and Path(source).is_dir() else None
+
+    def use_camera(self, camera) -> None:
+        """Refuse a camera other than the one its training images came from, when recorded."""
+        from grasp_mars.geometry import check_camera
+
+        trained = self.trained_camera()
+        if trained is not None:
+            check_camera(camera, trained)
 
     def reset(self, rng: np.random.Generator) -> None:
         import torch
