@@ -27,7 +27,8 @@ from grasp_mars.constants import (
 )
 from grasp_mars.control.executor import ExecutionRecord, Executor, ExecutorConfig
 from grasp_mars.control.kinematics import ArmKinematics
-from grasp_mars.sim.camera import Camera, CameraConfig
+from grasp_mars.geometry import CameraConfig
+from grasp_mars.sim.camera import Camera
 from grasp_mars.sim.robot import OBSERVE_Q_RAD, Robot
 from grasp_mars.sim.scene import Scene, SceneConfig, build_scene, load_object_set
 from grasp_mars.sim.world import World

@@ -43,9 +43,10 @@ import pybullet_data
 from grasp_mars.cell import CellConfig, GraspCell
 from grasp_mars.constants import TCP_OFFSET_M, WORKSPACE_ORIGIN_WORLD_M, WORKSPACE_SIZE_M
 from grasp_mars.control.kinematics import R_WORLD_LINK6_TOPDOWN, ArmKinematics
+from grasp_mars.geometry import CameraConfig
 from grasp_mars.policies.scripted import OraclePolicy
 from grasp_mars.rollout.loop import run_round
-from grasp_mars.sim.camera import Camera, CameraConfig
+from grasp_mars.sim.camera import Camera
 from grasp_mars.sim.robot import ARM_JOINTS, EE_LINK, OBSERVE_Q_RAD, URDF
 
 

@@ -15,7 +15,7 @@ from grasp_mars.cli import compare as compare_cli
 from grasp_mars.cli import eval as eval_cli
 from grasp_mars.cli import generate as generate_cli
 from grasp_mars.constants import OBJECTS_PER_ROUND
-from grasp_mars.sim.camera import CameraConfig
+from grasp_mars.geometry import CameraConfig
 from grasp_mars.sim.scene import SceneConfig, load_object_set
 
 PRIMITIVES = Path(__file__).resolve().parents[1] / "sim_assets" / "primitives"

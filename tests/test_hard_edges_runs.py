@@ -100,6 +100,7 @@ def test_ctrl_c_of_an_evaluation_leaves_nothing_behind(tmp_path):
     replays) removed, so the same command runs again."""
     out = tmp_path / "ev"
     cmd = [*EVAL, "--rounds=30", "--rerun=true", f"--output_dir={out}"]  # far from done
+
     # SIGINT as a terminal sends it, even when this suite runs in the background (where a
     # shell starts children with SIGINT ignored, and Python then keeps ignoring it)
     def default_sigint() -> None:

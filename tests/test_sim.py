@@ -2,8 +2,9 @@ import numpy as np
 import pytest
 
 from grasp_mars.cell import CellConfig, GraspCell
+from grasp_mars.geometry import CameraConfig
 from grasp_mars.policies.scripted import OraclePolicy
-from grasp_mars.sim.camera import Camera, CameraConfig
+from grasp_mars.sim.camera import Camera
 from grasp_mars.sim.scene import SceneConfig, build_scene, load_object_set
 from grasp_mars.sim.world import World
 

@@ -404,10 +404,14 @@ def test_grasp_uv_projects_the_grasp_waypoint_into_the_depth_image(trained):
     import copy
 
     from grasp_mars.control.action_space import world_to_normalised
-    from grasp_mars.geometry import depth_to_points_world
+    from grasp_mars.geometry import (
+        CameraConfig,
+        camera_intrinsics,
+        camera_pose,
+        depth_to_points_world,
+    )
     from grasp_mars.policies.td3bc.configuration_td3bc import MultistepTD3BCConfig
     from grasp_mars.policies.td3bc.modeling_td3bc import GraspUV
-    from grasp_mars.sim.camera import CameraConfig, camera_intrinsics, camera_pose
 
     cfg = MultistepTD3BCConfig(grasp_features=True, hidden_dims=[32, 32])
     policy = TD3BCPolicy(cfg, encoder_path=str(trained["multistep_td3bc"] / "encoder"))

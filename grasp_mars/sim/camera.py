@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from grasp_mars.constants import WORKSPACE_CENTER_WORLD_M
-from grasp_mars.geometry import (  # the pybullet-free camera geometry, re-exported here
+from grasp_mars.geometry import (  # the pybullet-free camera geometry (import it from there)
     CameraConfig,
     camera_eye_world_m,
     camera_intrinsics,
