@@ -83,13 +83,13 @@ def policy_diagnostics(
     from grasp_mars.data import features as F
     from grasp_mars.perception.probe import objects_xy
 
-    policy, chunks, cols, val, s = _held_out(policy_dir, encoded_root)
+    policy, chunks, cols, states, val, s = _held_out(policy_dir, encoded_root)
     success = chunks.success[val]
     out: dict = {"held_out_interactions": int(len(val))}
     gen = torch.Generator().manual_seed(0)
     with torch.no_grad():
         s_n = policy.normalize_state(s)
-        q = _critic_ranking(policy, chunks, cols[F.STATE].astype(np.float32), val, s_n, gen, out)
+        q = _critic_ranking(policy, chunks, states, val, s_n, gen, out)
         a = policy.actor(s_n)
         out["actor_saturated"] = float((a.abs() > 0.99).float().mean())
         seq = policy.actions_to_sequence(s, a).clamp(-1, 1).numpy()
@@ -114,8 +114,8 @@ def policy_diagnostics(
 
 
 def _held_out(policy_dir, encoded_root):
-    """The policy (eval mode), the encoded dataset's chunks and columns, the held-out chunk
-    indices (the policy's own validation split) and their policy states."""
+    """The policy (eval mode), the encoded dataset's chunks and columns, its states as float32,
+    the held-out chunk indices (the policy's own validation split) and their policy states."""
     import torch
 
     from grasp_mars.data import features as F
@@ -131,7 +131,7 @@ def _held_out(policy_dir, encoded_root):
     train_cfg = json.loads((Path(policy_dir) / "train_config.json").read_text())
     _, val = split_by_episode(chunks.episode, float(train_cfg.get("val_fraction", 0.1)))
     s = torch.as_tensor(policy_states(policy, encoded_root, states, chunks.start[val]))
-    return policy, chunks, cols, val, s
+    return policy, chunks, cols, states, val, s
 
 
 def _critic_ranking(policy, chunks, states, val, s_n, gen, out: dict) -> np.ndarray:
@@ -216,7 +216,7 @@ def _grasp_point_errors(chunks, val, seq, out: dict):
     return mine, recorded, centre
 
 
-def _dist_cm(points: np.ndarray, objs) -> np.ndarray:
+def dist_cm(points: np.ndarray, objs) -> np.ndarray:
     """Per held-out interaction, xy distance (cm) to the nearest object (NaN: none)."""
     pairs = zip(points, objs, strict=True)
     return np.array(
@@ -225,7 +225,7 @@ def _dist_cm(points: np.ndarray, objs) -> np.ndarray:
 
 
 def _nearest(points: np.ndarray, objs) -> float:
-    d = _dist_cm(points, objs)
+    d = dist_cm(points, objs)
     return float(np.nanmean(d)) if np.isfinite(d).any() else float("nan")
 
 
@@ -233,16 +233,16 @@ def _gates(critic_auc, q, success, objs, recorded, executed, cand_points, cand_q
     """The grasp issue's held-out gates (see :func:`policy_diagnostics`)."""
     from grasp_mars.control.action_space import normalised_to_world
 
-    near = _dist_cm(recorded, objs) < NEAR_OBJECT_CM
+    near = dist_cm(recorded, objs) < NEAR_OBJECT_CM
     executed_points = normalised_to_world(executed[:, GRASP_WAYPOINT])
     gates = {
         "critic_auc": critic_auc,
         "critic_auc_near_object": auc(q[near], success[near]),
         "near_object_interactions": int(near.sum()),
-        "policy_within_1_5cm": float(np.mean(_dist_cm(executed_points, objs) < ON_OBJECT_CM)),
+        "policy_within_1_5cm": float(np.mean(dist_cm(executed_points, objs) < ON_OBJECT_CM)),
     }
     if cand_points is not None:
-        d_c = np.stack([_dist_cm(cand_points[:, j], objs) for j in range(cand_points.shape[1])], 1)
+        d_c = np.stack([dist_cm(cand_points[:, j], objs) for j in range(cand_points.shape[1])], 1)
         on = d_c < ON_OBJECT_CM
         gates["candidates_within_1_5cm"] = float(on.mean())
         gates["candidate_ranking_auc"] = auc(cand_q.reshape(-1), on.reshape(-1))

@@ -15,11 +15,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from grasp_mars.analysis.diagnostics import GRASP_WAYPOINT, ON_OBJECT_CM, _dist_cm
+from grasp_mars.analysis.diagnostics import GRASP_WAYPOINT, ON_OBJECT_CM, dist_cm
 
 
 def _stats(points: np.ndarray, objs, recorded: np.ndarray, ok: np.ndarray) -> dict:
-    d = _dist_cm(points, objs)
+    d = dist_cm(points, objs)
     err = np.linalg.norm(points - recorded, axis=1)[ok] * 100
     return {
         "nearest_object_xy_cm": float(np.nanmean(d)),

@@ -44,6 +44,7 @@ from grasp_mars.experiments.methods import (
     packed_methods,
     pile_methods,
 )
+from grasp_mars.experiments.pipeline import selection
 from grasp_mars.experiments.report import render
 from grasp_mars.experiments.stages import Runs
 from grasp_mars.io import read_json_dict, write_json
@@ -157,9 +158,7 @@ def ship_pretrained(cfg, results_dir: Path, runs: Runs) -> tuple[dict, dict]:
     )
     if first is None:
         return {}, {}
-    acting = {"candidates": cfg.candidates, "refine_iters": cfg.refine_iters}
-    if cfg.flip_average and cfg.candidates and cfg.critic == "grasp_map":
-        acting["flip_average"] = True
+    acting = selection(cfg)[0]  # the headline's, as its evaluation passed them
     return write_pretrained(results_dir, runs.enc_dir, Path(first["dir"]), acting), acting
 
 

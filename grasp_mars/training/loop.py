@@ -116,16 +116,22 @@ def ckpt_dir(out: Path, step: int) -> Path:
     return out / "checkpoints" / f"{step:06d}"
 
 
+def _tensors(obj, key=None):
+    """``(key, tensor)`` of every tensor in a nested state dict (optimiser states included)."""
+    if isinstance(obj, torch.Tensor):
+        yield key, obj
+    elif isinstance(obj, dict):
+        for k, v in obj.items():
+            yield from _tensors(v, k)
+    elif isinstance(obj, list | tuple):
+        for v in obj:
+            yield from _tensors(v, key)
+
+
 def check_finite(state: dict, what: str) -> None:
     """UserError naming the first non-finite tensor of a (nested) state dict."""
-    for k, v in state.items():
-        if isinstance(v, dict):
-            check_finite(v, what)
-        elif (
-            isinstance(v, torch.Tensor)
-            and v.is_floating_point()
-            and not bool(torch.isfinite(v).all())
-        ):
+    for k, v in _tensors(state):
+        if v.is_floating_point() and not bool(torch.isfinite(v).all()):
             raise UserError(f"{what}: tensor {k} is not finite; nothing was written")
 
 
@@ -219,18 +225,6 @@ def _read_history(log_path: Path, start_step: int) -> list[dict]:
     return [h for h in history if h.get("step", 0) <= start_step]
 
 
-def _tensors(obj):
-    """Every tensor in a nested state dict (optimiser states included)."""
-    if isinstance(obj, torch.Tensor):
-        yield obj
-    elif isinstance(obj, dict):
-        for v in obj.values():
-            yield from _tensors(v)
-    elif isinstance(obj, list | tuple):
-        for v in obj:
-            yield from _tensors(v)
-
-
 def _restore(trainer: Trainer, rng: np.random.Generator, state: dict, path: Path) -> None:
     """The trainer's weights and optimisers and both random generators, from a checkpoint."""
     try:
@@ -269,7 +263,7 @@ def run(
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     trainer = make_trainer()  # loads and checks the data: bad input leaves nothing behind
-    size = sum(t.numel() * t.element_size() for t in _tensors(trainer.state_dict()))
+    size = sum(t.numel() * t.element_size() for _, t in _tensors(trainer.state_dict()))
     # two checkpoints (the last and the one before it is replaced) and the final model
     check_free_space(out, 3 * size + 1_000_000, "the checkpoints", "free space")
     if state is None:
