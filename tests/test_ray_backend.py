@@ -138,13 +138,17 @@ def _running_round_workers() -> list[int]:
 
 
 def _kill_one_worker_mid_round(out: Path, killed: list[int]) -> threading.Thread:
-    """A thread that SIGKILLs one Ray worker in the middle of a round, once round 0 is done
-    (the next rounds are then running)."""
+    """A thread that SIGKILLs one Ray worker in the middle of a round, once the first round is
+    done, whichever it is (rounds finish out of order: waiting for round 0 could mean waiting
+    until nothing runs any more). 3 rounds on 2 workers: when the first is written, another one
+    is still running. The thread stops once the run's stats are written."""
 
     def kill() -> None:
         deadline = time.time() + 120
         while time.time() < deadline and not killed:
-            if writer.shard_dir(out, 0).exists():
+            if (out / "generate_stats.json").exists():
+                return
+            if (out / writer.ROUNDS_DIR).exists() and writer.finished_rounds(out):
                 for pid in _running_round_workers()[:1]:
                     os.kill(pid, signal.SIGKILL)
                     killed.append(pid)
@@ -181,7 +185,7 @@ def test_a_round_out_of_retries_stops_the_run_and_resumes(
     assert killed and code != 0
     err = [e for e in capsys.readouterr().err.splitlines() if "error:" in e]
     assert len(err) == 1 and "round " in err[0] and "its Ray worker died once" in err[0]
-    assert writer.shard_dir(out, 0).exists() and not (out / "meta").exists()
+    assert writer.finished_rounds(out) and not (out / "meta").exists()
     assert run_generate(out, "--rounds=3", "--resume=true", *RAY) == 0
     assert data_table(out).equals(data_table(reference))
 
