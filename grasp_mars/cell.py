@@ -2,13 +2,16 @@
 
 A round: reset the world, build the scene (pile or packed), then up to ``interactions``
 interactions. Each interaction moves the arm to the observe pose (that time counts in the
-round's clock), renders one side-view depth image with the arm hidden, hands an
-:class:`Observation` to the policy, executes the returned ``(16, 3)`` sequence and judges it:
+round's clock) or observes wherever the arm is, renders one side-view depth image (the arm
+hidden when it parks, else filtered out of the image: the self filter), hands an
+:class:`Observation` to the policy, executes the returned ``(16, 4)`` sequence (hand targets
+and gripper commands) and judges it. The grasp in progress belongs to
+the cell, not to a sequence, so one sequence can close and the next one lift and place:
 
-* an **attempt** is an executed sequence whose gripper closed;
-* a **success** when, at the end of the carry (waypoint ``check_after``), some object was
-  lifted at least ``LIFT_SUCCESS_M`` above where it was when the gripper closed and still
-  touches a finger;
+* an **attempt** is a close of the gripper;
+* it is a **success** once, after that close and before the gripper opens again, some object
+  has risen at least ``LIFT_SUCCESS_M`` above where it was at the close and still touches a
+  finger (judged after every waypoint, whichever sequence does the lifting);
 * an object is **removed** when it ends inside the target box; objects that leave the
   workspace otherwise are removed and counted as **lost**.
 """
@@ -21,6 +24,7 @@ import numpy as np
 
 from grasp_mars.constants import (
     ENV_STATE_PER_OBJECT,
+    HORIZON,
     INTERACTIONS_PER_ROUND,
     LIFT_SUCCESS_M,
     OBJECTS_PER_ROUND,
@@ -33,6 +37,9 @@ from grasp_mars.sim.robot import OBSERVE_Q_RAD, Robot
 from grasp_mars.sim.scene import Scene, SceneConfig, build_scene, load_object_set
 from grasp_mars.sim.world import World
 from grasp_mars.timing import Timers
+
+IN_FLIGHT_SPEED_M_S = 0.05
+"""An object faster than this (falling into the box, say) is not yet counted anywhere."""
 
 
 @dataclass
@@ -68,6 +75,8 @@ class Observation:
     tcp_world_m: np.ndarray  # (3,)
     q_rad: np.ndarray  # (6,)
     gripper_closure: float
+    gripper_closed: bool
+    """The gripper's commanded state (closed since its last close command)."""
     sim_time_s: float
     interaction: int
     objects: list[ObjectState]
@@ -77,12 +86,26 @@ class Observation:
 class InteractionResult:
     record: ExecutionRecord
     attempted: bool
+    """The gripper closed during this interaction."""
     success: bool
+    """A grasp (this interaction's close or an earlier one) was judged successful in it."""
     grasped: str | None
     removed: list[str]
     lost: list[str]
     observe_s: float
     objects_left: int
+    success_at: int | None = None
+    """The waypoint after which the success was judged."""
+
+
+@dataclass
+class Grasp:
+    """The grasp in progress, from a close of the gripper until it opens again."""
+
+    z_at_close_m: dict[int, float]
+    """Each object's height when the gripper closed."""
+    held: str | None = None
+    """The object judged lifted (a success), once it is."""
 
 
 class GraspCell:
@@ -103,6 +126,10 @@ class GraspCell:
         self.round_start_s = 0.0
         self.objects_at_start = 0
         self.interaction = 0
+        self.grasp: Grasp | None = None
+        self.parked = True
+        """Observations are taken with the arm parked at the observe pose (the fixed protocol),
+        so renders hide it; the round loop sets False for intermittent rounds."""
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start a round: a fresh world, the arm at the observe pose, a new scene."""
@@ -115,6 +142,7 @@ class GraspCell:
         self.objects_at_start = len(self.scene.objects)
         self._slots = sorted(self.scene.objects)
         self.interaction = 0
+        self.grasp = None
 
     @property
     def round_time_s(self) -> float:
@@ -144,7 +172,11 @@ class GraspCell:
         return out.reshape(-1)
 
     def render(self) -> np.ndarray:
-        """Depth image with the arm hidden (wherever the arm is)."""
+        """The depth image: with the arm hidden while the arm parks to observe (the fixed
+        protocol), else with the arm in the scene and its own pixels filtered out (set to the
+        far plane, unseen: the self filter)."""
+        if not self.parked:
+            return self.camera.render_depth(filter_body=self.robot.body)
         self.robot.set_visible(False)
         depth = self.camera.render_depth()
         self.robot.set_visible(True)
@@ -165,6 +197,7 @@ class GraspCell:
             tcp_world_m=self.robot.tcp_position_world(),
             q_rad=self.robot.arm_q_rad(),
             gripper_closure=self.robot.gripper_closure(),
+            gripper_closed=self.executor.closed,
             sim_time_s=self.world.sim_time_s,
             interaction=self.interaction,
             objects=self.objects_state(),
@@ -178,51 +211,86 @@ class GraspCell:
         observe_s: float = 0.0,
         on_waypoint=None,
         interrupted: bool = False,
+        cut: int = HORIZON,
     ) -> InteractionResult:
         """Execute one sequence and judge it. ``on_waypoint(i, success_so_far)`` is called after
-        the cell has judged waypoint ``i``.
+        the cell has judged waypoint ``i``; ``cut``: only waypoints before it run (the next
+        observation arrives then).
 
-        ``interrupted``: the masked-out rest of the sequence is cut off by the next observation
-        (random intervals), so the arm does not hold for it, the gripper keeps its state and no
-        release settle is added; otherwise a sequence that ends closed lets go, and the cell
+        ``interrupted``: the next sequence takes over where this one ends (intermittent
+        control), so the arm does not hold for masked waypoints, the gripper keeps its state and
+        no release settle is added; otherwise a sequence that ends closed lets go, and the cell
         waits ``release_settle_s`` before counting what reached the box."""
-        sched = self.config.executor.gripper
-        z_at_close: dict[int, float] = {}
-        held: dict[str, object] = {"name": None, "closed": False}
+        verdict = {"attempted": False, "success_at": None}
 
         def judge(i: int) -> None:
-            if i == sched.close_after:
-                held["closed"] = True
-                for body in self.scene.objects:
-                    z_at_close[body] = float(self.scene.pose(body)[0][2])
-            elif i == sched.check_after and held["closed"]:
-                for body in self.scene.objects:
-                    lifted = self.scene.pose(body)[0][2] - z_at_close.get(body, np.inf)
-                    if lifted >= LIFT_SUCCESS_M and self.robot.finger_contacts(body) > 0:
-                        held["name"] = self.scene.objects[body].spec.name
-                        break
+            self._judge(i, verdict)
             if on_waypoint is not None:
-                on_waypoint(i, held["name"] is not None)
+                on_waypoint(i, verdict["success_at"] is not None)
 
         record = self.executor.execute(
-            targets_norm, mask, on_waypoint=judge, hold_masked=not interrupted
+            targets_norm, mask, on_waypoint=judge, hold_masked=not interrupted, cut=cut
         )
         if not interrupted:
-            if record.gripper_closed[-1]:  # a sequence that never opened: let go
-                self.robot.command_gripper(False)
-            self.world.step(int(self.config.release_settle_s / self.world.dt_s))
-        removed, lost = self.scene.remove_outside()
+            self.let_go()
+            removed, lost = self.scene.remove_outside()
+        else:  # the next sequence takes over: what is held or still falling counts later
+            removed, lost = self.scene.remove_outside(skip=self.in_flight())
         self.interaction += 1
+        success = verdict["success_at"] is not None
         return InteractionResult(
             record=record,
-            attempted=bool(held["closed"]),
-            success=held["name"] is not None,
-            grasped=held["name"],
+            attempted=verdict["attempted"],
+            success=success,
+            grasped=verdict.get("held"),
             removed=removed,
             lost=lost,
             observe_s=observe_s,
             objects_left=len(self.scene.objects),
+            success_at=verdict["success_at"],
         )
+
+    def let_go(self) -> None:
+        """Open the gripper if it is closed, and wait ``release_settle_s`` for what falls."""
+        if self.executor.closed:  # a sequence that never opened
+            self.executor.command_gripper(False)
+            self.grasp = None
+        self.world.step(int(self.config.release_settle_s / self.world.dt_s))
+
+    def in_flight(self, speed_m_s: float = IN_FLIGHT_SPEED_M_S) -> set[int]:
+        """Objects not yet anywhere: touching a finger, or moving faster than ``speed_m_s``."""
+        out = set()
+        for body in self.scene.objects:
+            lin = np.linalg.norm(self.world.p.getBaseVelocity(body)[0])
+            if lin > speed_m_s or self.robot.finger_contacts(body) > 0:
+                out.add(body)
+        return out
+
+    def finish(self) -> tuple[list[str], list[str]]:
+        """End an intermittent round: let go, let it settle, and count what reached the box
+        and what was lost since the last interaction (``(in_box, lost)`` names)."""
+        self.let_go()
+        return self.scene.remove_outside()
+
+    def _judge(self, i: int, verdict: dict) -> None:
+        """After waypoint ``i``: a close starts a grasp (an attempt), an open ends it, and a
+        grasp whose object has risen ``LIFT_SUCCESS_M`` while a finger touches it succeeds."""
+        closed = self.executor.closed
+        if closed and self.grasp is None:
+            verdict["attempted"] = True
+            z = {body: float(self.scene.pose(body)[0][2]) for body in self.scene.objects}
+            self.grasp = Grasp(z_at_close_m=z)
+        elif not closed:
+            self.grasp = None
+            return
+        if self.grasp.held is not None:
+            return
+        for body in self.scene.objects:
+            lifted = self.scene.pose(body)[0][2] - self.grasp.z_at_close_m.get(body, np.inf)
+            if lifted >= LIFT_SUCCESS_M and self.robot.finger_contacts(body) > 0:
+                self.grasp.held = verdict["held"] = self.scene.objects[body].spec.name
+                verdict["success_at"] = i
+                break
 
     def close(self) -> None:
         self.world.close()

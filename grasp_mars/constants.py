@@ -16,8 +16,14 @@ from __future__ import annotations
 # ---- sequences -------------------------------------------------------------------------
 HORIZON = 16
 """Waypoints per action sequence (the paper's a_{t:t+15})."""
-ACTION_DIM = 3
-"""Cartesian hand target (x, y, z)."""
+HAND_DIM = 3
+"""Cartesian hand target (x, y, z): the first columns of an action."""
+ACTION_DIM = 4
+"""One waypoint's action: the hand target (x, y, z) and the gripper command, as LeRobot's arm
+datasets end their actions with the gripper. Normalised, like the hand target: > 0 closes the
+gripper, <= 0 opens it (``GRIPPER_CLOSE`` / ``GRIPPER_OPEN`` are the values written)."""
+GRIPPER_CLOSE = 1.0
+GRIPPER_OPEN = -1.0
 INTERACTIONS_PER_ROUND = 6
 OBJECTS_PER_ROUND = 6
 ENV_STATE_PER_OBJECT = 8
@@ -61,17 +67,16 @@ GRIPPER_MAX_OPENING_M = 0.089
 FINGER_LATERAL_FRICTION = 2.0
 """Default PyBullet friction (0.5) grasped ~45 % in a prototype; 2.0 mattered most."""
 
-# ---- gripper schedule (the default of control.executor.GripperSchedule) -----------------------
+# ---- the 4-phase sequence's gripper commands (control.gripper.schedule_commands) ------------
 GRIPPER_CLOSE_AFTER = 7
-"""The gripper closes once waypoint 7 is reached: the grasp waypoint of every sequence."""
-GRIPPER_CHECK_AFTER = 11
-"""End of the carry, where a grasp is judged."""
+"""The 4-phase sequence commands the gripper closed from waypoint 7 (its grasp waypoint)."""
 GRIPPER_OPEN_AFTER = 15
-"""The gripper opens once waypoint 15 is reached (over the box)."""
+"""... and open again from waypoint 15 (over the box)."""
 
 # ---- grasp outcome ------------------------------------------------------------------------
 LIFT_SUCCESS_M = 0.05
-"""A grasp succeeds when the object rose at least this much and is still held after carry."""
+"""A grasp succeeds when, before the gripper opens again, the object it closed on rose at least
+this much above where it was at the close and still touches a finger."""
 
 # ---- camera -------------------------------------------------------------------------------
 CAMERA_RADIUS_M = 2 * WORKSPACE_SIZE_M  # r = 2l

@@ -8,7 +8,8 @@ smoothness". Per executed waypoint ``i`` of an interaction:
         - lost  * [objects knocked out of the workspace]                  (its last waypoint)
         - smooth * || a_i - 2 a_{i-1} + a_{i-2} ||_2                       (i >= 2)
 
-where ``a`` are the normalised hand targets of the *executed* sequence: the second difference
+where ``a`` are the normalised hand targets of the *executed* sequence (the gripper command is
+not part of the path): the second difference
 is the discrete acceleration of the commanded path, so zig-zags and sudden turns cost reward
 while straight or gently curving paths cost almost nothing. An interaction's reward is the sum
 over the waypoints it executed (what an offline learner stores per transition).
@@ -19,6 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from grasp_mars.constants import HAND_DIM
 
 
 @dataclass
@@ -42,12 +45,13 @@ def frame_rewards(
     lost: int,
     config: RewardConfig | None = None,
 ) -> np.ndarray:
-    """Rewards ``(n,)`` for the ``n`` executed waypoints ``actions (n, 3)`` of one interaction.
+    """Rewards ``(n,)`` for the ``n`` executed waypoints ``actions (n, 4)`` (or their hand
+    targets ``(n, 3)``) of one interaction.
 
     ``success_at``: index (into the executed waypoints) where the grasp was judged successful,
     or None; ``placed`` / ``lost``: objects that reached the box / left the workspace."""
     cfg = config or RewardConfig()
-    a = np.asarray(actions, dtype=np.float64)
+    a = np.asarray(actions, dtype=np.float64)[:, :HAND_DIM]
     n = len(a)
     r = np.zeros(n)
     if n >= 3:

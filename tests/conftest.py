@@ -29,6 +29,7 @@ class FakeArm:
         self.sim_time_s = 0.0
         self.closed = False
         self.commands: list[np.ndarray] = []
+        self.velocities: list[np.ndarray] = []
 
     def arm_q_rad(self):
         return self.q.copy()
@@ -39,6 +40,7 @@ class FakeArm:
     def command_arm(self, q_rad, qd_rad_s):
         self.q = np.asarray(q_rad, dtype=np.float64).copy()
         self.commands.append(self.q)
+        self.velocities.append(np.asarray(qd_rad_s, dtype=np.float64).copy())
 
     def command_gripper(self, closed):
         self.closed = closed

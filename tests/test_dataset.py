@@ -10,6 +10,7 @@ import pytest
 from conftest import kill_9_after_the_first_round, run_generate
 
 from grasp_mars.constants import HORIZON
+from grasp_mars.control.action_space import schedule_commands
 from grasp_mars.data import features as F
 
 
@@ -39,7 +40,8 @@ def test_round_trip_keys_shapes_and_counts(reference):
     item = ds[0]
     assert item[F.DEPTH].shape == (64, 64) and item[F.DEPTH].dtype.is_floating_point
     assert 0.3 < float(item[F.DEPTH].min()) and float(item[F.DEPTH].max()) <= 2.0
-    assert item[F.ACTION].shape == (3,) and item[F.ENV_STATE].shape == (48,)
+    assert item[F.ACTION].shape == (4,) and item[F.ENV_STATE].shape == (48,)
+    assert ds.meta.features[F.ACTION]["names"] == ["x", "y", "z", "gripper"]
     assert bool(item[F.FRESH]) and int(item[F.WAYPOINT_INDEX]) == 0
     assert (reference / "generate_config.json").exists()
     assert not (reference / "rounds").exists()
@@ -66,13 +68,14 @@ def test_frames_follow_the_interaction_layout(reference):
         assert np.all(np.diff(sim_t[m]) > 0)
 
 
-def test_action_chunks_load_as_16_by_3_with_pad_mask(reference):
-    """delta_timestamps gives (16, 3) chunks: at a fresh frame, the interaction's sequence; at the
-    round's end, padded."""
+def test_action_chunks_load_as_16_by_4_with_pad_mask(reference):
+    """delta_timestamps gives (16, 4) chunks (hand target, gripper command): at a fresh frame,
+    the interaction's sequence; at the round's end, padded."""
     ds = load(reference, delta_timestamps={F.ACTION: [i / F.FPS for i in range(HORIZON)]})
     plain = load(reference)
     first = ds[0]
-    assert first[F.ACTION].shape == (HORIZON, 3)
+    assert first[F.ACTION].shape == (HORIZON, 4)
+    assert np.array_equal(first[F.ACTION].numpy()[:, 3], schedule_commands())
     assert not first["action_is_pad"].any()
     expected = np.stack([plain[i][F.ACTION].numpy() for i in range(HORIZON)])
     assert np.array_equal(first[F.ACTION].numpy(), expected)
@@ -81,6 +84,32 @@ def test_action_chunks_load_as_16_by_3_with_pad_mask(reference):
 
 
 @pytest.mark.integration  # forks worker processes
+def test_a_dataset_from_before_the_gripper_command_is_refused(reference, tmp_path, capsys):
+    """An action of (x, y, z) alone is a dataset recorded before the gripper joined the action:
+    refused in one line by every reader (never read as if its gripper were open), untouched."""
+    import shutil
+
+    from grasp_mars.cli import encode as encode_cli
+    from grasp_mars.data.chunks import load_chunks
+
+    old = tmp_path / "old"
+    shutil.copytree(reference, old)
+    info_path = old / "meta" / "info.json"
+    info = json.loads(info_path.read_text())
+    info["features"][F.ACTION] |= {"shape": [3], "names": ["x", "y", "z"]}
+    info_path.write_text(json.dumps(info))
+    before = info_path.read_bytes()
+    with pytest.raises(ValueError, match="recorded before the gripper command joined the action"):
+        load_chunks(old, extra_keys=())
+    out = tmp_path / "encoded"
+    shipped = Path(__file__).parents[1] / "results" / "pretrained" / "encoder"
+    flags = [f"--dataset.root={old}", f"--encoder.path={shipped}", f"--output_dir={out}"]
+    rc = encode_cli.main(flags)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc != 0 and len(err) == 1 and "record it again with grasp-mars-generate" in err[0]
+    assert info_path.read_bytes() == before and not out.exists()
+
+
 def test_two_workers_give_the_same_dataset(reference, tmp_path):
     """Round i depends only on (seed, i): 2 workers write exactly what 1 worker wrote."""
     out = tmp_path / "w2"

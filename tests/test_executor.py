@@ -1,16 +1,17 @@
 import numpy as np
 import pytest
+from conftest import FakeArm
 
-from grasp_mars.control.action_space import world_to_normalised
+from grasp_mars.constants import GRIPPER_CLOSE, GRIPPER_OPEN
+from grasp_mars.control.action_space import with_schedule, world_to_normalised
 from grasp_mars.control.executor import Executor, ExecutorConfig
 from grasp_mars.policies.scripted import grasp_sequence_world
 
 
 def a_sequence(fake_arm):
     pick = np.array([0.42, 0.03, 0.02])
-    return world_to_normalised(grasp_sequence_world(fake_arm.tcp_position_world(), pick)).astype(
-        np.float32
-    )
+    hand = world_to_normalised(grasp_sequence_world(fake_arm.tcp_position_world(), pick))
+    return with_schedule(hand.astype(np.float32))
 
 
 def test_executor_reaches_every_waypoint(fake_arm):
@@ -24,18 +25,64 @@ def test_executor_reaches_every_waypoint(fake_arm):
     assert rec.motion_s > 0 and rec.end_time_s > rec.start_time_s
 
 
-def test_gripper_schedule_closes_after_7_and_opens_after_15(fake_arm):
-    """The default schedule: open through waypoint 6, closed 7-14, open at 15."""
+def test_the_4_phase_commands_close_at_7_and_open_at_15(fake_arm):
+    """The 4-phase sequence's commands: open through waypoint 6, closed 7-14, open at 15; the
+    arm stops (and holds for the fingers) exactly where the command changes."""
     rec = Executor(fake_arm, kinematics=fake_arm.kin).execute(a_sequence(fake_arm))
     assert not rec.gripper_closed[:7].any()
     assert rec.gripper_closed[7:15].all()
     assert not rec.gripper_closed[15]
+    assert np.flatnonzero(rec.gripper_stop).tolist() == [7, 15]
+
+
+def test_the_gripper_acts_where_its_command_changes_at_any_index(fake_arm):
+    """Closed from waypoint 0 (a hand already over its object closes at once), open from 3; the
+    state carries over to the next sequence, whose first waypoint opens (no change: no stop)."""
+    ex = Executor(fake_arm, kinematics=fake_arm.kin)
+    seq = a_sequence(fake_arm)
+    seq[:, 3] = GRIPPER_OPEN
+    seq[:3, 3] = GRIPPER_CLOSE
+    rec = ex.execute(seq)
+    assert rec.gripper_closed[:3].all() and not rec.gripper_closed[3:].any()
+    assert np.flatnonzero(rec.gripper_stop).tolist() == [0, 3]
+    seq[:, 3] = GRIPPER_CLOSE
+    rec = ex.execute(seq)
+    assert rec.gripper_closed.all() and ex.closed and fake_arm.closed
+    assert np.flatnonzero(rec.gripper_stop).tolist() == [0]
+    rec = ex.execute(seq)  # already closed: nothing changes, the arm never stops
+    assert not rec.gripper_stop.any() and rec.gripper_closed.all()
+
+
+def test_a_cut_sequence_hands_its_motion_to_the_next_one(fake_arm, kin):
+    """Cut after waypoint 4 mid-motion, the arm passes it at speed and the replacement (the rest
+    of the same path) is planned from that motion: the commanded joint velocity changes by no
+    more than the acceleration limit allows in one step. Planned from rest, the commanded
+    velocity drops to about zero in one step."""
+    seq = a_sequence(fake_arm)
+    replacement = np.concatenate([seq[5:], np.repeat(seq[-1:], 5, axis=0)])
+    a_step = ExecutorConfig().limits.max_acceleration_rad_s2 * fake_arm.dt_s
+
+    def speed_jump(arm, forget: bool) -> tuple[float, float]:
+        ex = Executor(arm, kinematics=kin)
+        ex.execute(seq, hold_masked=False, cut=5)
+        n = len(arm.commands)
+        if forget:
+            ex.reset()
+        ex.execute(replacement, hold_masked=False)
+        before, after = arm.velocities[n - 1], arm.velocities[n]
+        return float(np.abs(before).max()), float(np.abs(after - before).max())
+
+    speed, jump = speed_jump(fake_arm, forget=False)
+    assert speed > 0.2  # still moving at the cut
+    assert jump <= 1.05 * a_step
+    _, jump_from_rest = speed_jump(FakeArm(kin), forget=True)
+    assert jump_from_rest > 3 * a_step
 
 
 def test_out_of_range_targets_are_clipped_and_flagged(fake_arm):
     """A target outside [-1, 1]^3 is clipped into the action volume and flagged."""
     seq = a_sequence(fake_arm)
-    seq[2] = [1.5, 0.0, 0.0]
+    seq[2, :3] = [1.5, 0.0, 0.0]
     rec = Executor(fake_arm, kinematics=fake_arm.kin).execute(seq)
     assert rec.clipped[2] and rec.clipped.sum() == 1
     assert rec.commanded_world_m[2, 0] == pytest.approx(0.60)
@@ -55,10 +102,11 @@ def test_masked_waypoints_hold_still(fake_arm):
 @pytest.mark.parametrize(
     "bad, message",
     [
-        (np.full((16, 3), np.nan, dtype=np.float32), "NaN"),
-        (np.zeros((15, 3), dtype=np.float32), "shape"),
-        (np.zeros((16, 3), dtype=np.int64), "dtype"),
-        ([[0.0, 0.0, 0.0]] * 16, "numpy array"),
+        (np.full((16, 4), np.nan, dtype=np.float32), "NaN"),
+        (np.zeros((15, 4), dtype=np.float32), "shape"),
+        (np.zeros((16, 3), dtype=np.float32), r"\(16, 4\) \(x, y, z, gripper"),
+        (np.zeros((16, 4), dtype=np.int64), "dtype"),
+        ([[0.0, 0.0, 0.0, 0.0]] * 16, "numpy array"),
     ],
 )
 def test_bad_sequences_raise_clear_errors(fake_arm, bad, message):

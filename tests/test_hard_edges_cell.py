@@ -249,7 +249,7 @@ def test_compare_accepts_a_minimal_valid_file(tmp_path, capsys):
     [
         ("--executor.record_every_steps=0", "executor.record_every_steps"),
         ("--executor.limits.max_velocity_rad_s=0", "executor.limits.max_velocity_rad_s"),
-        ("--executor.gripper.close_after=99", "close_after <= check_after"),
+        ("--executor.gripper.open_s=-0.5", "executor.gripper.open_s"),
         ("--executor.hold_s_per_waypoint=-1", "executor.hold_s_per_waypoint"),
         ("--executor.gripper.close_s=nan", "executor.gripper.close_s"),
     ],

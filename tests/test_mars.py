@@ -215,7 +215,7 @@ def test_chunks_from_a_hand_made_dataset():
         F.REWARD: reward.reshape(-1, 1),
         F.SUCCESS: success.reshape(-1, 1),
         F.DONE: np.isin(np.arange(9), [5, 8]).reshape(-1, 1),
-        F.ACTION: np.arange(27, dtype=np.float32).reshape(9, 3),
+        F.ACTION: np.c_[np.arange(27, dtype=np.float32).reshape(9, 3), np.arange(9) % 2 * 2.0 - 1],
     }
     ch = build_chunks(cols)
     assert ch.start.tolist() == [0, 4, 6]
@@ -224,7 +224,9 @@ def test_chunks_from_a_hand_made_dataset():
     assert ch.reward.tolist() == pytest.approx([0.0 + 0.1 + 0.2 + 0.3, 0.4 + 0.5, 0.6 + 0.7 + 0.8])
     assert ch.success.tolist() == [True, False, False]
     assert ch.mask.sum(1).tolist() == [4, 2, 3]
-    assert np.array_equal(ch.actions[1, :2], cols[F.ACTION][4:6]) and not ch.actions[1, 2:].any()
+    assert np.array_equal(ch.actions[1, :2], cols[F.ACTION][4:6, :3])
+    assert np.array_equal(ch.gripper[1, :2], cols[F.ACTION][4:6, 3])
+    assert not ch.actions[1, 2:].any() and not ch.gripper[1, 2:].any()
     assert ch.frames[0, :5].tolist() == [0, 1, 2, 3, -1]
     seq = encoder_state_frames(ch, "sequence")
     assert seq.shape == (3, 17)

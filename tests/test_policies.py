@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from grasp_mars.cell import CellConfig, GraspCell
-from grasp_mars.control.action_space import normalised_to_world
+from grasp_mars.control.action_space import normalised_to_world, schedule_commands
 from grasp_mars.policies.scripted import (
     OraclePolicy,
     RandomConfig,
@@ -80,7 +80,7 @@ def test_oracle_targets_the_object(one_object_cell):
     obs, _ = one_object_cell.observe()
     policy = OraclePolicy()
     policy.reset(np.random.default_rng(0))
-    pick = normalised_to_world(policy.select_sequence(obs)[7].astype(np.float64))
+    pick = normalised_to_world(policy.select_sequence(obs)[7, :3].astype(np.float64))
     verts = obs.objects[0].vertices_world_m
     assert np.all(pick[:2] > verts[:, :2].min(0)) and np.all(pick[:2] < verts[:, :2].max(0))
     assert pick[2] < verts[:, 2].max()
@@ -104,6 +104,8 @@ def test_random_noise_spares_pick_and_release_and_smooth_is_smooth(one_object_ce
         for seed in range(30):
             policy.reset(np.random.default_rng(seed))
             raw = policy.select_sequence(obs).astype(np.float64)
+            assert np.array_equal(raw[:, 3], schedule_commands())  # the noise spares the gripper
+            raw = raw[:, :3]
             seq = normalised_to_world(raw)
             policy.reset(np.random.default_rng(seed))
             template = grasp_sequence_world(obs.tcp_world_m, policy.pick_point(obs))
@@ -193,5 +195,5 @@ def test_the_heightmap_oracle_finds_each_object_as_a_blob():
         for b in blobs:
             c = b.vertices_world_m[:, :2].mean(0)
             assert min(np.linalg.norm(o - c) for o in centres) < 0.015
-        assert policy.select_sequence(obs).shape == (16, 3)
+        assert policy.select_sequence(obs).shape == (16, 4)
     cell.close()

@@ -101,7 +101,7 @@ def _hand_made():
         F.REWARD: np.array([0.1, 0.2, 1.0, 0.0, 2.0, -0.5, 0.0, 0.5], np.float32).reshape(-1, 1),
         F.SUCCESS: np.zeros((8, 1), bool),
         F.DONE: np.array([0, 0, 0, 0, 1, 0, 0, 1], bool).reshape(-1, 1),
-        F.ACTION: (np.arange(24, dtype=np.float32).reshape(8, 3) / 30),
+        F.ACTION: np.c_[np.arange(24, dtype=np.float32).reshape(8, 3) / 30, np.ones(8, np.float32)],
     }
 
 
@@ -112,11 +112,11 @@ def test_interaction_transitions_have_s_summed_r_next_s_and_done():
     assert tr.next_state.tolist() == [3, 3, 5]  # s' of a round's last interaction is unused
     assert tr.reward.tolist() == pytest.approx([1.3, 2.0, 0.0])
     assert tr.done.tolist() == [False, True, True]
-    assert np.array_equal(tr.action, cols[F.ACTION][[0, 3, 5]])
+    assert np.array_equal(tr.action, cols[F.ACTION][[0, 3, 5], :3])
     seq = interaction_transitions(build_chunks(cols), SequenceHead())
     assert seq.action.shape == (3, 48)
     a = seq.action.reshape(3, 16, 3)
-    assert np.array_equal(a[1, :2], cols[F.ACTION][3:5]) and np.all(a[1, 2:] == a[1, 1])
+    assert np.array_equal(a[1, :2], cols[F.ACTION][3:5, :3]) and np.all(a[1, 2:] == a[1, 1])
     assert seq.bc_mask[1].sum() == 6 and seq.bc_mask[0].sum() == 9
 
 
@@ -220,8 +220,8 @@ def test_eval_runs_a_trained_folder_and_refuses_others(trained, tiny_mars, tmp_p
         eval_cli.main([f"--policy.path={trained['dense_td3bc']}", f"--output_dir={out2}", *flags])
         == 0
     )
-    # 2 interactions x 16 waypoints observed every 12: 3 observations
-    assert json.loads((out2 / "eval_info.json").read_text())["per_round"][0]["interactions"] == 3
+    # 1.5 x 2 interactions x 16 = 48 waypoints observed every 12: 4 observations
+    assert json.loads((out2 / "eval_info.json").read_text())["per_round"][0]["interactions"] == 4
     capsys.readouterr()
     assert (
         eval_cli.main([f"--policy.path={tiny_mars}", f"--output_dir={tmp_path / 'e3'}", *flags])

@@ -18,7 +18,8 @@ Features (never the privileged ``observation.environment_state``):
   to 3 channels, as lerobot's ResNet backbones expect; the evaluator makes the same image
   (:mod:`grasp_mars.data.lerobot_format`, where both are defined).
 - ``observation.state``: ``(4,)`` the hand position (world, m) and the gripper closure.
-- ``action``: ``(3,)`` the normalised hand target, as in the source dataset.
+- ``action``: ``(4,)`` the normalised hand target and gripper command, as in the source
+  dataset.
 
 ``--image=heightmap`` exports ``observation.images.heightmap`` instead: the top-down heightmap
 reprojected from the fresh depth (48 x 48 cells over the 30 cm workspace, the grasp-map

@@ -88,8 +88,8 @@ class GenerateConfig(RunnerConfig):
     repo_id: str | None = None
     """LeRobot repo id recorded in the dataset (default grasp_mars/DIRNAME)."""
     interactions: int = INTERACTIONS_PER_ROUND
-    """Interactions per round (with random intervals, the round executes interactions x 16
-    waypoints in all)."""
+    """Interactions per round under the fixed protocol (intermittent rounds execute at most
+    interval.waypoints waypoints, 1.5 x interactions x 16 by default)."""
     policy: GeneratePolicySpec = field(default_factory=GeneratePolicySpec)
     scene: GenerateSceneConfig = field(default_factory=GenerateSceneConfig)
     interval: IntervalConfig = field(default_factory=IntervalConfig)

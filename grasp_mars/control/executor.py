@@ -1,11 +1,18 @@
-"""The executor: a ``(16, 3)`` sequence of normalised hand targets -> smooth joint motion.
+"""The executor: a ``(16, 4)`` sequence of normalised actions -> smooth joint motion.
 
-Targets are mapped to metres (:mod:`grasp_mars.control.action_space`), clipped into the
-action volume, solved by batched IK for a top-down hand (warm-started from the previous
-solution), chained by ruckig through every waypoint without stopping (except where the gripper
-acts), and streamed as joint position commands to a :class:`RobotInterface`. The gripper follows
-a schedule keyed by waypoint index. No PyBullet here: the robot is any object with the
-interface below (the cell's PyBullet arm, or a fake in tests).
+Each waypoint is a hand target (x, y, z) and a gripper command (> 0 closed). Targets are mapped
+to metres (:mod:`grasp_mars.control.action_space`), clipped into the action volume, solved by
+batched IK for a top-down hand (warm-started from the previous solution), chained by ruckig
+through every waypoint without stopping, and streamed as joint position commands to a
+:class:`RobotInterface`. The gripper acts where its command changes: the arm stops at that
+waypoint, closes (or opens) and holds still while the fingers move (:class:`GripperConfig`), at
+any index, so a sequence can close at once on an object it is already over.
+
+A sequence cut by the next observation (``cut``: only its first waypoints run) is planned
+whole, so the arm passes its last executed waypoint at speed; the next plan starts from that
+state (position, velocity and acceleration of the commanded trajectory), so a replacement
+neither jerks nor stops the arm. No PyBullet here: the robot is any object with the interface
+below (the cell's PyBullet arm, or a fake in tests).
 """
 
 from __future__ import annotations
@@ -17,14 +24,8 @@ from typing import Protocol
 
 import numpy as np
 
-from grasp_mars.constants import (
-    ACTION_DIM,
-    GRIPPER_CHECK_AFTER,
-    GRIPPER_CLOSE_AFTER,
-    GRIPPER_OPEN_AFTER,
-    HORIZON,
-)
-from grasp_mars.control.action_space import normalised_to_world
+from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON
+from grasp_mars.control.action_space import gripper_closed, normalised_to_world
 from grasp_mars.control.kinematics import ARM_DOF, ArmKinematics
 from grasp_mars.control.trajectory import JointLimits, TrajectoryPlanner
 from grasp_mars.timing import Timers
@@ -48,16 +49,9 @@ class RobotInterface(Protocol):
 
 
 @dataclass
-class GripperSchedule:
-    """Gripper actions by waypoint index (0-based), default four phases of four waypoints:
-    approach (open) 0-3, descend 4-7 then close, lift and carry 8-11, place 12-15 then open."""
+class GripperConfig:
+    """How long the arm holds still while the gripper acts (where its command changes)."""
 
-    close_after: int = GRIPPER_CLOSE_AFTER
-    """Close the gripper once this waypoint is reached (the arm stops there)."""
-    check_after: int = GRIPPER_CHECK_AFTER
-    """End of the carry, where the grasp outcome is judged."""
-    open_after: int = GRIPPER_OPEN_AFTER
-    """Open the gripper once this waypoint is reached (the arm stops there)."""
     settle_before_close_s: float = 0.1
     """Sim seconds the arm holds at the grasp waypoint before the fingers start closing."""
     close_s: float = 0.5
@@ -66,12 +60,6 @@ class GripperSchedule:
     """Sim seconds the arm holds still while the fingers open."""
 
     def validate(self) -> None:
-        order = (self.close_after, self.check_after, self.open_after)
-        if not 0 <= self.close_after <= self.check_after <= self.open_after < HORIZON:
-            raise ValueError(
-                "executor.gripper needs 0 <= close_after <= check_after <= open_after <= "
-                f"{HORIZON - 1} (waypoint indices of a {HORIZON}-step sequence), got {order}"
-            )
         for name in ("settle_before_close_s", "close_s", "open_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -81,7 +69,7 @@ class GripperSchedule:
 @dataclass
 class ExecutorConfig:
     limits: JointLimits = field(default_factory=JointLimits)
-    gripper: GripperSchedule = field(default_factory=GripperSchedule)
+    gripper: GripperConfig = field(default_factory=GripperConfig)
     hold_s_per_waypoint: float = 0.25
     """Sim seconds the arm holds still for each masked-out (invalid) waypoint."""
     record_every_steps: int = 8
@@ -105,14 +93,15 @@ class ExecutorConfig:
 class ExecutionRecord:
     """Per waypoint ``(16, ...)`` arrays, plus the dense hand path. Times are sim seconds."""
 
-    target_norm: np.ndarray  # (16, 3) as given
+    target_norm: np.ndarray  # (16, 4) as given: hand target and gripper command
     commanded_world_m: np.ndarray  # (16, 3) after clipping
     reached_world_m: np.ndarray  # (16, 3) TCP when the waypoint's segment ended
     ik_residual_m: np.ndarray  # (16,)
-    clipped: np.ndarray  # (16,) bool: target was outside [-1, 1]^3
+    clipped: np.ndarray  # (16,) bool: the hand target was outside [-1, 1]^3
     unreachable: np.ndarray  # (16,) bool: IK residual above IK_FLAG_RESIDUAL_M
     valid: np.ndarray  # (16,) bool: executed (mask)
-    gripper_closed: np.ndarray  # (16,) bool: gripper command after the waypoint
+    gripper_closed: np.ndarray  # (16,) bool: gripper state after the waypoint
+    gripper_stop: np.ndarray  # (16,) bool: the arm stopped there for the gripper to act
     gripper_closure: np.ndarray  # (16,) measured closure in [0, 1]
     sim_time_s: np.ndarray  # (16,) when the waypoint was reached (or its hold ended)
     q_rad: np.ndarray  # (16, 6) IK solutions
@@ -129,7 +118,10 @@ def validate_sequence(targets: np.ndarray, mask: np.ndarray | None = None) -> np
     if not isinstance(targets, np.ndarray):
         raise ValueError(f"targets must be a numpy array, got {type(targets).__name__}")
     if targets.shape != (HORIZON, ACTION_DIM):
-        raise ValueError(f"targets must have shape ({HORIZON}, {ACTION_DIM}), got {targets.shape}")
+        raise ValueError(
+            f"targets must have shape ({HORIZON}, {ACTION_DIM}) (x, y, z, gripper per waypoint), "
+            f"got {targets.shape}"
+        )
     if not np.issubdtype(targets.dtype, np.floating):
         raise ValueError(f"targets must be float32 or float64, got dtype {targets.dtype}")
     if not np.all(np.isfinite(targets)):
@@ -162,10 +154,31 @@ class Executor:
         self._q_prev: np.ndarray | None = None
         self._path_t: list[float] = []
         self._path_p: list[np.ndarray] = []
+        self.closed = False
+        """The gripper's commanded state (the robot starts open)."""
+        self._moving: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        """Commanded joint position, velocity and acceleration where a cut sequence left the
+        arm in motion (the next plan starts there); None when the arm is at rest."""
 
     def reset(self) -> None:
-        """Forget the IK warm start (call when the arm was teleported)."""
+        """Forget the IK warm start and any motion in progress (call when the arm was
+        teleported)."""
         self._q_prev = None
+        self._moving = None
+
+    def command_gripper(self, closed: bool) -> None:
+        """Open or close at once, without holding (the cell lets go this way)."""
+        self.robot.command_gripper(closed)
+        self.closed = closed
+
+    def _plan(self, waypoints: np.ndarray, stop: np.ndarray | None = None):
+        """A path from the arm's state: the commanded motion a cut sequence left, else rest at
+        the measured joints."""
+        if self._moving is None:
+            return self.planner.plan(self.robot.arm_q_rad(), waypoints, stop=stop)
+        q, v, a = self._moving
+        self._moving = None
+        return self.planner.plan(q, waypoints, stop=stop, v_start=v, a_start=a)
 
     # -- low-level motion ---------------------------------------------------------------
     def _record(self) -> None:
@@ -173,6 +186,7 @@ class Executor:
         self._path_p.append(self.robot.tcp_position_world())
 
     def _hold(self, seconds: float) -> None:
+        self._moving = None
         q = self.robot.arm_q_rad()
         zero = np.zeros_like(q)
         every = self.config.record_every_steps
@@ -196,7 +210,7 @@ class Executor:
         seconds it took (used for the observe pose)."""
         t0 = self.robot.sim_time_s
         with self.timers("ruckig"):
-            path = self.planner.plan(self.robot.arm_q_rad(), np.asarray(q_goal_rad)[None])
+            path = self._plan(np.asarray(q_goal_rad)[None])
             _, pos, vel, _ = path.sample(self.robot.dt_s)
         self._follow(pos, vel)
         self._hold(settle_s)
@@ -215,8 +229,9 @@ class Executor:
         """Validate, clip and IK-solve a sequence without moving: returns
         ``(mask, commanded_world (16,3), clipped (16,), IKResult)``."""
         mask = validate_sequence(targets_norm, mask)
-        clipped = np.any(np.abs(targets_norm) > 1.0, axis=1)
-        commanded = normalised_to_world(np.clip(targets_norm, -1.0, 1.0))
+        hand = targets_norm[:, :HAND_DIM]
+        clipped = np.any(np.abs(hand) > 1.0, axis=1)
+        commanded = normalised_to_world(np.clip(hand, -1.0, 1.0))
         q_init = self._q_prev if self._q_prev is not None else self.robot.arm_q_rad()
         with self.timers("ik"):
             ik = self.kin.ik(commanded, q_init)
@@ -228,60 +243,57 @@ class Executor:
         mask: np.ndarray | None = None,
         on_waypoint: Callable[[int], None] | None = None,
         hold_masked: bool = True,
+        cut: int = HORIZON,
     ) -> ExecutionRecord:
         """Execute one sequence (see module docstring). ``mask (16,)`` marks valid waypoints;
         the arm holds still ``hold_s_per_waypoint`` for each invalid one, unless ``hold_masked``
-        is False (an interrupted sequence: the next one takes over at once). ``on_waypoint(i)`` is
-        called once waypoint ``i`` (and its gripper action) is done: the cell judges grasps
-        there."""
+        is False (an interrupted sequence: the next one takes over at once). ``cut``: the next
+        observation arrives after waypoint ``cut - 1``, so later waypoints do not run (the arm
+        passes the last one at speed). ``on_waypoint(i)`` is called once waypoint ``i`` (and its
+        gripper action) is done: the cell judges grasps there."""
         mask, commanded, clipped, ik = self.solve(targets_norm, mask)
-        cfg, sched = self.config, self.config.gripper
+        cfg = self.config
         start = self.robot.sim_time_s
         valid_idx = np.flatnonzero(mask)
-        stop_at = {sched.close_after, sched.open_after}
-        stops = np.array([i in stop_at for i in valid_idx])
+        runs = valid_idx < cut
+        closing, change = self._gripper_changes(targets_norm, valid_idx)
         with self.timers("ruckig"):
-            path = self.planner.plan(self.robot.arm_q_rad(), ik.q_rad[valid_idx], stop=stops)
+            path = self._plan(ik.q_rad[valid_idx], stop=change[valid_idx])
         reached = np.full((HORIZON, 3), np.nan)
         times_at = np.zeros(HORIZON)
-        grip_cmd = np.zeros(HORIZON, dtype=bool)
+        grip_state = np.zeros(HORIZON, dtype=bool)
         closure = np.zeros(HORIZON)
-        closed = self.robot.gripper_closure() > 0.5
-        motion_s = 0.0
         segment_s = np.zeros(HORIZON)
+        motion_s = 0.0
         seg = 0
         for i in range(HORIZON):
-            if mask[i]:
+            if mask[i] and i < cut:
                 with self.timers("ruckig"):
                     pos, vel = path.sample_segment(seg, self.robot.dt_s)
                 self._follow(pos, vel)
                 segment_s[i] = len(pos) * self.robot.dt_s
                 motion_s += segment_s[i]
                 seg += 1
-            elif hold_masked:
+                if change[i]:
+                    self._act_gripper(bool(closing[i]))
+            elif hold_masked and i < cut:
                 self._hold(cfg.hold_s_per_waypoint)
             else:
-                reached[i] = np.nan
                 times_at[i] = self.robot.sim_time_s
-                grip_cmd[i] = closed
+                grip_state[i] = self.closed
                 closure[i] = self.robot.gripper_closure()
                 continue
-            if mask[i] and i == sched.close_after:
-                self._hold(sched.settle_before_close_s)
-                self.robot.command_gripper(True)
-                closed = True
-                self._hold(sched.close_s)
-            elif mask[i] and i == sched.open_after:
-                self.robot.command_gripper(False)
-                closed = False
-                self._hold(sched.open_s)
             reached[i] = self.robot.tcp_position_world()
             times_at[i] = self.robot.sim_time_s
-            grip_cmd[i] = closed
+            grip_state[i] = self.closed
             closure[i] = self.robot.gripper_closure()
             if on_waypoint is not None:
                 on_waypoint(i)
-        self._q_prev = ik.q_rad[valid_idx[-1]].copy()
+        ran = valid_idx[runs]
+        if len(ran):
+            self._q_prev = ik.q_rad[ran[-1]].copy()
+            if len(ran) < len(valid_idx) and not change[ran[-1]]:  # cut in motion: keep going
+                self._moving = path.state_after(len(ran) - 1)
         path_t, path_p = self.take_path()
         return ExecutionRecord(
             target_norm=np.array(targets_norm, dtype=np.float64),
@@ -290,8 +302,9 @@ class Executor:
             ik_residual_m=ik.pos_err_m,
             clipped=clipped,
             unreachable=ik.pos_err_m > IK_FLAG_RESIDUAL_M,
-            valid=mask,
-            gripper_closed=grip_cmd,
+            valid=mask & (np.arange(HORIZON) < cut),
+            gripper_closed=grip_state,
+            gripper_stop=change & (np.arange(HORIZON) < cut),
             gripper_closure=closure,
             sim_time_s=times_at,
             q_rad=ik.q_rad,
@@ -302,3 +315,23 @@ class Executor:
             path_time_s=path_t,
             path_world_m=path_p,
         )
+
+    def _gripper_changes(self, targets_norm: np.ndarray, valid_idx: np.ndarray):
+        """``(16,)`` commanded closed, and where the command changes along the valid waypoints
+        (from the gripper's state now)."""
+        closing = gripper_closed(targets_norm[:, HAND_DIM])
+        before = np.r_[self.closed, closing[valid_idx][:-1]]
+        change = np.zeros(HORIZON, dtype=bool)
+        change[valid_idx] = closing[valid_idx] != before
+        return closing, change
+
+    def _act_gripper(self, closed: bool) -> None:
+        """Close (settle, close, hold) or open (open, hold) with the arm still."""
+        g = self.config.gripper
+        if closed:
+            self._hold(g.settle_before_close_s)
+            self.command_gripper(True)
+            self._hold(g.close_s)
+        else:
+            self.command_gripper(False)
+            self._hold(g.open_s)

@@ -57,6 +57,11 @@ class JointPath:
         pos, vel, acc = self.segments[i].at_time(float(np.clip(t_s - t0, 0.0, None)))
         return np.asarray(pos), np.asarray(vel), np.asarray(acc)
 
+    def state_after(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joint position, velocity and acceleration where segment ``i`` ends (waypoint ``i``)."""
+        traj = self.segments[i]
+        return tuple(np.asarray(x, dtype=np.float64) for x in traj.at_time(traj.duration))
+
     def sample_segment(self, i: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Joint position and velocity ``(n, dof)`` every ``dt_s`` through segment ``i`` alone,
         ending exactly at its waypoint (the executor streams one waypoint at a time)."""

@@ -2,7 +2,8 @@
 
 An interaction is what followed one fresh observation: the frames with the same
 ``episode_index`` and ``interaction_index``. Its executed waypoints are placed at their
-``waypoint_index`` in a ``(HORIZON, 3)`` chunk; waypoints that were never executed (a random
+``waypoint_index`` in a ``(HORIZON, 3)`` chunk of hand targets, beside its ``(HORIZON,)``
+gripper commands; waypoints that were never executed (a random
 interval cut the sequence, or the policy masked them) are padding, ``mask`` False, zeros.
 
 Per chunk ``i``:
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_mars.constants import ACTION_DIM, HORIZON
+from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON
 from grasp_mars.data import features as F
 from grasp_mars.data.loading import read_columns, read_info, require_feature
 
@@ -43,6 +44,9 @@ class Chunks:
     next_start: np.ndarray
     episode: np.ndarray
     actions: np.ndarray
+    """``(N, 16, 3)`` hand targets (the learned policies' output today)."""
+    gripper: np.ndarray
+    """``(N, 16)`` gripper commands (> 0 closed)."""
     mask: np.ndarray
     frames: np.ndarray
     reward: np.ndarray
@@ -92,8 +96,13 @@ def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
     frames = np.full((m, HORIZON), -1, dtype=np.int64)
     frames[chunk_of, way] = np.arange(n)
     mask = frames >= 0
-    actions = np.zeros((m, HORIZON, ACTION_DIM), dtype=np.float32)
-    actions[chunk_of, way] = cols[F.ACTION].astype(np.float32)
+    action = cols[F.ACTION].astype(np.float32)
+    if action.shape[1:] != (ACTION_DIM,):
+        raise ValueError(f"action has shape {action.shape[1:]}, expected ({ACTION_DIM},)")
+    actions = np.zeros((m, HORIZON, HAND_DIM), dtype=np.float32)
+    actions[chunk_of, way] = action[:, :HAND_DIM]
+    gripper = np.zeros((m, HORIZON), dtype=np.float32)
+    gripper[chunk_of, way] = action[:, HAND_DIM]
     reward = np.zeros(m, dtype=np.float64)
     np.add.at(reward, chunk_of, cols[F.REWARD].reshape(-1).astype(np.float64))
     success = np.zeros(m, bool)
@@ -108,6 +117,7 @@ def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
         next_start=next_start,
         episode=chunk_ep,
         actions=actions,
+        gripper=gripper,
         mask=mask,
         frames=frames,
         reward=reward.astype(np.float32),

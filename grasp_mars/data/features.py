@@ -52,7 +52,7 @@ def dataset_features(height: int, width: int) -> dict[str, dict]:
                 for c in ("x", "y", "z", "qx", "qy", "qz", "qw", "present")
             ],
         ),
-        ACTION: f("float32", (ACTION_DIM,), ["x", "y", "z"]),
+        ACTION: f("float32", (ACTION_DIM,), ["x", "y", "z", "gripper"]),
         REWARD: f("float32", (1,), None),
         DONE: f("bool", (1,), None),
         SUCCESS: f("bool", (1,), None),

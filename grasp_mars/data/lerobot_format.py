@@ -10,6 +10,7 @@ import functools
 
 import numpy as np
 
+from grasp_mars.constants import ACTION_DIM
 from grasp_mars.data import features as F
 
 DEPTH_IMAGE = "observation.images.depth"
@@ -70,5 +71,5 @@ def export_features(height: int, width: int, image: str = "depth") -> dict[str, 
             "names": ["height", "width", "channels"],
         },
         IMAGE_STATE: {"dtype": "float32", "shape": (4,), "names": ["x", "y", "z", "gripper"]},
-        F.ACTION: {"dtype": "float32", "shape": (3,), "names": ["x", "y", "z"]},
+        F.ACTION: {"dtype": "float32", "shape": (ACTION_DIM,), "names": ["x", "y", "z", "gripper"]},
     }

@@ -14,6 +14,8 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from grasp_mars.constants import HAND_DIM
+from grasp_mars.data import features as F
 from grasp_mars.io import read_json_dict
 
 LEROBOT_DEFAULT_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
@@ -29,6 +31,13 @@ def read_info(root: str | Path) -> dict:
     info = read_json_dict(path, "dataset info")
     if not isinstance(info.get("features"), dict) or not info["features"]:
         raise ValueError(f"{path} has no 'features': not a LeRobot dataset's info")
+    action = info["features"].get(F.ACTION)
+    if isinstance(action, dict) and list(action.get("shape", [])) == [HAND_DIM]:
+        raise ValueError(
+            f"dataset {root} was recorded before the gripper command joined the action (its "
+            f"action is (x, y, z), now (x, y, z, gripper)); record it again with "
+            "grasp-mars-generate"
+        )
     episodes = sorted((Path(root) / "meta" / "episodes").rglob("*.parquet"))
     if not episodes:
         raise ValueError(f"{root} has no episode metadata (meta/episodes/*.parquet)")

@@ -75,5 +75,5 @@ class HeightmapOraclePolicy(OraclePolicy):
             )
         return out
 
-    def choose(self, obs):
-        return super().choose(SimpleNamespace(objects=self.blobs(obs)))
+    def choose(self, obs, busy=frozenset()):
+        return super().choose(SimpleNamespace(objects=self.blobs(obs)), busy)

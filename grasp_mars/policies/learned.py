@@ -1,7 +1,9 @@
 """Trained policies in the round loop: a TD3-BC family model -> ``select_sequence(obs)``.
 
 The folder is self-contained (see :mod:`grasp_mars.policies.td3bc.modeling_td3bc`): the policy
-encodes the rendered depth with its own encoder, decides, and returns the ``(16, 3)`` sequence.
+encodes the rendered depth with its own encoder, decides, and returns the ``(16, 4)`` sequence: a
+model whose output is the hand alone (``(16, 3)``) follows the 4-phase sequence's gripper
+commands (:func:`grasp_mars.control.action_space.with_schedule`).
 Dense-observation policies also say how often they observe (``observe_every`` waypoints).
 Build one from a folder with :func:`grasp_mars.policies.factory.make_policy`.
 """
@@ -11,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from grasp_mars.constants import HAND_DIM
+from grasp_mars.control.action_space import with_schedule
 from grasp_mars.data import features as F
 
 
@@ -52,5 +56,6 @@ class LearnedPolicy:
                 f"the policy's encoder expects {expected} depth images, the camera gives "
                 f"{tuple(depth.shape[1:])}"
             )
-        seq = self.model.predict_action_chunk({F.DEPTH: depth})[0]
-        return seq.cpu().numpy().astype(np.float32)
+        seq = self.model.predict_action_chunk({F.DEPTH: depth})[0].cpu().numpy()
+        seq = seq.astype(np.float32)
+        return with_schedule(seq) if seq.shape[-1] == HAND_DIM else seq

@@ -9,7 +9,8 @@ gave it: the depth image or the heightmap, as its inputs name
 closure. Its action queue is cleared and lerobot's own inference step
 (``lerobot.utils.control_utils.predict_action``: the pre-processor, ``select_action``, the
 post-processor) is called 16 times on that one observation: the policy's chunk, 16 waypoints,
-executed as one sequence with the executor's gripper schedule, like every sequence policy's.
+executed as one sequence, its gripper commands included (a folder trained on hand targets alone
+follows the 4-phase sequence's gripper commands).
 A policy with fewer than 16 action steps plans again from the same (stale) observation, as it
 would on a robot whose camera has not reported since.
 """
@@ -20,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_mars.constants import ACTION_DIM, HORIZON
+from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON
+from grasp_mars.control.action_space import with_schedule
 from grasp_mars.data import features as F
 from grasp_mars.data.lerobot_format import EXPORT_FILE, IMAGE_STATE, IMAGES, observation_image
 from grasp_mars.io import UserError, read_json_dict
@@ -91,8 +93,10 @@ class LerobotChunkPolicy:
             )
         self.view = views[0]
         action = cfg.output_features.get("action")
-        if action is None or tuple(action.shape) != (ACTION_DIM,):
-            raise ValueError(f"{path}: its action is not a ({ACTION_DIM},) hand target")
+        if action is None or tuple(action.shape) not in ((ACTION_DIM,), (HAND_DIM,)):
+            raise ValueError(
+                f"{path}: its action is not a ({ACTION_DIM},) hand target and gripper command"
+            )
         self.policy = lerobot_model(cfg, path)
         self.config = cfg
         self.device = torch.device("cpu")
@@ -157,4 +161,5 @@ class LerobotChunkPolicy:
             .numpy()
             for _ in range(HORIZON)
         ]
-        return np.clip(np.stack(seq), -1.0, 1.0).astype(np.float32)
+        seq = np.clip(np.stack(seq), -1.0, 1.0).astype(np.float32)
+        return with_schedule(seq) if seq.shape[-1] == HAND_DIM else seq

@@ -1,8 +1,8 @@
 """Scripted reference policies with the 4-phase structure of a grasp sequence.
 
 Both build 16 hand targets from a pick point: approach (0-3) from the hand's position to above
-the pick point, descend (4-7) to it (the gripper closes after 7), lift and carry (8-11) towards
-the box, place (12-15) at the release point (the gripper opens after 15).
+the pick point, descend (4-7) to it (the gripper command closes at 7), lift and carry (8-11)
+towards the box, place (12-15) at the release point (the command opens at 15).
 
 * :class:`OraclePolicy` reads the true object vertices (privileged) and picks the most
   graspable object: the highest one whose grasp slab fits the open gripper across y (the
@@ -10,7 +10,15 @@ the box, place (12-15) at the release point (the gripper opens after 15).
   objects; the pick point is the centre of that slab's vertices.
 * :class:`RandomPolicy` draws the pick point uniformly over the workspace floor region, or
   (``pick="depth"``) among depth pixels above the table, back-projected with the camera
-  (optionally jittered in xy), or (``pick="mix"``) one of the two per interaction.
+  (optionally jittered in xy), or (``pick="mix"``) one of the two per plan.
+
+Both are phase-aware (:class:`PlanFollower`): a plan is the 16-waypoint grasp sequence, and
+when the next observation cuts it (intermittent control), the next sequence is what is left of
+it, so the arm carries on from where it is: still approaching, it goes on to the pick point;
+holding, it carries to the box and opens. When what is left is shorter than a sequence, the next
+plan (from where this one ends) fills it, so a short interval wastes no waypoint; a plan made
+while the gripper is closed is the carry alone. Under the fixed protocol every plan runs whole,
+as one sequence, exactly as before the gripper command was part of the action.
 
 No PyBullet here: policies see only an :class:`~grasp_mars.cell.Observation`-like object.
 """
@@ -23,13 +31,18 @@ import numpy as np
 
 from grasp_mars.constants import (
     GRIPPER_MAX_OPENING_M,
+    GRIPPER_OPEN,
     HORIZON,
     RELEASE_POINT_WORLD_M,
     TABLE_TOP_Z_M,
     WORKSPACE_ORIGIN_WORLD_M,
     WORKSPACE_SIZE_M,
 )
-from grasp_mars.control.action_space import world_to_normalised
+from grasp_mars.control.action_space import (
+    normalised_to_world,
+    with_schedule,
+    world_to_normalised,
+)
 from grasp_mars.geometry import depth_to_points_world
 
 MIN_TCP_Z_M = TABLE_TOP_Z_M + 0.007
@@ -152,6 +165,114 @@ def grasp_candidates(objects) -> list[GraspCandidate]:
     return out
 
 
+CARRY_FROM = 8
+"""A plan made while the gripper is closed starts at the carry (waypoint 8 on), from the hand."""
+
+
+def carry_plan(tcp_world_m: np.ndarray) -> np.ndarray:
+    """``(16, 4)``: the grasp sequence of a pick point where the hand is; its waypoints from
+    ``CARRY_FROM`` on lift, carry to the box and open."""
+    w = grasp_sequence_world(tcp_world_m, tcp_world_m)
+    return with_schedule(world_to_normalised(w).astype(np.float32))
+
+
+@dataclass
+class _Planned:
+    """One plan in a :class:`PlanFollower`'s queue."""
+
+    start: int
+    """Its first waypoint's place in the queue."""
+    target: str | None
+    """What it picks (the oracle's object name), for its failure memory."""
+    first: int = 0
+    """Its first waypoint in the 4-phase layout (``CARRY_FROM`` for a carry alone)."""
+    attempted: bool = False
+    success: bool = False
+
+
+class PlanFollower:
+    """A scripted policy's plans, followed across observations (see the module docstring).
+
+    The plans queue up: when what is left of the current one is shorter than a sequence, the
+    next one (planned now, from the end of the current one) fills the sequence, so a short
+    interval wastes no waypoint. Subclasses make a plan with ``plan(obs, start_world_m,
+    busy)`` (``(16, 4)`` normalised actions and what it picks; ``busy``: what the plans still
+    queued pick); the round loop's ``feedback`` says how many waypoints ran, and
+    ``plan_done(target, attempted, success)`` is called when a plan has run to its end."""
+
+    def _start(self) -> None:
+        self._queue = np.zeros((0, 4), dtype=np.float32)
+        self._plans: list[_Planned] = []
+        self._done = 0
+        """Waypoints of the queue that ran."""
+
+    def plan(self, obs, start_world_m: np.ndarray, busy: set) -> tuple[np.ndarray, str | None]:
+        raise NotImplementedError
+
+    def plan_done(self, target: str | None, attempted: bool, success: bool) -> None:
+        """A plan ran to its end (``attempted``: it closed the gripper)."""
+
+    def _push(self, seq: np.ndarray, target: str | None, first: int = 0) -> None:
+        self._plans.append(_Planned(len(self._queue), target, first))
+        self._queue = np.concatenate([self._queue, seq[first:]])
+
+    def select_sequence(self, obs) -> np.ndarray:
+        """``(16, 4)`` float32 normalised actions: what is left of the queued plans, the next
+        plan appended when that is shorter than 16."""
+        if self._done == len(self._queue) and obs.gripper_closed:  # holding, or not: carry
+            self._push(carry_plan(obs.tcp_world_m), None, CARRY_FROM)
+        while len(self._queue) - self._done < HORIZON:
+            end = self._queue[-1, :3] if len(self._queue) else None
+            start = obs.tcp_world_m if end is None else normalised_to_world(end)
+            busy = {p.target for p in self._plans if p.target is not None}
+            self._push(*self.plan(obs, start, busy))
+        return self._queue[self._done : self._done + HORIZON].copy()
+
+    def feedback(self, result) -> None:
+        """Count the waypoints that ran, credit each plan with its close and its success, and
+        end the plans that have run out."""
+        base = self._done
+        ran = np.flatnonzero(result.record.valid)
+        self._done += int(len(ran))
+        closes = base + np.flatnonzero(result.record.gripper_stop & result.record.gripper_closed)
+        for plan in self._plans:
+            span = (plan.start, self._end(plan))
+            plan.attempted |= any(span[0] <= c < span[1] for c in closes)
+            if result.success_at is not None:
+                plan.success |= span[0] <= base + result.success_at < span[1]
+        while self._plans and self._end(self._plans[0]) <= self._done:
+            done = self._plans.pop(0)
+            self.plan_done(done.target, done.attempted, done.success)
+        if not self._plans:
+            self._start()
+
+    def _end(self, plan: _Planned) -> int:
+        return plan.start + HORIZON - plan.first
+
+
+def in_workspace(obj) -> bool:
+    """An object (``position_world_m``; one without, a heightmap blob, always is) inside the
+    workspace, by the cell's rule (``Scene.in_workspace``)."""
+    pos = getattr(obj, "position_world_m", None)
+    if pos is None:
+        return True
+    lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
+    inside_xy = np.all(pos[:2] >= lo[:2]) and np.all(pos[:2] <= lo[:2] + WORKSPACE_SIZE_M)
+    return bool(inside_xy and TABLE_TOP_Z_M - 0.02 <= pos[2] <= WORKSPACE_SIZE_M)
+
+
+IN_HAND_M = 0.06
+"""With the gripper closed, an object whose centre is this close to the hand is in it."""
+
+
+def in_hand(obj, obs) -> bool:
+    """Whether ``obj`` is what a closed gripper holds (privileged objects only)."""
+    pos = getattr(obj, "position_world_m", None)
+    if pos is None or not getattr(obs, "gripper_closed", False):
+        return False
+    return bool(np.linalg.norm(np.asarray(pos) - obs.tcp_world_m) < IN_HAND_M)
+
+
 @dataclass
 class OracleConfig:
     """The privileged scripted policy."""
@@ -160,24 +281,29 @@ class OracleConfig:
     """Widest slab (across the closing direction) it will try to grasp."""
 
 
-class OraclePolicy:
+class OraclePolicy(PlanFollower):
     name = "oracle"
 
     def __init__(self, config: OracleConfig | None = None):
         self.config = config or OracleConfig()
         self.failures: dict[str, int] = {}
-        self._last: str | None = None
+        self._start()
 
     def reset(self, rng: np.random.Generator) -> None:
         self.failures: dict[str, int] = {}
+        self._start()
 
-    def feedback(self, result) -> None:
+    def plan_done(self, target: str | None, attempted: bool, success: bool) -> None:
         """Remember objects it failed to grasp: the oracle tries the others first."""
-        if result.attempted and not result.success and self._last is not None:
-            self.failures[self._last] = self.failures.get(self._last, 0) + 1
+        if attempted and not success and target is not None:
+            self.failures[target] = self.failures.get(target, 0) + 1
 
-    def choose(self, obs) -> GraspCandidate | None:
-        cands = grasp_candidates(obs.objects)
+    def choose(self, obs, busy: set = frozenset()) -> GraspCandidate | None:
+        """The object to pick among those in the workspace (not yet in the box, say) and not
+        ``busy`` (picked by a plan still queued)."""
+        away = {o.name for o in obs.objects if not in_workspace(o) or in_hand(o, obs)}
+        away |= set(busy)
+        cands = [c for c in grasp_candidates(obs.objects) if c.name not in away]
         if not cands:
             return None
         fits = [c for c in cands if c.width_y_m <= self.config.max_width_m]
@@ -185,17 +311,16 @@ class OraclePolicy:
         def key(c):  # fewest failures so far, least obstructed, then the highest
             return (-self.failures.get(c.name, 0), -c.obstruction, c.top_z_m)
 
-        best = max(fits or cands, key=key)
-        self._last = best.name
-        return best
+        return max(fits or cands, key=key)
 
-    def select_sequence(self, obs) -> np.ndarray:
-        """``(16, 3)`` float32 normalised hand targets."""
-        c = self.choose(obs)
-        center = np.asarray(WORKSPACE_ORIGIN_WORLD_M) + WORKSPACE_SIZE_M / 2
-        pick = c.pick_world_m if c is not None else np.array([center[0], center[1], 0.05])
-        w = grasp_sequence_world(obs.tcp_world_m, pick)
-        return world_to_normalised(w).astype(np.float32)
+    def plan(self, obs, start_world_m, busy=frozenset()) -> tuple[np.ndarray, str | None]:
+        """``(16, 4)`` float32 normalised actions for the object it chooses, and its name."""
+        c = self.choose(obs, busy)
+        if c is None:  # nothing left to pick (or it is in hand): wait where the queue ends
+            hold = np.r_[world_to_normalised(start_world_m), GRIPPER_OPEN].astype(np.float32)
+            return np.repeat(hold[None], HORIZON, axis=0), None
+        w = grasp_sequence_world(start_world_m, c.pick_world_m)
+        return with_schedule(world_to_normalised(w).astype(np.float32)), c.name
 
 
 @dataclass
@@ -238,7 +363,7 @@ def _smooth_noise_shape() -> np.ndarray:
 SMOOTH_NOISE_SHAPE = _smooth_noise_shape()
 
 
-class RandomPolicy:
+class RandomPolicy(PlanFollower):
     name = "random"
 
     def __init__(self, config: RandomConfig | None = None):
@@ -254,9 +379,11 @@ class RandomPolicy:
         if self.config.noise not in ("smooth", "iid"):
             raise ValueError(f"policy.noise must be smooth or iid, got {self.config.noise!r}")
         self.rng = np.random.default_rng(0)
+        self._start()
 
     def reset(self, rng: np.random.Generator) -> None:
         self.rng = rng
+        self._start()
 
     def pick_point(self, obs) -> np.ndarray:
         lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
@@ -280,8 +407,8 @@ class RandomPolicy:
         xy = lo[:2] + self.rng.uniform(0.0, WORKSPACE_SIZE_M, size=2)
         return np.array([xy[0], xy[1], self.rng.uniform(MIN_TCP_Z_M, self.config.max_pick_z_m)])
 
-    def select_sequence(self, obs) -> np.ndarray:
-        w = grasp_sequence_world(obs.tcp_world_m, self.pick_point(obs))
+    def plan(self, obs, start_world_m, busy=frozenset()) -> tuple[np.ndarray, None]:
+        w = grasp_sequence_world(start_world_m, self.pick_point(obs))
         sigma = self.config.waypoint_noise_m
         if self.config.noise == "iid":
             noise = self.rng.normal(0.0, sigma, size=w.shape)
@@ -289,4 +416,5 @@ class RandomPolicy:
         else:
             noise = SMOOTH_NOISE_SHAPE[:, :, None] * self.rng.normal(0.0, sigma, size=(1, 2, 3))
             noise = noise.sum(axis=1)
-        return np.clip(world_to_normalised(w + noise), -1.0, 1.0).astype(np.float32)
+        seq = np.clip(world_to_normalised(w + noise), -1.0, 1.0).astype(np.float32)
+        return with_schedule(seq), None

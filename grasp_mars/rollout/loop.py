@@ -11,14 +11,18 @@ does not depend on which rounds ran before it.
 
 When observations arrive (:class:`IntervalConfig`, or the policy's own ``observe_every``):
 
-* ``fixed`` (the protocol): every observation is taken with the arm parked at the observe pose
-  (a camera that needs the arm out of the way) and ``max`` waypoints of each sequence run
-  (16 by default: the whole sequence); a round has ``interactions`` interactions;
-* ``random`` (a link that drops out): the next observation arrives after ``U{1..max}``
-  waypoints and its sequence replaces what was left of the previous one; a policy with
-  ``observe_every = k`` (dense observation) is observed every k waypoints. Observations then
-  arrive wherever the arm is (only the round's first at the observe pose) and a round executes
-  ``interactions * 16`` waypoints in all.
+* ``fixed`` at 16 (the paper's protocol): every observation is taken with the arm parked at the
+  observe pose (a camera that needs the arm out of the way) and the whole sequence runs; a
+  round has ``interactions`` interactions;
+* every other interval is intermittent control: ``fixed`` with ``max`` < 16 observes after every
+  ``max`` waypoints, ``random`` (a link that drops out) after ``U{1..max}`` waypoints, a policy
+  with ``observe_every = k`` (dense observation) every k waypoints. The observation arrives
+  wherever the arm is (only the round's first at the observe pose), the new sequence replaces
+  what was left of the previous one, the arm carries on from the motion it was in and the
+  gripper keeps its state; a round executes at most ``interval.waypoints`` waypoints
+  (``INTERMITTENT_BUDGET``). An object
+  still held or falling when an interaction ends counts when it lands; at the round's end the
+  gripper lets go and what lands in the box then counts too (in the round, on no frame).
 
 A round also ends when the table is clear, or once its sim time reaches
 ``SECONDS_PER_OBJECT`` per object (the MARS authors' protocol).
@@ -42,6 +46,12 @@ SECONDS_PER_OBJECT = 30.0
 
 INTERVAL_KINDS = ("fixed", "random")
 
+INTERMITTENT_BUDGET = 1.5
+"""An intermittent round may execute this many times the fixed protocol's ``interactions x 16``
+waypoints (144 by default). With the same 96, the phase-aware oracle has no waypoint left to
+try an object again and clears 0.900 (U{1..16}) and 0.889 (fixed 8) of the pile against 0.922
+under the protocol; with 144 it reaches its ceiling, 0.967 and 0.978 (15 rounds, seed 0)."""
+
 
 @dataclass
 class IntervalConfig:
@@ -51,12 +61,17 @@ class IntervalConfig:
     """fixed (every `max` waypoints, arm parked to observe) | random (after U{1..max})."""
     max: int = HORIZON
     """Longest interval in waypoints, 1-16 (the sequence length is 16)."""
+    waypoints: int | None = None
+    """Waypoints an intermittent round may execute (None = 1.5 x interactions x 16, 144 by
+    default); the paper's 30 s of sim time per object bounds it as well."""
 
     def validate(self) -> None:
         if self.kind not in INTERVAL_KINDS:
             raise ValueError(f"interval.kind must be one of {INTERVAL_KINDS}, got {self.kind!r}")
         if not 1 <= self.max <= HORIZON:
             raise ValueError(f"interval.max must be in 1..{HORIZON}, got {self.max}")
+        if self.waypoints is not None and self.waypoints < 1:
+            raise ValueError(f"interval.waypoints must be >= 1, got {self.waypoints}")
 
 
 @runtime_checkable
@@ -73,7 +88,8 @@ class Policy(Protocol):
         """Start a round; ``rng`` is the round's own policy stream."""
 
     def select_sequence(self, obs: Observation) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-        """``(16, 3)`` normalised hand targets, optionally with a ``(16,)`` bool mask."""
+        """``(16, 4)`` normalised actions (hand target, gripper command), optionally with a
+        ``(16,)`` bool mask."""
 
 
 class RoundObserver:
@@ -98,8 +114,6 @@ class RoundObserver:
 class _Tally:
     """A round's counts and motion sums, one interaction at a time."""
 
-    stops: tuple[int, int]
-    """The gripper's close and open waypoints (the shaking time's stops)."""
     attempts: int = 0
     successes: int = 0
     removed: int = 0
@@ -120,8 +134,9 @@ class _Tally:
         self.lost += len(res.lost)
         rec = res.record
         self.motion_s += rec.motion_s
+        stops = tuple(int(i) for i in np.flatnonzero(rec.gripper_stop))
         self.shaking_s += shaking_time_s(
-            rec.commanded_world_m, rec.valid, rec.segment_motion_s, self.stops
+            rec.commanded_world_m, rec.valid, rec.segment_motion_s, stops
         )
         js, jn = jerk_stats(rec.path_time_s, rec.path_world_m)
         self.jerk_sum, self.jerk_n = self.jerk_sum + js, self.jerk_n + jn
@@ -170,11 +185,11 @@ def run_round(
     cell.reset(scene_rng)
     policy.reset(policy_rng)
     every = getattr(policy, "observe_every", None)
-    intermittent = every is not None or interval.kind == "random"
-    budget = cell.config.interactions * HORIZON  # waypoints, when intermittent
+    intermittent = every is not None or interval.kind == "random" or interval.max < HORIZON
+    cell.parked = not intermittent  # else observations render the arm, self-filtered
+    budget = interval.waypoints or int(INTERMITTENT_BUDGET * cell.config.interactions * HORIZON)
     time_limit_s = SECONDS_PER_OBJECT * cell.objects_at_start
-    gripper = cell.config.executor.gripper
-    tally = _Tally(stops=(gripper.close_after, gripper.open_after))
+    tally = _Tally()
     feedback = getattr(policy, "feedback", None)
 
     def on_waypoint(i: int, success: bool) -> None:
@@ -187,29 +202,37 @@ def run_round(
         obs, observe_s = cell.observe(move=not intermittent or tally.interactions == 0)
         out = policy.select_sequence(obs)
         seq, policy_mask = out if isinstance(out, tuple) else (out, None)
-        if intermittent:
-            j = every if every is not None else int(interval_rng.integers(1, interval.max + 1))
-            j = min(j, budget - tally.executed)
-        else:
+        j = HORIZON
+        if every is not None:
+            j = every
+        elif interval.kind == "random":
+            j = int(interval_rng.integers(1, interval.max + 1))
+        elif intermittent:
             j = interval.max
-        mask = np.arange(HORIZON) < j
-        if policy_mask is not None:
-            mask &= np.asarray(policy_mask, dtype=bool)
+        if intermittent:
+            j = min(j, budget - tally.executed)
+        valid = np.ones(HORIZON, bool) if policy_mask is None else np.asarray(policy_mask, bool)
+        mask = valid & (np.arange(HORIZON) < j)
+        if not mask.any():
+            raise ValueError(f"{policy.name}'s mask selects no waypoint among the first {j}")
         for o in observers:
             o.on_sequence(obs, seq, mask)
-        # a cut sequence is interrupted by the next observation: no hold for the rest
         res = cell.execute(
             seq,
-            mask,
+            valid,
             observe_s=observe_s,
             on_waypoint=on_waypoint if observers else None,
-            interrupted=intermittent or j < HORIZON,
+            interrupted=intermittent,
+            cut=j,
         )
         if feedback is not None:
             feedback(res)
         for o in observers:
             o.on_interaction(obs, seq, mask, res)
         tally.add(res, int(mask.sum()))
+    if intermittent:  # what is still held or falling: let go, and count where it lands
+        removed, lost = cell.finish()
+        tally.removed, tally.lost = tally.removed + len(removed), tally.lost + len(lost)
     result = tally.result(seed, index, cell)
     for o in observers:
         o.on_round_end(result)

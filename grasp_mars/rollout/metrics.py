@@ -20,8 +20,9 @@ import numpy as np
 
 from grasp_mars.constants import GRIPPER_CLOSE_AFTER, GRIPPER_OPEN_AFTER
 
-METRICS_VERSION = 2
-"""Bumped whenever a metric's definition changes (2: the MSR shaking rule of 2026-12-16), so a
+METRICS_VERSION = 3
+"""Bumped whenever a metric's definition changes (2: the MSR shaking rule of 2026-12-16; 3: a
+grasp judged after every waypoint until the gripper opens, 2026-12-17), so a
 cached evaluation made under an older definition is not reused (it is part of the pipeline's
 evaluation-stage key)."""
 

@@ -9,7 +9,8 @@ Entity paths (timeline ``sim_time``, seconds of the round, and ``interaction``):
 * ``world/plan``: the commanded waypoints of the current sequence (points and line);
 * ``world/hand``: the executed hand path (the 30 Hz TCP path of each sequence);
 * ``camera/depth``: the depth image the policy saw at each observation;
-* ``gripper/closure``: measured closure after each waypoint;
+* ``gripper/closure``: measured closure after each waypoint; ``gripper/command``: the
+  commanded state (1 closed, 0 open) after each waypoint;
 * ``metrics/reward``, ``metrics/running_gsr``: per interaction.
 
 Tests read the files back with ``rerun.dataframe``.
@@ -24,6 +25,7 @@ import numpy as np
 from grasp_mars.constants import (
     BOX_CENTER_WORLD_M,
     BOX_INNER_HALF_EXTENT_M,
+    HAND_DIM,
     WORKSPACE_ORIGIN_WORLD_M,
     WORKSPACE_SIZE_M,
 )
@@ -95,20 +97,25 @@ class RoundReplay(RoundObserver):
         self.rec.log("camera/depth", rr.DepthImage(np.asarray(obs.depth_m), meter=1.0))
         self._objects(obs.objects)
         valid = res.record.valid
-        plan = normalised_to_world(np.asarray(seq, dtype=np.float64))[valid]
+        plan = normalised_to_world(np.asarray(seq, dtype=np.float64)[:, :HAND_DIM])[valid]
         self.rec.log("world/plan", rr.Points3D(plan, radii=0.004), rr.LineStrips3D([plan]))
         rec = res.record
-        for t, c in zip(rec.sim_time_s[valid], rec.gripper_closure[valid], strict=True):
+        for t, c, closed in zip(
+            rec.sim_time_s[valid],
+            rec.gripper_closure[valid],
+            rec.gripper_closed[valid],
+            strict=True,
+        ):
             self._time(t)
             self.rec.log("gripper/closure", rr.Scalars(float(c)))
+            self.rec.log("gripper/command", rr.Scalars(float(closed)))
         if len(rec.path_world_m):
             self._time(rec.path_time_s[-1])
             self.rec.log("world/hand", rr.LineStrips3D([rec.path_world_m]))
         self.attempts += res.attempted
         self.successes += res.success
-        check = self.cell.config.executor.gripper.check_after
         executed = np.flatnonzero(valid)
-        succ_k = int(np.searchsorted(executed, check)) if res.success else None
+        succ_k = int(np.searchsorted(executed, res.success_at)) if res.success else None
         r = frame_rewards(np.asarray(seq)[executed], succ_k, len(res.removed), len(res.lost))
         self._time(rec.end_time_s)
         self.rec.log("metrics/reward", rr.Scalars(float(r.sum())))
@@ -138,7 +145,8 @@ def log_episode(
 ) -> Path:
     """An ``.rrd`` of one recorded episode of ``T`` frames: ``sim_time_s (T,)``, ``fresh (T,)``
     bool, ``depth_m (T, H, W)`` (logged at fresh frames), ``objects_world_m`` (T arrays of
-    object centres), ``hand_world_m (T, 3)``, normalised ``action (T, 3)``,
+    object centres), ``hand_world_m (T, 3)``, normalised ``action (T, 4)`` (hand target and
+    gripper command),
     ``gripper_closure (T,)`` and ``reward (T,)``."""
     import rerun as rr
 
@@ -151,9 +159,10 @@ def log_episode(
             rec.log("camera/depth", rr.DepthImage(depth_m[k], meter=1.0))
             rec.log("world/objects", rr.Points3D(objects_world_m[k], radii=0.01))
         rec.log("world/hand", rr.LineStrips3D([hand_world_m[: k + 1]]))
-        target = normalised_to_world(action[k].astype(np.float64))
+        target = normalised_to_world(action[k, :HAND_DIM].astype(np.float64))
         rec.log("world/plan", rr.Points3D([target], radii=0.004))
         rec.log("gripper/closure", rr.Scalars(float(gripper_closure[k])))
+        rec.log("gripper/command", rr.Scalars(float(action[k, HAND_DIM] > 0)))
         rec.log("metrics/reward", rr.Scalars(float(reward[k])))
     rec.flush()
     rec.disconnect()

@@ -47,20 +47,27 @@ class Camera:
         """``(4, 4)`` camera pose in the world, see :func:`camera_pose`."""
         return camera_pose(self.config)
 
-    def render_depth(self) -> np.ndarray:
-        """``depth_m (H, W)`` float32, metres along the optical axis (far plane where empty)."""
+    def render_depth(self, filter_body: int | None = None) -> np.ndarray:
+        """``depth_m (H, W)`` float32, metres along the optical axis (far plane where empty).
+
+        ``filter_body``: a body whose pixels are removed (set to the far plane, as where nothing
+        was hit), read from PyBullet's segmentation mask: the robot's self filter."""
         cfg = self.config
+        p = self.world.p
         with self.world.timers("render"):
-            _, _, _, zbuf, _ = self.world.p.getCameraImage(
+            _, _, _, zbuf, seg = p.getCameraImage(
                 cfg.width,
                 cfg.height,
                 viewMatrix=self._view,
                 projectionMatrix=self._proj,
-                renderer=self.world.p.ER_TINY_RENDERER,
-                flags=self.world.p.ER_NO_SEGMENTATION_MASK,
+                renderer=p.ER_TINY_RENDERER,
+                flags=p.ER_NO_SEGMENTATION_MASK if filter_body is None else 0,
             )
             zbuf = np.asarray(zbuf, dtype=np.float64).reshape(cfg.height, cfg.width)
             depth = cfg.far_m * cfg.near_m / (cfg.far_m - (cfg.far_m - cfg.near_m) * zbuf)
+            if filter_body is not None:
+                seg = np.asarray(seg).reshape(cfg.height, cfg.width)
+                depth[seg == filter_body] = cfg.far_m
         return depth.astype(np.float32)
 
     def depth_to_points_world(self, depth_m: np.ndarray) -> np.ndarray:

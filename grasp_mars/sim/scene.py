@@ -231,11 +231,13 @@ class Scene:
         d = np.abs(pos[:2] - np.asarray(BOX_CENTER_WORLD_M[:2]))
         return bool(np.all(d <= BOX_INNER_HALF_EXTENT_M) and pos[2] < 0.15)
 
-    def remove_outside(self) -> tuple[list[str], list[str]]:
-        """Remove objects that are in the box or out of the workspace; returns their names as
-        ``(in_box, lost)``."""
+    def remove_outside(self, skip: frozenset | set = frozenset()) -> tuple[list[str], list[str]]:
+        """Remove objects that are in the box or out of the workspace, except the bodies in
+        ``skip`` (held or falling: not yet anywhere); returns their names as ``(in_box, lost)``."""
         in_box, lost = [], []
         for body in list(self.objects):
+            if body in skip:
+                continue
             if self.in_box(body):
                 in_box.append(self.objects[body].spec.name)
                 self.remove(body)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from grasp_mars.constants import ACTION_DIM, HORIZON
+from grasp_mars.constants import HAND_DIM, HORIZON
 from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
 
 ENCODER_STATES = ("sequence", "endpoints", "start")
@@ -18,7 +18,7 @@ class MarsConfig(GraspMarsPolicyConfig):
 
     horizon: int = HORIZON
     """Waypoints per action sequence (c)."""
-    action_dim: int = ACTION_DIM
+    action_dim: int = HAND_DIM
     """Dimensions of one waypoint (normalised Cartesian hand target)."""
     state_dim: int = 512
     """Size of observation.state (the depth encoder's output)."""

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from grasp_mars.constants import ACTION_DIM, HORIZON
+from grasp_mars.constants import HAND_DIM, HORIZON
 from grasp_mars.data.chunks import Chunks
 
 
@@ -78,7 +78,7 @@ class SingleHead(ActionHead):
 
     @property
     def action_dim(self) -> int:
-        return ACTION_DIM
+        return HAND_DIM
 
     def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
         return action.unsqueeze(1).expand(-1, self.horizon, -1).clone()
@@ -97,10 +97,10 @@ class SequenceHead(ActionHead):
 
     @property
     def action_dim(self) -> int:
-        return self.horizon * ACTION_DIM
+        return self.horizon * HAND_DIM
 
     def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
-        return action.reshape(-1, self.horizon, ACTION_DIM)
+        return action.reshape(-1, self.horizon, HAND_DIM)
 
     def targets(self, chunks, states, idx=None, clip=True):
         c = chunks if idx is None else chunks.subset(idx)
@@ -108,7 +108,7 @@ class SequenceHead(ActionHead):
         for k in range(1, filled.shape[1]):
             pad = ~c.mask[:, k]
             filled[pad, k] = filled[pad, k - 1]
-        mask = np.repeat(c.mask, ACTION_DIM, axis=1)
+        mask = np.repeat(c.mask, HAND_DIM, axis=1)
         return filled.reshape(len(c), -1).astype(np.float32), mask
 
 

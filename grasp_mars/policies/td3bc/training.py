@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from grasp_mars.constants import HAND_DIM
 from grasp_mars.data import features as F
 from grasp_mars.data.chunks import Chunks, load_chunks, split_by_episode
 from grasp_mars.data.loading import read_columns, require_finite
@@ -35,7 +36,8 @@ class Transitions:
 
 def frame_transitions(cols: dict[str, np.ndarray]) -> Transitions:
     """One transition per executed waypoint: s = the frame's state, s' = the next frame's (the
-    same frame at the round's end, where done is True)."""
+    same frame at the round's end, where done is True); the action is the hand target (the
+    gripper follows the 4-phase commands)."""
     ep = cols["episode_index"].reshape(-1)
     n = len(ep)
     idx = np.arange(n)
@@ -46,7 +48,7 @@ def frame_transitions(cols: dict[str, np.ndarray]) -> Transitions:
     return Transitions(
         state=idx,
         next_state=nxt,
-        action=cols[F.ACTION].astype(np.float32),
+        action=cols[F.ACTION][:, :HAND_DIM].astype(np.float32),
         reward=cols[F.REWARD].reshape(-1).astype(np.float32),
         done=done,
         episode=ep,

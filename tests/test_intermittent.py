@@ -1,0 +1,105 @@
+"""Intermittent control in the cell: the grasp belongs to the cell, not to a sequence (one
+sequence closes, the next one lifts and places), and the scripted policies follow their plan
+across cut sequences (phase-aware)."""
+
+import numpy as np
+import pytest
+
+from grasp_mars.cell import CellConfig, GraspCell
+from grasp_mars.policies.scripted import OraclePolicy, RandomConfig, RandomPolicy
+from grasp_mars.rollout.loop import IntervalConfig, run_round
+from grasp_mars.sim.scene import SceneConfig
+
+CYLINDER = "sim_assets/primitives/cylinder_03.urdf"
+
+
+@pytest.fixture(scope="module")
+def cell():
+    cell = GraspCell(
+        CellConfig(scene=SceneConfig(layout="packed", objects=CYLINDER, num_objects=1))
+    )
+    yield cell
+    cell.close()
+
+
+def _observe(cell, policy, seed=5, move=True):
+    cell.reset(np.random.default_rng(seed))
+    policy.reset(np.random.default_rng(0))
+    return cell.observe(move=move)[0]
+
+
+@pytest.mark.parametrize("fresh_policy", [False, True])
+def test_a_sequence_cut_mid_carry_is_replaced_and_the_object_still_placed(cell, fresh_policy):
+    """Cut after waypoint 9 (closed at 7, lifting): the grasp is judged a success inside the
+    cut sequence, the gripper stays closed, and the replacement carries the object to the box.
+    The replacement is the rest of the oracle's plan, or (a policy that never saw the first
+    sequence) a carry plan made because the gripper is closed. One attempt, one success."""
+    oracle = OraclePolicy()
+    obs = _observe(cell, oracle)
+    first = cell.execute(oracle.select_sequence(obs), interrupted=True, cut=10)
+    assert first.attempted and first.success and first.success_at in range(7, 10)
+    assert first.removed == [] and cell.executor.closed and cell.grasp.held is not None
+    oracle.feedback(first)
+    policy = OraclePolicy() if fresh_policy else oracle
+    obs = cell.observe(move=False)[0]
+    assert obs.gripper_closed
+    rest = policy.select_sequence(obs)
+    second = cell.execute(rest)
+    assert not second.attempted and not second.success
+    assert len(second.removed) == 1 and not cell.executor.closed and cell.grasp is None
+
+
+def test_a_close_that_lifts_nothing_is_an_attempt_and_no_success(cell):
+    """Close high above the table and carry: an attempt, judged every waypoint, never a
+    success (nothing rose between the fingers)."""
+    oracle = OraclePolicy()
+    obs = _observe(cell, oracle)
+    seq = oracle.select_sequence(obs)
+    seq[:, 2] = 0.9  # everything well above the object
+    res = cell.execute(seq)
+    assert res.attempted and not res.success and res.removed == []
+
+
+@pytest.mark.parametrize(
+    "interval",
+    [IntervalConfig("fixed", 4), IntervalConfig("fixed", 8), IntervalConfig("random", 16)],
+    ids=str,
+)
+@pytest.mark.parametrize("policy", [OraclePolicy, lambda: RandomPolicy(RandomConfig("depth"))])
+def test_phase_aware_scripted_policies_clear_one_object_at_any_interval(cell, interval, policy):
+    """The 4-phase plan spread over several sequences (4 waypoints each, 8, or U{1..16}) still
+    picks the object and places it in the box: the cell judges the grasp, whichever sequence
+    lifts it. The oracle then waits (nothing left to pick: no second attempt); the random
+    policy's next plan may already have closed somewhere when the object lands."""
+    policy = policy()
+    result = run_round(cell, policy, seed=0, index=3, interval=interval)
+    assert result.removed == 1 and result.successes == 1 and result.interactions > 1
+    assert result.attempts == 1 if policy.name == "oracle" else result.attempts >= 1
+
+
+def test_the_self_filter_removes_the_arms_pixels_and_nothing_else(cell):
+    """With the hand low over the workspace the arm is in view: the filtered render is the far
+    plane (no return) exactly where the arm covers the scene and the arm-hidden render
+    everywhere else, and the heightmap marks the covered cells unseen."""
+    from grasp_mars.perception.heightmap import Heightmap
+
+    oracle = OraclePolicy()
+    _observe(cell, oracle)
+    cell.execute(oracle.select_sequence(_observe(cell, oracle)), interrupted=True, cut=6)
+    cell.robot.set_visible(False)
+    hidden = cell.camera.render_depth()
+    cell.robot.set_visible(True)
+    raw = cell.camera.render_depth()
+    filtered = cell.camera.render_depth(filter_body=cell.robot.body)
+    arm = raw != hidden
+    assert arm.sum() > 30  # the arm is in the picture
+    assert np.all(filtered[arm] == cell.config.camera.far_m)
+    assert np.array_equal(filtered[~arm], hidden[~arm])
+    cell.parked = False
+    try:
+        assert np.array_equal(cell.render(), filtered)
+    finally:
+        cell.parked = True
+    hm = Heightmap(cell.config.camera, fill=False)
+    seen_hidden, seen_filtered = hm(hidden)[1].bool(), hm(filtered)[1].bool()
+    assert not (seen_filtered & ~seen_hidden).any() and (seen_hidden & ~seen_filtered).sum() > 5
