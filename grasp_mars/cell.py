@@ -23,10 +23,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from grasp_mars.constants import (
-    ENV_STATE_PER_OBJECT,
+    GRIPPER_MAX_OPENING_M,
     HORIZON,
     INTERACTIONS_PER_ROUND,
     LIFT_SUCCESS_M,
+    OBJECT_POSE_SIZE,
     OBJECTS_PER_ROUND,
 )
 from grasp_mars.control.executor import ExecutionRecord, Executor, ExecutorConfig
@@ -80,6 +81,25 @@ class Observation:
     sim_time_s: float
     interaction: int
     objects: list[ObjectState]
+
+    @property
+    def state(self) -> np.ndarray:
+        """The robot's own state ``(4,)`` float32 (``observation.state``): hand x, y, z and the
+        gripper's width."""
+        return robot_state(self.tcp_world_m, self.gripper_closure)
+
+
+def gripper_width_m(closure: float) -> float:
+    """The finger pads' gap from the gripper's closure (its drive angle as a fraction of
+    closed): linear in the angle, ``GRIPPER_MAX_OPENING_M`` open and 0 closed on nothing."""
+    return float(GRIPPER_MAX_OPENING_M * (1.0 - float(closure)))
+
+
+def robot_state(tcp_world_m: np.ndarray, closure: float) -> np.ndarray:
+    """``(4,)`` float32: hand x, y, z (world, m) and the gripper's width (m)."""
+    return np.r_[np.asarray(tcp_world_m, dtype=np.float64), gripper_width_m(closure)].astype(
+        np.float32
+    )
 
 
 @dataclass
@@ -160,11 +180,11 @@ class GraspCell:
             out.append(ObjectState(obj.spec.name, pos, quat, self.scene.vertices_world(body)))
         return out
 
-    def environment_state(self) -> np.ndarray:
+    def object_poses(self) -> np.ndarray:
         """Privileged object poses as a fixed-size vector ``(OBJECTS_PER_ROUND * 8,)``: per
         object slot ``[x, y, z, qx, qy, qz, qw, present]`` (world frame, metres), slots in the
         order objects were loaded; a removed object's slot is zero with ``present = 0``."""
-        out = np.zeros((OBJECTS_PER_ROUND, ENV_STATE_PER_OBJECT), dtype=np.float32)
+        out = np.zeros((OBJECTS_PER_ROUND, OBJECT_POSE_SIZE), dtype=np.float32)
         for slot, body in enumerate(self._slots[:OBJECTS_PER_ROUND]):
             if body in self.scene.objects:
                 pos, quat = self.world.p.getBasePositionAndOrientation(body)

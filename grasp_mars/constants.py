@@ -26,8 +26,10 @@ GRIPPER_CLOSE = 1.0
 GRIPPER_OPEN = -1.0
 INTERACTIONS_PER_ROUND = 6
 OBJECTS_PER_ROUND = 6
-ENV_STATE_PER_OBJECT = 8
-"""Per object in ``observation.environment_state``: x, y, z, qx, qy, qz, qw, present."""
+ROBOT_STATE_DIM = 4
+"""The robot's own state (``observation.state``): hand x, y, z and the gripper's width."""
+OBJECT_POSE_SIZE = 8
+"""Per object in ``observation.objects``: x, y, z, qx, qy, qz, qw, present."""
 
 # ---- physics ---------------------------------------------------------------------------
 SIM_DT_S = 1.0 / 240.0

@@ -3,7 +3,7 @@
 The paper's robot task "encourages policies to maximize the grasping success rate and motion
 smoothness". Per executed waypoint ``i`` of an interaction:
 
-    r_i = grasp * [the grasp is judged successful at waypoint i]           (waypoint 11)
+    r_i = grasp * [the grasp is judged successful at waypoint i]           (once per grasp)
         + place * [objects that reached the box during this interaction]  (its last waypoint)
         - lost  * [objects knocked out of the workspace]                  (its last waypoint)
         - smooth * || a_i - 2 a_{i-1} + a_{i-2} ||_2                       (i >= 2)

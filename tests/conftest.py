@@ -106,7 +106,8 @@ def reference(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def encoded_reference(reference, tmp_path_factory) -> Path:
-    """``reference`` with ``observation.state`` from a random-weights encoder (read-only)."""
+    """``reference`` with ``observation.environment_state`` (the embedding) from a random-weights
+    encoder (read-only)."""
     from grasp_mars.cli import encode as encode_cli
     from grasp_mars.perception.encoder import DepthEncoder, EncoderConfig
 

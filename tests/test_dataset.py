@@ -40,7 +40,7 @@ def test_round_trip_keys_shapes_and_counts(reference):
     item = ds[0]
     assert item[F.DEPTH].shape == (64, 64) and item[F.DEPTH].dtype.is_floating_point
     assert 0.3 < float(item[F.DEPTH].min()) and float(item[F.DEPTH].max()) <= 2.0
-    assert item[F.ACTION].shape == (4,) and item[F.ENV_STATE].shape == (48,)
+    assert item[F.ACTION].shape == (4,) and item[F.OBJECTS].shape == (48,)
     assert ds.meta.features[F.ACTION]["names"] == ["x", "y", "z", "gripper"]
     assert bool(item[F.FRESH]) and int(item[F.WAYPOINT_INDEX]) == 0
     assert (reference / "generate_config.json").exists()
@@ -240,3 +240,23 @@ def test_the_merge_reads_episode_metadata_as_lerobot_does(reference):
     assert "data/chunk_index" in ours.column_names
     assert not any(c.startswith("stats/") for c in ours.column_names)
     assert ours.to_dict() == theirs.to_dict()
+
+
+def test_observation_state_is_the_robots_own_state(reference):
+    """observation.state (4,) is the hand position and the gripper's width, frame by frame: the
+    width is the open 8.9 cm at fresh frames of the fixed protocol, and narrower where a frame
+    follows a close; the privileged poses are observation.objects."""
+    from grasp_mars.cell import gripper_width_m
+    from grasp_mars.constants import GRIPPER_MAX_OPENING_M
+
+    t = data_table(reference).to_pydict()
+    state = np.array(t[F.STATE], dtype=np.float64)
+    ee = np.array(t[F.EE_POS], dtype=np.float64)
+    closure = np.array(t[F.GRIPPER], dtype=np.float64).ravel()
+    wp = np.array(t[F.WAYPOINT_INDEX]).ravel()
+    assert state.shape == (len(wp), 4)
+    assert np.allclose(state[:, :3], ee, atol=1e-6)
+    assert np.allclose(state[:, 3], [gripper_width_m(c) for c in closure], atol=1e-6)
+    assert np.allclose(state[wp == 0, 3], GRIPPER_MAX_OPENING_M, atol=1e-3)
+    assert state[wp == 9, 3].max() < GRIPPER_MAX_OPENING_M - 0.01  # closed after waypoint 7
+    assert np.array(t[F.OBJECTS]).shape[1] == 48

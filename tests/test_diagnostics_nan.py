@@ -45,7 +45,7 @@ def test_auc_finite_contract_unchanged():
 
 
 def _nan_state_copy(src: Path, dst: Path, frames: list[int]) -> None:
-    """Copy of dataset ``src`` with ``observation.state`` NaN at global ``frames``."""
+    """Copy of dataset ``src`` with ``observation.environment_state`` NaN at global ``frames``."""
     shutil.copytree(src, dst)
     for f in sorted((dst / "data").rglob("*.parquet")):
         t = pq.read_table(f)
@@ -53,11 +53,11 @@ def _nan_state_copy(src: Path, dst: Path, frames: list[int]) -> None:
         hit = np.isin(idx, frames)
         if not hit.any():
             continue
-        col = t.column("observation.state")
+        col = t.column("observation.environment_state")
         rows = col.to_pylist()
         for i in np.flatnonzero(hit):
             rows[i] = [float("nan")] * len(rows[i])
-        pos = t.schema.get_field_index("observation.state")
+        pos = t.schema.get_field_index("observation.environment_state")
         t = t.set_column(pos, t.schema.field(pos), pa.array(rows, type=col.type))
         pq.write_table(t, f)
 

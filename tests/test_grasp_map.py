@@ -202,7 +202,7 @@ def test_a_grasp_map_policy_trains_reloads_and_acts_from_depth(grasp_map_policy)
     assert a.shape == (2, 16, 3) and torch.all(a.abs() <= 1)
     assert torch.equal(a, load_pretrained(grasp_map_policy).predict_action_chunk({F.DEPTH: d}))
     with pytest.raises(ValueError, match="observation.depth"):
-        policy.predict_action_chunk({F.STATE: torch.zeros(2, 512)})
+        policy.predict_action_chunk({F.ENV_STATE: torch.zeros(2, 512)})
     # the state the critic sees: the encoder's 512 dims, normalised, then the raw heightmap
     s = policy._state({F.DEPTH: d})
     assert s.shape == (2, 512 + 2 * 24 * 24)

@@ -173,7 +173,7 @@ def test_a_nan_dataset_is_refused_before_any_folder(nan_dataset, args, tmp_path,
     out = tmp_path / "out"
     assert train_cli.main([*args, f"--dataset.root={nan_dataset}", f"--output_dir={out}",
                            "--steps=3"]) == 2  # fmt: skip
-    _one_line_error(capsys, "observation.state", "NaN")
+    _one_line_error(capsys, "observation.environment_state", "NaN")
     assert not out.exists()
 
 

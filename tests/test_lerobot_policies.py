@@ -57,7 +57,7 @@ def test_one_episode_per_interaction_with_its_fresh_image(reference, exported):
     ds = load(exported)
     assert ds.num_episodes == len(groups) and ds.num_frames == len(src[F.ACTION])
     assert DEPTH_IMAGE in ds.meta.camera_keys
-    assert F.ENV_STATE not in ds.meta.features  # never the privileged state
+    assert F.OBJECTS not in ds.meta.features  # never the privileged state
     for e in (0, len(groups) - 1):
         g = groups[e]
         assert src[F.FRESH][g[0]].all() and not src[F.FRESH][g[1:]].any()

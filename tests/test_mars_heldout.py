@@ -56,8 +56,8 @@ def _make(kind, encoded_reference, root):
         ]
         assert train_cli.main(args) == 0
     else:
-        _, cols = load_chunks(encoded_reference, (F.STATE,))
-        states = cols[F.STATE].astype(np.float32)
+        _, cols = load_chunks(encoded_reference, (F.ENV_STATE,))
+        states = cols[F.ENV_STATE].astype(np.float32)
         cfg = MarsConfig(
             state_dim=states.shape[1],
             hidden_dim=32,
@@ -76,8 +76,8 @@ def _make(kind, encoded_reference, root):
 
 def _held_out(root):
     """Held-out chunks (last VAL of episodes) and the states, read here from the dataset."""
-    chunks, cols = load_chunks(root, (F.STATE,))
-    states = cols[F.STATE].astype(np.float32)
+    chunks, cols = load_chunks(root, (F.ENV_STATE,))
+    states = cols[F.ENV_STATE].astype(np.float32)
     eps = np.unique(chunks.episode)
     n_val = max(1, int(round(VAL * len(eps))))
     held = np.flatnonzero(np.isin(chunks.episode, eps[len(eps) - n_val :]))

@@ -151,14 +151,14 @@ def test_encode_adds_state_and_keeps_everything_else(reference, trained_encoder,
         == 0
     )
     src_info, info = read_info(reference), read_info(out)
-    assert set(info["features"]) - set(src_info["features"]) == {F.STATE}
+    assert set(info["features"]) - set(src_info["features"]) == {F.ENV_STATE}
     assert info["total_frames"] == src_info["total_frames"]
     keys = [k for k in src_info["features"]]
-    a, b = read_columns(reference, keys), read_columns(out, [*keys, F.STATE])
+    a, b = read_columns(reference, keys), read_columns(out, [*keys, F.ENV_STATE])
     for k in keys:
         assert np.array_equal(a[k], b[k]), k
     enc = DepthEncoder.from_pretrained(trained_encoder)
-    assert np.allclose(b[F.STATE], enc.encode(a[F.DEPTH]), atol=1e-6)
+    assert np.allclose(b[F.ENV_STATE], enc.encode(a[F.DEPTH]), atol=1e-6)
     meta = json.loads((out / "meta" / "grasp_mars_encoder.json").read_text())
     assert meta["encoder"]["path"] == str(trained_encoder.resolve())
     assert len(meta["encoder"]["weights_sha256"]) == 64

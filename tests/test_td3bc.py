@@ -186,7 +186,7 @@ def test_each_policy_saves_a_self_contained_folder(trained, tmp_path):
             assert torch.all(a == a[:, :1])  # one target held over the sequence
         # the state path gives the same as the depth path
         s = policy.encoder(d)
-        assert torch.allclose(policy.predict_action_chunk({F.STATE: s}), a)
+        assert torch.allclose(policy.predict_action_chunk({F.ENV_STATE: s}), a)
 
 
 def test_the_same_seed_gives_the_same_losses(encoded_reference, tmp_path):
@@ -292,11 +292,11 @@ def test_candidates_execute_the_latent_the_critic_values_most(trained):
         assert torch.minimum(*policy.critic(s_n[i : i + 1], best[i : i + 1])) >= q.max() - 1e-4
     # 0 candidates = the actor's own output; the chunk follows the choice
     assert torch.equal(
-        policy.predict_action_chunk({F.STATE: s}), policy.actions_to_sequence(s, a).clamp(-1, 1)
+        policy.predict_action_chunk({F.ENV_STATE: s}), policy.actions_to_sequence(s, a).clamp(-1, 1)
     )
     policy.config.candidates = 16
     policy.reseed_candidates(7)
-    chunk = policy.predict_action_chunk({F.STATE: s})
+    chunk = policy.predict_action_chunk({F.ENV_STATE: s})
     assert torch.allclose(chunk, policy.actions_to_sequence(s, best).clamp(-1, 1))
 
 

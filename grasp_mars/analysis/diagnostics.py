@@ -61,7 +61,7 @@ def policy_diagnostics(
     * ``critic_advantage_auc``: the same for Q of the recorded sequence minus the mean Q of 16
       other recorded sequences in the same state (the action's value, the state's removed);
     * ``nearest_object_xy_cm``: xy distance from the grasp waypoint to the nearest object on
-      the table (privileged ``observation.environment_state``), for the policy, the recorded
+      the table (privileged ``observation.objects``), for the policy, the recorded
       picks and a constant mean pick;
     * ``decoder_state_sensitivity_cm`` (mars_td3bc): how far the decoded grasp point moves when
       the actor's latents are decoded in shuffled states (0 = the decoder ignores the scene),
@@ -99,7 +99,7 @@ def policy_diagnostics(
             executed, cand_points, cand_q = _candidates(policy, s, s_n, a, k)
         prior = _decoder_checks(policy, s, a, seq, gen, out) if policy.head.needs_mars else None
     mine, recorded, centre = _grasp_point_errors(chunks, val, seq, out)
-    objs = objects_xy(cols[F.ENV_STATE][chunks.start[val]], max_z_m=0.12)
+    objs = objects_xy(cols[F.OBJECTS][chunks.start[val]], max_z_m=0.12)
     out["gates"] = _gates(out["critic_auc"], q, success, objs, recorded, executed, cand_points,
                           cand_q)  # fmt: skip
     out["nearest_object_xy_cm"] = {
@@ -126,8 +126,8 @@ def _held_out(policy_dir, encoded_root):
     policy = load_pretrained(policy_dir).eval()
     if policy.config.transition != "interaction" or not policy.head.whole_sequence:
         raise ValueError(f"{policy_dir}: diagnostics need an interaction-level sequence policy")
-    chunks, cols = load_chunks(encoded_root, (F.STATE, F.ENV_STATE))
-    states = cols[F.STATE].astype(np.float32)
+    chunks, cols = load_chunks(encoded_root, (F.ENV_STATE, F.OBJECTS))
+    states = cols[F.ENV_STATE].astype(np.float32)
     train_cfg = json.loads((Path(policy_dir) / "train_config.json").read_text())
     _, val = split_by_episode(chunks.episode, float(train_cfg.get("val_fraction", 0.1)))
     s = torch.as_tensor(policy_states(policy, encoded_root, states, chunks.start[val]))

@@ -52,10 +52,10 @@ def probe_encoder(cfg: ProbeEncoderConfig) -> dict:
     enc = load_encoder(cfg.encoder.path)
     info = read_info(cfg.dataset.root)
     require_feature(info, F.DEPTH, cfg.dataset.root)
-    require_feature(info, F.ENV_STATE, cfg.dataset.root)
-    cols = read_columns(cfg.dataset.root, [F.DEPTH, F.ENV_STATE, F.FRESH, "episode_index"])
+    require_feature(info, F.OBJECTS, cfg.dataset.root)
+    cols = read_columns(cfg.dataset.root, [F.DEPTH, F.OBJECTS, F.FRESH, "episode_index"])
     keep = cols[F.FRESH][:, 0] if cfg.frames == "fresh" else np.ones(len(cols[F.DEPTH]), bool)
-    depth, env, eps = cols[F.DEPTH][keep], cols[F.ENV_STATE][keep], cols["episode_index"][keep]
+    depth, env, eps = cols[F.DEPTH][keep], cols[F.OBJECTS][keep], cols["episode_index"][keep]
     ep_ids = np.unique(eps)
     if len(ep_ids) < 2:
         raise UserError("the probe needs at least 2 episodes (train and held-out)")

@@ -39,11 +39,11 @@ def lerobot_grasp_points(dataset: str | Path, encoded: str | Path, folders: list
     from grasp_mars.perception.probe import objects_xy
     from grasp_mars.policies.lerobot_chunk import LerobotChunkPolicy
 
-    chunks, cols = load_chunks(encoded, (F.ENV_STATE,))
+    chunks, cols = load_chunks(encoded, (F.OBJECTS,))
     _, val = split_by_episode(chunks.episode, 0.1)
     starts = chunks.start[val]
     raw = read_columns(dataset, [F.DEPTH, F.EE_POS, F.GRIPPER], frames=starts)
-    objs = objects_xy(cols[F.ENV_STATE][starts], max_z_m=0.12)
+    objs = objects_xy(cols[F.OBJECTS][starts], max_z_m=0.12)
     ok = chunks.success[val].astype(bool)
     recorded = normalised_to_world(chunks.actions[val, GRASP_WAYPOINT])
     out = {"held_out_interactions": int(len(val)), "recorded": _stats(recorded, objs, recorded, ok)}

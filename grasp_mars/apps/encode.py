@@ -1,4 +1,5 @@
-"""``grasp-mars-encode``: a derived dataset D2 = D + ``observation.state`` (512,) on every frame.
+"""``grasp-mars-encode``: a derived dataset D2 = D + ``observation.environment_state`` (512,), the
+depth image's embedding, on every frame.
 
     grasp-mars-encode --dataset.root=datasets/random_pile --encoder.path=outputs/encoder \\
         --output_dir=datasets/random_pile_encoded
@@ -61,8 +62,8 @@ def encode(cfg: EncodeConfig) -> dict:
     enc = load_encoder(cfg.encoder.path)
     info = read_info(src)
     require_feature(info, F.DEPTH, src)
-    if F.STATE in info["features"]:
-        raise UserError(f"dataset {src} already has {F.STATE}")
+    if F.ENV_STATE in info["features"]:
+        raise UserError(f"dataset {src} already has {F.ENV_STATE}")
     keys = [k for k in info["features"] if k not in LEROBOT_DEFAULT_KEYS]
     cols = read_columns(src, [*keys, "episode_index", "task_index"])
     t0 = time.perf_counter()
@@ -73,7 +74,7 @@ def encode(cfg: EncodeConfig) -> dict:
     }
     for f in features.values():
         f["shape"] = tuple(f["shape"])
-    features[F.STATE] = {"dtype": "float32", "shape": (enc.config.state_dim,), "names": None}
+    features[F.ENV_STATE] = {"dtype": "float32", "shape": (enc.config.state_dim,), "names": None}
 
     import pandas as pd
 
@@ -84,7 +85,7 @@ def encode(cfg: EncodeConfig) -> dict:
 
     def frames_of(ep):
         for i in np.flatnonzero(episodes == ep):
-            yield {k: cols[k][i] for k in keys} | {F.STATE: states[i]}
+            yield {k: cols[k][i] for k in keys} | {F.ENV_STATE: states[i]}
 
     ep_tasks = [
         task_names[int(cols["task_index"][np.flatnonzero(episodes == ep)[0]])] for ep in ep_ids
@@ -100,13 +101,13 @@ def encode(cfg: EncodeConfig) -> dict:
     identity = {
         "encoder": encoder_identity(cfg.encoder.path),
         "source_dataset": str(src),
-        "state_key": F.STATE,
+        "state_key": F.ENV_STATE,
         "frames": int(len(states)),
         "images_per_s": float(len(states) / encode_s) if encode_s > 0 else None,
     }
     write_json(out / "meta" / ENCODER_META, identity)
     print(
-        f"wrote {len(ep_ids)} episodes ({len(states)} frames) with {F.STATE} to {out}; "
+        f"wrote {len(ep_ids)} episodes ({len(states)} frames) with {F.ENV_STATE} to {out}; "
         f"encoding ran at {identity['images_per_s']:.0f} images/s"
     )
     return identity

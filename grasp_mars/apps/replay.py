@@ -81,12 +81,12 @@ def replay(cfg: ReplayConfig) -> Path:
 def episode_replay(root: str | Path, episode: int, path: str | Path) -> Path:
     """An ``.rrd`` of dataset episode ``episode``: depth at fresh frames, hand path, actions,
     objects (from the environment state), gripper closure and reward."""
-    keys = [F.DEPTH, F.SIM_TIME, F.FRESH, F.EE_POS, F.GRIPPER, F.ENV_STATE, F.ACTION, F.REWARD]
+    keys = [F.DEPTH, F.SIM_TIME, F.FRESH, F.EE_POS, F.GRIPPER, F.OBJECTS, F.ACTION, F.REWARD]
     cols = read_columns(root, [*keys, "episode_index"])
     sel = np.flatnonzero(cols["episode_index"] == episode)
     if len(sel) == 0:
         raise ValueError(f"dataset {root} has no episode {episode}")
-    env = cols[F.ENV_STATE][sel].reshape(len(sel), -1, 8)
+    env = cols[F.OBJECTS][sel].reshape(len(sel), -1, 8)
     return log_episode(
         Path(path),
         f"episode_{episode}",

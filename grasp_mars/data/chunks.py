@@ -126,14 +126,16 @@ def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
     )
 
 
-def load_chunks(root: str | Path, extra_keys: tuple[str, ...] = (F.STATE,)) -> tuple[Chunks, dict]:
+def load_chunks(
+    root: str | Path, extra_keys: tuple[str, ...] = (F.ENV_STATE,)
+) -> tuple[Chunks, dict]:
     """Chunks of dataset ``root``, and every column read (``CHUNK_KEYS`` and ``extra_keys``, the
     states by default, which must exist)."""
     info = read_info(root)
     for key in extra_keys:
-        if key == F.STATE and key not in info["features"]:
+        if key == F.ENV_STATE and key not in info["features"]:
             raise ValueError(
-                f"dataset {root} has no {F.STATE!r}; run grasp-mars-encode on it first"
+                f"dataset {root} has no {F.ENV_STATE!r}; run grasp-mars-encode on it first"
             )
         require_feature(info, key, root)
     cols = read_columns(root, CHUNK_KEYS + list(extra_keys))

@@ -1,12 +1,17 @@
 """The LeRobot feature spec of grasp_mars datasets: keys, dtypes, shapes. One frame = one
 executed waypoint; one episode = one round.
 
+In LeRobot's convention ``observation.state`` is the robot's own state (here the hand position
+and the gripper's width) and ``observation.environment_state`` the state of the world around it
+(here the depth image's 512-d embedding, added on a derived dataset by ``grasp-mars-encode``).
+The privileged object poses, which no policy reads, are ``observation.objects``.
+
 Keys never contain the word "image": lerobot 0.4.4's stats code then expects image shapes.
 """
 
 from __future__ import annotations
 
-from grasp_mars.constants import ACTION_DIM, ENV_STATE_PER_OBJECT, OBJECTS_PER_ROUND
+from grasp_mars.constants import ACTION_DIM, OBJECT_POSE_SIZE, OBJECTS_PER_ROUND, ROBOT_STATE_DIM
 
 FPS = 4
 """Nominal frame rate: one frame per waypoint, and a waypoint lasts ~0.25 s of sim time on
@@ -20,8 +25,12 @@ FRESH = "observation.fresh"
 EE_POS = "observation.ee_pos"
 JOINT_POS = "observation.joint_pos"
 GRIPPER = "observation.gripper"
+STATE = "observation.state"
+"""The robot's own state, ``(4,)``: hand x, y, z (world, m) and the gripper's width (m)."""
+OBJECTS = "observation.objects"
+"""Privileged object poses (analysis and the encoder's probe only)."""
 ENV_STATE = "observation.environment_state"
-STATE = "observation.state"  # added by the encoder issue, on a derived dataset
+"""The depth image's embedding, added on a derived dataset by grasp-mars-encode."""
 ACTION = "action"
 REWARD = "next.reward"
 DONE = "next.done"
@@ -43,9 +52,10 @@ def dataset_features(height: int, width: int) -> dict[str, dict]:
         EE_POS: f("float32", (3,), ["x", "y", "z"]),
         JOINT_POS: f("float32", (6,), [f"joint{i}" for i in range(1, 7)]),
         GRIPPER: f("float32", (1,), ["closure"]),
-        ENV_STATE: f(
+        STATE: f("float32", (ROBOT_STATE_DIM,), ["x", "y", "z", "gripper_width"]),
+        OBJECTS: f(
             "float32",
-            (OBJECTS_PER_ROUND * ENV_STATE_PER_OBJECT,),
+            (OBJECTS_PER_ROUND * OBJECT_POSE_SIZE,),
             [
                 f"obj{k}_{c}"
                 for k in range(OBJECTS_PER_ROUND)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from grasp_mars.cell import GraspCell
+from grasp_mars.cell import GraspCell, robot_state
 from grasp_mars.data import features as F
 from grasp_mars.reward import RewardConfig, frame_rewards
 from grasp_mars.rollout.loop import IntervalConfig, RoundObserver, run_round
@@ -49,7 +49,8 @@ def _state(cell: GraspCell, fresh: bool, depth: np.ndarray | None = None) -> dic
         F.EE_POS: cell.robot.tcp_position_world().astype(np.float32),
         F.JOINT_POS: cell.robot.arm_q_rad().astype(np.float32),
         F.GRIPPER: np.array([cell.robot.gripper_closure()], dtype=np.float32),
-        F.ENV_STATE: cell.environment_state(),
+        F.STATE: robot_state(cell.robot.tcp_position_world(), cell.robot.gripper_closure()),
+        F.OBJECTS: cell.object_poses(),
     }
 
 

@@ -7,7 +7,8 @@ analyses), run by the same :func:`~grasp_mars.experiments.pipeline.run_stages`:
 
 1. record a random-policy dataset (training objects; depth-pixel picks with jitter, and
    uniform picks in 30 % of the interactions, so that it holds misses as well as grasps);
-2. train the depth encoder on it, encode the dataset (``observation.state``), probe the encoder;
+2. train the depth encoder on it, encode the dataset (``observation.environment_state``),
+   probe the encoder;
 3. train MARS on the encoded dataset;
 4. train MARS-TD3-BC (its critic reads the heightmap at the decoded grasp point; it acts by
    ranking its actor's latent and prior latents) and the baselines (``--baselines``);

@@ -1,6 +1,6 @@
-"""Which encoder made an encoded dataset's ``observation.state``: the record written beside
-the data by ``grasp-mars-encode`` and read back by every trainer that needs the encoder, and
-the encoder folder a command names (``--encoder.path``)."""
+"""Which encoder made an encoded dataset's ``observation.environment_state``: the record
+written beside the data by ``grasp-mars-encode`` and read back by every trainer that needs the
+encoder, and the encoder folder a command names (``--encoder.path``)."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def encoder_identity(path: str | Path) -> dict:
 
 
 def dataset_encoder(root: str | Path) -> Path:
-    """The encoder folder that made the encoded dataset's ``observation.state``, checked
+    """The encoder folder that made the encoded dataset's ``observation.environment_state``, checked
     against the weights digest recorded when it did (a policy bundles that encoder: one changed
     since would not be the one its training states came from)."""
     meta = Path(root) / "meta" / ENCODER_META

@@ -1,6 +1,6 @@
 """Does the state locate the objects? A linear (ridge) probe, pure numpy + scipy.
 
-Why not regress the six position slots of ``observation.environment_state`` directly: the slots
+Why not regress the six position slots of ``observation.objects`` directly: the slots
 are in load order, and which object lands in slot k is random per round, so "the position of
 slot k" is not a function of the image and no probe can learn it. The probe therefore regresses
 a permutation-invariant target that *is* a function of the scene, linearly from the state: a
@@ -19,7 +19,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from grasp_mars.constants import (
-    ENV_STATE_PER_OBJECT,
+    OBJECT_POSE_SIZE,
     WORKSPACE_ORIGIN_WORLD_M,
     WORKSPACE_SIZE_M,
 )
@@ -43,7 +43,7 @@ class ProbeConfig:
 
 def objects_xy(env_state: np.ndarray, max_z_m: float) -> list[np.ndarray]:
     """Per frame, the ``(K, 2)`` xy of the objects present on the table in the workspace."""
-    e = np.asarray(env_state).reshape(len(env_state), -1, ENV_STATE_PER_OBJECT)
+    e = np.asarray(env_state).reshape(len(env_state), -1, OBJECT_POSE_SIZE)
     lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M[:2])
     out = []
     for frame in e:

@@ -5,7 +5,7 @@
 Default objective, self-supervised: a depth autoencoder (the 512-d state must reconstruct the
 normalised depth image minus the empty-cell background, with pixels of objects weighted
 ``1 + foreground_weight``). ``--aux_weight`` > 0 adds an auxiliary loss on
-``observation.environment_state``: a linear head from the state to the probe's object heatmap.
+``observation.objects``: a linear head from the state to the probe's object heatmap.
 Trained by the one loop of :mod:`grasp_mars.training.loop`: the folder is the encoder
 (``config.json``, ``model.safetensors``, ``normalization.json``) plus ``train_config.json``,
 ``train_log.jsonl``, ``loss.png``, ``train_summary.json`` and ``checkpoints/`` (``--resume``).
@@ -57,7 +57,7 @@ class TrainEncoderConfig(LoopConfig):
 def load_depth(root: str, want_env: bool = False) -> dict[str, np.ndarray]:
     info = read_info(root)
     require_feature(info, F.DEPTH, root)
-    keys = [F.DEPTH, "episode_index"] + ([F.ENV_STATE] if want_env else [])
+    keys = [F.DEPTH, "episode_index"] + ([F.OBJECTS] if want_env else [])
     cols = read_columns(root, keys)
     if not np.all(np.isfinite(cols[F.DEPTH])):
         raise ValueError(f"dataset {root} has NaN or infinite depth")
@@ -101,9 +101,7 @@ class EncoderTrainer:
         if cfg.aux_weight > 0:
             pcfg = ProbeConfig()
             self.aux_target = torch.as_tensor(
-                heatmaps(objects_xy(cols[F.ENV_STATE], pcfg.max_object_z_m), pcfg).astype(
-                    np.float32
-                )
+                heatmaps(objects_xy(cols[F.OBJECTS], pcfg.max_object_z_m), pcfg).astype(np.float32)
             )
             self.aux_head = nn.Linear(cfg.encoder.state_dim, self.aux_target.shape[1])
             self.modules.append(self.aux_head)

@@ -21,7 +21,7 @@ class MarsConfig(GraspMarsPolicyConfig):
     action_dim: int = HAND_DIM
     """Dimensions of one waypoint (normalised Cartesian hand target)."""
     state_dim: int = 512
-    """Size of observation.state (the depth encoder's output)."""
+    """Size of observation.environment_state (the depth encoder's output)."""
     latent_dim: int = 8
     """Size of the latent action z."""
     hidden_dim: int = 256

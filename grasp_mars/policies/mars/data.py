@@ -37,11 +37,11 @@ class MarsData:
     def __init__(self, chunks: Chunks, states: np.ndarray, config: MarsConfig, device="cpu"):
         if states.shape[1] != config.state_dim:
             raise ValueError(
-                f"observation.state has {states.shape[1]} dims, the model expects "
+                f"observation.environment_state has {states.shape[1]} dims, the model expects "
                 f"{config.state_dim}; set --policy.state_dim"
             )
         if not np.all(np.isfinite(states)):
-            raise ValueError("observation.state has NaN or infinite values")
+            raise ValueError("observation.environment_state has NaN or infinite values")
         self.chunks = chunks
         self.device = device
         self.states = torch.as_tensor(states, dtype=torch.float32, device=device)
@@ -69,8 +69,8 @@ class MarsData:
 
 
 def load_mars_data(root: str, config: MarsConfig, device: str = "cpu") -> MarsData:
-    chunks, cols = load_chunks(root, (F.STATE,))
-    return MarsData(chunks, cols[F.STATE].astype(np.float32), config, device)
+    chunks, cols = load_chunks(root, (F.ENV_STATE,))
+    return MarsData(chunks, cols[F.ENV_STATE].astype(np.float32), config, device)
 
 
 def encode_latents(

@@ -37,6 +37,7 @@ import torch
 import torch.nn.functional as Fn
 from torch import Tensor, nn
 
+from grasp_mars.data import features as F
 from grasp_mars.policies.base import GraspMarsPolicy
 from grasp_mars.policies.mars.configuration_mars import MarsConfig
 
@@ -253,8 +254,8 @@ class MarsPolicy(GraspMarsPolicy):
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         """Decode ``batch["latent"]`` (in [-1, 1]) and ``batch["scale"]`` at
-        ``batch["observation.state"]`` into ``(B, c, d)`` sequences."""
-        return self.decode(batch["observation.state"], batch["latent"], batch.get("scale"))
+        ``batch["observation.environment_state"]`` into ``(B, c, d)`` sequences."""
+        return self.decode(batch[F.ENV_STATE], batch["latent"], batch.get("scale"))
 
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         raise NotImplementedError(

@@ -34,7 +34,7 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     """Vanilla TD3-BC: one hand target per observation, trained on single-step transitions."""
 
     state_dim: int = 512
-    """Size of observation.state (the depth encoder's output)."""
+    """Size of observation.environment_state (the depth encoder's output)."""
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     """Hidden layers of the actor and of each critic (sfujim's 256-256)."""
     actor_lr: float = 1e-4

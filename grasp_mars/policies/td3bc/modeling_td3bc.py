@@ -7,9 +7,10 @@ A saved folder::
     encoder/                          the depth encoder it was trained with (its own folder)
     mars/                             mars_td3bc only: the MARS model it acts through
 
-``predict_action_chunk({"observation.state": s})`` (or ``{"observation.depth": d}``, which the
-policy encodes itself) returns the ``(B, 16, 3)`` sequence the executor runs: the single-step
-heads repeat their target over the sequence (the arm moves there and holds still).
+``predict_action_chunk({"observation.environment_state": s})`` (or ``{"observation.depth": d}``,
+which the policy encodes itself) returns the ``(B, 16, 3)`` hand targets the executor runs with
+the 4-phase gripper commands: the single-step heads repeat their target over the sequence (the
+arm moves there and holds still).
 """
 
 from __future__ import annotations
@@ -242,13 +243,13 @@ class TD3BCPolicy(GraspMarsPolicy):
             if F.DEPTH not in batch:
                 raise ValueError(f"a grasp_map policy needs {F.DEPTH!r} (its heightmap)")
             d = batch[F.DEPTH]
-            s = batch[F.STATE] if F.STATE in batch else self.encoder(d)
+            s = batch[F.ENV_STATE] if F.ENV_STATE in batch else self.encoder(d)
             return self.heightmap_states(s, d)
-        if F.STATE in batch:
-            return batch[F.STATE]
+        if F.ENV_STATE in batch:
+            return batch[F.ENV_STATE]
         if F.DEPTH in batch:
             return self.encoder(batch[F.DEPTH])
-        raise ValueError(f"batch needs {F.STATE!r} or {F.DEPTH!r}")
+        raise ValueError(f"batch needs {F.ENV_STATE!r} or {F.DEPTH!r}")
 
     def actions_to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
         """Actor outputs ``(B, act_dim)`` in [-1, 1] -> the ``(B, 16, 3)`` sequence (the head's

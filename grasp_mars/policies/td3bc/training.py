@@ -127,13 +127,13 @@ class TD3BCTrainer:
         self.config = config
         self.batch_size = batch_size
         device = config.device or "cpu"
-        chunks, cols = load_chunks(dataset_root, (F.STATE,))
-        states = cols[F.STATE].astype(np.float32)
-        require_finite(dataset_root, {F.STATE: states, F.ACTION: cols[F.ACTION],
+        chunks, cols = load_chunks(dataset_root, (F.ENV_STATE,))
+        states = cols[F.ENV_STATE].astype(np.float32)
+        require_finite(dataset_root, {F.ENV_STATE: states, F.ACTION: cols[F.ACTION],
                                       F.REWARD: cols[F.REWARD]})  # fmt: skip
         if states.shape[1] != config.state_dim:
             raise ValueError(
-                f"observation.state has {states.shape[1]} dims, --policy.state_dim is "
+                f"observation.environment_state has {states.shape[1]} dims, --policy.state_dim is "
                 f"{config.state_dim}"
             )
         self.policy = TD3BCPolicy(config, encoder_path=str(dataset_encoder(dataset_root)))
