@@ -153,6 +153,8 @@ def test_resume_of_a_complete_dataset_does_nothing(reference, capsys):
     [
         (["--interval.kind=sometimes"], "interval.kind"),
         (["--interval.max=17"], "interval.max"),
+        (["--interval.mix=[fixed16,sometimes3]"], "interval.mix entries are fixed<N> or random<N>"),
+        (["--interval.waypoints=0"], "interval.waypoints must be >= 1"),
         (["--policy.type=nope"], "policy.type"),
         (["--scene.objects=/nowhere/*.urdf"], "matches no URDF"),
     ],
@@ -166,7 +168,7 @@ def test_bad_flags_are_one_line_errors(tmp_path, capsys, flags, message):
 
 def test_random_intervals_cut_sequences(tmp_path):
     """interval.kind=random: each interaction runs 1..max waypoints from its own sequence, and
-    the round executes interactions x 16 waypoints."""
+    the round executes 1.5 x interactions x 16 waypoints (unless it clears the table)."""
     out = tmp_path / "rand"
     assert run_generate(out, "--rounds=1", "--interval.kind=random", "--interval.max=5") == 0
     t = data_table(out).to_pydict()
@@ -178,9 +180,10 @@ def test_random_intervals_cut_sequences(tmp_path):
     for k in range(len(sizes)):
         assert np.array_equal(wp[inter == k], np.arange(sizes[k]))
     assert np.array_equal(fresh, wp == 0)
+    assert np.array_equal(np.array(t[F.INTERVAL]).ravel(), sizes[inter])  # nothing masked
     cleared = json.loads((out / "generate_stats.json").read_text())["per_round"][0]
     if cleared["removed"] < cleared["objects"]:
-        assert len(wp) == 2 * HORIZON
+        assert len(wp) == int(1.5 * 2 * HORIZON)
 
 
 def test_lerobot_dataset_viz_writes_an_rrd_of_our_episode(reference, tmp_path):
@@ -260,3 +263,26 @@ def test_observation_state_is_the_robots_own_state(reference):
     assert np.allclose(state[wp == 0, 3], GRIPPER_MAX_OPENING_M, atol=1e-3)
     assert state[wp == 9, 3].max() < GRIPPER_MAX_OPENING_M - 0.01  # closed after waypoint 7
     assert np.array(t[F.OBJECTS]).shape[1] == 48
+
+
+def test_a_mixed_interval_dataset_records_each_frames_interval(tmp_path):
+    """--interval.mix draws one interval per round: the per-round stats name it, every frame
+    records how many waypoints its sequence ran (16 under fixed16; 1..4 under random4), and the
+    same seed gives the same dataset."""
+    mix = "--interval.mix=[fixed16,random4]"
+    out = tmp_path / "mixed"
+    assert run_generate(out, "--rounds=4", mix) == 0
+    rows = json.loads((out / "generate_stats.json").read_text())["per_round"]
+    kinds = [r["interval"] for r in rows]
+    assert set(kinds) == {"fixed16", "random4"}
+    t = data_table(out).to_pydict()
+    ep = np.array(t["episode_index"])
+    interval = np.array(t[F.INTERVAL]).ravel()
+    for e, kind in enumerate(kinds):
+        if kind == "fixed16":
+            assert np.all(interval[ep == e] == 16)
+        else:
+            assert interval[ep == e].max() <= 4 and interval[ep == e].min() >= 1
+    again = tmp_path / "again"
+    assert run_generate(again, "--rounds=4", mix) == 0
+    assert data_table(again).equals(data_table(out))

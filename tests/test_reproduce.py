@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict
+from pathlib import Path
 
 import pytest
 from report_fixtures import (
@@ -213,3 +215,22 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
     packed = ["oracle_packed", "random_data_packed", "random_packed"]  # not the heightmap rule
     assert scripted == ["oracle", "heightmap_oracle", "random_data", "random", *packed]
     assert evals[4][3] is True  # the scripted rows' replays, packed too
+
+
+def test_the_demo_replays_a_round_of_the_oracle_under_random_intervals(tmp_path):
+    """The demo's intermittent-control row: the phase-aware oracle for one round under random
+    intervals U{1..16}, observed many times in the round, with a replay, cached by its
+    interval (a second call reuses it)."""
+    from grasp_mars.experiments.demo import DemoConfig, _random_intervals
+    from grasp_mars.experiments.stages import Timings
+
+    cfg = DemoConfig(output_dir=str(tmp_path), workers=1)
+    row = _random_intervals(cfg, Timings())
+    info = json.loads((Path(row["eval"]) / "eval_info.json").read_text())
+    assert (
+        info["config"]["interval"]["kind"] == "random" and info["config"]["interval"]["max"] == 16
+    )
+    (r,) = info["per_round"]
+    assert r["interval"] == "random16" and r["interactions"] > 6 and r["removed"] >= 4
+    assert (Path(row["eval"]) / "replays" / "round_000.rrd").is_file()
+    assert _random_intervals(cfg, Timings())["eval"] == row["eval"]

@@ -109,6 +109,7 @@ class ExecutionRecord:
     end_time_s: float
     motion_s: float  # sim seconds spent on planned motion (not holds)
     segment_motion_s: np.ndarray = field(default_factory=lambda: np.zeros(HORIZON))  # (16,)
+    cut: int = HORIZON  # the next observation came after this many waypoints
     path_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     path_world_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
@@ -314,6 +315,7 @@ class Executor:
             segment_motion_s=segment_s,
             path_time_s=path_t,
             path_world_m=path_p,
+            cut=int(cut),
         )
 
     def _gripper_changes(self, targets_norm: np.ndarray, valid_idx: np.ndarray):

@@ -36,6 +36,8 @@ REWARD = "next.reward"
 DONE = "next.done"
 SUCCESS = "next.success"
 INTERACTION_INDEX = "interaction_index"
+INTERVAL = "interval"
+"""Waypoints the frame's sequence ran before the next observation came (16: the whole)."""
 WAYPOINT_INDEX = "waypoint_index"
 
 
@@ -67,5 +69,6 @@ def dataset_features(height: int, width: int) -> dict[str, dict]:
         DONE: f("bool", (1,), None),
         SUCCESS: f("bool", (1,), None),
         INTERACTION_INDEX: f("int64", (1,), None),
+        INTERVAL: f("int64", (1,), None),
         WAYPOINT_INDEX: f("int64", (1,), None),
     }

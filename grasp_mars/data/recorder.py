@@ -6,7 +6,9 @@ runs (depth rendered with the arm hidden, at every frame), ``action`` is that wa
 normalised hand target, ``next.*`` what followed. With random intervals a sequence cut by the
 next observation is recorded up to the cut (the paper's execution flags: the rest never ran);
 ``interaction_index`` tells which sequence each executed action came from, ``waypoint_index``
-its place in it. ``next.done`` is True on a round's last frame; ``next.success`` on the frame
+its place in it, ``interval`` how many of that sequence's waypoints ran before the next
+observation (a mixed-interval dataset draws each round's interval, named in the per-round
+stats). ``next.done`` is True on a round's last frame; ``next.success`` on the frame
 where a grasp was judged successful.
 """
 
@@ -34,6 +36,7 @@ class RoundRecord:
     lost: int = 0
     objects: int = 0
     interactions: int = 0
+    interval: str = "fixed16"
 
     def summary(self) -> dict:
         return {k: v for k, v in self.__dict__.items() if k != "frames"} | {
@@ -89,6 +92,7 @@ class FrameRecorder(RoundObserver):
                     F.DONE: np.array([False]),
                     F.SUCCESS: np.array([succ_k == k]),
                     F.INTERACTION_INDEX: np.array([self.interactions], dtype=np.int64),
+                    F.INTERVAL: np.array([res.record.cut], dtype=np.int64),
                     F.WAYPOINT_INDEX: np.array([i], dtype=np.int64),
                 }
             )
@@ -120,4 +124,5 @@ def record_round(
         lost=result.lost,
         objects=result.objects,
         interactions=result.interactions,
+        interval=result.interval,
     )

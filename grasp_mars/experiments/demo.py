@@ -16,7 +16,9 @@ analyses), run by the same :func:`~grasp_mars.experiments.pipeline.run_stages`:
    exported by ``grasp-mars-export-lerobot``);
 6. evaluate all of them plus the oracle (ceiling), the random policies (floor) and the shipped
    ``results/pretrained/mars_td3bc`` (trained at full scale) on pile rounds of test objects,
-   each round replayed to ``.rrd``;
+   each round replayed to ``.rrd``, and the phase-aware oracle for one round under random
+   intervals U{1..16} (intermittent control: the next observation after 1..16 waypoints,
+   wherever the arm is), replayed too;
 7. print the comparison table (rows named by method), the bar chart's path and the replays'
    folder.
 
@@ -41,6 +43,7 @@ from grasp_mars.experiments.pipeline import PipelineConfig, check, run_stages
 from grasp_mars.experiments.stages import Timings, eval_stage, fresh, key
 from grasp_mars.io import UserError
 from grasp_mars.policies.factory import PolicySpec
+from grasp_mars.rollout.loop import IntervalConfig
 from grasp_mars.rollout.runner import runner_session
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import DEFAULT_STEPS
@@ -59,6 +62,8 @@ FULL = {
 
 PRETRAINED = "pretrained_mars_td3bc"
 """The demo's row of the shipped policy."""
+RANDOM_INTERVALS = "oracle_random16"
+"""The demo's row of intermittent control: the oracle under random intervals U{1..16}."""
 
 
 @dataclass
@@ -104,6 +109,9 @@ class DemoConfig(PipelineConfig):
     """Evaluation rounds per policy (the protocol's 15 with --full=true)."""
     rerun: bool = True
     """Write a Rerun replay of every evaluated round."""
+    random_interval_rounds: int = 1
+    """Rounds of the phase-aware oracle under random intervals U{1..16} (the next observation
+    after 1..16 waypoints, wherever the arm is), replayed like the others (0 = skip)."""
     lerobot_baselines: list[str] = field(default_factory=lambda: ["act_successes"])
     """lerobot's own policies to train with lerobot-train and evaluate (act_all,
     act_successes, diffusion_successes, act_successes_heightmap; [] for none)."""
@@ -138,10 +146,26 @@ def _pretrained(cfg: DemoConfig, timings: Timings) -> dict | None:
     return {"method": PRETRAINED, "seed": -1, "dir": str(src), "eval": str(e)}
 
 
+def _random_intervals(cfg: DemoConfig, timings: Timings) -> dict | None:
+    """The oracle under random intervals U{1..16}: a round of intermittent control."""
+    if cfg.random_interval_rounds < 1:
+        return None
+    t0 = time.perf_counter()
+    e = eval_stage(Path(cfg.output_dir), RANDOM_INTERVALS, PolicySpec(type="oracle"), "oracle",
+                   cfg.random_interval_rounds, cfg.eval_seed, cfg.rerun, runner=cfg,
+                   interval=IntervalConfig(kind="random", max=16))  # fmt: skip
+    timings.add("random_intervals", time.perf_counter() - t0)
+    return {"method": RANDOM_INTERVALS, "seed": None, "eval": str(e)}
+
+
 def row_label(method: str, cfg: DemoConfig) -> str:
     """A comparison row's name: the method's (with this run's settings), or the shipped one's."""
     if method == PRETRAINED:
         return f"MARS-TD3-BC, shipped {cfg.pretrained} (full scale)"
+    if method == RANDOM_INTERVALS:
+        return (
+            f"oracle (privileged), random intervals U{{1..16}}, {cfg.random_interval_rounds} round"
+        )
     return label(method, asdict(cfg))
 
 
@@ -162,10 +186,12 @@ def demo(cfg: DemoConfig) -> dict:
     with runner_session(cfg):  # one Ray instance, every stage
         runs = run_stages(cfg, timings)
         shipped = _pretrained(cfg, timings)
+        intermittent = _random_intervals(cfg, timings)
     # the learned policies first, then the shipped one, then the ceiling and the floors
     evals = [e for e in runs.evals if e["seed"] is not None]
     evals += [shipped] if shipped else []
     evals += [e for e in runs.evals if e["seed"] is None]
+    evals += [intermittent] if intermittent else []
     dirs = [e["eval"] for e in evals]
     cmp_dir = root / f"comparison_{key(e=[Path(d).name for d in dirs])}"
     fresh(cmp_dir)

@@ -27,6 +27,7 @@ from grasp_mars.io import write_json
 from grasp_mars.perception.encoded import ENCODER_META, EncoderPath
 from grasp_mars.policies.factory import PolicySpec, register_configs
 from grasp_mars.policies.scripted import RandomConfig
+from grasp_mars.rollout.loop import IntervalConfig
 from grasp_mars.rollout.metrics import METRICS_VERSION
 from grasp_mars.rollout.runner import RUNNER_FIELDS, RunnerConfig
 from grasp_mars.training.encoder import TrainEncoderConfig, train_encoder
@@ -214,13 +215,16 @@ def eval_stage(
     timings: Timings | None = None,
     layout: str = "pile",
     runner: RunnerConfig | None = None,
+    interval: IntervalConfig | None = None,
 ) -> Path:
-    """Evaluate ``spec`` on the protocol's rounds (``layout`` pile or packed) into
-    ``root/eval_KEY_NAME``.
+    """Evaluate ``spec`` on the protocol's rounds (``layout`` pile or packed; ``interval``, the
+    protocol's by default) into ``root/eval_KEY_NAME``.
 
     ``ident`` names what is evaluated (a policy folder's name, or the scripted type); ``runner``
     (where its rounds run) is not part of the key: the metrics do not depend on it."""
     extra = {} if layout == "pile" else {"l": layout}
+    if interval is not None:
+        extra["i"] = asdict(interval)
     # the metrics' version: an evaluation cached under an older metric definition reruns
     out = root / f"eval_{key(p=ident, r=rounds, s=seed, m=METRICS_VERSION, **extra)}_{name}"
     if done(out, "eval_table.md"):
@@ -236,6 +240,8 @@ def eval_stage(
         **runner_fields(runner),
     )
     cfg.scene.layout = layout
+    if interval is not None:
+        cfg.interval = copy.deepcopy(interval)
     evaluate(cfg)
     if timings is not None:
         timings.add("evaluate", time.perf_counter() - t0)

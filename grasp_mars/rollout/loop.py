@@ -30,6 +30,7 @@ A round also ends when the table is clear, or once its sim time reaches
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -45,6 +46,7 @@ SECONDS_PER_OBJECT = 30.0
 """Sim-time limit of a round per object in it (the MARS authors' protocol: 30 s per object)."""
 
 INTERVAL_KINDS = ("fixed", "random")
+_SPEC = re.compile(r"(fixed|random)(\d+)")
 
 INTERMITTENT_BUDGET = 1.5
 """An intermittent round may execute this many times the fixed protocol's ``interactions x 16``
@@ -64,6 +66,21 @@ class IntervalConfig:
     waypoints: int | None = None
     """Waypoints an intermittent round may execute (None = 1.5 x interactions x 16, 144 by
     default); the paper's 30 s of sim time per object bounds it as well."""
+    mix: list[str] | None = None
+    """Intervals to draw from, one per round (kind and max as one word), for example
+    [fixed16,random16,fixed8] records a mixed-interval dataset; replaces kind and max."""
+
+    @property
+    def name(self) -> str:
+        """``kind`` and ``max`` as one word (``random16``), as in ``mix``."""
+        return f"{self.kind}{self.max}"
+
+    def draw(self, rng: np.random.Generator) -> IntervalConfig:
+        """This round's interval: itself, or one of ``mix`` drawn with ``rng``."""
+        if not self.mix:
+            return self
+        kind, m = _SPEC.fullmatch(self.mix[int(rng.integers(len(self.mix)))]).groups()
+        return IntervalConfig(kind=kind, max=int(m), waypoints=self.waypoints)
 
     def validate(self) -> None:
         if self.kind not in INTERVAL_KINDS:
@@ -72,6 +89,13 @@ class IntervalConfig:
             raise ValueError(f"interval.max must be in 1..{HORIZON}, got {self.max}")
         if self.waypoints is not None and self.waypoints < 1:
             raise ValueError(f"interval.waypoints must be >= 1, got {self.waypoints}")
+        for spec in self.mix or []:
+            m = _SPEC.fullmatch(str(spec))
+            if m is None or not 1 <= int(m.group(2)) <= HORIZON:
+                raise ValueError(
+                    f"interval.mix entries are fixed<N> or random<N> with N in 1..{HORIZON}, "
+                    f"got {spec!r}"
+                )
 
 
 @runtime_checkable
@@ -141,7 +165,7 @@ class _Tally:
         js, jn = jerk_stats(rec.path_time_s, rec.path_world_m)
         self.jerk_sum, self.jerk_n = self.jerk_sum + js, self.jerk_n + jn
 
-    def result(self, seed: int, index: int, cell: GraspCell) -> RoundResult:
+    def result(self, seed: int, index: int, cell: GraspCell, interval: str) -> RoundResult:
         return RoundResult(
             seed=seed,
             index=index,
@@ -156,6 +180,7 @@ class _Tally:
             shaking_s=self.shaking_s,
             jerk_sum=self.jerk_sum,
             jerk_samples=self.jerk_n,
+            interval=interval,
         )
 
 
@@ -181,7 +206,8 @@ def run_round(
     None for datasets), timed and judged; ``observers`` see every step."""
     interval = interval or IntervalConfig()
     interval.validate()
-    scene_rng, policy_rng, interval_rng = round_rngs(seed, index, 3, stream=stream)
+    scene_rng, policy_rng, interval_rng, mix_rng = round_rngs(seed, index, 4, stream=stream)
+    interval = interval.draw(mix_rng)
     cell.reset(scene_rng)
     policy.reset(policy_rng)
     every = getattr(policy, "observe_every", None)
@@ -233,7 +259,7 @@ def run_round(
     if intermittent:  # what is still held or falling: let go, and count where it lands
         removed, lost = cell.finish()
         tally.removed, tally.lost = tally.removed + len(removed), tally.lost + len(lost)
-    result = tally.result(seed, index, cell)
+    result = tally.result(seed, index, cell, interval.name)
     for o in observers:
         o.on_round_end(result)
     return result

@@ -44,6 +44,8 @@ class RoundResult:
     shaking_s: float = 0.0
     jerk_sum: float = 0.0
     jerk_samples: int = 0
+    interval: str = "fixed16"
+    """The round's interval (``IntervalConfig.name``: a mixed run draws one per round)."""
 
     @property
     def grasp_s(self) -> float:
