@@ -8,7 +8,8 @@ this same run (the machine is shared and noisy; absolute times drift).
 2. 16 top-down targets solved by our batched pytorch-kinematics IK vs a loop of PyBullet's
    ``calculateInverseKinematics`` (100 iterations), both warm-started from the observe pose:
    time ratio and mean TCP position error (measured by the same FK).
-3. Depth render time at 64, 96 and 128 pixels, arm hidden (as the cell renders) and visible.
+3. Depth render time at 64, 96 and 128 pixels, arm hidden (as the cell renders when the arm
+   parks), visible, and visible with the self filter (intermittent control).
 4. Depth-encoder throughput vs rendering throughput (images/s, 64 x 64).
 5. grasp-mars-generate on the same rounds with 1 and 2 local workers and with 1 and 2 Ray
    workers (``--backend=ray``, a local Ray instance per run): rounds/s end to end and after
@@ -121,7 +122,8 @@ def bench_ik(repeats: int, seed: int = 0) -> dict:
 
 
 def bench_render(repeats: int = 30) -> dict:
-    """Depth render time by resolution, arm hidden (as the cell renders) and visible."""
+    """Depth render time by resolution: arm hidden (as the cell renders when the arm parks),
+    visible, and visible with the self filter (as it renders under intermittent control)."""
     cell = GraspCell(CellConfig())
     cell.reset(np.random.default_rng(0))
     out = {}
@@ -137,6 +139,11 @@ def bench_render(repeats: int = 30) -> dict:
                 1000 * (time.perf_counter() - t) / repeats
             )
         cell.robot.set_visible(True)
+        cam.render_depth(filter_body=cell.robot.body)
+        t = time.perf_counter()
+        for _ in range(repeats):
+            cam.render_depth(filter_body=cell.robot.body)
+        out[f"{side}x{side}_arm_filtered_ms"] = 1000 * (time.perf_counter() - t) / repeats
     cell.close()
     return out
 
