@@ -164,7 +164,8 @@ def row_label(method: str, cfg: DemoConfig) -> str:
         return f"MARS-TD3-BC, shipped {cfg.pretrained} (full scale)"
     if method == RANDOM_INTERVALS:
         return (
-            f"oracle (privileged), random intervals U{{1..16}}, {cfg.random_interval_rounds} round"
+            f"oracle (privileged), random intervals U{{1..16}}, {cfg.random_interval_rounds} "
+            f"round{'s' if cfg.random_interval_rounds > 1 else ''}"
         )
     return label(method, asdict(cfg))
 
