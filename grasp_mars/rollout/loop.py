@@ -20,9 +20,9 @@ When observations arrive (:class:`IntervalConfig`, or the policy's own ``observe
   wherever the arm is (only the round's first at the observe pose), the new sequence replaces
   what was left of the previous one, the arm carries on from the motion it was in and the
   gripper keeps its state; a round executes at most ``interval.waypoints`` waypoints
-  (``INTERMITTENT_BUDGET``). An object
-  still held or falling when an interaction ends counts when it lands; at the round's end the
-  gripper lets go and what lands in the box then counts too (in the round, on no frame).
+  (``INTERMITTENT_BUDGET``). An object still held or falling when an interaction ends counts
+  when it lands; at the round's end the gripper lets go and what lands in the box then counts
+  too (in the round, on no frame).
 
 A round also ends when the table is clear, or once its sim time reaches
 ``SECONDS_PER_OBJECT`` per object (the MARS authors' protocol).
@@ -52,7 +52,8 @@ INTERMITTENT_BUDGET = 1.5
 """An intermittent round may execute this many times the fixed protocol's ``interactions x 16``
 waypoints (144 by default). With the same 96, the phase-aware oracle has no waypoint left to
 try an object again and clears 0.900 (U{1..16}) and 0.889 (fixed 8) of the pile against 0.922
-under the protocol; with 144 it reaches its ceiling, 0.967 and 0.978 (15 rounds, seed 0)."""
+under the protocol (15 rounds, seed 0); with 144 it reaches its ceiling, 0.985 under both
+(seeds 0-2, docs/evaluation.md)."""
 
 
 @dataclass
