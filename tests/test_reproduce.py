@@ -103,7 +103,9 @@ def test_the_demo_is_reproduces_preset_and_full_scale_takes_reproduces_steps():
     reproduce_fields = {f.name for f in fields(ReproduceConfig)}
     # every pipeline flag is a demo flag; only the report's own two are not
     assert reproduce_fields - demo_fields == {"results_dir", "overwrite_results"}
-    assert demo_fields - reproduce_fields == {"full", "pretrained"}
+    # the demo's own: its scale switch and its two extra rows (the shipped policy, a round
+    # under random intervals)
+    assert demo_fields - reproduce_fields == {"full", "pretrained", "random_interval_rounds"}
     assert small.lerobot_baselines == ["act_successes"] and small.act_steps == 100
     assert (small.seeds, small.variants, small.packed, small.paper_row) == (
         [0],
