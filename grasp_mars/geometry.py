@@ -1,5 +1,6 @@
-"""Pure-numpy camera geometry shared by the simulator and the policies (no PyBullet): the
-side-view camera's configuration, intrinsics and pose, and back-projection of depth images."""
+"""Pure-numpy geometry shared by the simulator and the policies (no PyBullet): the side-view
+camera's configuration, intrinsics and pose, back-projection of depth images, and the
+workspace's extent (what the cell counts as still on the table)."""
 
 from __future__ import annotations
 
@@ -16,8 +17,21 @@ from grasp_mars.constants import (
     CAMERA_POLAR_RAD,
     CAMERA_RADIUS_M,
     DEPTH_RESOLUTION,
+    TABLE_TOP_Z_M,
     WORKSPACE_CENTER_WORLD_M,
+    WORKSPACE_ORIGIN_WORLD_M,
+    WORKSPACE_SIZE_M,
 )
+
+
+def in_workspace(position_world_m: np.ndarray) -> bool:
+    """Whether a point (an object's position) lies in the workspace: inside its 30 cm square
+    in xy, between 2 cm below the table and its top in z. Objects outside it are in the box or
+    lost (``Scene.remove_outside``)."""
+    pos = np.asarray(position_world_m)
+    lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
+    inside_xy = np.all(pos[:2] >= lo[:2]) and np.all(pos[:2] <= lo[:2] + WORKSPACE_SIZE_M)
+    return bool(inside_xy and TABLE_TOP_Z_M - 0.02 <= pos[2] <= WORKSPACE_SIZE_M)
 
 
 def pixel_rays_world(k: np.ndarray, t_world_cam: np.ndarray, height: int, width: int) -> np.ndarray:

@@ -22,6 +22,10 @@ from grasp_mars.cell import GraspCell, robot_state
 from grasp_mars.data import features as F
 from grasp_mars.reward import RewardConfig, frame_rewards
 from grasp_mars.rollout.loop import IntervalConfig, RoundObserver, run_round
+from grasp_mars.rollout.metrics import RoundResult
+
+SUMMARY_KEYS = ("attempts", "successes", "removed", "lost", "objects", "interactions", "interval")
+"""What a round's summary (``generate_stats.json``'s ``per_round``) keeps of its result."""
 
 
 @dataclass
@@ -29,19 +33,12 @@ class RoundRecord:
     """One recorded round: ``frames`` ready for ``LeRobotDataset.add_frame`` (minus task)."""
 
     index: int
+    result: RoundResult
     frames: list[dict[str, np.ndarray]] = field(default_factory=list)
-    attempts: int = 0
-    successes: int = 0
-    removed: int = 0
-    lost: int = 0
-    objects: int = 0
-    interactions: int = 0
-    interval: str = "fixed16"
 
     def summary(self) -> dict:
-        return {k: v for k, v in self.__dict__.items() if k != "frames"} | {
-            "frames": len(self.frames)
-        }
+        counts = {k: getattr(self.result, k) for k in SUMMARY_KEYS}
+        return {"index": self.index} | counts | {"frames": len(self.frames)}
 
 
 def _state(cell: GraspCell, fresh: bool, depth: np.ndarray | None = None) -> dict:
@@ -115,14 +112,4 @@ def record_round(
     frames."""
     recorder = FrameRecorder(cell, reward)
     result = run_round(cell, policy, seed, index, interval, [recorder], stream=None)
-    return RoundRecord(
-        index=index,
-        frames=recorder.frames,
-        attempts=result.attempts,
-        successes=result.successes,
-        removed=result.removed,
-        lost=result.lost,
-        objects=result.objects,
-        interactions=result.interactions,
-        interval=result.interval,
-    )
+    return RoundRecord(index=index, result=result, frames=recorder.frames)

@@ -25,6 +25,7 @@ No PyBullet here: policies see only an :class:`~grasp_mars.cell.Observation`-lik
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,7 +44,7 @@ from grasp_mars.control.action_space import (
     with_schedule,
     world_to_normalised,
 )
-from grasp_mars.geometry import depth_to_points_world
+from grasp_mars.geometry import depth_to_points_world, in_workspace
 
 MIN_TCP_Z_M = TABLE_TOP_Z_M + 0.007
 """Lowest TCP height: closing fingertips reach ~5 mm below the TCP."""
@@ -190,7 +191,7 @@ class _Planned:
     success: bool = False
 
 
-class PlanFollower:
+class PlanFollower(ABC):
     """A scripted policy's plans, followed across observations (see the module docstring).
 
     The plans queue up: when what is left of the current one is shorter than a sequence, the
@@ -206,11 +207,13 @@ class PlanFollower:
         self._done = 0
         """Waypoints of the queue that ran."""
 
+    @abstractmethod
     def plan(self, obs, start_world_m: np.ndarray, busy: set) -> tuple[np.ndarray, str | None]:
-        raise NotImplementedError
+        """The next plan from ``start_world_m``, and what it picks (None: nothing named)."""
 
     def plan_done(self, target: str | None, attempted: bool, success: bool) -> None:
-        """A plan ran to its end (``attempted``: it closed the gripper)."""
+        """A plan ran to its end (``attempted``: it closed the gripper); an optional hook."""
+        return None
 
     def _push(self, seq: np.ndarray, target: str | None, first: int = 0) -> None:
         self._plans.append(_Planned(len(self._queue), target, first))
@@ -232,8 +235,7 @@ class PlanFollower:
         """Count the waypoints that ran, credit each plan with its close and its success, and
         end the plans that have run out."""
         base = self._done
-        ran = np.flatnonzero(result.record.valid)
-        self._done += int(len(ran))
+        self._done += int(result.record.valid.sum())
         closes = base + np.flatnonzero(result.record.gripper_stop & result.record.gripper_closed)
         for plan in self._plans:
             span = (plan.start, self._end(plan))
@@ -250,15 +252,11 @@ class PlanFollower:
         return plan.start + HORIZON - plan.first
 
 
-def in_workspace(obj) -> bool:
-    """An object (``position_world_m``; one without, a heightmap blob, always is) inside the
-    workspace, by the cell's rule (``Scene.in_workspace``)."""
+def on_table(obj) -> bool:
+    """An object still in the workspace, by the cell's rule (a heightmap blob, which has no
+    ``position_world_m``, always is)."""
     pos = getattr(obj, "position_world_m", None)
-    if pos is None:
-        return True
-    lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
-    inside_xy = np.all(pos[:2] >= lo[:2]) and np.all(pos[:2] <= lo[:2] + WORKSPACE_SIZE_M)
-    return bool(inside_xy and TABLE_TOP_Z_M - 0.02 <= pos[2] <= WORKSPACE_SIZE_M)
+    return pos is None or in_workspace(pos)
 
 
 IN_HAND_M = 0.06
@@ -301,7 +299,7 @@ class OraclePolicy(PlanFollower):
     def choose(self, obs, busy: set = frozenset()) -> GraspCandidate | None:
         """The object to pick among those in the workspace (not yet in the box, say) and not
         ``busy`` (picked by a plan still queued)."""
-        away = {o.name for o in obs.objects if not in_workspace(o) or in_hand(o, obs)}
+        away = {o.name for o in obs.objects if not on_table(o) or in_hand(o, obs)}
         away |= set(busy)
         cands = [c for c in grasp_candidates(obs.objects) if c.name not in away]
         if not cands:

@@ -39,6 +39,7 @@ from grasp_mars.constants import (
     WORKSPACE_ORIGIN_WORLD_M,
     WORKSPACE_SIZE_M,
 )
+from grasp_mars.geometry import in_workspace
 from grasp_mars.sim.world import World
 
 ASSETS_DIR = Path(__file__).resolve().parents[2] / "sim_assets"
@@ -221,10 +222,7 @@ class Scene:
         del self.objects[body]
 
     def in_workspace(self, body: int) -> bool:
-        pos, _ = self.pose(body)
-        lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
-        inside_xy = np.all(pos[:2] >= lo[:2]) and np.all(pos[:2] <= lo[:2] + WORKSPACE_SIZE_M)
-        return bool(inside_xy and TABLE_TOP_Z_M - 0.02 <= pos[2] <= WORKSPACE_SIZE_M)
+        return in_workspace(self.pose(body)[0])
 
     def in_box(self, body: int) -> bool:
         pos, _ = self.pose(body)
