@@ -25,7 +25,7 @@ def _critic() -> GraspMapCritic:
     torch.manual_seed(0)
     hm = Heightmap(cells=CELLS)
     return GraspMapCritic(
-        S, 3, [16], CELLS, CROP, lambda s, a: a, lambda xy: hm.grid_coords(xy)
+        S, 3, [16], CELLS, CROP, lambda s, a: (a, None), lambda xy: hm.grid_coords(xy)
     ).eval()
 
 
@@ -43,13 +43,13 @@ def _at(i: int, j: int, z: float) -> torch.Tensor:
 
 def test_the_crop_is_centred_on_the_grasp_point_relative_to_its_height():
     critic = _critic()
-    x, gz = critic.local_input(_state([(6, 9, 0.04)]), _at(6, 9, 0.01))
+    x, gz, _ = critic.local_input(_state([(6, 9, 0.04)]), _at(6, 9, 0.01))
     assert x.shape == (1, 3, CROP, CROP) and gz.item() == pytest.approx(0.01 / HEIGHT_SCALE_M)
     c = CROP // 2
     assert x[0, 1, c, c].item() == pytest.approx(0.04 / HEIGHT_SCALE_M, abs=1e-5)  # height
     assert x[0, 0, c, c].item() == pytest.approx(0.03 / HEIGHT_SCALE_M, abs=1e-5)  # relative
     assert x[0, 0, 0, 0].item() == pytest.approx(-0.01 / HEIGHT_SCALE_M, abs=1e-5)  # the table
-    x2, _ = critic.local_input(_state([(6, 9, 0.04)]), _at(7, 9, 0.01))  # one row further
+    x2, *_ = critic.local_input(_state([(6, 9, 0.04)]), _at(7, 9, 0.01))  # one row further
     assert x2[0, 1, c - 1, c].item() == pytest.approx(0.04 / HEIGHT_SCALE_M, abs=1e-5)
 
 
@@ -59,7 +59,7 @@ def test_the_local_value_is_the_same_anywhere_on_the_table():
     critic = _critic()
 
     def local(state, a):
-        x, gz = critic.local_input(state, a)
+        x, gz, _ = critic.local_input(state, a)
         return critic.local1(x, gz).item()
 
     here = local(_state([(4, 4, 0.03)]), _at(4, 4, 0.01))
@@ -79,11 +79,11 @@ def test_the_local_value_is_the_same_anywhere_on_the_table():
 def test_training_flips_crops_and_evaluation_does_not():
     critic = _critic()
     state, a = _state([(6, 9, 0.04)]), _at(6, 8, 0.01)  # the bump one column off-centre
-    x_eval, _ = critic.local_input(state.expand(64, -1), a.expand(64, -1))
+    x_eval, *_ = critic.local_input(state.expand(64, -1), a.expand(64, -1))
     assert torch.equal(x_eval, x_eval[:1].expand(64, -1, -1, -1))
     critic.train()
     torch.manual_seed(1)
-    x_train, _ = critic.local_input(state.expand(64, -1), a.expand(64, -1))
+    x_train, *_ = critic.local_input(state.expand(64, -1), a.expand(64, -1))
     flipped = ((x_train - x_eval).abs() > 1e-4).flatten(1).any(1).float().mean().item()
     assert 0.3 < flipped < 0.7  # about half flip left-right (the bump moves to the other side)
 
@@ -109,13 +109,13 @@ def test_a_state_only_global_term_leaves_the_ranking_to_the_crop(global_input):
     torch.manual_seed(0)
     hm = Heightmap(cells=CELLS)
     critic = GraspMapCritic(
-        S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords, global_input
+        S, 3, [16], CELLS, CROP, lambda s, a: (a, None), hm.grid_coords, global_input
     ).eval()
     state = _state([(4, 4, 0.03)])
     state[0, :S] = torch.tensor([0.5, -1.0, 2.0, 0.1])
     actions = torch.cat([_at(4, 4, 0.01), _at(4, 6, 0.01), _at(9, 9, 0.02)])
     q1, q2 = critic.score(state, actions[None])
-    x, gz = critic.local_input(state.expand(3, -1), actions)
+    x, gz, _ = critic.local_input(state.expand(3, -1), actions)
     local1, local2 = critic.local1(x, gz)[:, 0], critic.local2(x, gz)[:, 0]
     offset = q1[0] - local1
     assert torch.allclose(offset, offset[:1].expand(3), atol=1e-6)  # the same for each action
@@ -126,13 +126,15 @@ def test_a_state_only_global_term_leaves_the_ranking_to_the_crop(global_input):
         assert offset.abs().max() > 1e-4
         assert critic.global1[0].weight.shape[1] == S  # it reads the state alone
     with pytest.raises(ValueError, match="global input"):
-        GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords, "sa")
+        GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: (a, None), hm.grid_coords, "sa")
 
 
 def test_more_heads_give_more_values_and_the_policy_scores_their_min():
     torch.manual_seed(0)
     hm = Heightmap(cells=CELLS)
-    critic = GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords, heads=4).eval()
+    critic = GraspMapCritic(
+        S, 3, [16], CELLS, CROP, lambda s, a: (a, None), hm.grid_coords, heads=4
+    ).eval()
     state = _state([(4, 4, 0.03)])
     actions = torch.cat([_at(4, 4, 0.01), _at(4, 6, 0.01), _at(9, 9, 0.02)])
     qs = critic.score(state, actions[None])
@@ -141,7 +143,7 @@ def test_more_heads_give_more_values_and_the_policy_scores_their_min():
     keys = {k.split(".")[0] for k in critic.state_dict()}
     assert keys == {f"{p}{i}" for p in ("local", "global") for i in range(1, 5)}
     # the twins keep sfujim's names, so two-head folders load as before
-    twin = GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords)
+    twin = GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: (a, None), hm.grid_coords)
     assert {k.split(".")[0] for k in twin.state_dict()} == {
         "local1",
         "local2",
@@ -149,13 +151,13 @@ def test_more_heads_give_more_values_and_the_policy_scores_their_min():
         "global2",
     }
     with pytest.raises(ValueError, match="grasp_map_heads"):
-        GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: a, hm.grid_coords, heads=1)
+        GraspMapCritic(S, 3, [16], CELLS, CROP, lambda s, a: (a, None), hm.grid_coords, heads=1)
 
 
 def test_the_flip_average_is_the_mean_over_the_four_mirror_images():
     critic = _critic()
     state, a = _state([(6, 9, 0.04), (5, 9, 0.02)]), _at(6, 8, 0.01)
-    x, gz = critic.local_input(state, a)
+    x, gz, _ = critic.local_input(state, a)
     mirrors = torch.cat([x, x.flip(2), x.flip(3), x.flip(2, 3)])
     want = critic.local1(mirrors, gz.repeat(4, 1)).mean() + critic._global(state[:, :S], a, 1)
     plain = critic.Q1(state, a)

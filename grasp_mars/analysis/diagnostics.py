@@ -119,15 +119,17 @@ def _held_out(policy_dir, encoded_root):
     import torch
 
     from grasp_mars.data import features as F
-    from grasp_mars.data.chunks import load_chunks, split_by_episode
+    from grasp_mars.data.chunks import input_states, load_chunks, split_by_episode
     from grasp_mars.policies.factory import load_pretrained
     from grasp_mars.policies.td3bc.training import policy_states
 
     policy = load_pretrained(policy_dir).eval()
     if policy.config.transition != "interaction" or not policy.head.whole_sequence:
         raise ValueError(f"{policy_dir}: diagnostics need an interaction-level sequence policy")
-    chunks, cols = load_chunks(encoded_root, (F.ENV_STATE, F.OBJECTS))
-    states = cols[F.ENV_STATE].astype(np.float32)
+    robot = bool(policy.config.robot_state)
+    keys = (F.ENV_STATE, F.OBJECTS) + ((F.STATE,) if robot else ())
+    chunks, cols = load_chunks(encoded_root, keys)
+    states = input_states(cols, robot)
     train_cfg = json.loads((Path(policy_dir) / "train_config.json").read_text())
     _, val = split_by_episode(chunks.episode, float(train_cfg.get("val_fraction", 0.1)))
     s = torch.as_tensor(policy_states(policy, encoded_root, states, chunks.start[val]))
@@ -170,7 +172,7 @@ def _candidates(policy, s, s_n, a, k: int):
     flat = policy.actions_to_sequence(
         s.repeat_interleave(k + 1, 0), cand.reshape(-1, cand.shape[-1])
     )
-    points = normalised_to_world(flat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT])
+    points = normalised_to_world(flat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT, :3])
     return executed, points.reshape(len(s), k + 1, 3), cand_q.numpy()
 
 
@@ -184,14 +186,14 @@ def _decoder_checks(policy, s, a, seq, gen, out: dict) -> np.ndarray:
     mars = policy.mars
     perm = torch.randperm(len(s), generator=gen)
     shuffled = policy.actions_to_sequence(s[perm], a).clamp(-1, 1).numpy()
-    moved = normalised_to_world(shuffled[:, GRASP_WAYPOINT]) - normalised_to_world(
-        seq[:, GRASP_WAYPOINT]
+    moved = normalised_to_world(shuffled[:, GRASP_WAYPOINT, :3]) - normalised_to_world(
+        seq[:, GRASP_WAYPOINT, :3]
     )
     out["decoder_state_sensitivity_cm"] = float(np.linalg.norm(moved, axis=1).mean() * 100)
     z = torch.randn(len(s), a.shape[1] - 1, generator=gen)
     v = mars.scale_from_unit(a[:, -1]) if mars.config.use_scale else None
-    u_hat, _ = mars.decode_latent(s[:, : policy.config.state_dim], z, v)
-    return normalised_to_world(u_hat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT])
+    u_hat, _ = mars.decode_latent(s[:, : policy.config.input_dim], z, v)
+    return normalised_to_world(u_hat.clamp(-1, 1).numpy()[:, GRASP_WAYPOINT, :3])
 
 
 def _ok_mean(x: np.ndarray, ok: np.ndarray) -> float:
@@ -204,7 +206,7 @@ def _grasp_point_errors(chunks, val, seq, out: dict):
     from grasp_mars.control.action_space import normalised_to_world
 
     ok = chunks.success[val].astype(bool)
-    mine = normalised_to_world(seq[:, GRASP_WAYPOINT])
+    mine = normalised_to_world(seq[:, GRASP_WAYPOINT, :3])
     recorded = normalised_to_world(chunks.actions[val, GRASP_WAYPOINT])
     out["grasp_point_error_cm"] = _ok_mean(np.linalg.norm(mine - recorded, axis=1) * 100, ok)
     xy = np.linalg.norm((mine - recorded)[:, :2], axis=1) * 100
@@ -234,7 +236,7 @@ def _gates(critic_auc, q, success, objs, recorded, executed, cand_points, cand_q
     from grasp_mars.control.action_space import normalised_to_world
 
     near = dist_cm(recorded, objs) < NEAR_OBJECT_CM
-    executed_points = normalised_to_world(executed[:, GRASP_WAYPOINT])
+    executed_points = normalised_to_world(executed[:, GRASP_WAYPOINT, :3])
     gates = {
         "critic_auc": critic_auc,
         "critic_auc_near_object": auc(q[near], success[near]),

@@ -58,6 +58,6 @@ def lerobot_grasp_points(dataset: str | Path, encoded: str | Path, folders: list
                 gripper_closure=float(np.ravel(raw[F.GRIPPER][i])[0]),
             )
             seq = policy.select_sequence(obs)
-            points.append(normalised_to_world(seq[GRASP_WAYPOINT][None])[0])
+            points.append(normalised_to_world(seq[GRASP_WAYPOINT, :3][None])[0])
         out[str(folder)] = _stats(np.array(points), objs, recorded, ok)
     return out

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON
+from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON, ROBOT_STATE_DIM
 from grasp_mars.data import features as F
 from grasp_mars.data.loading import read_columns, read_info, require_feature
 
@@ -55,6 +55,21 @@ class Chunks:
 
     def __len__(self) -> int:
         return len(self.start)
+
+    def waypoints(self, dim: int = HAND_DIM) -> np.ndarray:
+        """``(N, 16, dim)`` recorded waypoints: the hand targets (``dim`` 3) or the hand
+        targets and the gripper command (``dim`` 4, the dataset's action)."""
+        if dim == HAND_DIM:
+            return self.actions
+        if dim == ACTION_DIM:
+            return np.concatenate([self.actions, self.gripper[..., None]], axis=-1)
+        raise ValueError(f"a waypoint has {HAND_DIM} or {ACTION_DIM} dimensions, not {dim}")
+
+    def closed_at_end(self) -> np.ndarray:
+        """``(N,)`` whether the gripper's command is closed after each chunk's last executed
+        waypoint: the next observation then finds a grasp in progress."""
+        last = HORIZON - 1 - np.argmax(self.mask[:, ::-1], axis=1)
+        return self.gripper[np.arange(len(self)), last] > 0
 
     def subset(self, idx: np.ndarray) -> Chunks:
         return Chunks(**{k: v[idx] for k, v in self.__dict__.items()})
@@ -124,6 +139,19 @@ def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
         done=last_of_round,
         success=success,
     )
+
+
+def input_states(cols: dict[str, np.ndarray], robot_state: bool) -> np.ndarray:
+    """A policy's flat input state per frame: the embedding ``observation.environment_state``,
+    followed by the robot's own ``observation.state`` (hand x, y, z and gripper width) when
+    ``robot_state``; float32."""
+    s = cols[F.ENV_STATE].astype(np.float32)
+    if not robot_state:
+        return s
+    robot = cols[F.STATE].astype(np.float32).reshape(len(s), -1)
+    if robot.shape[1] != ROBOT_STATE_DIM:
+        raise ValueError(f"{F.STATE} has {robot.shape[1]} dims, expected {ROBOT_STATE_DIM}")
+    return np.concatenate([s, robot], axis=1)
 
 
 def load_chunks(

@@ -1,9 +1,10 @@
 """Trained policies in the round loop: a TD3-BC family model -> ``select_sequence(obs)``.
 
 The folder is self-contained (see :mod:`grasp_mars.policies.td3bc.modeling_td3bc`): the policy
-encodes the rendered depth with its own encoder, decides, and returns the ``(16, 4)`` sequence: a
-model whose output is the hand alone (``(16, 3)``) follows the 4-phase sequence's gripper
-commands (:func:`grasp_mars.control.action_space.with_schedule`).
+encodes the rendered depth with its own encoder (and reads the robot's own state, the hand
+position and the gripper's width, if it was trained to), decides, and returns the ``(16, 4)``
+sequence: a model whose output is the hand alone (``(16, 3)``) follows the 4-phase sequence's
+gripper commands (:func:`grasp_mars.control.action_space.with_schedule`).
 Dense-observation policies also say how often they observe (``observe_every`` waypoints).
 Build one from a folder with :func:`grasp_mars.policies.factory.make_policy`.
 """
@@ -56,6 +57,9 @@ class LearnedPolicy:
                 f"the policy's encoder expects {expected} depth images, the camera gives "
                 f"{tuple(depth.shape[1:])}"
             )
-        seq = self.model.predict_action_chunk({F.DEPTH: depth})[0].cpu().numpy()
+        batch = {F.DEPTH: depth}
+        if self.model.config.robot_state:
+            batch[F.STATE] = torch.as_tensor(np.asarray(obs.state, dtype=np.float32))[None]
+        seq = self.model.predict_action_chunk(batch)[0].cpu().numpy()
         seq = seq.astype(np.float32)
         return with_schedule(seq) if seq.shape[-1] == HAND_DIM else seq

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from grasp_mars.constants import HAND_DIM, HORIZON
+from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON, ROBOT_STATE_DIM
 from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
 
 ENCODER_STATES = ("sequence", "endpoints", "start")
@@ -19,9 +19,15 @@ class MarsConfig(GraspMarsPolicyConfig):
     horizon: int = HORIZON
     """Waypoints per action sequence (c)."""
     action_dim: int = HAND_DIM
-    """Dimensions of one waypoint (normalised Cartesian hand target)."""
+    """Dimensions of one waypoint: 3 (the normalised Cartesian hand target; the gripper follows
+    the 4-phase commands) or 4 (the hand target and the gripper command, > 0 closed: the
+    dataset's whole action, for intermittent control at any interval)."""
     state_dim: int = 512
     """Size of observation.environment_state (the depth encoder's output)."""
+    robot_state: bool = False
+    """Also condition on observation.state, the robot's own state (hand x, y, z and the
+    gripper's width), appended to the embedding: the state MARS reads is then state_dim + 4
+    wide. Never dropped out (state_dropout applies to the embedding)."""
     latent_dim: int = 8
     """Size of the latent action z."""
     hidden_dim: int = 256
@@ -81,6 +87,11 @@ class MarsConfig(GraspMarsPolicyConfig):
         for name in ("horizon", "action_dim", "state_dim", "latent_dim", "hidden_dim"):
             if getattr(self, name) < 1:
                 raise ValueError(f"policy.{name} must be >= 1")
+        if self.action_dim not in (HAND_DIM, ACTION_DIM):
+            raise ValueError(
+                f"policy.action_dim must be {HAND_DIM} (hand) or {ACTION_DIM} (hand and gripper), "
+                f"got {self.action_dim}"
+            )
         if self.horizon < 2:
             raise ValueError("policy.horizon must be >= 2 (v needs two waypoints)")
         if self.scale_bound <= 0:
@@ -88,6 +99,11 @@ class MarsConfig(GraspMarsPolicyConfig):
         lo, hi = self.latent_percentiles
         if not 0 <= lo < hi <= 100:
             raise ValueError("policy.latent_percentiles must satisfy 0 <= low < high <= 100")
+
+    @property
+    def input_dim(self) -> int:
+        """Width of the state MARS reads: the embedding, and the robot's state if used."""
+        return self.state_dim + (ROBOT_STATE_DIM if self.robot_state else 0)
 
     @property
     def variant(self) -> str:

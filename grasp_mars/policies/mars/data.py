@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from grasp_mars.data import features as F
-from grasp_mars.data.chunks import Chunks, load_chunks
+from grasp_mars.data.chunks import Chunks, input_states, load_chunks
 from grasp_mars.policies.mars.configuration_mars import MarsConfig
 from grasp_mars.policies.mars.modeling_mars import MarsPolicy
 
@@ -35,10 +35,11 @@ class MarsData:
     """A dataset's chunks and states as tensors; ``batch(idx)`` is MarsPolicy.forward's input."""
 
     def __init__(self, chunks: Chunks, states: np.ndarray, config: MarsConfig, device="cpu"):
-        if states.shape[1] != config.state_dim:
+        if states.shape[1] != config.input_dim:
+            robot = " (with observation.state's 4 appended)" if config.robot_state else ""
             raise ValueError(
-                f"observation.environment_state has {states.shape[1]} dims, the model expects "
-                f"{config.state_dim}; set --policy.state_dim"
+                f"the states have {states.shape[1]} dims, the model expects "
+                f"{config.input_dim}{robot}; set --policy.state_dim"
             )
         if not np.all(np.isfinite(states)):
             raise ValueError("observation.environment_state has NaN or infinite values")
@@ -46,7 +47,7 @@ class MarsData:
         self.device = device
         self.states = torch.as_tensor(states, dtype=torch.float32, device=device)
         t = lambda a, dt=torch.float32: torch.as_tensor(a, dtype=dt, device=device)  # noqa: E731
-        self.actions = t(chunks.actions)
+        self.actions = t(chunks.waypoints(config.action_dim))
         self.mask = t(chunks.mask, torch.bool)
         self.start = t(chunks.start, torch.long)
         self.next = t(np.where(chunks.next_start >= 0, chunks.next_start, chunks.start), torch.long)
@@ -69,8 +70,9 @@ class MarsData:
 
 
 def load_mars_data(root: str, config: MarsConfig, device: str = "cpu") -> MarsData:
-    chunks, cols = load_chunks(root, (F.ENV_STATE,))
-    return MarsData(chunks, cols[F.ENV_STATE].astype(np.float32), config, device)
+    keys = (F.ENV_STATE, F.STATE) if config.robot_state else (F.ENV_STATE,)
+    chunks, cols = load_chunks(root, keys)
+    return MarsData(chunks, input_states(cols, config.robot_state), config, device)
 
 
 def encode_latents(

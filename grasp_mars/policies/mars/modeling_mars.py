@@ -24,8 +24,16 @@ little around their template, and in raw units the KL term (weight 0.5) wins and
 collapses (measured: under 1 nat of KL).
 
 v (Eq. 3) is ``sum_i |a_{i+1} - a_i| / ((c - 1) * B)`` where ``|.|`` is the mean absolute
-change over the action's dimensions (so each term is at most B and v lies in [0, 1]); only
-pairs of executed waypoints count, padding never does.
+change over the hand target's three dimensions (so each term is at most B and v lies in
+[0, 1]); only pairs of executed waypoints count, padding never does. A model with the gripper
+command in its waypoints (``action_dim`` 4) leaves it out of v: v is the scale of the arm's
+motion, which the paper conditions on so that a smooth path decodes smooth, while the command
+is a two-valued switch whose one or two changes per sequence would add the same jump to every
+grasp's v and say nothing about the path.
+
+With ``robot_state`` the state is ``[embedding, robot state (4)]`` (the hand position and the
+gripper's width, normalised like the rest); state dropout applies to the embedding only, so
+the decoder always knows whether the hand holds something.
 
 The per-dimension latent bounds (the 2nd-98th percentile of encoded z on the training chunks)
 are buffers too: :meth:`MarsPolicy.decode` maps a policy's [-1, 1] output into them.
@@ -37,6 +45,7 @@ import torch
 import torch.nn.functional as Fn
 from torch import Tensor, nn
 
+from grasp_mars.constants import HAND_DIM
 from grasp_mars.data import features as F
 from grasp_mars.policies.base import GraspMarsPolicy
 from grasp_mars.policies.mars.configuration_mars import MarsConfig
@@ -47,6 +56,7 @@ STD_EPS = 1e-3
 def transition_scale(u: Tensor, mask: Tensor | None = None, bound: float = 2.0) -> Tensor:
     """Eq. 3: ``(B, c, d)`` sequences (and ``(B, c)`` executed masks) -> v ``(B,)`` in [0, 1]."""
     c = u.shape[1]
+    u = u[..., :HAND_DIM]  # the hand's path (a gripper command is not motion)
     step = (u[:, 1:] - u[:, :-1]).abs().mean(dim=-1)  # (B, c-1)
     if mask is not None:
         m = mask.to(u.dtype)
@@ -76,9 +86,9 @@ class MarsPolicy(GraspMarsPolicy):
     def __init__(self, config: MarsConfig, **kwargs):
         super().__init__(config)
         c = self.config = config
-        h, n_v = c.hidden_dim, int(c.use_scale)
-        self.register_buffer("state_mean", torch.zeros(c.state_dim))
-        self.register_buffer("state_std", torch.ones(c.state_dim))
+        h, n_v, d = c.hidden_dim, int(c.use_scale), c.input_dim
+        self.register_buffer("state_mean", torch.zeros(d))
+        self.register_buffer("state_std", torch.ones(d))
         self.register_buffer("action_mean", torch.zeros(c.horizon, c.action_dim))
         self.register_buffer("action_std", torch.ones(c.horizon, c.action_dim))
         self.register_buffer("latent_low", -torch.ones(c.latent_dim))
@@ -86,20 +96,18 @@ class MarsPolicy(GraspMarsPolicy):
         self.register_buffer("scale_low", torch.zeros(1))
         self.register_buffer("scale_high", torch.ones(1))
         # encoder q_phi
-        self.enc_cond = nn.Linear(c.n_encoder_states() * c.state_dim + n_v, h)
+        self.enc_cond = nn.Linear(c.n_encoder_states() * d + n_v, h)
         self.enc_action = nn.Linear(c.horizon * (c.action_dim + 1), h)
         self.enc_hidden = nn.Linear(h, h)
         self.enc_mean = nn.Linear(h, c.latent_dim)
         self.enc_log_std = nn.Linear(h, c.latent_dim)
         # decoder p_psi
-        self.dec_cond = nn.Linear(c.state_dim + n_v, h)
+        self.dec_cond = nn.Linear(d + n_v, h)
         self.dec_latent = nn.Linear(c.latent_dim, h)
         self.trunk = nn.Sequential(nn.Linear(h, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
         self.recon_head = nn.Linear(h, c.horizon * c.action_dim)
         self.dynamics_head = (
-            nn.Sequential(nn.Linear(h, h), nn.ReLU(), nn.Linear(h, c.state_dim))
-            if c.use_dynamics
-            else None
+            nn.Sequential(nn.Linear(h, h), nn.ReLU(), nn.Linear(h, d)) if c.use_dynamics else None
         )
 
     # ---- statistics ------------------------------------------------------------------
@@ -135,7 +143,11 @@ class MarsPolicy(GraspMarsPolicy):
         return (s - self.state_mean) / self.state_std
 
     def _drop(self, s_norm: Tensor) -> Tensor:
-        return Fn.dropout(s_norm, self.config.state_dropout, self.training)
+        """Dropout on the embedding's part of normalised states ``(..., input_dim)``."""
+        p, d = self.config.state_dropout, self.config.state_dim
+        if not self.config.robot_state:
+            return Fn.dropout(s_norm, p, self.training)
+        return torch.cat([Fn.dropout(s_norm[..., :d], p, self.training), s_norm[..., d:]], -1)
 
     def _cond(self, s_norm: Tensor, v: Tensor | None) -> Tensor:
         if not self.config.use_scale:
@@ -152,7 +164,7 @@ class MarsPolicy(GraspMarsPolicy):
         log_std) of q(z | u, s, v). Padded steps are zeroed, so their values never matter."""
         m = mask.to(u.dtype)
         u_in = torch.cat([(self.standardize_action(u) * m.unsqueeze(-1)).flatten(1), m], dim=-1)
-        s = self._drop(self.normalize_state(cond_states).flatten(1))
+        s = self._drop(self.normalize_state(cond_states)).flatten(1)
         x = Fn.relu(self.enc_cond(self._cond(s, v))) * Fn.relu(self.enc_action(u_in))
         x = Fn.relu(self.enc_hidden(x))
         log_std = self.enc_log_std(x).clamp(self.config.log_std_min, self.config.log_std_max)
@@ -251,11 +263,22 @@ class MarsPolicy(GraspMarsPolicy):
         }
 
     # ---- lerobot policy API ----------------------------------------------------------
+    def input_state(self, batch: dict[str, Tensor]) -> Tensor:
+        """The state MARS reads from a batch: ``observation.environment_state``, with
+        ``observation.state`` appended for a model with ``robot_state``."""
+        s = batch[F.ENV_STATE]
+        if not self.config.robot_state:
+            return s
+        if F.STATE not in batch:
+            raise ValueError(f"this MARS model reads the robot's state, the batch needs {F.STATE}")
+        return torch.cat([s, batch[F.STATE].to(s)], -1)
+
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         """Decode ``batch["latent"]`` (in [-1, 1]) and ``batch["scale"]`` at
-        ``batch["observation.environment_state"]`` into ``(B, c, d)`` sequences."""
-        return self.decode(batch[F.ENV_STATE], batch["latent"], batch.get("scale"))
+        ``batch["observation.environment_state"]`` (and ``batch["observation.state"]`` with
+        ``robot_state``) into ``(B, c, d)`` sequences."""
+        return self.decode(self.input_state(batch), batch["latent"], batch.get("scale"))
 
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         raise NotImplementedError(

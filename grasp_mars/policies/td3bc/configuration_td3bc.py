@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from grasp_mars.constants import HORIZON
+from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON, ROBOT_STATE_DIM
 from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
 from grasp_mars.policies.td3bc.heads import ActionHead, LatentHead, SequenceHead, SingleHead
 
@@ -35,6 +35,21 @@ class TD3BCConfig(GraspMarsPolicyConfig):
 
     state_dim: int = 512
     """Size of observation.environment_state (the depth encoder's output)."""
+    robot_state: bool = False
+    """Also read observation.state, the robot's own state (hand x, y, z and the gripper's
+    width), appended to the embedding: what a policy needs under intermittent control, where an
+    observation may come mid-carry. A mars_td3bc policy needs a MARS model trained with the
+    same setting."""
+    gripper: bool = False
+    """Output the gripper command with every waypoint (x, y, z, gripper; > 0 closed), so a
+    sequence may close or open at any index; false follows the 4-phase commands (close after
+    waypoint 7, open after 15). A mars_td3bc policy takes it from its MARS model (action_dim 4
+    is true)."""
+    hold_discount: float | None = None
+    """gamma of a transition whose next observation finds the gripper closed (a grasp still in
+    progress: cut by the next observation before it opened), None for discount. With discount
+    0, hold_discount 1 values a grasp by its outcome even when the lift and the carry fall into
+    later interactions."""
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     """Hidden layers of the actor and of each critic (sfujim's 256-256)."""
     actor_lr: float = 1e-4
@@ -80,6 +95,16 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     horizon: int = HORIZON
     """Waypoints of the executed sequence (c)."""
 
+    @property
+    def input_dim(self) -> int:
+        """Width of the actor's state: the embedding, and the robot's state if read."""
+        return self.state_dim + (ROBOT_STATE_DIM if self.robot_state else 0)
+
+    @property
+    def waypoint_dim(self) -> int:
+        """Dimensions of one waypoint of the policy's output: 4 with the gripper, else 3."""
+        return ACTION_DIM if self.gripper else HAND_DIM
+
     # what distinguishes the five policies (fixed per type, not flags)
     @property
     def action_head(self) -> type[ActionHead]:
@@ -106,6 +131,11 @@ class TD3BCConfig(GraspMarsPolicyConfig):
         for flag in ("grasp_features", "grasp_map"):
             if getattr(self, flag) and not self.action_head.whole_sequence:
                 raise ValueError(f"policy.{flag} needs a sequence (multistep or MARS) policy")
+        if self.grasp_features and self.robot_state:
+            raise ValueError(
+                "policy.grasp_features reads the encoder's feature map alone: "
+                "it does not take policy.robot_state"
+            )
         if self.grasp_features and self.grasp_map:
             raise ValueError("policy.grasp_features and policy.grasp_map are two critics: pick one")
         if self.grasp_map_heads < 2:
@@ -123,6 +153,8 @@ class TD3BCConfig(GraspMarsPolicyConfig):
             )
         if self.grasp_window < 1 or self.grasp_window % 2 == 0:
             raise ValueError(f"policy.grasp_window must be odd and >= 1, got {self.grasp_window}")
+        if self.hold_discount is not None and not 0 <= self.hold_discount <= 1:
+            raise ValueError(f"policy.hold_discount must be in [0, 1], got {self.hold_discount}")
         if self.alpha < 0:
             raise ValueError(f"policy.alpha must be >= 0, got {self.alpha}")
         if self.policy_freq < 1:

@@ -2,19 +2,21 @@
 not in sfujim's TD3_BC.py, kept out of :mod:`grasp_mars.policies.td3bc.core`).
 
 Whether a grasp succeeds is decided by what lies under the point where the decoded sequence
-closes the gripper (waypoint 7): a local reading of the scene, the same everywhere on the table.
-An MLP over a flat state and a latent learns that lookup from a few thousand grasps no better
-than chance (the grasp issue's diagnostics: advantage AUC 0.51); a small CNN on a crop of a
-top-down heightmap centred on the grasp point, heights relative to the grasp height, learns it
-(held-out AUC 0.88 in the issue's check). So each twin Q is::
+closes the gripper (waypoint 7 under the 4-phase commands): a local reading of the scene, the
+same everywhere on the table. An MLP over a flat state and a latent learns that lookup from a
+few thousand grasps no better than chance (the grasp issue's diagnostics: advantage AUC 0.51);
+a small CNN on a crop of a top-down heightmap centred on the grasp point, heights relative to
+the grasp height, learns it (held-out AUC 0.88 in the issue's check). So each twin Q is::
 
     Q(s, a) = q_local(crop of the heightmap around g(s, a), g_z) + q_global(s, a)
 
 with ``g(s, a)`` the decoded grasp point in world metres (differentiable in the action, so the
-actor's Q gradient moves the grasp towards better cells), ``q_local`` a CNN over the crop
-(translation-equivariant by construction: the same crop anywhere gives the same value) and
-``q_global`` sfujim's MLP over the state and the action (what the crop cannot see: the rest of
-the sequence and the scene as a whole; ``--policy.grasp_map_global=state`` makes it an MLP
+actor's Q gradient moves the grasp towards better cells; for a policy that outputs the gripper
+command, the waypoint where its sequence first closes, and ``q_local`` counts only for a
+sequence that closes: one that carries what it holds, or waits, is valued by ``q_global``),
+``q_local`` a CNN over the crop (translation-equivariant by construction: the same crop
+anywhere gives the same value) and ``q_global`` sfujim's MLP over the state and the action
+(what the crop cannot see: the rest of the sequence and the scene as a whole; ``--policy.grasp_map_global=state`` makes it an MLP
 over the state alone, a per-scene baseline, so that only the crop ranks the actions of one
 scene, and ``none`` drops it). Training flips each crop left-right and front-back at
 random (a mirrored scene under a mirrored gripper grasps the same).
@@ -109,12 +111,13 @@ class GraspMapCritic(nn.Module):
         s, m = state[:, : self.state_dim], state[:, self.state_dim :]
         return s, m.reshape(-1, 2, self.cells, self.cells)
 
-    def local_input(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+    def local_input(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
         """The crop ``(B, 3, k, k)`` (height relative to the grasp, height, seen; heights in
-        units of HEIGHT_SCALE_M) around the grasp point, and its height ``(B, 1)``."""
+        units of HEIGHT_SCALE_M) around the grasp point, its height ``(B, 1)``, and the grasp
+        gate ``(B, 1)`` (None: every action grasps)."""
         _, hmap = self.split(state)
-        g = self._fn["grasp_point"](state, action)  # (B, 3) world metres
-        return self._crops(hmap, g[:, None])
+        g, gate = self._fn["grasp_point"](state, action)  # (B, 3) world metres
+        return (*self._crops(hmap, g[:, None]), gate)
 
     def _crops(self, hmap: Tensor, g: Tensor) -> tuple[Tensor, Tensor]:
         """Crops of ``hmap (B, 2, cells, cells)`` at ``n`` grasp points per row ``g (B, n, 3)``
@@ -161,8 +164,10 @@ class GraspMapCritic(nn.Module):
         return tuple(q.reshape(-1, 1) for q in self.score(state, action[:, None]))
 
     def Q1(self, state: Tensor, action: Tensor) -> Tensor:  # noqa: N802 (sfujim's name)
-        x, gz = self.local_input(state, action)
-        return self._local(x, gz, 1) + self._global(self.split(state)[0], action, 1)
+        x, gz, gate = self.local_input(state, action)
+        local = self._local(x, gz, 1)
+        local = local if gate is None else local * gate
+        return local + self._global(self.split(state)[0], action, 1)
 
     def score(self, state: Tensor, actions: Tensor, heads: int | None = None) -> tuple[Tensor, ...]:
         """Each head's values ``(B, n)`` of ``n`` actions per state, ``actions (B, n,
@@ -172,9 +177,14 @@ class GraspMapCritic(nn.Module):
         b, n, d = actions.shape
         s, hmap = self.split(state)
         a = actions.reshape(b * n, d)
-        g = self._fn["grasp_point"](s.repeat_interleave(n, 0), a).reshape(b, n, 3)
-        x, gz = self._crops(hmap, g)
+        g, gate = self._fn["grasp_point"](s.repeat_interleave(n, 0), a)
+        x, gz = self._crops(hmap, g.reshape(b, n, 3))
+
+        def local(i: int) -> Tensor:
+            q = self._local(x, gz, i)
+            return q if gate is None else q * gate
+
         return tuple(
-            (self._local(x, gz, i) + self._global(s, a, i, n)).reshape(b, n)
+            (local(i) + self._global(s, a, i, n)).reshape(b, n)
             for i in range(1, (heads or self.heads) + 1)
         )

@@ -2,14 +2,16 @@
 sequence the executor runs. This is the one place where the five policies differ in their
 actions (the MARS paper's section 5.2 compares exactly these representations):
 
-* :class:`SingleHead` (td3bc, dense_td3bc, frameskip_td3bc): one 3-d hand target, held for the
-  rest of the interval (the arm moves there and stops);
-* :class:`SequenceHead` (multistep_td3bc): the 16 x 3 sequence itself, 48-d;
+* :class:`SingleHead` (td3bc, dense_td3bc, frameskip_td3bc): one 3-d hand target (4-d with the
+  gripper command), held for the rest of the interval (the arm moves there and stops);
+* :class:`SequenceHead` (multistep_td3bc): the 16 x 3 sequence itself, 48-d (16 x 4, 64-d, with
+  the gripper command);
 * :class:`LatentHead` (mars_td3bc): (z, v) in a trained MARS latent space, decoded by MARS.
 
 Every action lies in [-1, 1]^action_dim (the actor's tanh). A head is built per policy with the
-horizon and, for the latent head, the MARS model it acts through; the config only names its
-head class (``TD3BCConfig.action_head``).
+horizon, the waypoint's dimensions (3: the hand target; 4: and the gripper command) and, for the
+latent head, the MARS model it acts through, whose own ``action_dim`` decides; the config only
+names its head class (``TD3BCConfig.action_head``).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from grasp_mars.data.chunks import Chunks
 
 class ActionHead(ABC):
     """The actor's action space. ``to_sequence`` maps ``(B, action_dim)`` actions to the
-    ``(B, horizon, 3)`` sequence; ``targets`` gives the behaviour-cloning target of each
+    ``(B, horizon, dim)`` sequence; ``targets`` gives the behaviour-cloning target of each
     recorded interaction (its executed sequence in this head's units)."""
 
     name: ClassVar[str] = ""
@@ -37,11 +39,13 @@ class ActionHead(ABC):
     """Whether one action describes a whole sequence with its own grasp point (what the
     grasp-feature critic and the held-out diagnostics need)."""
 
-    def __init__(self, horizon: int = HORIZON, mars=None):
+    def __init__(self, horizon: int = HORIZON, mars=None, dim: int = HAND_DIM):
         if self.needs_mars and mars is None:
             raise ValueError(f"the {self.name} head needs a MARS model")
         self.horizon = horizon
         self.mars = mars
+        self.dim = int(mars.config.action_dim) if mars is not None else int(dim)
+        """Dimensions of one waypoint (3: hand; 4: hand and gripper command)."""
 
     @property
     @abstractmethod
@@ -49,7 +53,7 @@ class ActionHead(ABC):
 
     @abstractmethod
     def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
-        """``(B, action_dim)`` actions in raw states ``(B, state_dim)`` -> ``(B, c, 3)``."""
+        """``(B, action_dim)`` actions in raw states ``(B, input_dim)`` -> ``(B, c, dim)``."""
 
     @abstractmethod
     def targets(
@@ -78,7 +82,7 @@ class SingleHead(ActionHead):
 
     @property
     def action_dim(self) -> int:
-        return HAND_DIM
+        return self.dim
 
     def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
         return action.unsqueeze(1).expand(-1, self.horizon, -1).clone()
@@ -86,7 +90,7 @@ class SingleHead(ActionHead):
     def targets(self, chunks, states, idx=None, clip=True):
         c = chunks if idx is None else chunks.subset(idx)
         first = c.mask.argmax(axis=1)
-        return c.actions[np.arange(len(c)), first].astype(np.float32), None
+        return c.waypoints(self.dim)[np.arange(len(c)), first].astype(np.float32), None
 
 
 class SequenceHead(ActionHead):
@@ -97,18 +101,18 @@ class SequenceHead(ActionHead):
 
     @property
     def action_dim(self) -> int:
-        return self.horizon * HAND_DIM
+        return self.horizon * self.dim
 
     def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
-        return action.reshape(-1, self.horizon, HAND_DIM)
+        return action.reshape(-1, self.horizon, self.dim)
 
     def targets(self, chunks, states, idx=None, clip=True):
         c = chunks if idx is None else chunks.subset(idx)
-        filled = c.actions.copy()
+        filled = c.waypoints(self.dim).copy()
         for k in range(1, filled.shape[1]):
             pad = ~c.mask[:, k]
             filled[pad, k] = filled[pad, k - 1]
-        mask = np.repeat(c.mask, HAND_DIM, axis=1)
+        mask = np.repeat(c.mask, self.dim, axis=1)
         return filled.reshape(len(c), -1).astype(np.float32), mask
 
 

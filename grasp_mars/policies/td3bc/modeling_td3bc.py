@@ -8,9 +8,10 @@ A saved folder::
     mars/                             mars_td3bc only: the MARS model it acts through
 
 ``predict_action_chunk({"observation.environment_state": s})`` (or ``{"observation.depth": d}``,
-which the policy encodes itself) returns the ``(B, 16, 3)`` hand targets the executor runs with
-the 4-phase gripper commands: the single-step heads repeat their target over the sequence (the
-arm moves there and holds still).
+which the policy encodes itself; with ``robot_state`` also ``{"observation.state": r}``, the
+robot's own state) returns the ``(B, 16, 3)`` hand targets the executor runs with the 4-phase
+gripper commands, or with ``gripper`` the ``(B, 16, 4)`` hand targets and gripper commands: the
+single-step heads repeat their target over the sequence (the arm moves there and holds still).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from grasp_mars.constants import GRIPPER_CLOSE_AFTER
+from grasp_mars.constants import GRIPPER_CLOSE_AFTER, GRIPPER_MAX_OPENING_M, HAND_DIM
 from grasp_mars.data import features as F
 from grasp_mars.perception.encoder import DepthEncoder
 from grasp_mars.perception.heightmap import Heightmap
@@ -60,9 +61,31 @@ def feature_map_shape(enc_config) -> tuple[int, int, int]:
     return enc_config.state_dim // (gh * gw), gh, gw
 
 
+OPEN_WIDTH_M = GRIPPER_MAX_OPENING_M - 0.004
+"""A gripper at least this wide in the robot's state is open (narrower: closed, or closing)."""
+
+
+def first_close(command: Tensor, closed_before: Tensor) -> tuple[Tensor, Tensor]:
+    """Where a sequence of gripper commands ``(B, c)`` (> 0 closed) first closes, given the
+    commanded state before it ``(B,)`` bool: the index ``(B,)`` (0 where none does) and whether
+    one does ``(B,)`` bool. A sequence that starts closed over a closed gripper keeps holding:
+    that is no close."""
+    closed = command > 0
+    prev = torch.cat([closed_before.reshape(-1, 1), closed[:, :-1]], 1)
+    closes = closed & ~prev
+    return closes.to(command.dtype).argmax(1), closes.any(1)
+
+
 class GraspPoint:
-    """``(normalised state, action) -> (B, 3)`` the grasp waypoint in world metres,
-    differentiable in the action. Shared (not copied) by a critic's target copy."""
+    """``(normalised state, action) -> ((B, 3), gate)``: the grasp waypoint in world metres,
+    differentiable in the action, and ``gate`` ``(B, 1)`` (1 where the sequence grasps there,
+    0 where it closes nowhere) or None.
+
+    With the 4-phase gripper commands the grasp waypoint is waypoint 7 and every sequence
+    grasps (gate None). A policy that outputs the gripper command grasps where its sequence
+    first closes (:func:`first_close`; the gripper was closed before it when the robot's state
+    says it is narrower than open), so a sequence that only carries or waits has gate 0. Shared
+    (not copied) by a critic's target copy."""
 
     def __init__(self, policy: TD3BCPolicy):
         from grasp_mars.constants import ACTION_HIGH_WS_M, ACTION_LOW_WS_M
@@ -75,11 +98,19 @@ class GraspPoint:
     def __deepcopy__(self, memo):
         return self
 
-    def __call__(self, state_n: Tensor, action: Tensor) -> Tensor:
+    def __call__(self, state_n: Tensor, action: Tensor) -> tuple[Tensor, Tensor | None]:
         p = self.policy
-        state = p.denormalize_state(state_n[:, : p.config.state_dim])  # the encoder's part
-        g = p.actions_to_sequence(state, action)[:, GRASP_WAYPOINT].clamp(-1.0, 1.0)
-        return self.low.to(g) + (g + 1.0) * 0.5 * self.span.to(g)
+        state = p.denormalize_state(state_n[:, : p.config.input_dim])  # the actor's part
+        seq = p.actions_to_sequence(state, action)
+        gate = None
+        if seq.shape[-1] == HAND_DIM:
+            g = seq[:, GRASP_WAYPOINT]
+        else:
+            k, closes = first_close(seq[..., HAND_DIM], p.gripper_closed(state))
+            g = seq[torch.arange(len(seq)), k, :HAND_DIM]
+            gate = closes.to(seq.dtype)[:, None]
+        g = g.clamp(-1.0, 1.0)
+        return self.low.to(g) + (g + 1.0) * 0.5 * self.span.to(g), gate
 
 
 def _f32(x) -> Tensor:
@@ -105,7 +136,7 @@ class GraspUV:
         return self
 
     def __call__(self, state_n: Tensor, action: Tensor) -> Tensor:
-        world = self.point(state_n, action)
+        world, _ = self.point(state_n, action)
         cam = (world - self.t.to(world)) @ self.r.to(world)  # R^T (p - t), row vectors
         z = cam[:, 2:3].clamp_min(1e-3)
         uv = cam[:, :2] / z * self.k[[0, 1], [0, 1]].to(world) + self.k[:2, 2].to(world)
@@ -162,19 +193,26 @@ class TD3BCPolicy(GraspMarsPolicy):
                     f"MARS at {self.mars_source} expects {self.mars.config.state_dim}-d states, "
                     f"the policy {config.state_dim}"
                 )
-        self.head = config.action_head(config.horizon, self.mars)
+            if self.mars.config.robot_state != config.robot_state:
+                raise ValueError(
+                    f"MARS at {self.mars_source} has robot_state={self.mars.config.robot_state}, "
+                    f"the policy {config.robot_state}: set --policy.robot_state to match"
+                )
+            config.gripper = self.mars.config.action_dim > HAND_DIM  # its waypoints decide
+        self.head = config.action_head(config.horizon, self.mars, config.waypoint_dim)
         self.act_dim = self.head.action_dim
-        self.register_buffer("state_mean", torch.zeros(config.state_dim))
-        self.register_buffer("state_std", torch.ones(config.state_dim))
+        d = config.input_dim
+        self.register_buffer("state_mean", torch.zeros(d))
+        self.register_buffer("state_std", torch.ones(d))
         self.heightmap: Heightmap | None = None
         if config.grasp_map:
             self.heightmap = Heightmap(self.encoder.camera, config.grasp_map_cells)
-            self.actor = SliceActor(config.state_dim, self.act_dim, config.hidden_dims)
+            self.actor = SliceActor(d, self.act_dim, config.hidden_dims)
         else:
-            self.actor = Actor(config.state_dim, self.act_dim, config.hidden_dims)
+            self.actor = Actor(d, self.act_dim, config.hidden_dims)
         if config.grasp_map:
             self.critic = GraspMapCritic(
-                config.state_dim,
+                d,
                 self.act_dim,
                 config.hidden_dims,
                 config.grasp_map_cells,
@@ -195,7 +233,7 @@ class TD3BCPolicy(GraspMarsPolicy):
                 GraspUV(self),
             )
         else:
-            self.critic = Critic(config.state_dim, self.act_dim, config.hidden_dims)
+            self.critic = Critic(d, self.act_dim, config.hidden_dims)
 
     @property
     def encoder(self) -> DepthEncoder:
@@ -216,15 +254,23 @@ class TD3BCPolicy(GraspMarsPolicy):
         self.state_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
         self.state_std.copy_(torch.as_tensor(std, dtype=torch.float32) + self.config.state_eps)
 
+    def gripper_closed(self, state: Tensor) -> Tensor:
+        """``(B,)`` bool: whether raw states say the gripper is closed (narrower than open); all
+        False for a policy that does not read the robot's state."""
+        if not self.config.robot_state:
+            return torch.zeros(len(state), dtype=torch.bool, device=state.device)
+        return state[:, self.config.input_dim - 1] < OPEN_WIDTH_M
+
     def normalize_state(self, s: Tensor) -> Tensor:
-        """The encoder's state normalised; a heightmap behind it (grasp_map) passes as it is."""
-        d = self.config.state_dim
+        """The actor's state (the embedding, and the robot's state if read) normalised; a
+        heightmap behind it (grasp_map) passes as it is."""
+        d = self.config.input_dim
         if s.shape[-1] == d:
             return (s - self.state_mean) / self.state_std
         return torch.cat([(s[..., :d] - self.state_mean) / self.state_std, s[..., d:]], -1)
 
     def denormalize_state(self, s_n: Tensor) -> Tensor:
-        d = self.config.state_dim
+        d = self.config.input_dim
         if s_n.shape[-1] == d:
             return s_n * self.state_std + self.state_mean
         return torch.cat([s_n[..., :d] * self.state_std + self.state_mean, s_n[..., d:]], -1)
@@ -239,22 +285,25 @@ class TD3BCPolicy(GraspMarsPolicy):
 
     # ---- acting ----------------------------------------------------------------------
     def _state(self, batch: dict[str, Tensor]) -> Tensor:
-        if self.heightmap is not None:
-            if F.DEPTH not in batch:
-                raise ValueError(f"a grasp_map policy needs {F.DEPTH!r} (its heightmap)")
-            d = batch[F.DEPTH]
-            s = batch[F.ENV_STATE] if F.ENV_STATE in batch else self.encoder(d)
-            return self.heightmap_states(s, d)
+        if self.heightmap is not None and F.DEPTH not in batch:
+            raise ValueError(f"a grasp_map policy needs {F.DEPTH!r} (its heightmap)")
         if F.ENV_STATE in batch:
-            return batch[F.ENV_STATE]
-        if F.DEPTH in batch:
-            return self.encoder(batch[F.DEPTH])
-        raise ValueError(f"batch needs {F.ENV_STATE!r} or {F.DEPTH!r}")
+            s = batch[F.ENV_STATE]
+        elif F.DEPTH in batch:
+            s = self.encoder(batch[F.DEPTH])
+        else:
+            raise ValueError(f"batch needs {F.ENV_STATE!r} or {F.DEPTH!r}")
+        if self.config.robot_state:
+            if F.STATE not in batch:
+                raise ValueError(f"this policy reads the robot's state, the batch needs {F.STATE}")
+            s = torch.cat([s, batch[F.STATE].to(s)], -1)
+        return self.heightmap_states(s, batch[F.DEPTH]) if self.heightmap is not None else s
 
     def actions_to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
-        """Actor outputs ``(B, act_dim)`` in [-1, 1] -> the ``(B, 16, 3)`` sequence (the head's
-        mapping, which reads the encoder's part of the state)."""
-        return self.head.to_sequence(state[:, : self.config.state_dim], action)
+        """Actor outputs ``(B, act_dim)`` in [-1, 1] -> the ``(B, 16, 3)`` (with the gripper
+        ``(B, 16, 4)``) sequence (the head's mapping, which reads the actor's part of the
+        state)."""
+        return self.head.to_sequence(state[:, : self.config.input_dim], action)
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:

@@ -11,7 +11,7 @@ import torch
 
 from grasp_mars.constants import HAND_DIM
 from grasp_mars.data import features as F
-from grasp_mars.data.chunks import Chunks, load_chunks, split_by_episode
+from grasp_mars.data.chunks import Chunks, input_states, load_chunks, split_by_episode
 from grasp_mars.data.loading import read_columns, require_finite
 from grasp_mars.perception.encoded import dataset_encoder
 from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
@@ -23,7 +23,8 @@ from grasp_mars.policies.td3bc.modeling_td3bc import TD3BCPolicy
 @dataclass
 class Transitions:
     """``(N, ...)`` arrays: state and next-state frame indices, actions in [-1, 1], rewards,
-    done flags, episode of each transition, and an optional BC mask over action dims."""
+    done flags, episode of each transition, an optional BC mask over action dims, and whether
+    the gripper's command is closed at the next state (a grasp still in progress)."""
 
     state: np.ndarray
     next_state: np.ndarray
@@ -32,12 +33,22 @@ class Transitions:
     done: np.ndarray
     episode: np.ndarray
     bc_mask: np.ndarray | None = None
+    holding: np.ndarray | None = None
+
+    def discounts(self, discount: float, hold_discount: float | None) -> np.ndarray:
+        """``(N,)`` gamma of each transition: ``hold_discount`` where the next state finds the
+        gripper closed (when given), ``discount`` elsewhere."""
+        gamma = np.full(len(self.state), discount, dtype=np.float32)
+        if hold_discount is not None and self.holding is not None:
+            gamma[self.holding] = hold_discount
+        return gamma
 
 
-def frame_transitions(cols: dict[str, np.ndarray]) -> Transitions:
+def frame_transitions(cols: dict[str, np.ndarray], dim: int = HAND_DIM) -> Transitions:
     """One transition per executed waypoint: s = the frame's state, s' = the next frame's (the
-    same frame at the round's end, where done is True); the action is the hand target (the
-    gripper follows the 4-phase commands)."""
+    same frame at the round's end, where done is True); the action is the hand target (``dim``
+    3: the gripper follows the 4-phase commands) or the hand target and the gripper command
+    (``dim`` 4)."""
     ep = cols["episode_index"].reshape(-1)
     n = len(ep)
     idx = np.arange(n)
@@ -48,10 +59,11 @@ def frame_transitions(cols: dict[str, np.ndarray]) -> Transitions:
     return Transitions(
         state=idx,
         next_state=nxt,
-        action=cols[F.ACTION][:, :HAND_DIM].astype(np.float32),
+        action=cols[F.ACTION][:, :dim].astype(np.float32),
         reward=cols[F.REWARD].reshape(-1).astype(np.float32),
         done=done,
         episode=ep,
+        holding=cols[F.ACTION][:, HAND_DIM] > 0,
     )
 
 
@@ -70,6 +82,7 @@ def interaction_transitions(
         done=chunks.done.copy(),
         episode=chunks.episode,
         bc_mask=bc_mask,
+        holding=chunks.closed_at_end(),
     )
 
 
@@ -94,9 +107,17 @@ def policy_states(
 class TransitionSampler:
     """Transitions as tensors on the device; ``batch(idx)`` gives TD3BC.train's arguments with
     states normalised by ``normalize`` (once, here: the statistics are fixed, as in sfujim's
-    buffer)."""
+    buffer). With per-transition ``gamma`` (``Transitions.discounts``), ``not_done`` carries it
+    (1 - done) * gamma, and the algorithm's own discount must be 1."""
 
-    def __init__(self, states: np.ndarray, tr: Transitions, normalize, device: str = "cpu"):
+    def __init__(
+        self,
+        states: np.ndarray,
+        tr: Transitions,
+        normalize,
+        device: str = "cpu",
+        gamma: np.ndarray | None = None,
+    ):
         t = lambda a, dt=torch.float32: torch.as_tensor(a, dtype=dt, device=device)  # noqa: E731
         self.device = device
         self.normalize = normalize
@@ -106,6 +127,8 @@ class TransitionSampler:
         self.actions = t(tr.action)
         self.rewards = t(tr.reward).reshape(-1, 1)
         self.not_done = (1.0 - t(tr.done)).reshape(-1, 1)
+        if gamma is not None:
+            self.not_done = self.not_done * t(gamma).reshape(-1, 1)
         self.bc_mask = t(tr.bc_mask, torch.bool) if tr.bc_mask is not None else None
 
     def batch(self, idx) -> tuple:
@@ -127,18 +150,18 @@ class TD3BCTrainer:
         self.config = config
         self.batch_size = batch_size
         device = config.device or "cpu"
-        chunks, cols = load_chunks(dataset_root, (F.ENV_STATE,))
-        states = cols[F.ENV_STATE].astype(np.float32)
-        require_finite(dataset_root, {F.ENV_STATE: states, F.ACTION: cols[F.ACTION],
-                                      F.REWARD: cols[F.REWARD]})  # fmt: skip
-        if states.shape[1] != config.state_dim:
+        keys = (F.ENV_STATE, F.STATE) if config.robot_state else (F.ENV_STATE,)
+        chunks, cols = load_chunks(dataset_root, keys)
+        require_finite(dataset_root, {k: cols[k] for k in (*keys, F.ACTION, F.REWARD)})
+        if cols[F.ENV_STATE].shape[1] != config.state_dim:
             raise ValueError(
-                f"observation.environment_state has {states.shape[1]} dims, --policy.state_dim is "
-                f"{config.state_dim}"
+                f"observation.environment_state has {cols[F.ENV_STATE].shape[1]} dims, "
+                f"--policy.state_dim is {config.state_dim}"
             )
+        states = input_states(cols, config.robot_state)
         self.policy = TD3BCPolicy(config, encoder_path=str(dataset_encoder(dataset_root)))
         if config.transition == "frame":
-            tr = frame_transitions(cols)
+            tr = frame_transitions(cols, config.waypoint_dim)
         else:
             tr = interaction_transitions(chunks, self.policy.head, states)
         self.train_idx, self.val_idx = split_by_episode(tr.episode, val_fraction)
@@ -153,13 +176,15 @@ class TD3BCTrainer:
             tr.next_state = np.searchsorted(frames, tr.next_state)
         self.transitions = tr
         self.policy.to(device)
-        self.sampler = TransitionSampler(states, tr, self.policy.normalize_state, device)
+        per_transition = config.hold_discount is not None
+        gamma = tr.discounts(config.discount, config.hold_discount) if per_transition else None
+        self.sampler = TransitionSampler(states, tr, self.policy.normalize_state, device, gamma)
         self.algo = TD3BC(
             self.policy.actor,
             self.policy.critic,
             actor_lr=config.actor_lr,
             critic_lr=config.critic_lr,
-            discount=config.discount,
+            discount=1.0 if per_transition else config.discount,
             tau=config.tau,
             policy_noise=config.policy_noise,
             noise_clip=config.noise_clip,

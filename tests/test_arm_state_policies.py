@@ -1,0 +1,240 @@
+"""Learned policies for intermittent control at any interval: they read the robot's own state
+(``observation.state``) beside the image embedding and output the gripper command with every
+waypoint; the grasp-map critic values a sequence where it closes, and a grasp cut before it
+opened is valued by what follows (``hold_discount``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from grasp_mars.cli import train as train_cli
+from grasp_mars.constants import GRIPPER_MAX_OPENING_M, HORIZON
+from grasp_mars.data import features as F
+from grasp_mars.data.chunks import build_chunks, input_states
+from grasp_mars.perception.heightmap import Heightmap
+from grasp_mars.policies.factory import load_pretrained
+from grasp_mars.policies.learned import LearnedPolicy
+from grasp_mars.policies.mars import MarsPolicy
+from grasp_mars.policies.mars.configuration_mars import MarsConfig
+from grasp_mars.policies.mars.modeling_mars import transition_scale
+from grasp_mars.policies.td3bc.grasp_map import GraspMapCritic
+from grasp_mars.policies.td3bc.modeling_td3bc import first_close
+from grasp_mars.policies.td3bc.training import Transitions, TransitionSampler
+
+SMALL = ["--policy.hidden_dims=[32,32]", "--batch_size=16", "--log_every=25", "--save_every=0"]
+OPEN, CLOSED = -1.0, 1.0
+
+
+def _cols(interactions: list[tuple[int, list[float]]]) -> dict[str, np.ndarray]:
+    """One episode of interactions, each ``(executed waypoints, gripper commands)``."""
+    rows = []
+    for i, (n, grip) in enumerate(interactions):
+        for k in range(n):
+            rows.append((i, k, grip[k]))
+    n = len(rows)
+    action = np.zeros((n, 4), np.float32)
+    action[:, :3] = np.arange(n)[:, None] / 100
+    action[:, 3] = [g for _, _, g in rows]
+    return {
+        F.ACTION: action,
+        F.FRESH: np.array([k == 0 for _, k, _ in rows]),
+        F.REWARD: np.zeros(n, np.float32),
+        F.DONE: np.zeros(n, bool),
+        F.SUCCESS: np.zeros(n, bool),
+        F.INTERACTION_INDEX: np.array([i for i, _, _ in rows]),
+        F.WAYPOINT_INDEX: np.array([k for _, k, _ in rows]),
+        "episode_index": np.zeros(n, np.int64),
+    }
+
+
+FOUR_PHASE = [OPEN] * 7 + [CLOSED] * 8 + [OPEN]
+
+
+def test_chunks_give_the_gripper_beside_the_hand_and_whether_a_grasp_is_in_progress():
+    # cut at 10 (closed after 7: holding at the next observation), then a whole sequence
+    chunks = build_chunks(_cols([(10, FOUR_PHASE), (16, FOUR_PHASE)]))
+    w = chunks.waypoints(4)
+    assert w.shape == (2, HORIZON, 4)
+    np.testing.assert_array_equal(w[..., :3], chunks.waypoints(3))
+    np.testing.assert_array_equal(w[0, :10, 3], FOUR_PHASE[:10])
+    assert w[0, 10:].sum() == 0  # padding
+    assert chunks.closed_at_end().tolist() == [True, False]
+    with pytest.raises(ValueError, match="3 or 4"):
+        chunks.waypoints(5)
+
+
+def test_input_states_append_the_robot_state_to_the_embedding():
+    cols = {F.ENV_STATE: np.ones((3, 5)), F.STATE: np.arange(12).reshape(3, 4)}
+    assert input_states(cols, False).shape == (3, 5)
+    s = input_states(cols, True)
+    assert s.shape == (3, 9) and s.dtype == np.float32
+    np.testing.assert_array_equal(s[:, 5:], cols[F.STATE])
+
+
+def test_hold_discount_applies_where_the_next_observation_finds_the_gripper_closed():
+    tr = Transitions(
+        state=np.array([0, 1, 2]),
+        next_state=np.array([1, 2, 2]),
+        action=np.zeros((3, 2), np.float32),
+        reward=np.zeros(3, np.float32),
+        done=np.array([False, False, True]),
+        episode=np.zeros(3, np.int64),
+        holding=np.array([True, False, True]),
+    )
+    assert tr.discounts(0.0, None).tolist() == [0.0, 0.0, 0.0]
+    assert tr.discounts(0.0, 1.0).tolist() == [1.0, 0.0, 1.0]
+    sampler = TransitionSampler(np.zeros((3, 2)), tr, lambda s: s, gamma=tr.discounts(0.0, 1.0))
+    not_done = sampler.batch([0, 1, 2])[4].reshape(-1).tolist()
+    assert not_done == [1.0, 0.0, 0.0]  # the round's end still cuts the bootstrap
+
+
+def test_first_close_is_where_an_open_gripper_closes():
+    cmd = torch.tensor(
+        [
+            [-1, -1, 1, 1, -1],  # closes at 2
+            [1, 1, -1, -1, -1],  # closed already: holding, then opens
+            [1, -1, 1, 1, 1],  # closed already, opens, closes again at 2
+            [1, 1, -1, -1, -1],  # open before: closes at 0
+            [-1, -1, -1, -1, -1],  # never
+        ],
+        dtype=torch.float32,
+    )
+    before = torch.tensor([False, True, True, False, False])
+    idx, closes = first_close(cmd, before)
+    assert closes.tolist() == [True, False, True, True, False]
+    assert idx[closes].tolist() == [2, 2, 0]
+
+
+def test_the_crop_counts_only_for_a_sequence_that_closes():
+    torch.manual_seed(0)
+    cells, crop, s_dim = 16, 5, 4
+    hm = Heightmap(cells=cells)
+    gate = {"value": torch.ones(1, 1)}
+    critic = GraspMapCritic(
+        s_dim, 3, [16], cells, crop, lambda s, a: (a, gate["value"]), hm.grid_coords
+    ).eval()
+    state = torch.zeros(1, s_dim + 2 * cells * cells)
+    bumpy = state.clone()
+    bumpy[0, s_dim : s_dim + cells * cells] = torch.rand(cells * cells) * 0.05
+    a = torch.tensor([[0.45, 0.0, 0.02]])
+    with torch.no_grad():
+        assert not torch.allclose(critic.Q1(state, a), critic.Q1(bumpy, a))
+        gate["value"] = torch.zeros(1, 1)
+        flat, bump = critic.Q1(state, a), critic.Q1(bumpy, a)
+        scored = critic.score(bumpy, a[:, None])
+    assert torch.allclose(flat, bump)  # the crop no longer matters: only the global term
+    assert torch.allclose(scored[0], bump[0])
+
+
+def test_v_is_the_hand_path_alone():
+    u = torch.rand(2, HORIZON, 4) * 2 - 1
+    flipped = u.clone()
+    flipped[..., 3] = -flipped[..., 3]
+    assert torch.allclose(transition_scale(u), transition_scale(u[..., :3]))
+    assert torch.allclose(transition_scale(u), transition_scale(flipped))
+
+
+def test_mars_never_drops_the_robot_state_out():
+    mars = MarsPolicy(MarsConfig(state_dim=6, robot_state=True, state_dropout=0.9)).train()
+    torch.manual_seed(0)
+    x = mars._drop(torch.ones(64, 10))
+    assert torch.all(x[:, 6:] == 1.0)
+    assert (x[:, :6] == 0).float().mean() > 0.5
+
+
+@pytest.fixture(scope="module")
+def arm_mars(encoded_reference, tmp_path_factory):
+    out = tmp_path_factory.mktemp("arm_mars") / "m"
+    args = [
+        "--policy.type=mars",
+        "--policy.hidden_dim=32",
+        "--policy.robot_state=true",
+        "--policy.action_dim=4",
+        f"--dataset.root={encoded_reference}",
+        f"--output_dir={out}",
+        "--steps=50",
+        "--batch_size=8",
+        "--log_every=25",
+    ]
+    assert train_cli.main(args) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def arm_policies(encoded_reference, arm_mars, tmp_path_factory):
+    root = tmp_path_factory.mktemp("arm_td3bc")
+    common = [f"--dataset.root={encoded_reference}", *SMALL, "--steps=60"]
+    kinds = {
+        "mars_td3bc": [
+            f"--policy.mars_path={arm_mars}",
+            "--policy.grasp_map=true",
+            "--policy.grasp_map_cells=16",
+            "--policy.grasp_map_crop=5",
+            "--policy.discount=0",
+            "--policy.hold_discount=1",
+        ],
+        "multistep_td3bc": ["--policy.gripper=true"],
+        "td3bc": ["--policy.gripper=true"],
+    }
+    out = {}
+    for kind, extra in kinds.items():
+        args = [f"--policy.type={kind}", "--policy.robot_state=true", *common, *extra]
+        assert train_cli.main([*args, f"--output_dir={root / kind}"]) == 0, kind
+        out[kind] = root / kind
+    return out
+
+
+def _obs(depth_m: np.ndarray, state: torch.Tensor):
+    class Obs:
+        pass
+
+    obs = Obs()
+    obs.depth_m, obs.state = depth_m, state[0].numpy()
+    return obs
+
+
+def test_policies_read_the_arm_state_and_output_the_gripper(arm_policies):
+    d = torch.rand(1, 64, 64) * 0.3 + 0.5
+    for kind, path in arm_policies.items():
+        policy = load_pretrained(path)
+        assert policy.config.robot_state and policy.config.gripper, kind
+        open_ = {F.DEPTH: d, F.STATE: torch.tensor([[0.45, 0.0, 0.2, GRIPPER_MAX_OPENING_M]])}
+        held = {F.DEPTH: d, F.STATE: torch.tensor([[0.45, 0.1, 0.1, 0.03]])}
+        a = policy.predict_action_chunk(open_)
+        assert a.shape == (1, HORIZON, 4) and torch.all(a.abs() <= 1), kind
+        assert not torch.equal(a, policy.predict_action_chunk(held)), kind  # it reads the state
+        with pytest.raises(ValueError, match=F.STATE):
+            policy.predict_action_chunk({F.DEPTH: d})
+        # in the round loop, the gripper is the policy's own, not the 4-phase commands
+        seq = LearnedPolicy(policy).select_sequence(_obs(d[0].numpy(), open_[F.STATE]))
+        assert seq.shape == (HORIZON, 4)
+        np.testing.assert_allclose(seq, a[0].numpy(), atol=1e-6)
+
+
+def test_a_mars_without_the_robot_state_is_refused_in_one_line(encoded_reference, tmp_path, capsys):
+    mars = tmp_path / "plain_mars"
+    args = [
+        "--policy.type=mars",
+        "--policy.hidden_dim=32",
+        f"--dataset.root={encoded_reference}",
+        f"--output_dir={mars}",
+        "--steps=5",
+        "--batch_size=8",
+    ]
+    assert train_cli.main(args) == 0
+    capsys.readouterr()
+    rc = train_cli.main(
+        [
+            "--policy.type=mars_td3bc",
+            "--policy.robot_state=true",
+            f"--policy.mars_path={mars}",
+            f"--dataset.root={encoded_reference}",
+            f"--output_dir={tmp_path / 'p'}",
+            *SMALL,
+            "--steps=5",
+        ]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc != 0 and len(err) == 1 and "robot_state" in err[0]
