@@ -19,9 +19,9 @@ class MarsConfig(GraspMarsPolicyConfig):
     horizon: int = HORIZON
     """Waypoints per action sequence (c)."""
     action_dim: int = HAND_DIM
-    """Dimensions of one waypoint: 3 (the normalised Cartesian hand target; the gripper follows
-    the 4-phase commands) or 4 (the hand target and the gripper command, > 0 closed: the
-    dataset's whole action, for intermittent control at any interval)."""
+    """Dimensions of one waypoint, 3 (the normalised Cartesian hand target, the gripper
+    following the 4-phase commands) or 4 (the hand target and the gripper command, > 0 closed,
+    the dataset's whole action, for intermittent control at any interval)."""
     state_dim: int = 512
     """Size of observation.environment_state (the depth encoder's output)."""
     robot_state: bool = False
