@@ -1,7 +1,7 @@
 """Learned policies for intermittent control at any interval: they read the robot's own state
 (``observation.state``) beside the image embedding and output the gripper command with every
 waypoint; the grasp-map critic values a sequence where it closes, and a grasp cut before it
-opened is valued by what follows (``hold_discount``)."""
+opened takes the recorded rewards that follow (``hold_return``)."""
 
 from __future__ import annotations
 
@@ -19,9 +19,10 @@ from grasp_mars.policies.learned import LearnedPolicy
 from grasp_mars.policies.mars import MarsPolicy
 from grasp_mars.policies.mars.configuration_mars import MarsConfig
 from grasp_mars.policies.mars.modeling_mars import transition_scale
+from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
 from grasp_mars.policies.td3bc.grasp_map import GraspMapCritic
 from grasp_mars.policies.td3bc.modeling_td3bc import first_close
-from grasp_mars.policies.td3bc.training import Transitions, TransitionSampler
+from grasp_mars.policies.td3bc.training import Transitions
 
 SMALL = ["--policy.hidden_dims=[32,32]", "--batch_size=16", "--log_every=25", "--save_every=0"]
 OPEN, CLOSED = -1.0, 1.0
@@ -73,21 +74,20 @@ def test_input_states_append_the_robot_state_to_the_embedding():
     np.testing.assert_array_equal(s[:, 5:], cols[F.STATE])
 
 
-def test_hold_discount_applies_where_the_next_observation_finds_the_gripper_closed():
+def test_a_grasp_in_progress_takes_the_recorded_rewards_until_the_gripper_opens():
     tr = Transitions(
-        state=np.array([0, 1, 2]),
-        next_state=np.array([1, 2, 2]),
-        action=np.zeros((3, 2), np.float32),
-        reward=np.zeros(3, np.float32),
-        done=np.array([False, False, True]),
-        episode=np.zeros(3, np.int64),
-        holding=np.array([True, False, True]),
+        state=np.arange(6),
+        next_state=np.arange(1, 7),
+        action=np.zeros((6, 2), np.float32),
+        reward=np.array([0.0, 1.0, 2.0, 0.5, 4.0, 8.0], np.float32),
+        done=np.array([False, False, False, True, False, True]),
+        episode=np.array([0, 0, 0, 0, 1, 1]),
+        # closed after 0 and 1 (cut mid-grasp), open after 2; closed at round 0's end
+        holding=np.array([True, True, False, True, True, False]),
     )
-    assert tr.discounts(0.0, None).tolist() == [0.0, 0.0, 0.0]
-    assert tr.discounts(0.0, 1.0).tolist() == [1.0, 0.0, 1.0]
-    sampler = TransitionSampler(np.zeros((3, 2)), tr, lambda s: s, gamma=tr.discounts(0.0, 1.0))
-    not_done = sampler.batch([0, 1, 2])[4].reshape(-1).tolist()
-    assert not_done == [1.0, 0.0, 0.0]  # the round's end still cuts the bootstrap
+    np.testing.assert_allclose(tr.hold_returns(), [3.0, 3.0, 2.0, 0.5, 12.0, 8.0])
+    with pytest.raises(ValueError, match="discount=0"):
+        TD3BCConfig(hold_return=True, discount=0.99)
 
 
 def test_first_close_is_where_an_open_gripper_closes():
@@ -173,7 +173,7 @@ def arm_policies(encoded_reference, arm_mars, tmp_path_factory):
             "--policy.grasp_map_cells=16",
             "--policy.grasp_map_crop=5",
             "--policy.discount=0",
-            "--policy.hold_discount=1",
+            "--policy.hold_return=true",
         ],
         "multistep_td3bc": ["--policy.gripper=true"],
         "td3bc": ["--policy.gripper=true"],

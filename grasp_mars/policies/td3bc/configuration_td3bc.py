@@ -45,11 +45,12 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     sequence may close or open at any index; false follows the 4-phase commands (close after
     waypoint 7, open after 15). A mars_td3bc policy takes it from its MARS model (action_dim 4
     is true)."""
-    hold_discount: float | None = None
-    """gamma of a transition whose next observation finds the gripper closed (a grasp still in
-    progress: cut by the next observation before it opened), None for discount. With discount
-    0, hold_discount 1 values a grasp by its outcome even when the lift and the carry fall into
-    later interactions."""
+    hold_return: bool = False
+    """A transition whose next observation finds the gripper's command closed (a grasp that the
+    next observation cut before it opened) also takes the recorded rewards that follow, until the
+    command opens: its grasp's outcome, when the lift and the carry to the box fall into later
+    interactions. The data's own continuation, no bootstrap through the actor (bootstrapping
+    there with gamma 1 diverged: the policy's Q rose past 200 in 3000 steps)."""
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     """Hidden layers of the actor and of each critic (sfujim's 256-256)."""
     actor_lr: float = 1e-4
@@ -153,8 +154,11 @@ class TD3BCConfig(GraspMarsPolicyConfig):
             )
         if self.grasp_window < 1 or self.grasp_window % 2 == 0:
             raise ValueError(f"policy.grasp_window must be odd and >= 1, got {self.grasp_window}")
-        if self.hold_discount is not None and not 0 <= self.hold_discount <= 1:
-            raise ValueError(f"policy.hold_discount must be in [0, 1], got {self.hold_discount}")
+        if self.hold_return and self.discount > 0:
+            raise ValueError(
+                "policy.hold_return needs policy.discount=0 (it is the grasp's recorded outcome; "
+                "a discount would count what follows twice)"
+            )
         if self.alpha < 0:
             raise ValueError(f"policy.alpha must be >= 0, got {self.alpha}")
         if self.policy_freq < 1:

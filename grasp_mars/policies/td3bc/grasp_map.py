@@ -16,10 +16,11 @@ command, the waypoint where its sequence first closes, and ``q_local`` counts on
 sequence that closes: one that carries what it holds, or waits, is valued by ``q_global``),
 ``q_local`` a CNN over the crop (translation-equivariant by construction: the same crop
 anywhere gives the same value) and ``q_global`` sfujim's MLP over the state and the action
-(what the crop cannot see: the rest of the sequence and the scene as a whole; ``--policy.grasp_map_global=state`` makes it an MLP
-over the state alone, a per-scene baseline, so that only the crop ranks the actions of one
-scene, and ``none`` drops it). Training flips each crop left-right and front-back at
-random (a mirrored scene under a mirrored gripper grasps the same).
+(what the crop cannot see: the rest of the sequence and the scene as a whole;
+``--policy.grasp_map_global=state`` makes it an MLP over the state alone, a per-scene baseline,
+so that only the crop ranks the actions of one scene, and ``none`` drops it). Training flips
+each crop left-right and front-back at random (a mirrored scene under a mirrored gripper grasps
+the same).
 
 The critic's input state is ``[s (state_dim), heightmap (2 x cells x cells)]``: the policy
 appends the heightmap of the observation's depth (:class:`~grasp_mars.perception.heightmap.

@@ -35,13 +35,18 @@ class Transitions:
     bc_mask: np.ndarray | None = None
     holding: np.ndarray | None = None
 
-    def discounts(self, discount: float, hold_discount: float | None) -> np.ndarray:
-        """``(N,)`` gamma of each transition: ``hold_discount`` where the next state finds the
-        gripper closed (when given), ``discount`` elsewhere."""
-        gamma = np.full(len(self.state), discount, dtype=np.float32)
-        if hold_discount is not None and self.holding is not None:
-            gamma[self.holding] = hold_discount
-        return gamma
+    def hold_returns(self) -> np.ndarray:
+        """``(N,)`` rewards where a transition whose next state finds the gripper closed also
+        takes the next transition's (recursively, within the round): each grasp's recorded
+        outcome. Transitions must be in recorded order (both builders here keep it)."""
+        if self.holding is None:
+            raise ValueError("these transitions do not say where the gripper is closed")
+        out = self.reward.astype(np.float64)
+        carry = self.holding & ~self.done
+        for i in range(len(out) - 2, -1, -1):
+            if carry[i]:
+                out[i] += out[i + 1]
+        return out.astype(np.float32)
 
 
 def frame_transitions(cols: dict[str, np.ndarray], dim: int = HAND_DIM) -> Transitions:
@@ -107,17 +112,9 @@ def policy_states(
 class TransitionSampler:
     """Transitions as tensors on the device; ``batch(idx)`` gives TD3BC.train's arguments with
     states normalised by ``normalize`` (once, here: the statistics are fixed, as in sfujim's
-    buffer). With per-transition ``gamma`` (``Transitions.discounts``), ``not_done`` carries it
-    (1 - done) * gamma, and the algorithm's own discount must be 1."""
+    buffer)."""
 
-    def __init__(
-        self,
-        states: np.ndarray,
-        tr: Transitions,
-        normalize,
-        device: str = "cpu",
-        gamma: np.ndarray | None = None,
-    ):
+    def __init__(self, states: np.ndarray, tr: Transitions, normalize, device: str = "cpu"):
         t = lambda a, dt=torch.float32: torch.as_tensor(a, dtype=dt, device=device)  # noqa: E731
         self.device = device
         self.normalize = normalize
@@ -127,8 +124,6 @@ class TransitionSampler:
         self.actions = t(tr.action)
         self.rewards = t(tr.reward).reshape(-1, 1)
         self.not_done = (1.0 - t(tr.done)).reshape(-1, 1)
-        if gamma is not None:
-            self.not_done = self.not_done * t(gamma).reshape(-1, 1)
         self.bc_mask = t(tr.bc_mask, torch.bool) if tr.bc_mask is not None else None
 
     def batch(self, idx) -> tuple:
@@ -176,15 +171,15 @@ class TD3BCTrainer:
             tr.next_state = np.searchsorted(frames, tr.next_state)
         self.transitions = tr
         self.policy.to(device)
-        per_transition = config.hold_discount is not None
-        gamma = tr.discounts(config.discount, config.hold_discount) if per_transition else None
-        self.sampler = TransitionSampler(states, tr, self.policy.normalize_state, device, gamma)
+        if config.hold_return:
+            tr.reward = tr.hold_returns()
+        self.sampler = TransitionSampler(states, tr, self.policy.normalize_state, device)
         self.algo = TD3BC(
             self.policy.actor,
             self.policy.critic,
             actor_lr=config.actor_lr,
             critic_lr=config.critic_lr,
-            discount=1.0 if per_transition else config.discount,
+            discount=config.discount,
             tau=config.tau,
             policy_noise=config.policy_noise,
             noise_clip=config.noise_clip,
