@@ -238,3 +238,72 @@ def test_a_mars_without_the_robot_state_is_refused_in_one_line(encoded_reference
     )
     err = capsys.readouterr().err.strip().splitlines()
     assert rc != 0 and len(err) == 1 and "robot_state" in err[0]
+
+
+class _FakeModel:
+    """A model that decides the 4-phase plan of ``plans`` in turn and records the robot states
+    it was asked in."""
+
+    name = "mars_td3bc"
+
+    def __init__(self, plans):
+        from types import SimpleNamespace
+
+        self.config = SimpleNamespace(
+            type="mars_td3bc", robot_state=True, dense_every_waypoints=None, candidates=0
+        )
+        self.encoder = SimpleNamespace(config=SimpleNamespace(height=8, width=8))
+        self.plans, self.asked = list(plans), []
+
+    def eval(self):
+        return self
+
+    def predict_action_chunk(self, batch):
+        self.asked.append(batch[F.STATE][0].numpy().copy())
+        return torch.as_tensor(self.plans.pop(0))[None]
+
+
+def _plan(x: float) -> np.ndarray:
+    p = np.zeros((HORIZON, 4), np.float32)
+    p[:, 0] = x + np.arange(HORIZON) / 100
+    p[:, 3] = FOUR_PHASE
+    return p
+
+
+def _result(ran: int):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(record=SimpleNamespace(valid=np.arange(HORIZON) < ran))
+
+
+def test_follow_runs_each_decided_sequence_to_its_end_across_observations():
+    from grasp_mars.control.action_space import normalised_to_world
+
+    a, b = _plan(-0.5), _plan(0.2)
+    model = _FakeModel([a, b, _plan(0.4)])
+    policy = LearnedPolicy(model, "follow")
+    obs = _obs(np.zeros((8, 8), np.float32), torch.tensor([[0.45, 0.0, 0.2, 0.089]]))
+    obs.gripper_closed = False
+    np.testing.assert_array_equal(policy.select_sequence(obs), a)
+    policy.feedback(_result(5))
+    # what is left still closes (after waypoint 7): no new decision, the window holds at its end
+    w = policy.select_sequence(obs)
+    np.testing.assert_array_equal(w[:11], a[5:])
+    assert np.all(w[11:] == a[-1]) and len(model.asked) == 1
+    policy.feedback(_result(6))
+    obs.gripper_closed = True  # closed at waypoint 7
+    w = policy.select_sequence(obs)
+    np.testing.assert_array_equal(w[:5], a[11:])
+    np.testing.assert_array_equal(w[5:], b[:11])
+    # b was decided from where the queue ends: a's last target, the gripper open
+    np.testing.assert_allclose(model.asked[1][:3], normalised_to_world(a[-1, :3]), atol=1e-6)
+    assert model.asked[1][3] == pytest.approx(GRIPPER_MAX_OPENING_M)
+    # under the fixed protocol every sequence runs whole: the same as replacing
+    policy.feedback(_result(16))
+    policy.reset(np.random.default_rng(0))
+    assert len(policy._queue) == 0
+
+
+def test_execution_is_checked():
+    with pytest.raises(ValueError, match="replace"):
+        LearnedPolicy(_FakeModel([]), "blend")

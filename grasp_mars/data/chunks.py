@@ -13,6 +13,14 @@ Per chunk ``i``:
   round's last interaction (``done[i]`` True, there is no next observation);
 * ``frames[i, k]``: frame of waypoint ``k`` (the state before it ran), -1 for padding;
 * ``reward[i]``: the interaction's summed ``next.reward``; ``success[i]``: a grasp succeeded.
+
+Or, with ``segments="plan"`` (:func:`plan_columns`), one chunk per **plan** of the recording
+policy: its 16 executed waypoints in a row, from the frame where it starts, whatever
+observations came in between. The phase-aware scripted policies
+(:class:`~grasp_mars.policies.scripted.PlanFollower`) run their 4-phase plans back to back, so
+under random intervals a plan spans observations; its first frame carries the state there (every
+frame of our datasets has its depth and its embedding). Under the fixed protocol a plan is an
+interaction.
 """
 
 from __future__ import annotations
@@ -90,6 +98,35 @@ def split_by_episode(episode: np.ndarray, val_fraction: float) -> tuple[np.ndarr
     return np.flatnonzero(~val), np.flatnonzero(val)
 
 
+SEGMENTS = ("interaction", "plan")
+"""What one chunk is (``load_chunks(segments=...)``)."""
+
+
+def plan_columns(cols: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``cols`` re-indexed so that every 16 executed waypoints in a row of a round, from its
+    first frame, are one "interaction" (a plan of the recording policy) starting at a "fresh"
+    frame. ValueError unless every plan's gripper commands are the 4-phase schedule's (a
+    dataset recorded by the phase-aware scripted policies)."""
+    from grasp_mars.control.action_space import schedule_commands
+
+    ep = cols["episode_index"].reshape(-1).astype(np.int64)
+    n = len(ep)
+    first = np.r_[0, np.flatnonzero(ep[1:] != ep[:-1]) + 1]
+    pos = np.arange(n) - np.repeat(first, np.diff(np.r_[first, n]))
+    way = pos % HORIZON
+    closed = cols[F.ACTION][:, HAND_DIM] > 0
+    if np.any(closed != (schedule_commands()[way] > 0)):
+        raise ValueError(
+            "plan chunks need whole 4-phase plans back to back (a dataset recorded by "
+            "grasp-mars-generate's random policy); this dataset's gripper commands are not"
+        )
+    return cols | {
+        F.INTERACTION_INDEX: pos // HORIZON,
+        F.WAYPOINT_INDEX: way,
+        F.FRESH: way == 0,
+    }
+
+
 def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
     """Chunks from whole columns in frame order (``read_columns`` of ``CHUNK_KEYS``)."""
     ep = cols["episode_index"].reshape(-1).astype(np.int64)
@@ -155,10 +192,12 @@ def input_states(cols: dict[str, np.ndarray], robot_state: bool) -> np.ndarray:
 
 
 def load_chunks(
-    root: str | Path, extra_keys: tuple[str, ...] = (F.ENV_STATE,)
+    root: str | Path, extra_keys: tuple[str, ...] = (F.ENV_STATE,), segments: str = "interaction"
 ) -> tuple[Chunks, dict]:
-    """Chunks of dataset ``root``, and every column read (``CHUNK_KEYS`` and ``extra_keys``, the
-    states by default, which must exist)."""
+    """Chunks of dataset ``root`` (one per interaction, or per plan: ``segments``), and every
+    column read (``CHUNK_KEYS`` and ``extra_keys``, the states by default, which must exist)."""
+    if segments not in SEGMENTS:
+        raise ValueError(f"segments must be one of {SEGMENTS}, got {segments!r}")
     info = read_info(root)
     for key in extra_keys:
         if key == F.ENV_STATE and key not in info["features"]:
@@ -167,4 +206,6 @@ def load_chunks(
             )
         require_feature(info, key, root)
     cols = read_columns(root, CHUNK_KEYS + list(extra_keys))
+    if segments == "plan":
+        cols = plan_columns(cols)
     return build_chunks(cols), cols

@@ -127,6 +127,13 @@ class PolicySpec:
     rank_heads: int | None = None
     """With path to a mars_td3bc folder, override its rank_heads (how many critic heads rank the
     candidates by their min, 0 for all, 1 for Q1 alone); default the folder's own."""
+    execution: str = "replace"
+    """With path to a grasp_mars folder, how its sequences meet the next observation. replace
+    (the paper's rule, the new sequence replaces what is left of the old one) | follow (each
+    decided sequence runs to its end across observations, as the scripted policies' plans do;
+    the next one is decided, from where the queue ends, when what is left is shorter than a
+    sequence and holds no close still to come). The same under the fixed protocol, where every
+    sequence runs whole."""
     oracle: OracleConfig = field(default_factory=OracleConfig)
     random: RandomConfig = field(default_factory=RandomConfig)
 
@@ -145,13 +152,17 @@ def make_policy(spec: PolicySpec):
         if kind in LEROBOT_TYPES:
             from grasp_mars.policies.lerobot_chunk import LerobotChunkPolicy
 
+            if spec.execution != "replace":
+                raise ValueError("policy.execution applies to grasp_mars folders, not lerobot's")
             if spec.overrides():
                 flag = next(iter(spec.overrides()))
                 raise ValueError(f"policy.{flag} applies to mars_td3bc folders, not lerobot's")
             return LerobotChunkPolicy(spec.path)
         from grasp_mars.policies.learned import LearnedPolicy
 
-        return LearnedPolicy(load_pretrained(spec.path), **spec.overrides())
+        return LearnedPolicy(load_pretrained(spec.path), spec.execution, **spec.overrides())
+    if spec.execution != "replace":
+        raise ValueError("policy.execution needs --policy.path (the scripted policies follow)")
     if spec.overrides():
         flag = next(iter(spec.overrides()))
         raise ValueError(f"policy.{flag} needs --policy.path to a mars_td3bc folder")

@@ -7,6 +7,19 @@ sequence: a model whose output is the hand alone (``(16, 3)``) follows the 4-pha
 gripper commands (:func:`grasp_mars.control.action_space.with_schedule`).
 Dense-observation policies also say how often they observe (``observe_every`` waypoints).
 Build one from a folder with :func:`grasp_mars.policies.factory.make_policy`.
+
+How a decided sequence meets the next observation (``execution``):
+
+* ``replace``, the paper's rule: every observation decides a new sequence, which replaces what
+  is left of the old one;
+* ``follow``: every decided sequence runs to its end across observations, as the scripted
+  policies' plans do (:class:`~grasp_mars.policies.scripted.PlanFollower`). When what is left
+  is shorter than a sequence, the next one is decided on the new observation, from where the
+  queue ends (the robot's state there: the last queued hand target, the gripper open if its
+  last command is), and appended. While what is left still holds a close to come, no next one
+  is decided (it would see the object about to be grasped still on the table): the window is
+  padded by holding the last target. Under the fixed protocol every sequence runs whole, so
+  both are the same.
 """
 
 from __future__ import annotations
@@ -14,28 +27,47 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from grasp_mars.constants import HAND_DIM
-from grasp_mars.control.action_space import with_schedule
+from grasp_mars.constants import GRIPPER_MAX_OPENING_M, HAND_DIM, HORIZON
+from grasp_mars.control.action_space import normalised_to_world, with_schedule
 from grasp_mars.data import features as F
+
+EXECUTIONS = ("replace", "follow")
+
+
+def closes_ahead(commands: np.ndarray, closed_now: bool) -> bool:
+    """Whether gripper ``commands`` (> 0 closed) close an open gripper somewhere, starting from
+    the commanded state ``closed_now``."""
+    closed = np.asarray(commands) > 0
+    prev = np.r_[closed_now, closed[:-1]]
+    return bool(np.any(closed & ~prev))
 
 
 class LearnedPolicy:
     """The round loop's interface around a trained TD3-BC policy."""
 
-    def __init__(self, model, **acting):
+    def __init__(self, model, execution: str = "replace", **acting):
         """``model``: a trained TD3-BC family policy (loaded from its folder, or in memory while
-        training); ``acting``: settings of a mars_td3bc policy that override its own
-        (``candidates``, ``refine_iters``, ``flip_average``; validated by its config)."""
+        training); ``execution``: replace | follow (module docstring); ``acting``: settings of a
+        mars_td3bc policy that override its own (``candidates``, ``refine_iters``,
+        ``flip_average``; validated by its config)."""
         if model.name == "mars":
             raise ValueError(
                 f"{model.config.pretrained_path or 'this model'} is a MARS action decoder, not a "
                 "policy; train --policy.type=mars_td3bc on it and evaluate that"
             )
+        if execution not in EXECUTIONS:
+            raise ValueError(f"policy.execution must be one of {EXECUTIONS}, got {execution!r}")
         if acting:
             model.set_acting(**acting)
         self.model = model.eval()
         self.name = model.config.type
+        self.execution = execution
         self.observe_every: int | None = model.config.dense_every_waypoints
+        self._clear()
+
+    def _clear(self) -> None:
+        self._queue = np.zeros((0, 4), dtype=np.float32)
+        self._done = 0
 
     def use_camera(self, camera) -> None:
         """Refuse a camera other than the one the policy's training images came from (its
@@ -48,9 +80,12 @@ class LearnedPolicy:
         # deterministic, except candidate latents: drawn from the round's generator
         if getattr(self.model.config, "candidates", 0) > 0:
             self.model.reseed_candidates(int(rng.integers(2**31)))
+        self._clear()
 
-    def select_sequence(self, obs) -> np.ndarray:
-        depth = torch.as_tensor(np.asarray(obs.depth_m, dtype=np.float32))[None]
+    def decide(self, depth_m: np.ndarray, robot_state: np.ndarray) -> np.ndarray:
+        """The ``(16, 4)`` float32 sequence the model decides for one depth image and the
+        robot's state ``(4,)`` (read by a model trained with ``robot_state``)."""
+        depth = torch.as_tensor(np.asarray(depth_m, dtype=np.float32))[None]
         expected = (self.model.encoder.config.height, self.model.encoder.config.width)
         if tuple(depth.shape[1:]) != expected:
             raise ValueError(
@@ -59,7 +94,37 @@ class LearnedPolicy:
             )
         batch = {F.DEPTH: depth}
         if self.model.config.robot_state:
-            batch[F.STATE] = torch.as_tensor(np.asarray(obs.state, dtype=np.float32))[None]
+            batch[F.STATE] = torch.as_tensor(np.asarray(robot_state, dtype=np.float32))[None]
         seq = self.model.predict_action_chunk(batch)[0].cpu().numpy()
         seq = seq.astype(np.float32)
         return with_schedule(seq) if seq.shape[-1] == HAND_DIM else seq
+
+    def select_sequence(self, obs) -> np.ndarray:
+        if self.execution == "replace":
+            return self.decide(obs.depth_m, obs.state)
+        rest = self._queue[self._done :]
+        if len(rest) < HORIZON and not closes_ahead(rest[:, HAND_DIM], obs.gripper_closed):
+            plan = self.decide(obs.depth_m, self._end_state(rest, obs))
+            self._queue, self._done = np.concatenate([rest, plan]), 0
+            rest = self._queue
+        window = rest[:HORIZON]
+        if len(window) < HORIZON:  # hold the last target (a close is still to come)
+            window = np.concatenate([window, np.repeat(window[-1:], HORIZON - len(window), 0)])
+        return window.copy()
+
+    @staticmethod
+    def _end_state(rest: np.ndarray, obs) -> np.ndarray:
+        """The robot's state where the queue ``rest`` ends (now, when it is empty)."""
+        state = np.asarray(obs.state, dtype=np.float32).copy()
+        if len(rest):
+            state[:HAND_DIM] = normalised_to_world(rest[-1, :HAND_DIM])
+            if rest[-1, HAND_DIM] <= 0:
+                state[HAND_DIM] = GRIPPER_MAX_OPENING_M
+        return state
+
+    def feedback(self, result) -> None:
+        """Count the waypoints that ran (``follow``; the padding beyond the queue is none of
+        it)."""
+        if self.execution == "follow":
+            ran = int(result.record.valid.sum())
+            self._done = min(self._done + ran, len(self._queue))

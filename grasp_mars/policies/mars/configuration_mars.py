@@ -28,6 +28,12 @@ class MarsConfig(GraspMarsPolicyConfig):
     """Also condition on observation.state, the robot's own state (hand x, y, z and the
     gripper's width), appended to the embedding: the state MARS reads is then state_dim + 4
     wide. Never dropped out (state_dropout applies to the embedding)."""
+    segments: str = "interaction"
+    """What one training sequence is. interaction (from one observation to the next, the
+    paper's) | plan (each 16-waypoint plan of the recording policy from the frame where it
+    starts, across the observations in between; for datasets recorded under random or shorter
+    intervals by the phase-aware random policy, and the same as interaction under the fixed
+    protocol)."""
     latent_dim: int = 8
     """Size of the latent action z."""
     hidden_dim: int = 256
@@ -77,6 +83,8 @@ class MarsConfig(GraspMarsPolicyConfig):
                 f"policy.encoder_states must be one of {ENCODER_STATES}, "
                 f"got {self.encoder_states!r}"
             )
+        if self.segments not in ("interaction", "plan"):
+            raise ValueError(f"policy.segments must be interaction or plan, got {self.segments!r}")
         if self.standardize_actions not in ("global", "per_dim", "none"):
             raise ValueError(
                 "policy.standardize_actions must be global, per_dim or none, "

@@ -71,7 +71,7 @@ class MarsData:
 
 def load_mars_data(root: str, config: MarsConfig, device: str = "cpu") -> MarsData:
     keys = (F.ENV_STATE, F.STATE) if config.robot_state else (F.ENV_STATE,)
-    chunks, cols = load_chunks(root, keys)
+    chunks, cols = load_chunks(root, keys, config.segments)
     return MarsData(chunks, input_states(cols, config.robot_state), config, device)
 
 

@@ -45,6 +45,12 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     sequence may close or open at any index; false follows the 4-phase commands (close after
     waypoint 7, open after 15). A mars_td3bc policy takes it from its MARS model (action_dim 4
     is true)."""
+    segments: str = "interaction"
+    """Interaction transitions only. What one transition is: interaction (from one observation
+    to the next, the paper's) | plan (each 16-waypoint plan of the recording policy from the
+    frame where it starts to the frame where the next one starts, across the observations in
+    between: the decisions of a policy acting with --policy.execution=follow; the same as
+    interaction under the fixed protocol)."""
     hold_return: bool = False
     """A transition whose next observation finds the gripper's command closed (a grasp that the
     next observation cut before it opened) also takes the recorded rewards that follow, until the
@@ -154,6 +160,8 @@ class TD3BCConfig(GraspMarsPolicyConfig):
             )
         if self.grasp_window < 1 or self.grasp_window % 2 == 0:
             raise ValueError(f"policy.grasp_window must be odd and >= 1, got {self.grasp_window}")
+        if self.segments not in ("interaction", "plan"):
+            raise ValueError(f"policy.segments must be interaction or plan, got {self.segments!r}")
         if self.hold_return and self.discount > 0:
             raise ValueError(
                 "policy.hold_return needs policy.discount=0 (it is the grasp's recorded outcome; "

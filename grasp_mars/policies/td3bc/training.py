@@ -146,7 +146,7 @@ class TD3BCTrainer:
         self.batch_size = batch_size
         device = config.device or "cpu"
         keys = (F.ENV_STATE, F.STATE) if config.robot_state else (F.ENV_STATE,)
-        chunks, cols = load_chunks(dataset_root, keys)
+        chunks, cols = load_chunks(dataset_root, keys, config.segments)
         require_finite(dataset_root, {k: cols[k] for k in (*keys, F.ACTION, F.REWARD)})
         if cols[F.ENV_STATE].shape[1] != config.state_dim:
             raise ValueError(
