@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from grasp_mars.cli import train as train_cli
-from grasp_mars.constants import GRIPPER_MAX_OPENING_M, HORIZON
+from grasp_mars.constants import GRIPPER_MAX_OPENING_M, HORIZON, WORKSPACE_ORIGIN_WORLD_M
 from grasp_mars.data import features as F
 from grasp_mars.data.chunks import build_chunks, input_states
 from grasp_mars.perception.heightmap import Heightmap
@@ -64,6 +64,27 @@ def test_chunks_give_the_gripper_beside_the_hand_and_whether_a_grasp_is_in_progr
     assert chunks.closed_at_end().tolist() == [True, False]
     with pytest.raises(ValueError, match="3 or 4"):
         chunks.waypoints(5)
+
+
+def test_plan_chunks_join_what_observations_cut_into_the_recording_policy_s_plans():
+    from grasp_mars.data.chunks import plan_columns
+
+    stream = FOUR_PHASE * 2 + FOUR_PHASE[:5]  # two whole plans, the third cut by the budget
+    cuts = [5, 11, 9, 12]  # the observations' intervals
+    interactions, k = [], 0
+    for c in cuts:
+        interactions.append((c, stream[k : k + c]))
+        k += c
+    cols = _cols(interactions)
+    plans = build_chunks(plan_columns(cols))
+    assert len(build_chunks(cols)) == 4 and len(plans) == 3
+    assert plans.mask.sum(1).tolist() == [16, 16, 5]
+    assert plans.start.tolist() == [0, 16, 32] and plans.next_start.tolist() == [16, 32, -1]
+    np.testing.assert_array_equal(plans.frames[1], np.arange(16, 32))
+    np.testing.assert_array_equal(plans.gripper[0], FOUR_PHASE)
+    bad = _cols([(16, [OPEN] * 16)])
+    with pytest.raises(ValueError, match="4-phase plans"):
+        plan_columns(bad)
 
 
 def test_input_states_append_the_robot_state_to_the_embedding():
@@ -282,6 +303,7 @@ def test_follow_runs_each_decided_sequence_to_its_end_across_observations():
     a, b = _plan(-0.5), _plan(0.2)
     model = _FakeModel([a, b, _plan(0.4)])
     policy = LearnedPolicy(model, "follow")
+    policy._something_to_pick = lambda obs: True
     obs = _obs(np.zeros((8, 8), np.float32), torch.tensor([[0.45, 0.0, 0.2, 0.089]]))
     obs.gripper_closed = False
     np.testing.assert_array_equal(policy.select_sequence(obs), a)
@@ -307,3 +329,31 @@ def test_follow_runs_each_decided_sequence_to_its_end_across_observations():
 def test_execution_is_checked():
     with pytest.raises(ValueError, match="replace"):
         LearnedPolicy(_FakeModel([]), "blend")
+
+
+def test_follow_waits_when_nothing_is_left_to_pick():
+    from grasp_mars.control.action_space import world_to_normalised
+    from grasp_mars.policies.learned import something_to_pick
+
+    cell = 0.3 / 48
+    h = np.zeros((48, 48))
+    assert not something_to_pick(h, cell)
+    h[10:12, 20:22] = 0.04  # a 4-cell blob 4 cm tall
+    assert something_to_pick(h, cell)
+    blob_xy = np.asarray(WORKSPACE_ORIGIN_WORLD_M[:2]) + np.r_[11.0, 21.0] * cell
+    assert not something_to_pick(h, cell, hand_xy=blob_xy)  # in the closed gripper
+    assert something_to_pick(h, cell, hand_xy=blob_xy + 0.1)
+    h[:] = 0
+    h[30, 30] = 0.05  # a speck of 1 cell is noise
+    assert not something_to_pick(h, cell)
+
+    model = _FakeModel([_plan(0.1)])
+    policy = LearnedPolicy(model, "follow")
+    policy._something_to_pick = lambda obs: False
+    state = torch.tensor([[0.45, 0.0, 0.2, 0.089]])
+    obs = _obs(np.zeros((8, 8), np.float32), state)
+    obs.gripper_closed = False
+    w = policy.select_sequence(obs)
+    assert not model.asked  # nothing decided: the arm holds where it is, open
+    expected = np.r_[world_to_normalised(state[0, :3].numpy()), -1.0]
+    np.testing.assert_allclose(w, np.repeat(expected[None], HORIZON, 0), atol=1e-6)

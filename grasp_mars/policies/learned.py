@@ -18,8 +18,11 @@ How a decided sequence meets the next observation (``execution``):
   queue ends (the robot's state there: the last queued hand target, the gripper open if its
   last command is), and appended. While what is left still holds a close to come, no next one
   is decided (it would see the object about to be grasped still on the table): the window is
-  padded by holding the last target. Under the fixed protocol every sequence runs whole, so
-  both are the same.
+  padded by holding the last target. Nor is one decided while the heightmap of the new
+  observation shows nothing to pick (no blob of at least 3 cells 1 cm above the table, what the
+  closed gripper holds aside): the arm waits where the queue ends, as the oracle does, instead of
+  closing on the empty table while the last object falls into the box. Under the fixed protocol
+  every sequence runs whole, so both are the same.
 """
 
 from __future__ import annotations
@@ -27,11 +30,46 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from grasp_mars.constants import GRIPPER_MAX_OPENING_M, HAND_DIM, HORIZON
-from grasp_mars.control.action_space import normalised_to_world, with_schedule
+from grasp_mars.constants import (
+    GRIPPER_MAX_OPENING_M,
+    HAND_DIM,
+    HORIZON,
+    WORKSPACE_ORIGIN_WORLD_M,
+)
+from grasp_mars.control.action_space import (
+    GRIPPER_OPEN,
+    normalised_to_world,
+    with_schedule,
+    world_to_normalised,
+)
 from grasp_mars.data import features as F
 
 EXECUTIONS = ("replace", "follow")
+MIN_BLOB_HEIGHT_M = 0.01
+"""Heightmap cells at least this high above the table belong to an object."""
+MIN_BLOB_CELLS = 3
+IN_HAND_XY_M = 0.06
+"""With the gripper closed, a blob whose centre is this close (xy) to the hand is in it."""
+
+
+def something_to_pick(heights: np.ndarray, cell_m: float, hand_xy=None) -> bool:
+    """Whether a heightmap ``(cells, cells)`` (m above the table) shows an object: a connected
+    blob of ``MIN_BLOB_CELLS`` cells ``MIN_BLOB_HEIGHT_M`` high, not centred within
+    ``IN_HAND_XY_M`` of ``hand_xy`` (what a closed gripper holds; None: an open gripper)."""
+    from scipy import ndimage
+
+    labels, n = ndimage.label(heights > MIN_BLOB_HEIGHT_M)
+    for k in range(1, n + 1):
+        ii, jj = np.nonzero(labels == k)
+        if len(ii) < MIN_BLOB_CELLS:
+            continue
+        if hand_xy is not None:
+            cells = np.r_[ii.mean(), jj.mean()] + 0.5  # row = world x, column = world y
+            centre = np.asarray(WORKSPACE_ORIGIN_WORLD_M[:2]) + cells * cell_m
+            if np.linalg.norm(centre - np.asarray(hand_xy)[:2]) < IN_HAND_XY_M:
+                continue
+        return True
+    return False
 
 
 def closes_ahead(commands: np.ndarray, closed_now: bool) -> bool:
@@ -63,6 +101,7 @@ class LearnedPolicy:
         self.name = model.config.type
         self.execution = execution
         self.observe_every: int | None = model.config.dense_every_waypoints
+        self._heightmap = None
         self._clear()
 
     def _clear(self) -> None:
@@ -103,14 +142,28 @@ class LearnedPolicy:
         if self.execution == "replace":
             return self.decide(obs.depth_m, obs.state)
         rest = self._queue[self._done :]
-        if len(rest) < HORIZON and not closes_ahead(rest[:, HAND_DIM], obs.gripper_closed):
-            plan = self.decide(obs.depth_m, self._end_state(rest, obs))
+        due = len(rest) < HORIZON and not closes_ahead(rest[:, HAND_DIM], obs.gripper_closed)
+        end = self._end_state(rest, obs)
+        if due and self._something_to_pick(obs):
+            plan = self.decide(obs.depth_m, end)
             self._queue, self._done = np.concatenate([rest, plan]), 0
             rest = self._queue
         window = rest[:HORIZON]
-        if len(window) < HORIZON:  # hold the last target (a close is still to come)
-            window = np.concatenate([window, np.repeat(window[-1:], HORIZON - len(window), 0)])
+        if len(window) < HORIZON:  # hold where the queue ends (a close to come, or nothing left)
+            hold = np.r_[world_to_normalised(end[:HAND_DIM]), GRIPPER_OPEN].astype(np.float32)
+            if len(rest):
+                hold = rest[-1]
+            window = np.concatenate([window, np.repeat(hold[None], HORIZON - len(window), 0)])
         return window.copy()
+
+    def _something_to_pick(self, obs) -> bool:
+        if self._heightmap is None:
+            from grasp_mars.perception.heightmap import Heightmap
+
+            self._heightmap = Heightmap(self.model.encoder.camera)
+        h = self._heightmap(np.asarray(obs.depth_m, dtype=np.float32)).numpy()[0]
+        hand = np.asarray(obs.state)[:2] if obs.gripper_closed else None
+        return something_to_pick(h, self._heightmap.cell_m, hand)
 
     @staticmethod
     def _end_state(rest: np.ndarray, obs) -> np.ndarray:
