@@ -46,7 +46,7 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     waypoint 7, open after 15). A mars_td3bc policy takes it from its MARS model (action_dim 4
     is true)."""
     segments: str = "interaction"
-    """Interaction transitions only. What one transition is: interaction (from one observation
+    """Interaction transitions only. What one transition is, interaction (from one observation
     to the next, the paper's) | plan (each 16-waypoint plan of the recording policy from the
     frame where it starts to the frame where the next one starts, across the observations in
     between: the decisions of a policy acting with --policy.execution=follow; the same as
