@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON, ROBOT_STATE_DIM
+from grasp_mars.constants import HAND_DIM, HORIZON, ROBOT_STATE_DIM
 from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
 
 ENCODER_STATES = ("sequence", "endpoints", "start")
@@ -95,11 +95,6 @@ class MarsConfig(GraspMarsPolicyConfig):
         for name in ("horizon", "action_dim", "state_dim", "latent_dim", "hidden_dim"):
             if getattr(self, name) < 1:
                 raise ValueError(f"policy.{name} must be >= 1")
-        if self.action_dim not in (HAND_DIM, ACTION_DIM):
-            raise ValueError(
-                f"policy.action_dim must be {HAND_DIM} (hand) or {ACTION_DIM} (hand and gripper), "
-                f"got {self.action_dim}"
-            )
         if self.horizon < 2:
             raise ValueError("policy.horizon must be >= 2 (v needs two waypoints)")
         if self.scale_bound <= 0:
