@@ -357,3 +357,10 @@ def test_follow_waits_when_nothing_is_left_to_pick():
     assert not model.asked  # nothing decided: the arm holds where it is, open
     expected = np.r_[world_to_normalised(state[0, :3].numpy()), -1.0]
     np.testing.assert_allclose(w, np.repeat(expected[None], HORIZON, 0), atol=1e-6)
+
+
+def test_execution_applies_to_grasp_mars_folders_only():
+    from grasp_mars.policies.factory import PolicySpec, make_policy
+
+    with pytest.raises(ValueError, match="scripted policies follow"):
+        make_policy(PolicySpec(type="oracle", execution="follow"))

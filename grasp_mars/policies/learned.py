@@ -121,7 +121,7 @@ class LearnedPolicy:
             self.model.reseed_candidates(int(rng.integers(2**31)))
         self._clear()
 
-    def decide(self, depth_m: np.ndarray, robot_state: np.ndarray) -> np.ndarray:
+    def decide(self, depth_m: np.ndarray, robot_state: np.ndarray | None) -> np.ndarray:
         """The ``(16, 4)`` float32 sequence the model decides for one depth image and the
         robot's state ``(4,)`` (read by a model trained with ``robot_state``)."""
         depth = torch.as_tensor(np.asarray(depth_m, dtype=np.float32))[None]
@@ -133,6 +133,8 @@ class LearnedPolicy:
             )
         batch = {F.DEPTH: depth}
         if self.model.config.robot_state:
+            if robot_state is None:
+                raise ValueError("this policy reads the robot's state; the observation has none")
             batch[F.STATE] = torch.as_tensor(np.asarray(robot_state, dtype=np.float32))[None]
         seq = self.model.predict_action_chunk(batch)[0].cpu().numpy()
         seq = seq.astype(np.float32)
@@ -140,7 +142,7 @@ class LearnedPolicy:
 
     def select_sequence(self, obs) -> np.ndarray:
         if self.execution == "replace":
-            return self.decide(obs.depth_m, obs.state)
+            return self.decide(obs.depth_m, getattr(obs, "state", None))
         rest = self._queue[self._done :]
         due = len(rest) < HORIZON and not closes_ahead(rest[:, HAND_DIM], obs.gripper_closed)
         end = self._end_state(rest, obs)
