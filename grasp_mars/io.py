@@ -10,8 +10,10 @@ import dataclasses
 import json
 import math
 import os
+import signal
 import socket
 import sys
+import threading
 from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
@@ -19,6 +21,32 @@ from pathlib import Path
 
 class UserError(ValueError):
     """Bad input: reported by the console scripts as one line and a non-zero exit."""
+
+
+_INTERRUPTED = threading.Event()
+
+
+def catch_interrupts() -> None:
+    """Make Ctrl-C (SIGINT) also set a flag that :func:`check_interrupted` reads, besides
+    raising KeyboardInterrupt as Python's own handler does: a KeyboardInterrupt raised where a
+    library swallows it (a finalizer, a callback) then still stops the run at the next check.
+    Main thread only, and only over Python's default handler."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        return
+
+    def handler(signum, frame):
+        _INTERRUPTED.set()
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+
+
+def check_interrupted() -> None:
+    """Raise KeyboardInterrupt if Ctrl-C came since :func:`catch_interrupts`."""
+    if _INTERRUPTED.is_set():
+        raise KeyboardInterrupt
 
 
 def first_line(e: BaseException, limit: int = 160) -> str:

@@ -133,3 +133,23 @@ def test_a_local_worker_killed_mid_run_is_one_line_and_resumable(tmp_path):
     assert "worker process died" in err[-1] and "--resume=true" in err[-1], err[-1]
     assert run_generate(out, "--rounds=6", "--workers=2", "--resume=true") == 0
     assert read_info(out)["total_episodes"] == 6
+
+
+def test_a_swallowed_ctrl_c_still_stops_the_next_round():
+    """A KeyboardInterrupt that a library swallows (raised in a finalizer, say) leaves the flag
+    that the round loop checks before every observation."""
+    import grasp_mars.io as gio
+
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        gio.catch_interrupts()
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            pass  # swallowed
+        with pytest.raises(KeyboardInterrupt):
+            gio.check_interrupted()
+    finally:
+        gio._INTERRUPTED.clear()
+        signal.signal(signal.SIGINT, previous)

@@ -9,7 +9,7 @@ from typing import TypeVar
 
 import draccus
 
-from grasp_mars.io import UserError
+from grasp_mars.io import UserError, catch_interrupts
 
 T = TypeVar("T")
 
@@ -27,6 +27,7 @@ def run_cli(
     except Exception as e:  # draccus decoding errors, a --config_path file's YAML errors
         print(f"{prog}: error: {_parse_error(e)}", file=sys.stderr)
         return 2
+    catch_interrupts()
     try:
         fn(cfg)
     except (UserError, ValueError, OSError) as e:  # OSError: a read-only or full disk, ...

@@ -39,6 +39,7 @@ import numpy as np
 
 from grasp_mars.cell import GraspCell, InteractionResult, Observation
 from grasp_mars.constants import HORIZON
+from grasp_mars.io import check_interrupted
 from grasp_mars.rollout.metrics import RoundResult, jerk_stats, shaking_time_s
 from grasp_mars.rollout.seeding import EVAL_STREAM, round_rngs
 
@@ -226,6 +227,7 @@ def run_round(
     while cell.round_time_s < time_limit_s and (
         (bool(cell.scene.objects) and tally.executed < budget) if intermittent else not cell.done
     ):
+        check_interrupted()  # a Ctrl-C that a library swallowed still stops the round
         obs, observe_s = cell.observe(move=not intermittent or tally.interactions == 0)
         out = policy.select_sequence(obs)
         seq, policy_mask = out if isinstance(out, tuple) else (out, None)
