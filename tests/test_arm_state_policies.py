@@ -313,13 +313,31 @@ def test_follow_runs_each_decided_sequence_to_its_end_across_observations():
     np.testing.assert_array_equal(w[:11], a[5:])
     assert np.all(w[11:] == a[-1]) and len(model.asked) == 1
     policy.feedback(_result(6))
-    obs.gripper_closed = True  # closed at waypoint 7
+    obs.gripper_closed = True  # closed at waypoint 7; what is left still opens (at 15)
     w = policy.select_sequence(obs)
     np.testing.assert_array_equal(w[:5], a[11:])
-    np.testing.assert_array_equal(w[5:], b[:11])
-    # b was decided from where the queue ends: a's last target, the gripper open
-    np.testing.assert_allclose(model.asked[1][:3], normalised_to_world(a[-1, :3]), atol=1e-6)
-    assert model.asked[1][3] == pytest.approx(GRIPPER_MAX_OPENING_M)
+    assert np.all(w[5:] == a[-1]) and len(model.asked) == 1
+    policy.feedback(_result(3))
+    # what is left (waypoints 14, 15) still opens; once it has, b is decided from the state now
+    policy.select_sequence(obs)
+    policy.feedback(_result(2))
+    obs.gripper_closed = False
+    obs.state = np.array([0.45, -0.33, 0.05, 0.089], np.float32)
+    w = policy.select_sequence(obs)
+    np.testing.assert_array_equal(w, b)
+    np.testing.assert_array_equal(model.asked[1], obs.state)
+    # queued: b is decided from where the queue ends (a's last target, the gripper open)
+    policy._queue, policy._done = a[12:].copy(), 0
+    obs.gripper_closed = True
+    model.plans = [b]
+    policy.select_sequence(obs)  # a[12:] still opens: nothing decided
+    assert len(model.asked) == 2
+    policy._queue = np.r_[a[15:], a[15:]]  # opened already: two holds over the box
+    obs.gripper_closed = False
+    w = policy.select_sequence(obs)
+    np.testing.assert_array_equal(w[2:], b[:14])
+    np.testing.assert_allclose(model.asked[2][:3], normalised_to_world(a[-1, :3]), atol=1e-6)
+    assert model.asked[2][3] == pytest.approx(GRIPPER_MAX_OPENING_M)
     # under the fixed protocol every sequence runs whole: the same as replacing
     policy.feedback(_result(16))
     policy.reset(np.random.default_rng(0))

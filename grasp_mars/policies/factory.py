@@ -132,8 +132,8 @@ class PolicySpec:
     (the paper's rule, the new sequence replaces what is left of the old one) | follow (each
     decided sequence runs to its end across observations, as the scripted policies' plans do;
     the next one is decided, from where the queue ends, when what is left is shorter than a
-    sequence and holds no close still to come). The same under the fixed protocol, where every
-    sequence runs whole."""
+    sequence and no longer closes or opens the gripper). The same under the fixed protocol,
+    where every sequence runs whole."""
     oracle: OracleConfig = field(default_factory=OracleConfig)
     random: RandomConfig = field(default_factory=RandomConfig)
 

@@ -13,16 +13,18 @@ How a decided sequence meets the next observation (``execution``):
 * ``replace``, the paper's rule: every observation decides a new sequence, which replaces what
   is left of the old one;
 * ``follow``: every decided sequence runs to its end across observations, as the scripted
-  policies' plans do (:class:`~grasp_mars.policies.scripted.PlanFollower`). When what is left
-  is shorter than a sequence, the next one is decided on the new observation, from where the
-  queue ends (the robot's state there: the last queued hand target, the gripper open if its
-  last command is), and appended. While what is left still holds a close to come, no next one
-  is decided (it would see the object about to be grasped still on the table): the window is
-  padded by holding the last target. Nor is one decided while the heightmap of the new
+  policies' plans do (:class:`~grasp_mars.policies.scripted.PlanFollower`). When what is left is
+  shorter than a sequence, the next one is decided on the new observation, from where the queue
+  ends (the robot's state there: the last queued hand target, the gripper open if its last
+  command is), and appended. While what is left still closes or opens the gripper, no next one
+  is decided: its image would show the object about to be grasped still on the table, or the one
+  in hand over it (measured under U{1..16}, training seeds 0-2: GSR 0.906 deciding once the
+  object is released, 0.788 deciding while it was still to be grasped or carried). The window is
+  then padded by holding the last target. Nor is one decided while the heightmap of the new
   observation shows nothing to pick (no blob of at least 3 cells 1 cm above the table, what the
-  closed gripper holds aside): the arm waits where the queue ends, as the oracle does, instead of
-  closing on the empty table while the last object falls into the box. Under the fixed protocol
-  every sequence runs whole, so both are the same.
+  closed gripper holds aside): the arm waits where the queue ends, as the oracle does, instead
+  of closing on the empty table while the last object falls into the box. Under the fixed
+  protocol every sequence runs whole, so both are the same.
 """
 
 from __future__ import annotations
@@ -72,12 +74,12 @@ def something_to_pick(heights: np.ndarray, cell_m: float, hand_xy=None) -> bool:
     return False
 
 
-def closes_ahead(commands: np.ndarray, closed_now: bool) -> bool:
-    """Whether gripper ``commands`` (> 0 closed) close an open gripper somewhere, starting from
-    the commanded state ``closed_now``."""
+def gripper_acts_ahead(commands: np.ndarray, closed_now: bool) -> bool:
+    """Whether gripper ``commands`` (> 0 closed) close or open the gripper somewhere, starting
+    from the commanded state ``closed_now``."""
     closed = np.asarray(commands) > 0
     prev = np.r_[closed_now, closed[:-1]]
-    return bool(np.any(closed & ~prev))
+    return bool(np.any(closed != prev))
 
 
 class LearnedPolicy:
@@ -144,14 +146,14 @@ class LearnedPolicy:
         if self.execution == "replace":
             return self.decide(obs.depth_m, getattr(obs, "state", None))
         rest = self._queue[self._done :]
-        due = len(rest) < HORIZON and not closes_ahead(rest[:, HAND_DIM], obs.gripper_closed)
+        due = len(rest) < HORIZON and not gripper_acts_ahead(rest[:, HAND_DIM], obs.gripper_closed)
         end = self._end_state(rest, obs)
         if due and self._something_to_pick(obs):
             plan = self.decide(obs.depth_m, end)
             self._queue, self._done = np.concatenate([rest, plan]), 0
             rest = self._queue
         window = rest[:HORIZON]
-        if len(window) < HORIZON:  # hold where the queue ends (a close to come, or nothing left)
+        if len(window) < HORIZON:  # hold where the queue ends (a grasp to finish, nothing left)
             hold = np.r_[world_to_normalised(end[:HAND_DIM]), GRIPPER_OPEN].astype(np.float32)
             if len(rest):
                 hold = rest[-1]
