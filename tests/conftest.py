@@ -67,6 +67,16 @@ def run_generate(out: Path, *flags: str) -> int:
     return gen.main([f"--output_dir={out}", *SMALL, *flags])
 
 
+def train_tiny_mars(encoded: Path, out: Path, *flags: str, steps: int = 50) -> Path:
+    """A small MARS model (32 wide, ``steps`` steps of 8) on ``encoded``, with ``flags``."""
+    from grasp_mars.cli import train as train_cli
+
+    args = ["--policy.type=mars", "--policy.hidden_dim=32", f"--dataset.root={encoded}"]
+    args += [f"--output_dir={out}", f"--steps={steps}", "--batch_size=8", "--log_every=25"]
+    assert train_cli.main([*args, *flags]) == 0
+    return out
+
+
 def kill_9_after_the_first_round(out: Path, *flags: str) -> Path:
     """Run grasp-mars-generate (SMALL, 3 rounds, ``flags``) in a process and SIGKILL it as soon
     as its first round is finished; returns that round's shard."""

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from conftest import train_tiny_mars
 
 from grasp_mars.cli import train as train_cli
 from grasp_mars.constants import GRIPPER_MAX_OPENING_M, HORIZON, WORKSPACE_ORIGIN_WORLD_M
@@ -168,19 +169,9 @@ def test_mars_never_drops_the_robot_state_out():
 @pytest.fixture(scope="module")
 def arm_mars(encoded_reference, tmp_path_factory):
     out = tmp_path_factory.mktemp("arm_mars") / "m"
-    args = [
-        "--policy.type=mars",
-        "--policy.hidden_dim=32",
-        "--policy.robot_state=true",
-        "--policy.action_dim=4",
-        f"--dataset.root={encoded_reference}",
-        f"--output_dir={out}",
-        "--steps=50",
-        "--batch_size=8",
-        "--log_every=25",
-    ]
-    assert train_cli.main(args) == 0
-    return out
+    return train_tiny_mars(
+        encoded_reference, out, "--policy.robot_state=true", "--policy.action_dim=4"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -235,16 +226,7 @@ def test_policies_read_the_arm_state_and_output_the_gripper(arm_policies):
 
 
 def test_a_mars_without_the_robot_state_is_refused_in_one_line(encoded_reference, tmp_path, capsys):
-    mars = tmp_path / "plain_mars"
-    args = [
-        "--policy.type=mars",
-        "--policy.hidden_dim=32",
-        f"--dataset.root={encoded_reference}",
-        f"--output_dir={mars}",
-        "--steps=5",
-        "--batch_size=8",
-    ]
-    assert train_cli.main(args) == 0
+    mars = train_tiny_mars(encoded_reference, tmp_path / "plain_mars", steps=5)
     capsys.readouterr()
     rc = train_cli.main(
         [

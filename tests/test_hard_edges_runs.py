@@ -144,10 +144,9 @@ def test_a_swallowed_ctrl_c_still_stops_the_next_round():
     try:
         signal.signal(signal.SIGINT, signal.default_int_handler)
         gio.catch_interrupts()
-        try:
+        with pytest.raises(KeyboardInterrupt):  # raised as Python's own handler does ...
             signal.raise_signal(signal.SIGINT)
-        except KeyboardInterrupt:
-            pass  # swallowed
+        # ... and, had a library swallowed it, raised again at the next check
         with pytest.raises(KeyboardInterrupt):
             gio.check_interrupted()
     finally:

@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 import torch
+from conftest import train_tiny_mars
 
 from grasp_mars.cli import eval as eval_cli
 from grasp_mars.cli import train as train_cli
@@ -136,18 +137,7 @@ SMALL = ["--policy.hidden_dims=[32,32]", "--batch_size=16", "--log_every=25", "-
 @pytest.fixture(scope="module")
 def tiny_mars(encoded_reference, tmp_path_factory):
     out = tmp_path_factory.mktemp("mars_for_td3bc") / "m"
-    args = [
-        "--policy.type=mars",
-        "--policy.hidden_dim=32",
-        "--policy.encoder_states=endpoints",
-        f"--dataset.root={encoded_reference}",
-        f"--output_dir={out}",
-        "--steps=50",
-        "--batch_size=8",
-        "--log_every=25",
-    ]
-    assert train_cli.main(args) == 0
-    return out
+    return train_tiny_mars(encoded_reference, out, "--policy.encoder_states=endpoints")
 
 
 @pytest.fixture(scope="module")

@@ -30,6 +30,24 @@ from grasp_mars.geometry import CameraConfig, camera_intrinsics, camera_pose, pi
 
 HEIGHTMAP_CELLS = 48
 """Cells per side: 6.25 mm cells over the 30 cm workspace, about one depth pixel at its centre."""
+MIN_BLOB_HEIGHT_M = 0.01
+"""Heightmap cells at least this high above the table belong to an object."""
+MIN_BLOB_CELLS = 3
+"""Smaller blobs are noise."""
+
+
+def blob_cells(heights: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The ``(rows, columns)`` of each connected blob of at least ``MIN_BLOB_CELLS`` cells
+    ``MIN_BLOB_HEIGHT_M`` above the table in a heightmap ``(cells, cells)`` (metres)."""
+    from scipy import ndimage
+
+    labels, n = ndimage.label(np.asarray(heights) > MIN_BLOB_HEIGHT_M)
+    out = []
+    for k in range(1, n + 1):
+        ii, jj = np.nonzero(labels == k)
+        if len(ii) >= MIN_BLOB_CELLS:
+            out.append((ii, jj))
+    return out
 
 
 class Heightmap:

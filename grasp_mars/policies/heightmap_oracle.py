@@ -19,14 +19,11 @@ from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
-from scipy import ndimage
 
 from grasp_mars.constants import WORKSPACE_ORIGIN_WORLD_M
-from grasp_mars.perception.heightmap import HEIGHTMAP_CELLS, Heightmap
+from grasp_mars.perception.heightmap import HEIGHTMAP_CELLS, Heightmap, blob_cells
 from grasp_mars.policies.scripted import OracleConfig, OraclePolicy
 
-MIN_BLOB_HEIGHT_M = 0.01
-"""Heightmap cells at least this high above the table belong to an object."""
 BLOB_NAME_GRID_M = 0.02
 """A blob is named by this grid of its centre, so the oracle's failure memory carries over from
 one observation to the next."""
@@ -56,14 +53,10 @@ class HeightmapOraclePolicy(OraclePolicy):
         """The heightmap's connected blobs of at least 3 cells, each cell a column from its top
         down to the table."""
         h = self.hm(obs.depth_m).numpy()[0]
-        labels, n = ndimage.label(h > MIN_BLOB_HEIGHT_M)
         c = self.hm.cell_m
         corners = np.array([[-1, -1], [-1, 1], [1, -1], [1, 1]]) * (c / 2 - 1e-4)
         out = []
-        for k in range(1, n + 1):
-            ii, jj = np.nonzero(labels == k)
-            if len(ii) < 3:
-                continue
+        for ii, jj in blob_cells(h):
             x = WORKSPACE_ORIGIN_WORLD_M[0] + (ii + 0.5) * c
             y = WORKSPACE_ORIGIN_WORLD_M[1] + (jj + 0.5) * c
             top = np.stack([x, y, h[ii, jj]], 1)

@@ -47,30 +47,23 @@ from grasp_mars.control.action_space import (
 from grasp_mars.data import features as F
 
 EXECUTIONS = ("replace", "follow")
-MIN_BLOB_HEIGHT_M = 0.01
-"""Heightmap cells at least this high above the table belong to an object."""
-MIN_BLOB_CELLS = 3
 IN_HAND_XY_M = 0.06
 """With the gripper closed, a blob whose centre is this close (xy) to the hand is in it."""
 
 
 def something_to_pick(heights: np.ndarray, cell_m: float, hand_xy=None) -> bool:
-    """Whether a heightmap ``(cells, cells)`` (m above the table) shows an object: a connected
-    blob of ``MIN_BLOB_CELLS`` cells ``MIN_BLOB_HEIGHT_M`` high, not centred within
-    ``IN_HAND_XY_M`` of ``hand_xy`` (what a closed gripper holds; None: an open gripper)."""
-    from scipy import ndimage
+    """Whether a heightmap ``(cells, cells)`` (m above the table) shows an object: a blob
+    (:func:`~grasp_mars.perception.heightmap.blob_cells`) not centred within ``IN_HAND_XY_M``
+    of ``hand_xy`` (what a closed gripper holds; None: an open gripper)."""
+    from grasp_mars.perception.heightmap import blob_cells
 
-    labels, n = ndimage.label(heights > MIN_BLOB_HEIGHT_M)
-    for k in range(1, n + 1):
-        ii, jj = np.nonzero(labels == k)
-        if len(ii) < MIN_BLOB_CELLS:
-            continue
-        if hand_xy is not None:
-            cells = np.r_[ii.mean(), jj.mean()] + 0.5  # row = world x, column = world y
-            centre = np.asarray(WORKSPACE_ORIGIN_WORLD_M[:2]) + cells * cell_m
-            if np.linalg.norm(centre - np.asarray(hand_xy)[:2]) < IN_HAND_XY_M:
-                continue
-        return True
+    origin = np.asarray(WORKSPACE_ORIGIN_WORLD_M[:2])
+    for ii, jj in blob_cells(heights):
+        if hand_xy is None:
+            return True
+        centre = origin + (np.r_[ii.mean(), jj.mean()] + 0.5) * cell_m  # row x, column y
+        if np.linalg.norm(centre - np.asarray(hand_xy)[:2]) >= IN_HAND_XY_M:
+            return True
     return False
 
 
