@@ -20,7 +20,7 @@ from grasp_mars.policies.learned import LearnedPolicy
 from grasp_mars.policies.mars import MarsPolicy
 from grasp_mars.policies.mars.configuration_mars import MarsConfig
 from grasp_mars.policies.mars.modeling_mars import transition_scale
-from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
+from grasp_mars.policies.td3bc.configuration_td3bc import MarsTD3BCConfig, TD3BCConfig
 from grasp_mars.policies.td3bc.grasp_map import GraspMapCritic
 from grasp_mars.policies.td3bc.modeling_td3bc import first_close
 from grasp_mars.policies.td3bc.training import Transitions
@@ -198,6 +198,24 @@ def arm_policies(encoded_reference, arm_mars, tmp_path_factory):
     return out
 
 
+def test_the_analysis_of_a_mars_with_the_gripper_scores_hand_and_command(
+    arm_mars, encoded_reference, tmp_path
+):
+    """grasp-mars-analyze-mars on a 4-d MARS: the hand error from x, y, z alone, and the share
+    of decoded gripper commands that are the recorded ones."""
+    from grasp_mars.analysis.mars_analysis import AnalyzeMarsConfig, PolicyPath, analyze_mars
+    from grasp_mars.data.loading import DatasetSpec
+
+    cfg = AnalyzeMarsConfig(
+        policy=PolicyPath(path=str(arm_mars)),
+        dataset=DatasetSpec(root=str(encoded_reference)),
+        output_dir=str(tmp_path / "a"),
+    )
+    res = analyze_mars(cfg)
+    assert 0 < res["recon_error_cm"] < 100 and len(res["recon_error_per_waypoint_cm"]) == 16
+    assert 0.0 <= res["gripper_command_accuracy"] <= 1.0
+
+
 def _obs(depth_m: np.ndarray, state: torch.Tensor):
     class Obs:
         pass
@@ -329,6 +347,20 @@ def test_follow_runs_each_decided_sequence_to_its_end_across_observations():
 def test_execution_is_checked():
     with pytest.raises(ValueError, match="replace"):
         LearnedPolicy(_FakeModel([]), "blend")
+    with pytest.raises(ValueError, match="policy.execution must be one of"):
+        MarsTD3BCConfig(execution="blend")
+
+
+def test_a_folder_records_its_execution_and_the_flag_overrides_it():
+    """A policy trained with --policy.execution=follow follows when evaluated alone (the
+    shipped folder acts as the report's headline); --policy.execution=replace overrides it; a
+    config of a folder trained before the field existed replaces (the paper's rule)."""
+    model = _FakeModel([])
+    assert LearnedPolicy(model).execution == "replace"  # no execution recorded
+    model.config.execution = "follow"
+    assert LearnedPolicy(model).execution == "follow"
+    assert LearnedPolicy(model, "replace").execution == "replace"
+    assert TD3BCConfig().execution == "replace"
 
 
 def test_follow_waits_when_nothing_is_left_to_pick():

@@ -103,3 +103,41 @@ def test_the_self_filter_removes_the_arms_pixels_and_nothing_else(cell):
     hm = Heightmap(cell.config.camera, fill=False)
     seen_hidden, seen_filtered = hm(hidden)[1].bool(), hm(filtered)[1].bool()
     assert not (seen_filtered & ~seen_hidden).any() and (seen_hidden & ~seen_filtered).sum() > 5
+
+
+class _Hold:
+    """Holds the hand where it is, gripper open; records each sequence's executed length."""
+
+    name = "hold"
+
+    def __init__(self, every):
+        self.observe_every = every
+        self.lengths: list[int] = []
+
+    def reset(self, rng):
+        pass
+
+    def select_sequence(self, obs):
+        from grasp_mars.control.action_space import world_to_normalised
+
+        hold = np.r_[world_to_normalised(np.asarray(obs.state)[:3]), -1.0]
+        return np.repeat(hold[None].astype(np.float32), 16, 0)
+
+    def feedback(self, result):
+        self.lengths.append(int(result.record.valid.sum()))
+
+
+def test_dense_observation_adds_its_own_camera_to_the_intervals_observations(cell):
+    """Under U{1..16} a dense-observation policy (observe_every 12) is observed when the
+    interval ends or 12 waypoints pass, whichever comes first: the same interval draws, each
+    capped at 12 (before, its 12 replaced the interval, so it observed less often than vanilla)."""
+    interval = IntervalConfig(kind="random", max=16, waypoints=60)
+    plain, dense = _Hold(None), _Hold(12)
+    run_round(cell, plain, seed=3, index=0, interval=interval)
+    run_round(cell, dense, seed=3, index=0, interval=interval)
+    n = min(len(plain.lengths), len(dense.lengths)) - 1  # the last is cut by the budget
+    assert n >= 3 and max(plain.lengths[:n]) > 12
+    assert dense.lengths[:n] == [min(j, 12) for j in plain.lengths[:n]]
+    fixed = _Hold(12)
+    run_round(cell, fixed, seed=3, index=0, interval=IntervalConfig(waypoints=60))
+    assert fixed.lengths[:-1] == [12] * (len(fixed.lengths) - 1)  # the protocol: every 12

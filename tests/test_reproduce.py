@@ -103,9 +103,9 @@ def test_the_demo_is_reproduces_preset_and_full_scale_takes_reproduces_steps():
     reproduce_fields = {f.name for f in fields(ReproduceConfig)}
     # every pipeline flag is a demo flag; only the report's own two are not
     assert reproduce_fields - demo_fields == {"results_dir", "overwrite_results"}
-    # the demo's own: its scale switch and its two extra rows (the shipped policy, a round
-    # under random intervals)
-    assert demo_fields - reproduce_fields == {"full", "pretrained", "random_interval_rounds"}
+    # the demo's own: its scale switch and its extra row (the shipped policy)
+    assert demo_fields - reproduce_fields == {"full", "pretrained"}
+    assert small.eval_intervals == ["random16"] and not small.interval_study
     assert small.lerobot_baselines == ["act_successes"] and small.act_steps == 100
     assert (small.seeds, small.variants, small.packed, small.paper_row) == (
         [0],
@@ -145,7 +145,7 @@ def test_one_method_table_names_every_row_once():
 def test_a_configs_flags_select_its_rows():
     from grasp_mars.experiments.methods import selected
 
-    every = selected(ReproduceConfig())
+    every = selected(ReproduceConfig(paper_row=True))
     assert every[:3] == ["mars_td3bc", "mars_td3bc_actor", "mars_td3bc_paper"]
     assert "mars_td3bc_gf" not in every and "act_successes_heightmap" not in every
     assert every[-4:] == ["oracle", "heightmap_oracle", "random_data", "random"]
@@ -161,22 +161,20 @@ def test_a_configs_flags_select_its_rows():
     assert few == ["dense_td3bc", "mars_td3bc_no_v", "oracle", "heightmap_oracle", "random"]
 
 
-def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_before(
-    tmp_path, monkeypatch
-):
-    """The method table's loop gives the stage folders the pipeline named before it (so the
-    caches of earlier runs stay valid) and evaluates each row as before."""
+def _fake_stages(tmp_path, monkeypatch):
+    """run_stages with every stage replaced by a recorder: (trained, evals, root), where
+    trained holds (folder, type, seed, policy config) and evals (name, ident, eval seed, rerun,
+    layout, interval name)."""
     from grasp_mars.experiments import pipeline
-    from grasp_mars.experiments.stages import key
 
     trained, evals = [], []
 
     def fake_train(out, tcfg, timings=None, name=""):
-        trained.append((out.name, tcfg.policy.type, tcfg.seed))
+        trained.append((out.name, tcfg.policy.type, tcfg.seed, tcfg.policy))
 
     def fake_eval(root, name, spec, ident, rounds, seed, rerun, timings=None, layout="pile",
-                  runner=None):  # fmt: skip
-        evals.append((name, ident, seed, rerun, layout))
+                  runner=None, interval=None):  # fmt: skip
+        evals.append((name, ident, seed, rerun, layout, interval.name if interval else "fixed16"))
         return root / f"eval_{name}"
 
     root = tmp_path / "out"
@@ -187,9 +185,23 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
     )
     monkeypatch.setattr(pipeline, "train_stage", fake_train)
     monkeypatch.setattr(pipeline, "eval_stage", fake_eval)
+    return trained, evals, root
+
+
+def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_before(
+    tmp_path, monkeypatch
+):
+    """The fixed protocol's recipe (any_interval=false) gives the stage folders the pipeline
+    named before the any-interval recipe (so the caches of earlier runs stay valid) and
+    evaluates each row as before."""
+    from grasp_mars.experiments import pipeline
+    from grasp_mars.experiments.stages import key
+
+    trained, evals, root = _fake_stages(tmp_path, monkeypatch)
     cfg = ReproduceConfig(
         output_dir=str(root), seeds=[5], variants=["mars"], baselines=["td3bc", "multistep_td3bc"],
-        lerobot_baselines=[], mars_analysis=False,
+        lerobot_baselines=[], mars_analysis=False, any_interval=False, paper_row=True,
+        eval_intervals=[], interval_study=[], latent_dims=[],
     )  # fmt: skip
     pipeline.run_stages(cfg, pipeline.Timings())
     fields = {"encoder_states": cfg.mars_encoder_states}
@@ -198,13 +210,15 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
     common = {"steps": cfg.td3bc_steps, "seed": 5, "a": 2.5}
     head = f"mars_td3bc_mars_{key(u=mars, **common, f=seq)}"
     paper = f"mars_td3bc_mars_{key(u=mars, **common)}"
-    assert trained == [
+    assert [t[:3] for t in trained] == [
         (mars, "mars", 5),
         (head, "mars_td3bc", 5),
         (paper, "mars_td3bc", 5),
         (f"td3bc_{key(u='encoded_z', **common)}", "td3bc", 5),
         (f"multistep_td3bc_{key(u='encoded_z', **common, **seq)}", "multistep_td3bc", 5),
     ]
+    assert not any(t[3].robot_state for t in trained)
+    evals = [e[:5] for e in evals]
     learned = [e for e in evals if e[0].startswith(("mars", "td3bc", "multistep"))]
     assert learned[:5] == [
         ("mars_td3bc", f"{head}_c32_r3", 0, True, "pile"),
@@ -219,20 +233,88 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
     assert evals[4][3] is True  # the scripted rows' replays, packed too
 
 
-def test_the_demo_replays_a_round_of_the_oracle_under_random_intervals(tmp_path):
-    """The demo's intermittent-control row: the phase-aware oracle for one round under random
-    intervals U{1..16}, observed many times in the round, with a replay, cached by its
-    interval (a second call reuses it)."""
-    from grasp_mars.experiments.demo import DemoConfig, _random_intervals
+def test_the_any_interval_recipe_trains_every_row_for_it_and_evaluates_it_at_every_interval(
+    tmp_path, monkeypatch
+):
+    """The default recipe: MARS learns plans with the arm state and the gripper, the TD3-BC
+    rows read the arm state and output the gripper, the sequence rows follow their plans; every
+    pile row is also evaluated under U{1..16} (NAME@random16); the headline trains every seed,
+    the other rows the comparison seeds; the studies run on the first seed."""
+    from grasp_mars.experiments import pipeline
+
+    trained, evals, root = _fake_stages(tmp_path, monkeypatch)
+    cfg = ReproduceConfig(
+        output_dir=str(root), seeds=[5, 6], variants=["mars", "no_v"],
+        baselines=["td3bc", "multistep_td3bc"], lerobot_baselines=[], mars_analysis=False,
+        interval_study=["fixed8", "random16"], latent_dims=[4, 8], packed=False,
+    )  # fmt: skip
+    pipeline.run_stages(cfg, pipeline.Timings())
+    by = {}
+    for _folder, kind, seed, policy in trained:
+        by.setdefault((kind, seed), []).append(policy)
+    # the headline's two seeds; no_v, the baselines and the latent study's seed 5 only
+    assert len(by["mars", 5]) == 3 and len(by["mars", 6]) == 1
+    assert len(by["mars_td3bc", 5]) == 3 and len(by["mars_td3bc", 6]) == 1
+    assert ("td3bc", 6) not in by and ("multistep_td3bc", 6) not in by
+    for m in by["mars", 5]:
+        assert (m.segments, m.robot_state, m.action_dim) == ("plan", True, 4)
+    assert sorted(m.latent_dim for m in by["mars", 5]) == [4, 8, 8]
+    for t in by["mars_td3bc", 5] + by["multistep_td3bc", 5]:
+        assert (t.segments, t.robot_state, t.execution) == ("plan", True, "follow")
+    (single,) = by["td3bc", 5]
+    assert (single.robot_state, single.gripper, single.execution) == (True, True, "replace")
+    assert by["multistep_td3bc", 5][0].gripper
+    # names: NAME@INTERVAL; the protocol's row has none
+    names = [(e[0], e[2]) for e in evals]
+    for m in ("mars_td3bc", "mars_td3bc_actor", "mars_td3bc_no_v", "td3bc", "multistep_td3bc"):
+        assert (m, 0) in names and (f"{m}@random16", 0) in names, m
+    assert ("mars_td3bc@random16", 1) in names and ("mars_td3bc_no_v", 1) not in names
+    assert ("td3bc@random16", 1) not in names
+    # the oracle meets every seed's scenes, the other scripted rows the comparison seeds'
+    assert {s for n, s in names if n == "oracle@random16"} == {0, 1}
+    assert {s for n, s in names if n == "random@random16"} == {0}
+    # the interval study: what is not evaluated already, on the first seed's scenes
+    study = [n for n, s in names if n.endswith("@fixed8")]
+    assert study == ["oracle@fixed8", "mars_td3bc@fixed8", "multistep_td3bc@fixed8"]
+    assert names.count(("mars_td3bc@random16", 0)) == 1
+    # the latent study: size 4 trained, 8 is the headline itself
+    assert [n for n, s in names if n.startswith("mars_td3bc_z")] == ["mars_td3bc_z4@random16"]
+    assert all(not e[3] for e in evals if "@fixed8" in e[0] or "_z4" in e[0])  # no replays
+
+
+@pytest.mark.parametrize(
+    "flag",
+    ["--eval_intervals=[random17]", "--dataset_intervals=[often]", "--interval_study=[fixed0]",
+     "--comparison_seeds=4", "--latent_dims=[0]"],
+)  # fmt: skip
+def test_bad_interval_flags_are_refused_before_any_work(tmp_path, capsys, flag):
+    out = tmp_path / "w"
+    code = reproduce_cli.main([flag, f"--results_dir={tmp_path / 'r'}", f"--output_dir={out}"])
+    assert code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1, flag
+    assert not out.exists()
+
+
+def test_the_demo_replays_the_shipped_policy_under_random_intervals(tmp_path):
+    """The demo's intermittent-control rows: the shipped policy for a round under the
+    protocol and one under random intervals U{1..16} (observed many times in the round,
+    wherever the arm is), each with a replay, cached by its interval (a second call reuses
+    them)."""
+    from grasp_mars.experiments.demo import PRETRAINED, DemoConfig, _pretrained, row_label
     from grasp_mars.experiments.stages import Timings
 
-    cfg = DemoConfig(output_dir=str(tmp_path), workers=1)
-    row = _random_intervals(cfg, Timings())
-    info = json.loads((Path(row["eval"]) / "eval_info.json").read_text())
-    assert (
-        info["config"]["interval"]["kind"] == "random" and info["config"]["interval"]["max"] == 16
+    cfg = DemoConfig(output_dir=str(tmp_path), workers=1, rounds=1)
+    rows = _pretrained(cfg, Timings())
+    assert [r["method"] for r in rows] == [PRETRAINED, f"{PRETRAINED}@random16"]
+    fixed, rand = (json.loads((Path(r["eval"]) / "eval_info.json").read_text()) for r in rows)
+    assert fixed["config"]["interval"]["kind"] == "fixed"
+    assert (rand["config"]["interval"]["kind"], rand["config"]["interval"]["max"]) == (
+        "random",
+        16,
     )
-    (r,) = info["per_round"]
-    assert r["interval"] == "random16" and r["interactions"] > 6 and r["removed"] >= 4
-    assert (Path(row["eval"]) / "replays" / "round_000.rrd").is_file()
-    assert _random_intervals(cfg, Timings())["eval"] == row["eval"]
+    (f,), (r,) = fixed["per_round"], rand["per_round"]
+    assert f["interval"] == "fixed16" and r["interval"] == "random16"
+    assert r["interactions"] > f["interactions"]  # observed more often than every 16
+    for row in rows:
+        assert (Path(row["eval"]) / "replays" / "round_000.rrd").is_file()
+    assert [r["eval"] for r in _pretrained(cfg, Timings())] == [r["eval"] for r in rows]
+    assert row_label(rows[1]["method"], cfg).endswith("(full scale), U{1..16}")

@@ -11,6 +11,9 @@ was trained with):
   ``|z_i - z_j|`` and pairwise effect distances ``|delta_i - delta_j|`` (delta = s_{t+c} - s_t,
   normalised), over chunks that have a next observation: do sequences with similar effects
   sit close in z?
+* ``gripper_command_accuracy``: with the gripper channel (``--policy.action_dim=4``), the
+  share of executed waypoints whose decoded command (closed above 0) is the recorded one; None
+  without it;
 * ``dynamics_error``: the dynamics loss term (Eq. 7, the mean L2 norm of delta_hat - delta in
   normalised state units, as in training's ``dyn``), over chunks with a next observation;
   None for a model without the dynamics head;
@@ -28,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from grasp_mars.constants import HAND_DIM
 from grasp_mars.control.action_space import normalised_to_world
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.io import UserError, markdown_table, prepare_output_dir, versions, write_json
@@ -105,10 +109,14 @@ def _reconstruction(policy: MarsPolicy, data, held: np.ndarray):
         delta = (
             policy.normalize_state(b["next_state"]) - policy.normalize_state(b["state"])
         ).numpy()
-    err_m = np.linalg.norm(
-        normalised_to_world(u_hat) - normalised_to_world(data.chunks.actions[held]), axis=-1
-    )
-    return z, v, delta, delta_hat, err_m
+    actions = data.chunks.waypoints(u_hat.shape[-1])[held]
+    hand, hand_hat = actions[..., :HAND_DIM], u_hat[..., :HAND_DIM]
+    err_m = np.linalg.norm(normalised_to_world(hand_hat) - normalised_to_world(hand), axis=-1)
+    # a model with the gripper channel: whether each decoded command is the recorded one
+    gripper_ok = None
+    if u_hat.shape[-1] > HAND_DIM:
+        gripper_ok = (u_hat[..., HAND_DIM] > 0) == (actions[..., HAND_DIM] > 0)
+    return z, v, delta, delta_hat, err_m, gripper_ok
 
 
 def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
@@ -122,7 +130,7 @@ def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
         raise UserError(f"dataset {cfg.dataset.root} has too few held-out chunks")
     out = prepare_output_dir(cfg.output_dir)
     rng = np.random.default_rng(cfg.seed)
-    z, v, delta, delta_hat, err_m = _reconstruction(policy, data, held)
+    z, v, delta, delta_hat, err_m, gripper_ok = _reconstruction(policy, data, held)
     mask = data.chunks.mask[held]
     per_step = [float(err_m[mask[:, k], k].mean() * 100) for k in range(mask.shape[1])]
     errs = err_m[mask]
@@ -147,6 +155,7 @@ def analyze_mars(cfg: AnalyzeMarsConfig) -> dict:
         "recon_error_median_cm": float(np.median(errs) * 100),
         "recon_error_p90_cm": float(np.percentile(errs, 90) * 100),
         "recon_error_per_waypoint_cm": per_step,
+        "gripper_command_accuracy": None if gripper_ok is None else float(gripper_ok[mask].mean()),
         "latent_delta_spearman": rho,
         "spearman_chunks": int(len(pick)),
         "dynamics_error": dyn_err,

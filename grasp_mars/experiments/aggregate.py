@@ -13,20 +13,25 @@ import json
 import math
 import os
 import platform
+import re
 import shutil
 from pathlib import Path
 
 import numpy as np
 
 from grasp_mars.experiments.methods import (
+    AT,
     COMPARISON,
     HEADLINE,
     METHODS,
     PACKED,
     SINGLE_STEP,
+    at,
     base,
     diagnosed_candidates,
     in_group,
+    interval_of,
+    interval_words,
 )
 
 METRICS = ("gsr", "dr", "msr")
@@ -62,6 +67,25 @@ PRETRAINED_LIMIT_MB = 20.0
 """``results/pretrained/`` is committed: a larger copy is skipped, not written."""
 
 
+LATENT_ROW = re.compile(r"mars_td3bc_z(\d+)$")
+"""The latent-dimension study's rows (``grasp_mars.experiments.pipeline.LATENT_ROW``)."""
+RANDOM = "random16"
+"""The random-interval condition of the intermittent goal: U{1..16}."""
+GOAL_RANDOM = 0.80
+"""GSR and DR the headline must reach under U{1..16} on the pile."""
+GOAL_ORACLE = 0.90
+"""DR the phase-aware oracle must reach under U{1..16} and every 8 waypoints (the ceiling that
+shows the cell is solvable at those intervals)."""
+GOAL_FIXED = 0.88
+"""GSR the headline must keep under the fixed protocol on the pile (no regression)."""
+ORDERING = (
+    "mars_td3bc_actor", "multistep_td3bc", "td3bc", "dense_td3bc", "frameskip_td3bc",
+    "mars_td3bc_no_v", "mars_td3bc_no_dynamics", "mars_td3bc_plain_vae",
+    "act_all", "act_successes", "diffusion_successes", "act_successes_heightmap",
+)  # fmt: skip
+"""The rows the headline is compared with under random intervals (the paper's ordering)."""
+
+
 def _g(x: float) -> str:
     return f"{x:g}"
 
@@ -82,8 +106,14 @@ def label(method: str, config: dict | None = None) -> str:
     """The report's name of ``method``; with the run's ``config`` (ReproduceConfig fields), the
     rows whose settings are flags (the headline, multistep TD3-BC, the recording policy) name
     them, so a table read alone says which configuration it shows."""
+    if AT in method:
+        stem = method.split(AT, 1)[0]
+        return f"{label(stem, config)}, {interval_words(interval_of(method))}"
     if method.endswith(PACKED):
         return f"{label(base(method), config)} (packed)"
+    latent = LATENT_ROW.match(method)
+    if latent:
+        return f"MARS-TD3-BC, latent dimension {latent.group(1)}"
     static = METHODS[method].label if method in METHODS else method
     if config is None or "critic" not in config:
         return static
@@ -228,6 +258,106 @@ def goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dict:
         "comparison_methods": [m for m in COMPARISON_METHODS if m in methods],
         "single_step_methods": [m for m in SINGLE_STEP_METHODS if m in methods],
     }
+
+
+def interval_goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dict:
+    """The intermittent-control goal, one condition per line of it: the phase-aware oracle's DR
+    >= GOAL_ORACLE under U{1..16} and every 8 waypoints; the headline's GSR and DR >=
+    GOAL_RANDOM under U{1..16}; under the fixed protocol its pile GSR >= GOAL_FIXED, packed GSR
+    >= GOAL_PACKED and MSR within MSR_TOLERANCE of the oracle's; dense-observation TD3-BC's GSR
+    above vanilla's under U{1..16}. Conditions whose rows did not run are "not evaluated".
+    Also the headline's lead over each row of ORDERING under U{1..16} (the paper's ordering,
+    reported, not a condition). {} when the headline has no U{1..16} row."""
+    head = at(method, RANDOM)
+    if head not in methods:
+        return {}
+
+    def mean(m: str, metric: str) -> float | None:
+        return methods[m][metric]["mean"] if m in methods else None
+
+    oracle_msr = mean("oracle", "msr")
+    msr_target = None if oracle_msr is None else oracle_msr - MSR_TOLERANCE
+    dense, vanilla = mean(at("dense_td3bc", RANDOM), "gsr"), mean(at("td3bc", RANDOM), "gsr")
+    u16, f8 = interval_words(RANDOM), interval_words("fixed8")
+    conditions = [
+        _level("oracle_random_dr", f"oracle DR, {u16}", mean(at("oracle", RANDOM), "dr"),
+               GOAL_ORACLE),
+        _level("oracle_fixed8_dr", f"oracle DR, {f8}", mean(at("oracle", "fixed8"), "dr"),
+               GOAL_ORACLE),
+        _level("random_gsr", f"GSR, {u16}", mean(head, "gsr"), GOAL_RANDOM),
+        _level("random_dr", f"DR, {u16}", mean(head, "dr"), GOAL_RANDOM),
+        _level("fixed_gsr", "GSR, fixed protocol, pile", mean(method, "gsr"), GOAL_FIXED),
+        _level("fixed_packed_gsr", "GSR, fixed protocol, packed", mean(method + PACKED, "gsr"),
+               GOAL_PACKED),
+        _level("fixed_msr", f"MSR, fixed protocol, within {_g(MSR_TOLERANCE)} of the oracle's",
+               mean(method, "msr"), msr_target),
+        _level("dense_over_vanilla", f"dense-observation TD3-BC's GSR lead over vanilla, {u16}",
+               None if dense is None or vanilla is None else dense - vanilla, 0.0)
+        | {"kind": "positive"},
+    ]  # fmt: skip
+    lead = conditions[-1]
+    if lead["value"] is not None:  # strictly above: a tie is no lead
+        lead["met"] = lead["value"] > 0
+    v = methods[head]
+    leads = {
+        m: {k: float(v[k]["mean"] - methods[at(m, RANDOM)][k]["mean"]) for k in ("gsr", "dr")}
+        for m in ORDERING
+        if at(m, RANDOM) in methods
+    }
+    return {
+        "method": head,
+        "label": _name(methods, head),
+        "conditions": conditions,
+        "met": all(c["met"] is True for c in conditions),
+        "leads": leads,
+    }
+
+
+STUDY_METHODS = ("oracle", HEADLINE, "multistep_td3bc")
+"""The interval study's rows (``grasp_mars.experiments.pipeline.STUDY_METHODS``)."""
+
+
+def _point(row: dict) -> dict:
+    """A study's point: the first training seed's (or the first scenes') GSR, DR and MSR."""
+    return {m: float(row[m]["per_seed"][0]) for m in METRICS}
+
+
+def studies(methods: dict[str, dict], latent_dim: int = 8) -> dict:
+    """The two sensitivity studies from the aggregated rows, on the first training seed (the
+    scripted rows: the first seed's scenes):
+
+    * ``interval``: per row of STUDY_METHODS, per interval it ran under (``fixed4`` ..
+      ``random16``), its point;
+    * ``latent_dim``: per MARS latent size, MARS-TD3-BC's point under the interval the study
+      ran under (``latent_interval``); ``latent_dim`` is the headline's own size.
+
+    Empty parts when the study did not run."""
+    interval: dict[str, dict] = {}
+    for m in STUDY_METHODS:
+        points = {
+            interval_of(name): _point(r)
+            for name, r in methods.items()
+            if name.split(AT, 1)[0] == m and not name.endswith(PACKED)
+        }
+        if len(points) > 1:
+            interval[m] = dict(sorted(points.items(), key=lambda kv: _interval_key(kv[0])))
+    latent: dict[str, dict] = {}
+    where = None
+    for name, r in methods.items():
+        stem = name.split(AT, 1)[0]
+        found = LATENT_ROW.match(stem)
+        if found:
+            latent[found.group(1)] = _point(r)
+            where = interval_of(name)
+    if latent and at(HEADLINE, where) in methods:
+        latent[str(latent_dim)] = _point(methods[at(HEADLINE, where)])
+    latent = dict(sorted(latent.items(), key=lambda kv: int(kv[0])))
+    return {"interval": interval, "latent_dim": latent, "latent_interval": where}
+
+
+def _interval_key(name: str) -> tuple[str, int]:
+    kind = name.rstrip("0123456789")
+    return kind, int(name[len(kind) :])
 
 
 def gate_checks(diagnostics: dict[str, dict]) -> dict[str, dict]:

@@ -16,9 +16,9 @@ analyses), run by the same :func:`~grasp_mars.experiments.pipeline.run_stages`:
    exported by ``grasp-mars-export-lerobot``);
 6. evaluate all of them plus the oracle (ceiling), the random policies (floor) and the shipped
    ``results/pretrained/mars_td3bc`` (trained at full scale) on pile rounds of test objects,
-   each round replayed to ``.rrd``, and the phase-aware oracle for one round under random
-   intervals U{1..16} (intermittent control: the next observation after 1..16 waypoints,
-   wherever the arm is), replayed too;
+   under the paper's protocol (an observation every 16 waypoints, the arm parked) and under
+   random intervals U{1..16} (intermittent control: the next observation after 1..16
+   waypoints, wherever the arm is; ``--eval_intervals``), each round replayed to ``.rrd``;
 7. print the comparison table (rows named by method), the bar chart's path and the replays'
    folder.
 
@@ -39,6 +39,7 @@ from pathlib import Path
 
 from grasp_mars.apps.compare import compare
 from grasp_mars.experiments.aggregate import label
+from grasp_mars.experiments.methods import AT, at, interval_of, interval_words
 from grasp_mars.experiments.pipeline import PipelineConfig, check, run_stages
 from grasp_mars.experiments.stages import Timings, eval_stage, fresh, key
 from grasp_mars.io import UserError
@@ -62,8 +63,6 @@ FULL = {
 
 PRETRAINED = "pretrained_mars_td3bc"
 """The demo's row of the shipped policy."""
-RANDOM_INTERVALS = "oracle_random16"
-"""The demo's row of intermittent control: the oracle under random intervals U{1..16}."""
 
 
 @dataclass
@@ -109,9 +108,10 @@ class DemoConfig(PipelineConfig):
     """Evaluation rounds per policy (the protocol's 15 with --full=true)."""
     rerun: bool = True
     """Write a Rerun replay of every evaluated round."""
-    random_interval_rounds: int = 1
-    """Rounds of the phase-aware oracle under random intervals U{1..16} (the next observation
-    after 1..16 waypoints, wherever the arm is), replayed like the others (0 = skip)."""
+    interval_study: list[str] = field(default_factory=list)
+    """The interval study's extra intervals (none in the demo, whose rows show both kinds)."""
+    latent_dims: list[int] = field(default_factory=list)
+    """The latent-dimension study's sizes (none in the demo)."""
     lerobot_baselines: list[str] = field(default_factory=lambda: ["act_successes"])
     """lerobot's own policies to train with lerobot-train and evaluate (act_all,
     act_successes, diffusion_successes, act_successes_heightmap; [] for none)."""
@@ -131,42 +131,35 @@ def apply_full(cfg: DemoConfig) -> DemoConfig:
     return cfg
 
 
-def _pretrained(cfg: DemoConfig, timings: Timings) -> dict | None:
-    """The shipped policy evaluated on the demo's scenes (the first training seed's)."""
+def _pretrained(cfg: DemoConfig, timings: Timings) -> list[dict]:
+    """The shipped policy evaluated on the demo's scenes (the first training seed's), under the
+    protocol and every one of ``eval_intervals``."""
     if not cfg.pretrained:
-        return None
+        return []
     src = Path(cfg.pretrained)
     ident = f"pretrained_{key(p=str(src.resolve()), m=(src / 'config.json').stat().st_mtime)}"
     t0 = time.perf_counter()
     spec = PolicySpec(path=str(src))
     root = Path(cfg.output_dir)
-    e = eval_stage(root, PRETRAINED, spec, ident, cfg.rounds, cfg.eval_seed, cfg.rerun,
-                   runner=cfg)  # fmt: skip
+    rows = []
+    for interval in ["fixed16", *cfg.eval_intervals]:
+        iv = None if interval == "fixed16" else IntervalConfig.parse(interval)
+        name = at(PRETRAINED, interval)
+        e = eval_stage(root, name, spec, ident, cfg.rounds, cfg.eval_seed, cfg.rerun,
+                       runner=cfg, interval=iv)  # fmt: skip
+        rows.append({"method": name, "seed": -1, "dir": str(src), "eval": str(e)})
     timings.add("pretrained", time.perf_counter() - t0)
-    return {"method": PRETRAINED, "seed": -1, "dir": str(src), "eval": str(e)}
-
-
-def _random_intervals(cfg: DemoConfig, timings: Timings) -> dict | None:
-    """The oracle under random intervals U{1..16}: a round of intermittent control."""
-    if cfg.random_interval_rounds < 1:
-        return None
-    t0 = time.perf_counter()
-    e = eval_stage(Path(cfg.output_dir), RANDOM_INTERVALS, PolicySpec(type="oracle"), "oracle",
-                   cfg.random_interval_rounds, cfg.eval_seed, cfg.rerun, runner=cfg,
-                   interval=IntervalConfig(kind="random", max=16))  # fmt: skip
-    timings.add("random_intervals", time.perf_counter() - t0)
-    return {"method": RANDOM_INTERVALS, "seed": None, "eval": str(e)}
+    return rows
 
 
 def row_label(method: str, cfg: DemoConfig) -> str:
-    """A comparison row's name: the method's (with this run's settings), or the shipped one's."""
+    """A comparison row's name: the method's (with this run's settings), or the shipped one's,
+    with its interval when not the protocol's."""
+    if AT in method:
+        stem = method.split(AT, 1)[0]
+        return f"{row_label(stem, cfg)}, {interval_words(interval_of(method))}"
     if method == PRETRAINED:
         return f"MARS-TD3-BC, shipped {cfg.pretrained} (full scale)"
-    if method == RANDOM_INTERVALS:
-        return (
-            f"oracle (privileged), random intervals U{{1..16}}, {cfg.random_interval_rounds} "
-            f"round{'s' if cfg.random_interval_rounds > 1 else ''}"
-        )
     return label(method, asdict(cfg))
 
 
@@ -187,12 +180,12 @@ def demo(cfg: DemoConfig) -> dict:
     with runner_session(cfg):  # one Ray instance, every stage
         runs = run_stages(cfg, timings)
         shipped = _pretrained(cfg, timings)
-        intermittent = _random_intervals(cfg, timings)
-    # the learned policies first, then the shipped one, then the ceiling and the floors
-    evals = [e for e in runs.evals if e["seed"] is not None]
-    evals += [shipped] if shipped else []
+    # the learned policies first, then the shipped one, then the ceiling and the floors; the
+    # protocol's rows before each other interval's
+    evals = [e for e in runs.evals if e["seed"] is not None] + shipped
     evals += [e for e in runs.evals if e["seed"] is None]
-    evals += [intermittent] if intermittent else []
+    order = ["fixed16", *cfg.eval_intervals]
+    evals.sort(key=lambda e: order.index(i) if (i := interval_of(e["method"])) in order else 99)
     dirs = [e["eval"] for e in evals]
     cmp_dir = root / f"comparison_{key(e=[Path(d).name for d in dirs])}"
     fresh(cmp_dir)

@@ -163,3 +163,59 @@ def plot_paths(replays: dict[str, str], path: Path, labels: dict[str, str] | Non
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+STUDY_COLOURS = {"oracle": "tab:grey", "mars_td3bc": "tab:blue", "multistep_td3bc": "tab:orange"}
+
+
+def plot_interval_study(study: dict[str, dict], path: Path, labels: dict | None = None) -> None:
+    """The interval study (App. C.5): GSR (solid) and DR (dashed) against the interval's
+    length, one panel per kind (fixed every c waypoints, random U{1..c}), one colour per row."""
+    labels = labels or {}
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    for ax, kind in zip(axes, ("fixed", "random"), strict=True):
+        for method, points in study.items():
+            xs = sorted(int(k[len(kind) :]) for k in points if k.rstrip("0123456789") == kind)
+            if not xs:
+                continue
+            colour = STUDY_COLOURS.get(method)
+            name = labels.get(method, label(method))
+            for metric, ls in (("gsr", "-"), ("dr", "--")):
+                ys = [points[f"{kind}{x}"][metric] for x in xs]
+                ax.plot(xs, ys, ls, marker="o", ms=4, color=colour,
+                        label=f"{name} {metric.upper()}")  # fmt: skip
+        ax.set_title("fixed: every c waypoints" if kind == "fixed" else "random: U{1..c}")
+        ax.set_xlabel("c (waypoints)")
+        ax.set_xticks([4, 8, 12, 16])
+        ax.set_ylim(0, 1.05)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("rate (first training seed, 15 rounds)")
+    axes[1].legend(fontsize=6, loc="lower right")
+    fig.suptitle("interval study: GSR (solid), DR (dashed)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_latent_study(points: dict[str, dict], path: Path, interval: str = "") -> None:
+    """The latent-dimension study (App. C.6): MARS-TD3-BC's GSR, DR and MSR against the size
+    of MARS's latent space."""
+    plt = _plt()
+    dims = sorted(points, key=int)
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for metric, marker in (("gsr", "o"), ("dr", "s"), ("msr", "^")):
+        ax.plot([int(d) for d in dims], [points[d][metric] for d in dims], marker=marker,
+                label=metric.upper())  # fmt: skip
+    ax.set_xscale("log", base=2)
+    ax.set_xticks([int(d) for d in dims], dims)
+    ax.set_ylim(0, 1.05)
+    ax.set_xlabel("MARS latent dimension")
+    ax.set_ylabel("rate (first training seed, 15 rounds)")
+    ax.set_title(f"latent-dimension study, MARS-TD3-BC{', ' + interval if interval else ''}",
+                 fontsize=9)  # fmt: skip
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

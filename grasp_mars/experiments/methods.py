@@ -167,6 +167,28 @@ METHODS: dict[str, Method] = {
 PACKED = "_packed"
 """Suffix of a row evaluated on the packed layout instead of the pile."""
 
+PROTOCOL = "fixed16"
+"""The paper's protocol (an observation every 16 waypoints, the arm parked): the interval of a
+row whose name has no interval suffix."""
+AT = "@"
+"""A row evaluated under another interval is NAME@INTERVAL (``mars_td3bc@random16``)."""
+
+
+def at(method: str, interval: str) -> str:
+    """The row of ``method`` evaluated under ``interval`` (fixed16, random16, ...)."""
+    return method if interval == PROTOCOL else f"{method}{AT}{interval}"
+
+
+def interval_of(method: str) -> str:
+    """The interval a row was evaluated under (:data:`PROTOCOL` without a suffix)."""
+    return method.split(AT, 1)[1] if AT in method else PROTOCOL
+
+
+def interval_words(interval: str) -> str:
+    """``random16`` -> ``U{1..16}``, ``fixed8`` -> ``every 8 waypoints``."""
+    kind, n = interval.rstrip("0123456789"), interval[len(interval.rstrip("0123456789")) :]
+    return f"U{{1..{n}}}" if kind == "random" else f"every {n} waypoints"
+
 
 def of_kind(kind: str) -> tuple[str, ...]:
     return tuple(m for m, r in METHODS.items() if r.kind == kind)
@@ -187,13 +209,22 @@ LEROBOT_BASELINES = {m: METHODS[m] for m in LEROBOT_METHODS}
 
 
 def base(method: str) -> str:
-    """The row of ``method`` (NAME for NAME_packed)."""
-    return method.removesuffix(PACKED)
+    """The row of ``method`` (NAME for NAME_packed and NAME@INTERVAL)."""
+    return method.split(AT, 1)[0].removesuffix(PACKED)
 
 
 def pile_methods(methods: dict) -> dict:
-    """The rows of ``methods`` (a name -> row dict) evaluated on the pile."""
-    return {m: r for m, r in methods.items() if not m.endswith(PACKED)}
+    """The rows of ``methods`` (a name -> row dict) evaluated on the pile under the protocol."""
+    return {m: r for m, r in methods.items() if not m.endswith(PACKED) and AT not in m}
+
+
+def interval_methods(methods: dict, interval: str) -> dict:
+    """The pile rows of ``methods`` evaluated under ``interval``, by their protocol row's name
+    (``mars_td3bc@random16`` as ``mars_td3bc``); only the table's rows (not a study's)."""
+    if interval == PROTOCOL:
+        return pile_methods(methods)
+    rows = {m.split(AT, 1)[0]: r for m, r in methods.items() if m.endswith(AT + interval)}
+    return {m: r for m, r in rows.items() if m in METHODS}
 
 
 def packed_methods(methods: dict) -> dict:

@@ -25,20 +25,24 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from grasp_mars.analysis.mars_analysis import AnalyzeMarsConfig, PolicyPath, analyze_mars
+from grasp_mars.constants import ACTION_DIM
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.experiments import lerobot_stages
 from grasp_mars.experiments.methods import (
     ACTOR,
     BASELINE,
     CRITICS,
+    HEADLINE,
     LEROBOT_BASELINES,
     MARS,
     METHODS,
     PACKED,
+    PROTOCOL,
     RUN_CRITIC,
     SCRIPTED,
     SELECT,
     VARIANTS,
+    at,
     selected,
 )
 from grasp_mars.experiments.stages import (
@@ -59,6 +63,7 @@ from grasp_mars.io import UserError
 from grasp_mars.policies.factory import BASELINES, PolicySpec
 from grasp_mars.policies.mars.configuration_mars import ENCODER_STATES, MarsConfig
 from grasp_mars.policies.scripted import RandomPolicy
+from grasp_mars.rollout.loop import IntervalConfig
 from grasp_mars.rollout.runner import RunnerConfig
 from grasp_mars.training.encoder import TrainEncoderConfig
 from grasp_mars.training.train import DEFAULT_STEPS, TrainConfig
@@ -66,8 +71,37 @@ from grasp_mars.training.train import DEFAULT_STEPS, TrainConfig
 EVAL_SCENES = ("per_seed", "shared")
 """How the training seeds' policies meet evaluation scenes (``PipelineConfig.eval_scenes``)."""
 
-REPORT_LEROBOT = ("act_all", "act_successes", "diffusion_successes")
-"""The lerobot baselines the report trains by default (``PipelineConfig.lerobot_baselines``)."""
+REPORT_LEROBOT = ("act_successes",)
+"""The lerobot baselines the report trains by default (``PipelineConfig.lerobot_baselines``):
+ACT on the successful interactions, the cheapest (about 11 min of lerobot-train). The other two
+of the fixed-protocol report, ACT on every interaction (44 min) and Diffusion Policy (27 min),
+grasped 0.170 and 0.296 there (3 evaluation seeds), far below the headline; they no longer fit
+the 2-hour run and are one flag away."""
+
+STUDY_METHODS = ("oracle", HEADLINE, "multistep_td3bc")
+"""The rows of the interval study (``PipelineConfig.interval_study``, the paper's App. C.5)."""
+STUDY_INTERVALS = ("fixed4", "fixed8", "fixed12", "random4", "random8", "random12")
+"""The interval study's intervals besides fixed16 and random16 (the main rows')."""
+LATENT_ROW = "mars_td3bc_z{}"
+"""The latent-dimension study's rows (``PipelineConfig.latent_dims``, App. C.6): MARS-TD3-BC
+on a MARS latent space of that many dimensions."""
+
+
+def recipe(any_interval: bool, kind: str) -> dict:
+    """The policy config fields of ``--policy.type=kind`` under the any-interval recipe
+    (``PipelineConfig.any_interval``; {} under the fixed protocol's): every learned policy reads
+    the arm's own state and outputs the gripper command; MARS and the sequence policies learn the
+    recording policy's 16-waypoint plans and act by following them (``--policy.execution``)."""
+    if not any_interval:
+        return {}
+    if kind == "mars":
+        return {"segments": "plan", "robot_state": True, "action_dim": ACTION_DIM}
+    fields: dict = {"robot_state": True}
+    if kind != "mars_td3bc":  # it takes the gripper from its MARS model
+        fields["gripper"] = True
+    if kind in ("mars_td3bc", "multistep_td3bc"):
+        fields |= {"segments": "plan", "execution": "follow"}
+    return fields
 
 
 @dataclass
@@ -81,6 +115,33 @@ class PipelineConfig(RunnerConfig):
 
     output_dir: str = "outputs/reproduce"
     """Folder of every stage's results (one subfolder per stage and settings; reused)."""
+    any_interval: bool = True
+    """The recipe for intermittent control at any interval. The dataset records a mix of
+    intervals (dataset_intervals), every learned policy reads the arm's own state (hand x, y, z,
+    gripper width) and outputs the gripper command with every waypoint, MARS and the sequence
+    policies (MARS-TD3-BC, multistep TD3-BC) learn the recording policy's 16-waypoint plans and
+    follow them across observations (--policy.execution=follow). false gives the fixed
+    protocol's recipe (3-d hand targets under the 4-phase gripper commands, the image
+    embedding alone, one chunk per interaction, every observation replacing the sequence),
+    under which no policy grasps at other intervals."""
+    dataset_intervals: list[str] = field(default_factory=lambda: ["fixed16", "random16"])
+    """Intervals of the dataset's rounds, one drawn per round (--interval.mix; fixed16 alone =
+    the protocol's)."""
+    eval_intervals: list[str] = field(default_factory=lambda: ["random16"])
+    """Intervals every pile row is also evaluated under, beside the protocol's fixed16 (rows
+    NAME@random16; [] for the protocol alone)."""
+    comparison_seeds: int = 1
+    """Training seeds (the first of seeds) of every trained row but the headline MARS-TD3-BC,
+    which runs every seed; the scripted rows but the oracle meet those seeds' scenes. 1 keeps
+    the run within 2 h on 2 cores; len(seeds) gives every row the spread."""
+    interval_study: list[str] = field(default_factory=lambda: list(STUDY_INTERVALS))
+    """The interval study (App. C.5 of the paper), the oracle, MARS-TD3-BC and multistep TD3-BC
+    of the first training seed also evaluated under these intervals (with fixed16 and
+    eval_intervals, the sensitivity figure of the report; [] skips it)."""
+    latent_dims: list[int] = field(default_factory=lambda: [2, 4, 8, 16])
+    """The latent-dimension study (App. C.6), MARS-TD3-BC of the first training seed on MARS
+    latent spaces of these sizes, evaluated under the first of eval_intervals (the headline's
+    own size, 8, is the headline's row; [] skips it)."""
     dataset_rounds: int = 400
     """Rounds of the random-policy dataset (about 2.4 s each with 2 workers on 2 cores)."""
     dataset_seed: int = 0
@@ -133,9 +194,11 @@ class PipelineConfig(RunnerConfig):
     flip_average: bool = False
     """Rank the candidates by each heightmap crop's value averaged over its four mirror images
     (--policy.flip_average; grasp-map critic only)."""
-    paper_row: bool = True
+    paper_row: bool = False
     """Also train and evaluate the paper-faithful MARS-TD3-BC on the same data and MARS (MLP
-    critic, gamma 0.99, the actor alone; row mars_td3bc_paper)."""
+    critic, gamma 0.99, the actor alone; row mars_td3bc_paper). Off since the any-interval
+    recipe, to fit 2 h: under the fixed protocol it grasped 0.196 (3 training seeds), the
+    actor-alone row shows what it shares with it."""
     packed: bool = True
     """Also evaluate MARS-TD3-BC, the oracle and the random policies on the packed layout."""
     grasp_features: bool = False
@@ -153,10 +216,10 @@ class PipelineConfig(RunnerConfig):
     """Write Rerun replays of the first training seed's evaluation rounds."""
     lerobot_baselines: list[str] = field(default_factory=lambda: list(REPORT_LEROBOT))
     """lerobot's own chunking policies, trained by lerobot-train on the dataset exported for
-    them and evaluated on every evaluation seed (act_all, ACT on every interaction |
-    act_successes, ACT on the interactions that grasped | diffusion_successes, Diffusion Policy
-    on those | act_successes_heightmap, ACT on those, seeing the top-down heightmap instead of
-    the depth image; [] for none)."""
+    them and evaluated on the scenes of the comparison seeds (act_all, ACT on every interaction |
+    act_successes, ACT on the interactions that grasped, the default | diffusion_successes,
+    Diffusion Policy on those | act_successes_heightmap, ACT on those, seeing the top-down
+    heightmap instead of the depth image; [] for none)."""
     act_steps: int = 1000
     """lerobot-train steps of each ACT (16 M parameters, about 1.9 steps a second at batch 32
     on 2 CPU cores)."""
@@ -208,8 +271,17 @@ def check(cfg: PipelineConfig) -> None:
         raise UserError("act_steps, diffusion_steps and lerobot_batch_size must be >= 1")
     try:
         RandomPolicy(recording_policy(cfg))
+        IntervalConfig(mix=list(cfg.dataset_intervals)).validate()
+        for name in [*cfg.eval_intervals, *cfg.interval_study]:
+            IntervalConfig.parse(name)
     except ValueError as e:
         raise UserError(str(e)) from None
+    if not cfg.dataset_intervals:
+        raise UserError("dataset_intervals needs at least one interval (fixed16: the protocol's)")
+    if not 1 <= cfg.comparison_seeds <= len(cfg.seeds):
+        raise UserError(f"comparison_seeds must be in 1..{len(cfg.seeds)} (the seeds given)")
+    if any(d < 1 for d in cfg.latent_dims):
+        raise UserError(f"latent_dims must be >= 1, got {cfg.latent_dims}")
 
 
 def eval_seeds(cfg: PipelineConfig) -> dict[int, int]:
@@ -237,6 +309,14 @@ class _Pipeline:
         self.root = Path(cfg.output_dir)
         self.scenes = eval_seeds(cfg)
         self.rows = selected(cfg)
+        self.comparison = set(cfg.seeds[: cfg.comparison_seeds])
+        self.folders: dict[tuple[str, int], Path] = {}
+        """(row, training seed) -> its trained folder, for the studies."""
+
+    def trains(self, method: str, seed: int) -> bool:
+        """Whether trained row ``method`` runs training seed ``seed`` (the headline every seed,
+        the others the comparison seeds)."""
+        return method == HEADLINE or seed in self.comparison
 
     def timed(self, name: str, fn, *args, **kwargs):
         t0 = time.perf_counter()
@@ -247,27 +327,41 @@ class _Pipeline:
     def shared_stages(self) -> Runs:
         cfg = self.cfg
         data = self.timed("dataset", dataset_stage, self.root, cfg.dataset_rounds,
-                          cfg.dataset_seed, cfg, recording_policy(cfg))  # fmt: skip
+                          cfg.dataset_seed, cfg, recording_policy(cfg),
+                          cfg.dataset_intervals)  # fmt: skip
         stages = self.timed("encoder", encoder_stage, self.root, data, cfg.encoder_steps,
                             cfg.encoder_seed)  # fmt: skip
         self.runs = Runs(data, *stages)
         return self.runs
 
     def evaluate(self, method: str, seed, spec: PolicySpec, ident: str, rerun: bool,
-                 layout: str = "pile", eval_seed: int | None = None) -> None:  # fmt: skip
+                 layout: str = "pile", eval_seed: int | None = None,
+                 interval: str = PROTOCOL) -> None:  # fmt: skip
         """``spec`` on the protocol's rounds, recorded as row ``method`` (NAME_packed on the
-        packed layout) of training seed ``seed`` (None: scripted)."""
+        packed layout, NAME@INTERVAL under another interval than the protocol's) of training
+        seed ``seed`` (None: scripted)."""
         es = self.scenes[seed] if eval_seed is None else eval_seed
-        name = method if layout == "pile" else method + PACKED
+        name = at(method if layout == "pile" else method + PACKED, interval)
+        iv = None if interval == PROTOCOL else IntervalConfig.parse(interval)
         e = eval_stage(self.root, name, spec, ident, self.cfg.rounds, es, rerun, self.timings,
-                       layout, self.cfg)  # fmt: skip
+                       layout, self.cfg, iv)  # fmt: skip
         self.runs.evals.append({"method": name, "seed": seed, "dir": spec.path, "eval": str(e)})
 
+    def intervals(self, layout: str = "pile") -> list[str]:
+        """The intervals a row is evaluated under on ``layout`` (the packed one: the
+        protocol's alone)."""
+        return [PROTOCOL, *self.cfg.eval_intervals] if layout == "pile" else [PROTOCOL]
+
     def every_scene(self, method: str, seed, spec: PolicySpec, ident: str, layout="pile"):
-        """A row without training seeds of its own, on the scenes of every training seed
-        (replays of the first only)."""
-        for j, es in enumerate(sorted(set(self.scenes.values()))):
-            self.evaluate(method, seed, spec, ident, self.cfg.rerun and j == 0, layout, es)
+        """A row without training seeds of its own, under every interval, on the scenes of every
+        training seed it meets (the oracle: all of them, the others: the comparison seeds';
+        replays of the first only)."""
+        seeds = self.scenes if method == "oracle" else self.comparison
+        scenes = sorted({self.scenes[s] for s in seeds})
+        for interval in self.intervals(layout):
+            for j, es in enumerate(scenes):
+                rerun = self.cfg.rerun and j == 0
+                self.evaluate(method, seed, spec, ident, rerun, layout, es, interval)
 
     def scripted(self) -> None:
         layouts = ["pile", "packed"] if self.cfg.packed else ["pile"]
@@ -276,22 +370,33 @@ class _Pipeline:
                 r = METHODS[m]
                 if r.kind != SCRIPTED or (layout != "pile" and not r.packed):
                     continue
-                spec, ident = PolicySpec(type=r.policy), m
-                if m == "random":
-                    spec.random = copy.deepcopy(DEPTH_PICK)
-                elif m == "random_data":
-                    spec.random = recording_policy(self.cfg)
-                    ident = f"random_{key(p=asdict(spec.random))}"
-                self.every_scene(m, None, spec, ident, layout)
+                self.every_scene(m, None, *self.scripted_spec(m), layout)
 
-    def mars(self, variant: str, seed: int) -> Path:
-        """MARS on latent space ``variant`` (and its analysis), trained for ``seed``."""
+    def scripted_spec(self, m: str) -> tuple[PolicySpec, str]:
+        spec, ident = PolicySpec(type=METHODS[m].policy), m
+        if m == "random":
+            spec.random = copy.deepcopy(DEPTH_PICK)
+        elif m == "random_data":
+            spec.random = recording_policy(self.cfg)
+            ident = f"random_{key(p=asdict(spec.random))}"
+        return spec, ident
+
+    def mars(self, variant: str, seed: int, extra: dict | None = None) -> Path:
+        """MARS on latent space ``variant`` (and its analysis), trained for ``seed``; ``extra``:
+        config fields of a study (no analysis, not in the ablation table)."""
         cfg, encoded = self.cfg, self.runs.encoded
-        fields = {"encoder_states": cfg.mars_encoder_states, **VARIANTS[variant]}
+        fields = {
+            "encoder_states": cfg.mars_encoder_states,
+            **VARIANTS[variant],
+            **recipe(cfg.any_interval, "mars"),
+            **(extra or {}),
+        }
         k = key(d=encoded.name, steps=cfg.mars_steps, seed=seed, f=fields)
         m = self.root / f"mars_{variant}_{k}"
         tcfg = self.train_config("mars", seed, cfg.mars_steps, fields)
         train_stage(m, tcfg, self.timings, "mars")
+        if extra:
+            return m
         a = self.root / f"analysis_{m.name}" if cfg.mars_analysis else None
         if a is not None and not done(a, "mars_analysis.json"):
             fresh(a)
@@ -319,11 +424,15 @@ class _Pipeline:
     def td3bc_folder(self, method: str, seed: int, source: Path) -> tuple[Path, TrainConfig]:
         """The training folder and config of TD3-BC row ``method`` on ``source`` (its MARS
         model, or the encoded dataset). The folder names are those of earlier runs, so their
-        caches stay valid: a MARS row's critic settings under ``f``, a baseline's spread."""
+        caches stay valid: a MARS row's critic settings under ``f``, a baseline's spread, the
+        any-interval recipe's fields under ``x``."""
         cfg, r = self.cfg, METHODS[method]
         seq = {**CRITICS[cfg.critic], "discount": cfg.discount} if r.critic == RUN_CRITIC else {}
         common = {"u": source.name, "steps": cfg.td3bc_steps, "seed": seed, "a": cfg.alpha}
-        fields = {**seq, **r.train}
+        rec = recipe(cfg.any_interval, r.policy)
+        if rec:
+            common["x"] = rec
+        fields = {**seq, **r.train, **rec}
         if r.kind == MARS:
             fields["mars_path"] = str(source)
             k = key(**common, **({"f": seq} if seq else {}))
@@ -343,18 +452,55 @@ class _Pipeline:
         return PolicySpec(path=str(out)), out.name
 
     def trained(self, method: str, seed: int, source: Path) -> None:
-        """Train row ``method`` on ``source`` and evaluate it, then the rows that reuse its
-        folder, then those of them evaluated on the packed layout too."""
+        """Train row ``method`` on ``source`` and evaluate it under every interval, then the rows
+        that reuse its folder, then those of them evaluated on the packed layout too."""
         out, tcfg = self.td3bc_folder(method, seed, source)
         train_stage(out, tcfg, self.timings, "td3bc")
+        self.folders[method, seed] = out
         group = [method, *(m for m in self.rows if METHODS[m].reuses == method)]
+        group = [m for m in group if self.trains(m, seed)]
         first = self.cfg.rerun and seed == self.cfg.seeds[0]
-        for m in group:
-            spec, ident = self.acting(m, out)
-            self.evaluate(m, seed, spec, ident, first and METHODS[m].acting != ACTOR)
+        for interval in self.intervals():
+            for m in group:
+                spec, ident = self.acting(m, out)
+                rerun = first and METHODS[m].acting != ACTOR
+                self.evaluate(m, seed, spec, ident, rerun, interval=interval)
         for m in group if self.cfg.packed else []:
             if METHODS[m].packed:
                 self.evaluate(m, seed, *self.acting(m, out), False, "packed")
+
+    def interval_study(self) -> None:
+        """The first training seed's oracle, MARS-TD3-BC and multistep TD3-BC under each of
+        ``interval_study`` not already evaluated (App. C.5)."""
+        seed = self.cfg.seeds[0]
+        for interval in self.cfg.interval_study:
+            if interval in self.intervals():
+                continue
+            for m in STUDY_METHODS:
+                if m == "oracle" and m in self.rows:
+                    spec, ident = self.scripted_spec(m)
+                    self.evaluate(m, None, spec, ident, False, eval_seed=self.scenes[seed],
+                                  interval=interval)  # fmt: skip
+                elif (m, seed) in self.folders:
+                    spec, ident = self.acting(m, self.folders[m, seed])
+                    self.evaluate(m, seed, spec, ident, False, interval=interval)
+
+    def latent_study(self) -> None:
+        """MARS-TD3-BC of the first training seed on MARS latent spaces of ``latent_dims``
+        dimensions, under the first of ``eval_intervals`` (App. C.6); the headline's own size is
+        the headline's row."""
+        cfg, seed = self.cfg, self.cfg.seeds[0]
+        if HEADLINE not in self.rows:
+            return
+        interval = (cfg.eval_intervals or [PROTOCOL])[0]
+        for d in cfg.latent_dims:
+            if d == MarsConfig.latent_dim:
+                continue
+            m = self.mars("mars", seed, {"latent_dim": d})
+            out, tcfg = self.td3bc_folder(HEADLINE, seed, m)
+            train_stage(out, tcfg, self.timings, "td3bc")
+            spec, ident = self.acting(HEADLINE, out)
+            self.evaluate(LATENT_ROW.format(d), seed, spec, ident, False, interval=interval)
 
     def lerobot(self, method: str, exports: dict) -> None:
         cfg, r = self.cfg, METHODS[method]
@@ -374,21 +520,31 @@ class _Pipeline:
 def run_stages(cfg: PipelineConfig, timings: Timings) -> Runs:
     """Every stage of ``cfg`` into ``cfg.output_dir`` (each cached): the dataset, the encoder,
     the scripted rows, then seed by seed each MARS latent space and the rows that act in it,
-    the baselines, and lerobot's rows last (so a partial run has whole seeds). Returns the
-    folders, for the report (or the demo's comparison)."""
+    the baselines (the comparison seeds), the two studies (the first seed), and lerobot's rows
+    last (so a partial run has whole seeds). Returns the folders, for the report (or the
+    demo's comparison)."""
     Path(cfg.output_dir).mkdir(parents=True, exist_ok=True)
     p = _Pipeline(cfg, timings)
     runs = p.shared_stages()
     p.scripted()
     for seed in cfg.seeds:
         for variant in cfg.variants:
+            acting = [
+                m
+                for m in p.rows
+                if METHODS[m].kind == MARS and METHODS[m].latent == variant
+                and not METHODS[m].reuses and p.trains(m, seed)
+            ]  # fmt: skip
+            if not acting:
+                continue
             m = p.mars(variant, seed)
-            for method in p.rows:
-                r = METHODS[method]
-                if r.kind == MARS and r.latent == variant and not r.reuses:
-                    p.trained(method, seed, m)
+            for method in acting:
+                p.trained(method, seed, m)
         for method in (m for m in p.rows if METHODS[m].kind == BASELINE):
-            p.trained(method, seed, runs.encoded)
+            if p.trains(method, seed):
+                p.trained(method, seed, runs.encoded)
+    p.interval_study()
+    p.latent_study()
     exports: dict = {}
     for method in cfg.lerobot_baselines:
         p.lerobot(method, exports)

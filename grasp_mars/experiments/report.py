@@ -20,6 +20,8 @@ from grasp_mars.experiments.aggregate import (
 from grasp_mars.experiments.methods import (
     LEROBOT_METHODS,
     METHODS,
+    interval_methods,
+    interval_words,
     packed_methods,
     pile_methods,
 )
@@ -72,9 +74,34 @@ def _setup_md(c: dict, d: dict) -> list[str]:
         f"{gamma_md}. The single-step baselines (vanilla, dense, frameskip) keep sfujim's MLP "
         "critic and gamma 0.99.",
         f"- Acting: MARS-TD3-BC and its ablations {selection}.{paper}",
+        *_any_interval_md(c),
         *_lerobot_setup_md(c),
         f"- Evaluation: {c['rounds']} rounds of 6 test objects per layout ({layouts}), "
-        f"{_scenes_md(c)}, observation every 16 waypoints.",
+        f"{_scenes_md(c)}, observation every 16 waypoints{_also(c)}.",
+    ]
+
+
+def _also(c: dict) -> str:
+    """The other intervals every pile row was evaluated under, in words."""
+    words = [interval_words(i) for i in c.get("eval_intervals") or []]
+    return f" (the paper's protocol); every pile row also under {', '.join(words)}" if words else ""
+
+
+def _any_interval_md(c: dict) -> list[str]:
+    """The any-interval recipe's bullet (a run of the fixed protocol's recipe has none)."""
+    if not c.get("any_interval"):
+        return []
+    mix = ", ".join(interval_words(i) for i in c.get("dataset_intervals") or [])
+    seeds = int(c.get("comparison_seeds", len(c["seeds"])))
+    return [
+        f"- Intermittent control at any interval: the dataset's rounds are recorded under "
+        f"{mix} (one drawn per round). Every learned policy reads the arm's own state (hand "
+        "x, y, z, gripper width) beside the image embedding and outputs the gripper command "
+        "with every waypoint. MARS and the sequence policies (MARS-TD3-BC, multistep TD3-BC) "
+        "learn the recording policy's 16-waypoint plans and follow each decided plan across "
+        "observations (`--policy.execution=follow`); the single-step ones decide at every "
+        f"observation. The headline trains every seed; the other trained rows the first "
+        f"{seeds} (`--comparison_seeds`).",
     ]
 
 
@@ -177,6 +204,81 @@ def _packed(s: dict) -> list[str]:
         "![comparison, packed](figures/comparison_packed.png)",
         "",
     ]
+
+
+def _intervals(s: dict) -> list[str]:
+    """One table per interval the run also evaluated every pile row under (eval_intervals)."""
+    out: list[str] = []
+    for interval in s["config"].get("eval_intervals") or []:
+        rows = interval_methods(s["methods"], interval)
+        if not rows:
+            continue
+        words = interval_words(interval)
+        out += [
+            f"## Results under intervals {words} (mean ± std over training seeds, pile)",
+            "",
+            f"Intermittent control: the next observation arrives after {words} waypoints, "
+            "wherever the arm is (rendered with the arm in the scene and self-filtered); the "
+            "same scenes as the pile table.",
+            "",
+            *_scripted_spread_md(s["config"], rows),
+            tables.main_table(rows),
+            f"![comparison, {words}](figures/comparison_{interval}.png)",
+            "",
+        ]
+    return out
+
+
+def _interval_goal(s: dict) -> list[str]:
+    goal = s.get("interval_goal")
+    if not goal:
+        return []
+    return [
+        "## Goal check: intermittent control at any interval",
+        "",
+        "Goal (means over training seeds; the oracle over the evaluation seeds): the phase-aware "
+        "oracle declutters ≥ 0.90 under U{1..16} and every 8 waypoints; the headline "
+        "MARS-TD3-BC grasps and declutters ≥ 0.80 under U{1..16}, and under the fixed protocol "
+        f"keeps GSR ≥ 0.88 on the pile, ≥ {GOAL_PACKED:.2f} packed and MSR within 0.03 of the "
+        "oracle's; dense-observation TD3-BC grasps above vanilla TD3-BC under U{1..16}.",
+        "",
+        tables.goal_table(goal),
+        tables.verdict(goal),
+        "",
+        *tables.ordering_md(goal, s["methods"]),
+    ]
+
+
+def _studies(s: dict) -> list[str]:
+    st = s.get("studies") or {}
+    out: list[str] = []
+    if st.get("interval"):
+        out += [
+            "## Interval study (the paper's App. C.5)",
+            "",
+            "The first training seed's policies (the oracle: the first seed's scenes), "
+            f"{s['config']['rounds']} rounds per point, under fixed intervals (an observation "
+            "every c waypoints; c = 16 is the protocol, the arm parked) and random ones "
+            "(U{1..c}).",
+            "",
+            tables.interval_study_table(st["interval"], s["methods"]),
+            "![interval study](figures/interval_study.png)",
+            "",
+        ]
+    if len(st.get("latent_dim") or {}) > 1:
+        words = interval_words(st["latent_interval"])
+        out += [
+            "## Latent-dimension study (the paper's App. C.6)",
+            "",
+            f"MARS-TD3-BC of the first training seed on MARS latent spaces of each size, under "
+            f"{words}, {s['config']['rounds']} rounds per point (the headline's own size is its "
+            "row).",
+            "",
+            tables.latent_study_table(st["latent_dim"]),
+            "![latent-dimension study](figures/latent_study.png)",
+            "",
+        ]
+    return out
 
 
 def _goal(s: dict) -> list[str]:
@@ -390,7 +492,8 @@ def _hardware(s: dict) -> list[str]:
 
 
 SECTIONS = (
-    _title, _setup, _pile, _packed, _goal, _changes_section, _training, _ablation,
+    _title, _setup, _pile, _packed, _intervals, _goal, _interval_goal, _studies,
+    _changes_section, _training, _ablation,
     _curves_and_paths, _gates, _diagnostics, _lerobot_points, _probe, _analysis, _pretrained,
     _commands, _hardware,
 )  # fmt: skip

@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import re
+
 from grasp_mars.experiments.aggregate import (
     CHANGE_METHODS,
     CRITIC_NAMES,
@@ -12,7 +14,7 @@ from grasp_mars.experiments.aggregate import (
     METRICS,
     label,
 )
-from grasp_mars.experiments.methods import LEROBOT_METHODS, METHODS, PACKED
+from grasp_mars.experiments.methods import LEROBOT_METHODS, METHODS, PACKED, interval_words
 from grasp_mars.io import markdown_table
 
 
@@ -87,6 +89,8 @@ def target(c: dict) -> str:
         return "-"
     if c["kind"] == "lead":
         return f"≥ {t:+.2f}"
+    if c["kind"] == "positive":
+        return "> 0"
     # a target derived from another row (the oracle's MSR) gets the values' 3 decimals
     return f"≥ {t:.3f}" if c.get("reference") else f"≥ {t:.2f}"
 
@@ -94,6 +98,8 @@ def target(c: dict) -> str:
 def met(c: dict) -> str:
     if c["met"] is None:
         return "not evaluated"
+    if c["kind"] == "positive" and not c["met"]:
+        return f"no ({c['value']:+.3f})"
     return "yes" if c["met"] else f"no (short by {c['short_by']:.3f})"
 
 
@@ -123,6 +129,62 @@ def lerobot_leads_md(goal: dict, methods: dict) -> list[str]:
     return [f"Against lerobot's own policies the headline {verdict}: " + "; ".join(parts) + ".", ""]
 
 
+NOISE = 0.035
+"""A 15-round evaluation's noise on GSR and DR (the project's measured figure)."""
+
+
+def ordering_md(goal: dict, methods: dict) -> list[str]:
+    """The headline's lead over each compared row under U{1..16} (the paper's ordering), and
+    what it says of v, the dynamics head and the selection, in words."""
+    leads = goal.get("leads") or {}
+    if not leads:
+        return []
+    rows = [[name(methods, m), f"{d['gsr']:+.3f}", f"{d['dr']:+.3f}"] for m, d in leads.items()]
+    out = [
+        "The paper's ordering under U{1..16}: the headline's lead over each row (positive: the "
+        "headline grasps more).",
+        "",
+        markdown_table(["row", "GSR lead", "DR lead"], rows),
+    ]
+    words = []
+    for m, what in (
+        ("mars_td3bc_no_v", "the scale condition v"),
+        ("mars_td3bc_no_dynamics", "the dynamics head"),
+        ("mars_td3bc_plain_vae", "v and the dynamics head together"),
+        ("mars_td3bc_actor", "the critic's selection among candidates"),
+    ):
+        if m not in leads:
+            continue
+        g = leads[m]["gsr"]
+        if abs(g) <= 2 * NOISE:
+            verdict = f"does not matter measurably (GSR lead {g:+.3f}, within 2 x ±{NOISE})"
+        elif g > 0:
+            verdict = f"helps (GSR lead {g:+.3f})"
+        else:
+            verdict = f"hurts (GSR lead {g:+.3f})"
+        words.append(f"- {what[0].upper() + what[1:]} {verdict}.")
+    return [*out, *words, ""] if words else out
+
+
+def interval_study_table(study: dict, methods: dict) -> str:
+    """GSR / DR per row (lines) and interval (columns, fixed then random)."""
+    intervals = list(dict.fromkeys(i for points in study.values() for i in points))
+    intervals.sort(key=lambda i: (i.rstrip("0123456789"), int(re.sub(r"\D", "", i))))
+    rows = []
+    for m, points in study.items():
+        cells = [
+            f"{points[i]['gsr']:.2f} / {points[i]['dr']:.2f}" if i in points else "-"
+            for i in intervals
+        ]
+        rows.append([name(methods, m), *cells])
+    return markdown_table(["GSR / DR", *(interval_words(i) for i in intervals)], rows)
+
+
+def latent_study_table(points: dict) -> str:
+    rows = [[d, f"{p['gsr']:.3f}", f"{p['dr']:.3f}", f"{p['msr']:.3f}"] for d, p in points.items()]
+    return markdown_table(["latent dimension", "GSR", "DR", "MSR"], rows)
+
+
 def verdict(goal: dict) -> str:
     """One line: met, or which conditions fail (by how much) and which were not evaluated."""
     if not goal:
@@ -134,7 +196,11 @@ def verdict(goal: dict) -> str:
     missing = [c for c in cs if c["met"] is None]
     parts = []
     if failed:
-        short = "; ".join(f"{c['condition']}: short by {c['short_by']:.3f}" for c in failed)
+        short = "; ".join(
+            f"{c['condition']}: "
+            + (f"{c['value']:+.3f}" if c["kind"] == "positive" else f"short by {c['short_by']:.3f}")
+            for c in failed
+        )
         parts.append(f"{len(failed)} of {len(cs)} conditions not met ({short})")
     if missing:
         parts.append(f"{len(missing)} not evaluated ({'; '.join(c['condition'] for c in missing)})")

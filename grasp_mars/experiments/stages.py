@@ -136,12 +136,18 @@ def dataset_stage(
     seed: int,
     runner: RunnerConfig | None = None,
     policy: RandomConfig | None = None,
+    intervals: list[str] | None = None,
 ) -> Path:
     """A random-policy dataset of training-object pile rounds, recorded by ``policy`` (the
-    depth-pixel pick by default; its folder name is unchanged for that one). ``runner`` (where
-    its rounds run) is not part of its key: the dataset does not depend on it."""
+    depth-pixel pick by default; its folder name is unchanged for that one) under ``intervals``
+    (one drawn per round, ``--interval.mix``; None or [fixed16]: the protocol's, and the folder
+    name is unchanged for it). ``runner`` (where its rounds run) is not part of its key: the
+    dataset does not depend on it."""
     policy = policy or DEPTH_PICK
     settings = {} if policy == DEPTH_PICK else {"p": asdict(policy)}
+    mixed = bool(intervals) and list(intervals) != ["fixed16"]
+    if mixed:
+        settings["i"] = list(intervals)
     data_dir = root / f"dataset_{key(r=rounds, s=seed, **settings)}"
     if writer.is_complete(data_dir):
         print(f"[cached] dataset {data_dir}")
@@ -154,6 +160,8 @@ def dataset_stage(
         **runner_fields(runner),
     )
     gen.policy.random = copy.deepcopy(policy)
+    if mixed:
+        gen.interval.mix = list(intervals)
     generate(gen)
     return data_dir
 

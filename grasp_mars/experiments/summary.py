@@ -25,6 +25,8 @@ from grasp_mars.experiments.aggregate import (
     gate_checks,
     goal_check,
     hardware,
+    interval_goal_check,
+    studies,
     train_log,
     training_costs,
     write_pretrained,
@@ -33,6 +35,8 @@ from grasp_mars.experiments.commands import command_line, command_of
 from grasp_mars.experiments.figures import (
     MARS_CURVE_KEYS,
     plot_comparison,
+    plot_interval_study,
+    plot_latent_study,
     plot_learning_curves,
     plot_paths,
 )
@@ -41,6 +45,8 @@ from grasp_mars.experiments.methods import (
     LEROBOT_METHODS,
     PATHS,
     in_group,
+    interval_methods,
+    interval_words,
     packed_methods,
     pile_methods,
 )
@@ -48,6 +54,7 @@ from grasp_mars.experiments.pipeline import selection
 from grasp_mars.experiments.report import render
 from grasp_mars.experiments.stages import Runs
 from grasp_mars.io import read_json_dict, write_json
+from grasp_mars.policies.mars.configuration_mars import MarsConfig
 
 SUMMARY_KEYS = ("label", "seeds", *METRICS, "mean_jerk_m_s3", "time_per_object_s", "rounds")
 """A row's fields in summary.json (the rest of an aggregated row names folders)."""
@@ -114,10 +121,13 @@ def trained_runs(methods: dict) -> dict[str, list[str]]:
     return runs
 
 
-def draw_figures(fig_dir: Path, methods: dict, ablation: dict, runs: Runs, first_seed) -> dict:
-    """``fig_dir``'s figures: the comparison charts (pile, packed), the learning curves
-    (TD3-BC, MARS), the t-SNE of each latent space and the first seed's replay paths. Returns
-    the replays the paths were drawn from."""
+def draw_figures(
+    fig_dir: Path, methods: dict, ablation: dict, runs: Runs, first_seed, config: dict
+) -> dict:
+    """``fig_dir``'s figures: the comparison charts (pile, packed, each of the run's
+    ``eval_intervals``), the two studies' sensitivity plots, the learning curves (TD3-BC,
+    MARS), the t-SNE of each latent space and the first seed's replay paths. Returns the replays
+    the paths were drawn from."""
     fig_dir.mkdir(parents=True, exist_ok=True)
     labels = {m: r["label"] for m, r in methods.items()}
     for v, a in ablation.items():
@@ -127,8 +137,19 @@ def draw_figures(fig_dir: Path, methods: dict, ablation: dict, runs: Runs, first
     if packed:
         path = fig_dir / "comparison_packed.png"
         plot_comparison(packed, path, goal=GOAL_PACKED, title="packed layout")
+    for interval in config.get("eval_intervals") or []:
+        rows = interval_methods(methods, interval)
+        if rows:
+            title = f"pile, intervals {interval_words(interval)}"
+            plot_comparison(rows, fig_dir / f"comparison_{interval}.png", goal=0.8, title=title)
+    study = studies(methods, MarsConfig.latent_dim)
+    if study["interval"]:
+        plot_interval_study(study["interval"], fig_dir / "interval_study.png", labels)
+    if len(study["latent_dim"]) > 1:
+        where = interval_words(study["latent_interval"])
+        plot_latent_study(study["latent_dim"], fig_dir / "latent_study.png", where)
     plot_learning_curves(
-        trained_runs(methods),
+        trained_runs(pile_methods(methods)),
         ["q_mean", "critic_loss", "bc_loss"],
         fig_dir / "learning_curves.png",
         "TD3-BC training (mean over seeds; band = min..max)",
@@ -202,7 +223,7 @@ def summarize(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
     config = asdict(cfg)  # nested sections (--ray.*) as dicts, as every config is recorded
     methods = aggregate_methods(runs.evals, config)
     ablation = aggregate_mars(runs.mars_runs)
-    replays = draw_figures(results_dir / "figures", methods, ablation, runs, first_seed)
+    replays = draw_figures(results_dir / "figures", methods, ablation, runs, first_seed, config)
     pretrained, acting = ship_pretrained(cfg, results_dir, runs)
     diagnostics, skipped = first_seed_diagnostics(
         runs.evals, first_seed, runs.encoded, cfg.candidates
@@ -211,6 +232,8 @@ def summarize(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
     return {
         "methods": {m: {k: r[k] for k in SUMMARY_KEYS} for m, r in methods.items()},
         "goal": goal_check(methods),
+        "interval_goal": interval_goal_check(methods),
+        "studies": studies(methods, MarsConfig.latent_dim),
         "training": training_costs(pile_methods(methods), runs.enc_dir),
         "ablation": {
             v: {k: a[k] for k in ("recon_error_cm", "latent_delta_spearman")}

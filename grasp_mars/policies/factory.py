@@ -127,8 +127,9 @@ class PolicySpec:
     rank_heads: int | None = None
     """With path to a mars_td3bc folder, override its rank_heads (how many critic heads rank the
     candidates by their min, 0 for all, 1 for Q1 alone); default the folder's own."""
-    execution: str = "replace"
-    """With path to a grasp_mars folder, how its sequences meet the next observation. replace
+    execution: str | None = None
+    """With path to a grasp_mars folder, how its sequences meet the next observation (by
+    default the folder's own, replace for a folder that records none). replace
     (the paper's rule, the new sequence replaces what is left of the old one) | follow (each
     decided sequence runs to its end across observations, as the scripted policies' plans do;
     the next one is decided, from where the queue ends, when what is left is shorter than a
@@ -152,7 +153,7 @@ def make_policy(spec: PolicySpec):
         if kind in LEROBOT_TYPES:
             from grasp_mars.policies.lerobot_chunk import LerobotChunkPolicy
 
-            if spec.execution != "replace":
+            if spec.execution not in (None, "replace"):
                 raise ValueError("policy.execution applies to grasp_mars folders, not lerobot's")
             if spec.overrides():
                 flag = next(iter(spec.overrides()))
@@ -161,7 +162,7 @@ def make_policy(spec: PolicySpec):
         from grasp_mars.policies.learned import LearnedPolicy
 
         return LearnedPolicy(load_pretrained(spec.path), spec.execution, **spec.overrides())
-    if spec.execution != "replace":
+    if spec.execution not in (None, "replace"):
         raise ValueError("policy.execution needs --policy.path (the scripted policies follow)")
     if spec.overrides():
         flag = next(iter(spec.overrides()))

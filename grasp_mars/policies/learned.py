@@ -45,8 +45,8 @@ from grasp_mars.control.action_space import (
     world_to_normalised,
 )
 from grasp_mars.data import features as F
+from grasp_mars.policies.td3bc.configuration_td3bc import EXECUTIONS
 
-EXECUTIONS = ("replace", "follow")
 IN_HAND_XY_M = 0.06
 """With the gripper closed, a blob whose centre is this close (xy) to the hand is in it."""
 
@@ -78,9 +78,10 @@ def gripper_acts_ahead(commands: np.ndarray, closed_now: bool) -> bool:
 class LearnedPolicy:
     """The round loop's interface around a trained TD3-BC policy."""
 
-    def __init__(self, model, execution: str = "replace", **acting):
+    def __init__(self, model, execution: str | None = None, **acting):
         """``model``: a trained TD3-BC family policy (loaded from its folder, or in memory while
-        training); ``execution``: replace | follow (module docstring); ``acting``: settings of a
+        training); ``execution``: replace | follow (module docstring; None: the model config's
+        own, replace for a folder trained before it had one); ``acting``: settings of a
         mars_td3bc policy that override its own (``candidates``, ``refine_iters``,
         ``flip_average``; validated by its config)."""
         if model.name == "mars":
@@ -88,6 +89,7 @@ class LearnedPolicy:
                 f"{model.config.pretrained_path or 'this model'} is a MARS action decoder, not a "
                 "policy; train --policy.type=mars_td3bc on it and evaluate that"
             )
+        execution = execution or getattr(model.config, "execution", "replace")
         if execution not in EXECUTIONS:
             raise ValueError(f"policy.execution must be one of {EXECUTIONS}, got {execution!r}")
         if acting:

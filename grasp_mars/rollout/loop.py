@@ -15,8 +15,9 @@ When observations arrive (:class:`IntervalConfig`, or the policy's own ``observe
   observe pose (a camera that needs the arm out of the way) and the whole sequence runs; a
   round has ``interactions`` interactions;
 * every other interval is intermittent control: ``fixed`` with ``max`` < 16 observes after every
-  ``max`` waypoints, ``random`` (a link that drops out) after ``U{1..max}`` waypoints, a policy
-  with ``observe_every = k`` (dense observation) every k waypoints. The observation arrives
+  ``max`` waypoints, ``random`` (a link that drops out) after ``U{1..max}`` waypoints; a policy
+  with ``observe_every = k`` (dense observation, an extra camera) also observes whenever k
+  waypoints pass without an observation (every k under the protocol). The observation arrives
   wherever the arm is (only the round's first at the observe pose), the new sequence replaces
   what was left of the previous one, the arm carries on from the motion it was in and the
   gripper keeps its state; a round executes at most ``interval.waypoints`` waypoints
@@ -77,12 +78,22 @@ class IntervalConfig:
         """``kind`` and ``max`` as one word (``random16``), as in ``mix``."""
         return f"{self.kind}{self.max}"
 
+    @classmethod
+    def parse(cls, name: str, waypoints: int | None = None) -> IntervalConfig:
+        """The interval named ``name`` (``fixed16``, ``random8``, as in ``mix``); ValueError for
+        another word or a length outside 1..16."""
+        m = _SPEC.fullmatch(str(name))
+        if m is None or not 1 <= int(m.group(2)) <= HORIZON:
+            raise ValueError(
+                f"an interval is fixed<N> or random<N> with N in 1..{HORIZON}, got {name!r}"
+            )
+        return cls(kind=m.group(1), max=int(m.group(2)), waypoints=waypoints)
+
     def draw(self, rng: np.random.Generator) -> IntervalConfig:
         """This round's interval: itself, or one of ``mix`` drawn with ``rng``."""
         if not self.mix:
             return self
-        kind, m = _SPEC.fullmatch(self.mix[int(rng.integers(len(self.mix)))]).groups()
-        return IntervalConfig(kind=kind, max=int(m), waypoints=self.waypoints)
+        return IntervalConfig.parse(self.mix[int(rng.integers(len(self.mix)))], self.waypoints)
 
     def validate(self) -> None:
         if self.kind not in INTERVAL_KINDS:
@@ -92,12 +103,13 @@ class IntervalConfig:
         if self.waypoints is not None and self.waypoints < 1:
             raise ValueError(f"interval.waypoints must be >= 1, got {self.waypoints}")
         for spec in self.mix or []:
-            m = _SPEC.fullmatch(str(spec))
-            if m is None or not 1 <= int(m.group(2)) <= HORIZON:
+            try:
+                IntervalConfig.parse(spec)
+            except ValueError:
                 raise ValueError(
                     f"interval.mix entries are fixed<N> or random<N> with N in 1..{HORIZON}, "
                     f"got {spec!r}"
-                )
+                ) from None
 
 
 @runtime_checkable
@@ -232,12 +244,12 @@ def run_round(
         out = policy.select_sequence(obs)
         seq, policy_mask = out if isinstance(out, tuple) else (out, None)
         j = HORIZON
-        if every is not None:
-            j = every
-        elif interval.kind == "random":
+        if interval.kind == "random":
             j = int(interval_rng.integers(1, interval.max + 1))
         elif intermittent:
             j = interval.max
+        if every is not None:  # its own camera: k waypoints at most without an observation
+            j = min(j, every)
         if intermittent:
             j = min(j, budget - tally.executed)
         valid = np.ones(HORIZON, bool) if policy_mask is None else np.asarray(policy_mask, bool)

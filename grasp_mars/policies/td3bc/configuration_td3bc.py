@@ -24,6 +24,9 @@ from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON, ROBOT_STATE_DIM
 from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
 from grasp_mars.policies.td3bc.heads import ActionHead, LatentHead, SequenceHead, SingleHead
 
+EXECUTIONS = ("replace", "follow")
+"""How a learned policy's decided sequences meet the next observation (``execution``)."""
+
 GRASP_MAP_GLOBAL = ("state_action", "state", "none")
 """What the grasp-map critic's global term may read (``grasp_map_global``)."""
 
@@ -57,6 +60,12 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     command opens: its grasp's outcome, when the lift and the carry to the box fall into later
     interactions. The data's own continuation, no bootstrap through the actor (bootstrapping
     there with gamma 1 diverged: the policy's Q rose past 200 in 3000 steps)."""
+    execution: str = "replace"
+    """Acting only. How a decided sequence meets the next observation, replace (the paper's
+    rule: every observation decides a new sequence, which replaces what is left of the old
+    one) | follow (each decided sequence runs to its end across observations; the next one is
+    decided from where the queue ends; policies.learned). The same under the fixed protocol.
+    grasp-mars-eval --policy.execution overrides it for a trained folder."""
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     """Hidden layers of the actor and of each critic (sfujim's 256-256)."""
     actor_lr: float = 1e-4
@@ -162,6 +171,10 @@ class TD3BCConfig(GraspMarsPolicyConfig):
             raise ValueError(f"policy.grasp_window must be odd and >= 1, got {self.grasp_window}")
         if self.segments not in ("interaction", "plan"):
             raise ValueError(f"policy.segments must be interaction or plan, got {self.segments!r}")
+        if self.execution not in EXECUTIONS:
+            raise ValueError(
+                f"policy.execution must be one of {list(EXECUTIONS)}, got {self.execution!r}"
+            )
         if self.hold_return and self.discount > 0:
             raise ValueError(
                 "policy.hold_return needs policy.discount=0 (it is the grasp's recorded outcome; "
