@@ -72,13 +72,29 @@ def test_the_intermittent_goal_has_one_condition_per_line_of_it(tmp_path):
 
 
 def test_the_studies_take_the_first_seeds_points(tmp_path):
-    st = aggregate.studies(_interval_rows(tmp_path))
+    import json
+
+    methods = _interval_rows(tmp_path)
+    st = aggregate.studies(methods)
     assert list(st["interval"]["oracle"]) == ["fixed8", "fixed16", "random4", "random16"]
     assert st["interval"]["mars_td3bc"]["random16"]["gsr"] == pytest.approx(0.92)  # seed 0
     assert "multistep_td3bc" not in st["interval"]  # one interval: no study
     assert list(st["latent_dim"]) == ["2", "8", "16"]
     assert st["latent_dim"]["8"]["gsr"] == pytest.approx(0.92)  # the headline's row
     assert st["latent_interval"] == "random16"
+    # a point over the first rounds of a table's row: the same scenes as a study's point
+    info = {"per_round": [
+        {"attempts": 2, "successes": 2, "removed": 2, "objects": 2, "msr": 0.8, "total_s": 9.0},
+        {"attempts": 4, "successes": 1, "removed": 0, "objects": 2, "msr": 0.6, "total_s": 9.0},
+    ]}  # fmt: skip
+    folder = tmp_path / "two_rounds"
+    folder.mkdir()
+    (folder / "eval_info.json").write_text(json.dumps(info))
+    methods["mars_td3bc@random16"]["eval_dirs"] = [str(folder)]
+    st = aggregate.studies(methods, rounds=1)
+    assert st["latent_dim"]["8"] == {"gsr": 1.0, "dr": 1.0, "msr": 0.8, "rounds": 1}
+    both = aggregate.studies(methods, rounds=None)["latent_dim"]["8"]
+    assert both["gsr"] == pytest.approx(0.5) and both["dr"] == pytest.approx(0.5)
 
 
 def test_the_report_renders_the_interval_tables_goal_ordering_and_studies(tmp_path):

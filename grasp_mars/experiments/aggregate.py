@@ -317,14 +317,33 @@ STUDY_METHODS = ("oracle", HEADLINE, "multistep_td3bc")
 """The interval study's rows (``grasp_mars.experiments.pipeline.STUDY_METHODS``)."""
 
 
-def _point(row: dict) -> dict:
-    """A study's point: the first training seed's (or the first scenes') GSR, DR and MSR."""
-    return {m: float(row[m]["per_seed"][0]) for m in METRICS}
+def _point(row: dict, rounds: int | None) -> dict:
+    """A study's point: the GSR, DR and MSR of the first training seed's (or the first scenes')
+    evaluation over its first ``rounds`` rounds (a table's row has more rounds than a study's
+    point; round i is the same scene in both). Without the evaluation folder (a summary.json
+    read back), its per-seed values."""
+    from types import SimpleNamespace
+
+    from grasp_mars.rollout import metrics
+
+    dirs = row.get("eval_dirs") or []
+    info = Path(dirs[0]) / "eval_info.json" if dirs else None
+    per_round = json.loads(info.read_text()).get("per_round") if info and info.is_file() else None
+    if not per_round:
+        return {m: float(row[m]["per_seed"][0]) for m in METRICS}
+    rs = [SimpleNamespace(**r) for r in per_round[:rounds]]
+    return {
+        "gsr": float(metrics.grasp_success_rate(rs)),
+        "dr": float(metrics.declutter_rate(rs)),
+        "msr": float(metrics.motion_smooth_ratio(rs)),
+        "rounds": len(rs),
+    }
 
 
-def studies(methods: dict[str, dict], latent_dim: int = 8) -> dict:
+def studies(methods: dict[str, dict], latent_dim: int = 8, rounds: int | None = None) -> dict:
     """The two sensitivity studies from the aggregated rows, on the first training seed (the
-    scripted rows: the first seed's scenes):
+    scripted rows: the first seed's scenes), each point over the first ``rounds`` rounds (the
+    run's study_rounds; None: all):
 
     * ``interval``: per row of STUDY_METHODS, per interval it ran under (``fixed4`` ..
       ``random16``), its point;
@@ -335,7 +354,7 @@ def studies(methods: dict[str, dict], latent_dim: int = 8) -> dict:
     interval: dict[str, dict] = {}
     for m in STUDY_METHODS:
         points = {
-            interval_of(name): _point(r)
+            interval_of(name): _point(r, rounds)
             for name, r in methods.items()
             if name.split(AT, 1)[0] == m and not name.endswith(PACKED)
         }
@@ -347,10 +366,10 @@ def studies(methods: dict[str, dict], latent_dim: int = 8) -> dict:
         stem = name.split(AT, 1)[0]
         found = LATENT_ROW.match(stem)
         if found:
-            latent[found.group(1)] = _point(r)
+            latent[found.group(1)] = _point(r, rounds)
             where = interval_of(name)
     if latent and at(HEADLINE, where) in methods:
-        latent[str(latent_dim)] = _point(methods[at(HEADLINE, where)])
+        latent[str(latent_dim)] = _point(methods[at(HEADLINE, where)], rounds)
     latent = dict(sorted(latent.items(), key=lambda kv: int(kv[0])))
     return {"interval": interval, "latent_dim": latent, "latent_interval": where}
 

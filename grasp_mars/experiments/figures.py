@@ -190,7 +190,7 @@ def plot_interval_study(study: dict[str, dict], path: Path, labels: dict | None 
         ax.set_xticks([4, 8, 12, 16])
         ax.set_ylim(0, 1.05)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("rate (first training seed, 15 rounds)")
+    axes[0].set_ylabel("rate (first training seed)")
     axes[1].legend(fontsize=6, loc="lower right")
     fig.suptitle("interval study: GSR (solid), DR (dashed)", fontsize=9)
     fig.tight_layout()
@@ -211,7 +211,7 @@ def plot_latent_study(points: dict[str, dict], path: Path, interval: str = "") -
     ax.set_xticks([int(d) for d in dims], dims)
     ax.set_ylim(0, 1.05)
     ax.set_xlabel("MARS latent dimension")
-    ax.set_ylabel("rate (first training seed, 15 rounds)")
+    ax.set_ylabel("rate (first training seed)")
     ax.set_title(f"latent-dimension study, MARS-TD3-BC{', ' + interval if interval else ''}",
                  fontsize=9)  # fmt: skip
     ax.grid(alpha=0.3)

@@ -138,6 +138,10 @@ class PipelineConfig(RunnerConfig):
     """The interval study (App. C.5 of the paper), the oracle, MARS-TD3-BC and multistep TD3-BC
     of the first training seed also evaluated under these intervals (with fixed16 and
     eval_intervals, the sensitivity figure of the report; [] skips it)."""
+    study_rounds: int = 10
+    """Evaluation rounds of each point the two studies add (the rows they share with the
+    tables keep rounds): a sweep reads a trend, and 10 rounds instead of 15 keep the run within
+    2 h on 2 cores (about ±0.04 of noise per point instead of ±0.035)."""
     latent_dims: list[int] = field(default_factory=lambda: [2, 4, 8, 16])
     """The latent-dimension study (App. C.6), MARS-TD3-BC of the first training seed on MARS
     latent spaces of these sizes, evaluated under the first of eval_intervals (the headline's
@@ -242,8 +246,10 @@ def _one_of(name: str, values: list, allowed) -> None:
 def check(cfg: PipelineConfig) -> None:
     """UserError on settings no stage could run (before any folder is made)."""
     cfg.validate_runner()
-    if cfg.dataset_rounds < 2 or cfg.rounds < 1 or not cfg.seeds:
-        raise UserError("dataset_rounds >= 2, rounds >= 1 and at least one seed are needed")
+    if cfg.dataset_rounds < 2 or min(cfg.rounds, cfg.study_rounds) < 1 or not cfg.seeds:
+        raise UserError(
+            "dataset_rounds >= 2, rounds and study_rounds >= 1 and at least one seed are needed"
+        )
     if len(set(cfg.seeds)) != len(cfg.seeds):
         raise UserError(f"seeds must differ, got {cfg.seeds}")
     if not cfg.variants:
@@ -336,15 +342,15 @@ class _Pipeline:
 
     def evaluate(self, method: str, seed, spec: PolicySpec, ident: str, rerun: bool,
                  layout: str = "pile", eval_seed: int | None = None,
-                 interval: str = PROTOCOL) -> None:  # fmt: skip
-        """``spec`` on the protocol's rounds, recorded as row ``method`` (NAME_packed on the
-        packed layout, NAME@INTERVAL under another interval than the protocol's) of training
-        seed ``seed`` (None: scripted)."""
+                 interval: str = PROTOCOL, rounds: int | None = None) -> None:  # fmt: skip
+        """``spec`` on the protocol's rounds (``rounds``, the run's by default), recorded as
+        row ``method`` (NAME_packed on the packed layout, NAME@INTERVAL under another interval
+        than the protocol's) of training seed ``seed`` (None: scripted)."""
         es = self.scenes[seed] if eval_seed is None else eval_seed
         name = at(method if layout == "pile" else method + PACKED, interval)
         iv = None if interval == PROTOCOL else IntervalConfig.parse(interval)
-        e = eval_stage(self.root, name, spec, ident, self.cfg.rounds, es, rerun, self.timings,
-                       layout, self.cfg, iv)  # fmt: skip
+        e = eval_stage(self.root, name, spec, ident, rounds or self.cfg.rounds, es, rerun,
+                       self.timings, layout, self.cfg, iv)  # fmt: skip
         self.runs.evals.append({"method": name, "seed": seed, "dir": spec.path, "eval": str(e)})
 
     def intervals(self, layout: str = "pile") -> list[str]:
@@ -477,13 +483,14 @@ class _Pipeline:
             if interval in self.intervals():
                 continue
             for m in STUDY_METHODS:
+                n = self.cfg.study_rounds
                 if m == "oracle" and m in self.rows:
                     spec, ident = self.scripted_spec(m)
                     self.evaluate(m, None, spec, ident, False, eval_seed=self.scenes[seed],
-                                  interval=interval)  # fmt: skip
+                                  interval=interval, rounds=n)  # fmt: skip
                 elif (m, seed) in self.folders:
                     spec, ident = self.acting(m, self.folders[m, seed])
-                    self.evaluate(m, seed, spec, ident, False, interval=interval)
+                    self.evaluate(m, seed, spec, ident, False, interval=interval, rounds=n)
 
     def latent_study(self) -> None:
         """MARS-TD3-BC of the first training seed on MARS latent spaces of ``latent_dims``
@@ -500,7 +507,8 @@ class _Pipeline:
             out, tcfg = self.td3bc_folder(HEADLINE, seed, m)
             train_stage(out, tcfg, self.timings, "td3bc")
             spec, ident = self.acting(HEADLINE, out)
-            self.evaluate(LATENT_ROW.format(d), seed, spec, ident, False, interval=interval)
+            self.evaluate(LATENT_ROW.format(d), seed, spec, ident, False, interval=interval,
+                          rounds=cfg.study_rounds)  # fmt: skip
 
     def lerobot(self, method: str, exports: dict) -> None:
         cfg, r = self.cfg, METHODS[method]

@@ -249,6 +249,12 @@ def _interval_goal(s: dict) -> list[str]:
     ]
 
 
+def _study_rounds(s: dict) -> int:
+    """Rounds per point of the studies (the first of a table's row's rounds)."""
+    c = s["config"]
+    return min(int(c.get("study_rounds") or c["rounds"]), int(c["rounds"]))
+
+
 def _studies(s: dict) -> list[str]:
     st = s.get("studies") or {}
     out: list[str] = []
@@ -257,7 +263,7 @@ def _studies(s: dict) -> list[str]:
             "## Interval study (the paper's App. C.5)",
             "",
             "The first training seed's policies (the oracle: the first seed's scenes), "
-            f"{s['config']['rounds']} rounds per point, under fixed intervals (an observation "
+            f"{_study_rounds(s)} rounds per point, under fixed intervals (an observation "
             "every c waypoints; c = 16 is the protocol, the arm parked) and random ones "
             "(U{1..c}).",
             "",
@@ -271,8 +277,8 @@ def _studies(s: dict) -> list[str]:
             "## Latent-dimension study (the paper's App. C.6)",
             "",
             f"MARS-TD3-BC of the first training seed on MARS latent spaces of each size, under "
-            f"{words}, {s['config']['rounds']} rounds per point (the headline's own size is its "
-            "row).",
+            f"{words}, {_study_rounds(s)} rounds per point (the headline's own size: the first "
+            "rounds of its row).",
             "",
             tables.latent_study_table(st["latent_dim"]),
             "![latent-dimension study](figures/latent_study.png)",

@@ -142,7 +142,7 @@ def draw_figures(
         if rows:
             title = f"pile, intervals {interval_words(interval)}"
             plot_comparison(rows, fig_dir / f"comparison_{interval}.png", goal=0.8, title=title)
-    study = studies(methods, MarsConfig.latent_dim)
+    study = studies(methods, MarsConfig.latent_dim, config.get("study_rounds"))
     if study["interval"]:
         plot_interval_study(study["interval"], fig_dir / "interval_study.png", labels)
     if len(study["latent_dim"]) > 1:
@@ -233,7 +233,7 @@ def summarize(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
         "methods": {m: {k: r[k] for k in SUMMARY_KEYS} for m, r in methods.items()},
         "goal": goal_check(methods),
         "interval_goal": interval_goal_check(methods),
-        "studies": studies(methods, MarsConfig.latent_dim),
+        "studies": studies(methods, MarsConfig.latent_dim, config.get("study_rounds")),
         "training": training_costs(pile_methods(methods), runs.enc_dir),
         "ablation": {
             v: {k: a[k] for k in ("recon_error_cm", "latent_delta_spearman")}
