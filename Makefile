@@ -29,7 +29,7 @@ test-slow: install
 demo: install
 	.venv/bin/grasp-mars-demo
 
-# the paper's comparison at scale (about 2 h 50 min on 2 cores from scratch, 1 h 50 min with ARGS="--lerobot_baselines=[]"); flags: make reproduce ARGS="--seeds=[0]"
+# the paper's comparison at scale, protocol and random intervals, with the two studies (about 2 h on 2 cores from scratch); flags: make reproduce ARGS="--seeds=[0]"
 reproduce: install
 	.venv/bin/grasp-mars-reproduce $(ARGS)
 

@@ -247,6 +247,7 @@ def test_the_any_interval_recipe_trains_every_row_for_it_and_evaluates_it_at_eve
         output_dir=str(root), seeds=[5, 6], variants=["mars", "no_v"],
         baselines=["td3bc", "multistep_td3bc"], lerobot_baselines=[], mars_analysis=False,
         interval_study=["fixed8", "random16"], latent_dims=[4, 8], packed=False,
+        study_rows=["oracle", "mars_td3bc", "multistep_td3bc"],
     )  # fmt: skip
     pipeline.run_stages(cfg, pipeline.Timings())
     by = {}
@@ -272,6 +273,7 @@ def test_the_any_interval_recipe_trains_every_row_for_it_and_evaluates_it_at_eve
     assert ("td3bc@random16", 1) not in names
     # the oracle meets every seed's scenes, the other scripted rows the comparison seeds'
     assert {s for n, s in names if n == "oracle@random16"} == {0, 1}
+    assert {s for n, s in names if n == "oracle"} == {0}  # the protocol: the comparison seed's
     assert {s for n, s in names if n == "random@random16"} == {0}
     # the interval study: what is not evaluated already, on the first seed's scenes
     study = [n for n, s in names if n.endswith("@fixed8")]
@@ -285,7 +287,7 @@ def test_the_any_interval_recipe_trains_every_row_for_it_and_evaluates_it_at_eve
 @pytest.mark.parametrize(
     "flag",
     ["--eval_intervals=[random17]", "--dataset_intervals=[often]", "--interval_study=[fixed0]",
-     "--comparison_seeds=4", "--latent_dims=[0]"],
+     "--comparison_seeds=4", "--latent_dims=[0]", "--study_rows=[td3bc]"],
 )  # fmt: skip
 def test_bad_interval_flags_are_refused_before_any_work(tmp_path, capsys, flag):
     out = tmp_path / "w"

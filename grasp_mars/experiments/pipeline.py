@@ -79,7 +79,7 @@ grasped 0.170 and 0.296 there (3 evaluation seeds), far below the headline; they
 the 2-hour run and are one flag away."""
 
 STUDY_METHODS = ("oracle", HEADLINE, "multistep_td3bc")
-"""The rows of the interval study (``PipelineConfig.interval_study``, the paper's App. C.5)."""
+"""The rows the interval study may run (``PipelineConfig.study_rows``, the paper's App. C.5)."""
 STUDY_INTERVALS = ("fixed4", "fixed8", "fixed12", "random4", "random8", "random12")
 """The interval study's intervals besides fixed16 and random16 (the main rows')."""
 LATENT_ROW = "mars_td3bc_z{}"
@@ -138,6 +138,12 @@ class PipelineConfig(RunnerConfig):
     """The interval study (App. C.5 of the paper), the oracle, MARS-TD3-BC and multistep TD3-BC
     of the first training seed also evaluated under these intervals (with fixed16 and
     eval_intervals, the sensitivity figure of the report; [] skips it)."""
+    study_rows: list[str] = field(default_factory=lambda: ["oracle", HEADLINE])
+    """Rows of the interval study (oracle, mars_td3bc, multistep_td3bc). Multistep TD3-BC is
+    left out by default to fit 2 h; its answer is known. By hand (training seed 0, 15 rounds)
+    it grasped 0.030, 0.015 and 0.008 every 4 and 8 waypoints and under U{1..8}, and its
+    fixed16 and random16 rows stay in the tables (each of its 10-round points costs about
+    1.3 min, as its failing rounds run to the waypoint budget)."""
     study_rounds: int = 10
     """Evaluation rounds of each point the two studies add (the rows they share with the
     tables keep rounds): a sweep reads a trend, and 10 rounds instead of 15 keep the run within
@@ -163,9 +169,10 @@ class PipelineConfig(RunnerConfig):
     mars_analysis: bool = True
     """Analyse every MARS model on the held-out episodes (reconstruction error, latent
     smoothness, t-SNE; the report's ablation table)."""
-    td3bc_steps: int = DEFAULT_STEPS["mars_td3bc"]
-    """Training steps of each TD3-BC policy (grasp-mars-train's default for the TD3-BC family,
-    the interaction-level critics diverge later)."""
+    td3bc_steps: int = 2000
+    """Training steps of each TD3-BC policy (grasp-mars-train's default is 3000). 2000 since the
+    any-interval recipe, to fit 2 h. The headline's 2000-step checkpoints grasped as its
+    3000-step policies on the same scenes (training seeds 0-2, U{1..16}, 0.917 against 0.906)."""
     alpha: float = 2.5
     """TD3-BC's alpha for every policy."""
     seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
@@ -286,6 +293,7 @@ def check(cfg: PipelineConfig) -> None:
         raise UserError("dataset_intervals needs at least one interval (fixed16: the protocol's)")
     if not 1 <= cfg.comparison_seeds <= len(cfg.seeds):
         raise UserError(f"comparison_seeds must be in 1..{len(cfg.seeds)} (the seeds given)")
+    _one_of("study_rows", cfg.study_rows, STUDY_METHODS)
     if any(d < 1 for d in cfg.latent_dims):
         raise UserError(f"latent_dims must be >= 1, got {cfg.latent_dims}")
 
@@ -360,11 +368,12 @@ class _Pipeline:
 
     def every_scene(self, method: str, seed, spec: PolicySpec, ident: str, layout="pile"):
         """A row without training seeds of its own, under every interval, on the scenes of every
-        training seed it meets (the oracle: all of them, the others: the comparison seeds';
-        replays of the first only)."""
-        seeds = self.scenes if method == "oracle" else self.comparison
-        scenes = sorted({self.scenes[s] for s in seeds})
+        training seed it meets: the comparison seeds', and the oracle under every interval but
+        the protocol's (the ceiling of the intermittent goal) every seed's. Replays of the
+        first only."""
         for interval in self.intervals(layout):
+            every = method == "oracle" and interval != PROTOCOL
+            scenes = sorted({self.scenes[s] for s in (self.scenes if every else self.comparison)})
             for j, es in enumerate(scenes):
                 rerun = self.cfg.rerun and j == 0
                 self.evaluate(method, seed, spec, ident, rerun, layout, es, interval)
@@ -482,7 +491,7 @@ class _Pipeline:
         for interval in self.cfg.interval_study:
             if interval in self.intervals():
                 continue
-            for m in STUDY_METHODS:
+            for m in (m for m in STUDY_METHODS if m in self.cfg.study_rows):
                 n = self.cfg.study_rounds
                 if m == "oracle" and m in self.rows:
                     spec, ident = self.scripted_spec(m)

@@ -154,6 +154,16 @@ def _scenes_md(c: dict) -> str:
     if not _per_seed_scenes(c):
         return f"evaluation seed {first} (the same scenes for every method)"
     last = first + len(c["seeds"]) - 1
+    n = int(c.get("comparison_seeds") or len(c["seeds"]))
+    if n < len(c["seeds"]):
+        few = f"seed {first}" if n == 1 else f"seeds {first}..{first + n - 1}"
+        return (
+            f"evaluation seeds {first}..{last}, one per training seed in order: the headline's "
+            f"j-th training seed on seed {first} + j (a mean pools "
+            f"{int(c['rounds']) * len(c['seeds'])} scenes), the oracle under other intervals "
+            f"than the protocol's on all {len(c['seeds'])}, every other row on {few} (the "
+            "comparison seeds'), so every comparison is on the same scenes"
+        )
     return (
         f"evaluation seeds {first}..{last}, one per training seed in order (every method meets "
         f"the same scenes: the j-th training seed's policies, and the scripted policies "
