@@ -201,7 +201,7 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
     cfg = ReproduceConfig(
         output_dir=str(root), seeds=[5], variants=["mars"], baselines=["td3bc", "multistep_td3bc"],
         lerobot_baselines=[], mars_analysis=False, any_interval=False, paper_row=True,
-        eval_intervals=[], interval_study=[], latent_dims=[],
+        eval_intervals=[], interval_study=[], latent_dims=[], oracle_intervals=[],
     )  # fmt: skip
     pipeline.run_stages(cfg, pipeline.Timings())
     fields = {"encoder_states": cfg.mars_encoder_states}
@@ -275,13 +275,17 @@ def test_the_any_interval_recipe_trains_every_row_for_it_and_evaluates_it_at_eve
     assert {s for n, s in names if n == "oracle@random16"} == {0, 1}
     assert {s for n, s in names if n == "oracle"} == {0}  # the protocol: the comparison seed's
     assert {s for n, s in names if n == "random@random16"} == {0}
+    # the oracle under fixed 8 at full rounds on every seed's scenes (the goal's ceiling)
+    assert [s for n, s in names if n == "oracle@fixed8"] == [0, 1]
+    assert not any(e[0] == "oracle@fixed8" and e[1] != "oracle" for e in evals)
     # the interval study: what is not evaluated already, on the first seed's scenes
-    study = [n for n, s in names if n.endswith("@fixed8")]
-    assert study == ["oracle@fixed8", "mars_td3bc@fixed8", "multistep_td3bc@fixed8"]
+    study = [n for n, s in names if n.endswith("@fixed8") and n != "oracle@fixed8"]
+    assert study == ["mars_td3bc@fixed8", "multistep_td3bc@fixed8"]
     assert names.count(("mars_td3bc@random16", 0)) == 1
     # the latent study: size 4 trained, 8 is the headline itself
     assert [n for n, s in names if n.startswith("mars_td3bc_z")] == ["mars_td3bc_z4@random16"]
-    assert all(not e[3] for e in evals if "@fixed8" in e[0] or "_z4" in e[0])  # no replays
+    study_evals = [e for e in evals if e[0] in study or "_z4" in e[0]]
+    assert study_evals and not any(e[3] for e in study_evals)  # no replays
 
 
 @pytest.mark.parametrize(

@@ -112,6 +112,8 @@ class DemoConfig(PipelineConfig):
     """The interval study's extra intervals (none in the demo, whose rows show both kinds)."""
     latent_dims: list[int] = field(default_factory=list)
     """The latent-dimension study's sizes (none in the demo)."""
+    oracle_intervals: list[str] = field(default_factory=list)
+    """More intervals of the oracle (none in the demo)."""
     lerobot_baselines: list[str] = field(default_factory=lambda: ["act_successes"])
     """lerobot's own policies to train with lerobot-train and evaluate (act_all,
     act_successes, diffusion_successes, act_successes_heightmap; [] for none)."""

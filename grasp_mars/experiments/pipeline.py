@@ -130,6 +130,10 @@ class PipelineConfig(RunnerConfig):
     eval_intervals: list[str] = field(default_factory=lambda: ["random16"])
     """Intervals every pile row is also evaluated under, beside the protocol's fixed16 (rows
     NAME@random16; [] for the protocol alone)."""
+    oracle_intervals: list[str] = field(default_factory=lambda: ["fixed8"])
+    """More intervals the oracle is evaluated under at full rounds on every training seed's
+    scenes, as under eval_intervals (rows oracle@fixed8): the ceiling of the intermittent goal
+    (DR >= 0.90 under U{1..16} and every 8 waypoints)."""
     comparison_seeds: int = 1
     """Training seeds (the first of seeds) of every trained row but the headline MARS-TD3-BC,
     which runs every seed; the scripted rows but the oracle meet those seeds' scenes. 1 keeps
@@ -285,7 +289,7 @@ def check(cfg: PipelineConfig) -> None:
     try:
         RandomPolicy(recording_policy(cfg))
         IntervalConfig(mix=list(cfg.dataset_intervals)).validate()
-        for name in [*cfg.eval_intervals, *cfg.interval_study]:
+        for name in [*cfg.eval_intervals, *cfg.interval_study, *cfg.oracle_intervals]:
             IntervalConfig.parse(name)
     except ValueError as e:
         raise UserError(str(e)) from None
@@ -361,17 +365,20 @@ class _Pipeline:
                        self.timings, layout, self.cfg, iv)  # fmt: skip
         self.runs.evals.append({"method": name, "seed": seed, "dir": spec.path, "eval": str(e)})
 
-    def intervals(self, layout: str = "pile") -> list[str]:
-        """The intervals a row is evaluated under on ``layout`` (the packed one: the
-        protocol's alone)."""
-        return [PROTOCOL, *self.cfg.eval_intervals] if layout == "pile" else [PROTOCOL]
+    def intervals(self, layout: str = "pile", method: str = "") -> list[str]:
+        """The intervals row ``method`` is evaluated under on ``layout`` (the packed one: the
+        protocol's alone; the oracle's pile: oracle_intervals too)."""
+        if layout != "pile":
+            return [PROTOCOL]
+        extra = [i for i in self.cfg.oracle_intervals if method == "oracle"]
+        return list(dict.fromkeys([PROTOCOL, *self.cfg.eval_intervals, *extra]))
 
     def every_scene(self, method: str, seed, spec: PolicySpec, ident: str, layout="pile"):
         """A row without training seeds of its own, under every interval, on the scenes of every
         training seed it meets: the comparison seeds', and the oracle under every interval but
         the protocol's (the ceiling of the intermittent goal) every seed's. Replays of the
         first only."""
-        for interval in self.intervals(layout):
+        for interval in self.intervals(layout, method):
             every = method == "oracle" and interval != PROTOCOL
             scenes = sorted({self.scenes[s] for s in (self.scenes if every else self.comparison)})
             for j, es in enumerate(scenes):
@@ -489,9 +496,9 @@ class _Pipeline:
         ``interval_study`` not already evaluated (App. C.5)."""
         seed = self.cfg.seeds[0]
         for interval in self.cfg.interval_study:
-            if interval in self.intervals():
-                continue
             for m in (m for m in STUDY_METHODS if m in self.cfg.study_rows):
+                if interval in self.intervals(method=m):  # a row of the tables already
+                    continue
                 n = self.cfg.study_rounds
                 if m == "oracle" and m in self.rows:
                     spec, ident = self.scripted_spec(m)
