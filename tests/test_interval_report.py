@@ -66,7 +66,9 @@ def test_the_intermittent_goal_has_one_condition_per_line_of_it(tmp_path):
     tie = dict(methods)
     tie["dense_td3bc@random16"] = methods["td3bc@random16"]
     assert _conditions(aggregate.interval_goal_check(tie))["dense_over_vanilla"]["met"] is False
-    assert goal["leads"]["mars_td3bc_no_dynamics"]["gsr"] == pytest.approx(0.20)
+    # paired: the headline's first seed (0.92) against the one-seed ablation (0.70)
+    assert goal["leads"]["mars_td3bc_no_dynamics"]["gsr"] == pytest.approx(0.22)
+    assert goal["leads"]["mars_td3bc_no_dynamics"]["seeds"] == 1
     assert "frameskip_td3bc" not in goal["leads"]  # not run: not compared
     assert aggregate.interval_goal_check(pile_methods(methods)) == {}  # no U{1..16} row
 
@@ -112,7 +114,7 @@ def test_the_report_renders_the_interval_tables_goal_ordering_and_studies(tmp_pa
     assert "Goal met: **no**" in goal and "dense-observation TD3-BC" in goal
     assert "| > 0 | no (-0.100) |" in goal
     assert "The scale condition v does not matter measurably" in goal
-    assert "The dynamics head helps (GSR lead +0.200)" in goal
+    assert "The dynamics head helps (GSR lead +0.220)" in goal
     assert "The critic's selection among candidates helps" in goal
     study = _section(text, "Interval study")
     assert "0.97 / 0.95" in study and "figures/interval_study.png" in study
@@ -130,3 +132,17 @@ def test_the_sensitivity_figures_are_drawn(tmp_path):
     plot_latent_study(st["latent_dim"], tmp_path / "l.png", "U{1..16}")
     for f in ("i.png", "l.png"):
         assert (tmp_path / f).stat().st_size > 10_000
+
+
+def test_the_fixed_goals_leads_are_paired_with_a_one_seed_row(tmp_path):
+    """A comparison row of one training seed met the headline's first scene set only: the lead
+    is the headline's first seed against it, not its mean over all three."""
+    rows = {
+        "mars_td3bc": [(0.9, 0.9, 0.7), (0.6, 0.6, 0.7), (0.6, 0.6, 0.7)],
+        "multistep_td3bc": [(0.5, 0.5, 0.5)],
+    }
+    goal = aggregate.goal_check(_methods(tmp_path, rows))
+    lead = _conditions(goal)["lead_gsr"]
+    assert lead["value"] == pytest.approx(0.4) and lead["leads"]["multistep_td3bc"] == (
+        pytest.approx(0.4)
+    )

@@ -204,17 +204,24 @@ def _level(key: str, text: str, value: float | None, target: float | None) -> di
 
 def _lead(key: str, what: str, methods: dict, head: str, metric: str, among) -> dict:
     """A condition "``head``'s ``metric`` >= MARGIN above the best of ``among`` present"; none
-    present: not evaluated. Records every lead, not only the best's."""
+    present: not evaluated. Records every lead, not only the best's. Each lead is paired: the
+    headline's mean over the scene sets the other row met (the first ones; all of them when
+    every row ran every seed)."""
     others = [m for m in among if m in methods]
-    v = methods[head][metric]["mean"]
+    per_seed = methods[head][metric]["per_seed"]
+
+    def lead(m: str) -> float:
+        n = len(methods[m][metric]["per_seed"])
+        return float(np.mean(per_seed[:n]) - methods[m][metric]["mean"])
+
     if not others:
         c = _level(key, f"{metric.upper()} lead over the best {what} (none run)", None, MARGIN)
         return c | {"kind": "lead", "reference": None, "reference_value": None, "leads": {}}
     best = max(others, key=lambda k: methods[k][metric]["mean"])
     best_v = methods[best][metric]["mean"]
     text = f"{metric.upper()} lead over the best {what}, {_name(methods, best)} at {best_v:.3f}"
-    c = _level(key, text, v - best_v, MARGIN)
-    leads = {m: float(v - methods[m][metric]["mean"]) for m in others}
+    c = _level(key, text, lead(best), MARGIN)
+    leads = {m: lead(m) for m in others}
     return c | {"kind": "lead", "reference": best, "reference_value": best_v, "leads": leads}
 
 
@@ -260,6 +267,18 @@ def goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dict:
     }
 
 
+def _paired_lead(head: dict, other: dict) -> dict:
+    """``head``'s GSR and DR lead over ``other`` on the same scenes: a row of fewer
+    evaluations (the comparison seeds) met the first of the headline's scene sets, so the
+    headline's mean is over those first ones. ``seeds``: how many were paired."""
+    n = len(other["gsr"]["per_seed"])
+    out = {
+        k: float(np.mean(head[k]["per_seed"][:n]) - np.mean(other[k]["per_seed"]))
+        for k in ("gsr", "dr")
+    }
+    return out | {"seeds": min(n, len(head["gsr"]["per_seed"]))}
+
+
 def interval_goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dict:
     """The intermittent-control goal, one condition per line of it: the phase-aware oracle's DR
     >= GOAL_ORACLE under U{1..16} and every 8 waypoints; the headline's GSR and DR >=
@@ -267,7 +286,8 @@ def interval_goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dic
     >= GOAL_PACKED and MSR within MSR_TOLERANCE of the oracle's; dense-observation TD3-BC's GSR
     above vanilla's under U{1..16}. Conditions whose rows did not run are "not evaluated".
     Also the headline's lead over each row of ORDERING under U{1..16} (the paper's ordering,
-    reported, not a condition). {} when the headline has no U{1..16} row."""
+    reported, not a condition; on the same scenes, :func:`_paired_lead`). {} when the headline
+    has no U{1..16} row."""
     head = at(method, RANDOM)
     if head not in methods:
         return {}
@@ -298,12 +318,8 @@ def interval_goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dic
     lead = conditions[-1]
     if lead["value"] is not None:  # strictly above: a tie is no lead
         lead["met"] = lead["value"] > 0
-    v = methods[head]
-    leads = {
-        m: {k: float(v[k]["mean"] - methods[at(m, RANDOM)][k]["mean"]) for k in ("gsr", "dr")}
-        for m in ORDERING
-        if at(m, RANDOM) in methods
-    }
+    leads = {m: _paired_lead(methods[head], methods[at(m, RANDOM)]) for m in ORDERING
+             if at(m, RANDOM) in methods}  # fmt: skip
     return {
         "method": head,
         "label": _name(methods, head),

@@ -139,12 +139,16 @@ def ordering_md(goal: dict, methods: dict) -> list[str]:
     leads = goal.get("leads") or {}
     if not leads:
         return []
-    rows = [[name(methods, m), f"{d['gsr']:+.3f}", f"{d['dr']:+.3f}"] for m, d in leads.items()]
+    rows = [
+        [name(methods, m), f"{d['gsr']:+.3f}", f"{d['dr']:+.3f}", d.get("seeds", "-")]
+        for m, d in leads.items()
+    ]
     out = [
         "The paper's ordering under U{1..16}: the headline's lead over each row (positive: the "
-        "headline grasps more).",
+        "headline grasps more), paired: the headline on the same scenes as the row (its first "
+        "scene sets, as many as the row has).",
         "",
-        markdown_table(["row", "GSR lead", "DR lead"], rows),
+        markdown_table(["row", "GSR lead", "DR lead", "scene sets"], rows),
     ]
     words = []
     for m, what in (
