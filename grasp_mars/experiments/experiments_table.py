@@ -31,9 +31,13 @@ ONE_SEED = {
     "rerun": False,
     "paper_row": False,
     "packed": False,
+    "interval_study": [],
+    "latent_dims": [],
+    "oracle_intervals": [],
 }
 """What every experiment shares: the first seed, full MARS, the headline MARS-TD3-BC only (its
-critic, gamma, candidates and refinement are the main run's), the pile only, no replays."""
+critic, gamma, candidates and refinement are the main run's), the pile only (under the main
+run's intervals), no replays, no studies."""
 
 
 HALF = ReproduceConfig.dataset_rounds // 2
