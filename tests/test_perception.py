@@ -26,6 +26,7 @@ def test_encoder_shape_and_determinism(head):
     """(N, 64, 64) -> (N, 512); the same input gives the same state, whatever the batch size."""
     torch.manual_seed(0)
     enc = DepthEncoder(EncoderConfig(head=head))
+    enc.set_background(np.full((64, 64), 1.2, np.float32))  # the frames are all nearer
     d = depth_batch()
     a = enc.encode(d)
     assert a.shape == (10, 512) and a.dtype == np.float32
@@ -48,6 +49,40 @@ def test_save_load_gives_identical_outputs(tmp_path, subtract_background):
     assert json.loads((tmp_path / "e" / "normalization.json").read_text())["depth_std_m"] == (
         pytest.approx(0.2)
     )
+
+
+def test_unseen_pixels_read_as_the_empty_cell(tmp_path):
+    """clip_unseen: a far-plane pixel (the self filter's, where the arm stood) reads as the
+    empty cell; a nearer one (an object) is unchanged. A folder saved before the field reads the
+    far-plane pixel as it is."""
+    enc = DepthEncoder(EncoderConfig())
+    enc.set_background(np.full((64, 64), 0.8, np.float32))
+    d = np.full((1, 64, 64), 0.8, np.float32)
+    d[0, 10, 10], d[0, 20, 20] = 2.0, 0.75
+    rel = enc.relative(torch.as_tensor(d))[0]
+    assert float(rel[10, 10]) == 0.0 and float(rel[20, 20]) == pytest.approx(-0.05)
+    enc.save_pretrained(tmp_path / "e")
+    raw = json.loads((tmp_path / "e" / "config.json").read_text())
+    assert raw["clip_unseen"] is True
+    del raw["clip_unseen"]
+    (tmp_path / "e" / "config.json").write_text(json.dumps(raw))
+    old = DepthEncoder.from_pretrained(tmp_path / "e")
+    assert old.config.clip_unseen is False
+    assert float(old.relative(torch.as_tensor(d))[0, 10, 10]) == pytest.approx(1.2)
+
+
+def test_the_empty_cell_leaves_the_arms_pixels_out():
+    """The background is the table where the arm covered it in most frames, and the far plane
+    only where no frame saw anything nearer (open space)."""
+    from grasp_mars.training.encoder import empty_cell
+
+    d = np.full((10, 4, 4), 0.8, np.float32)
+    d[:, 0, 0] = 2.0  # open space
+    d[:8, 1, 1] = 2.0  # the arm, in 8 frames of 10
+    d[3, 2, 2] = 0.7  # an object in one frame
+    bg = empty_cell(d, far_m=2.0)
+    assert bg[0, 0] == 2.0 and bg[1, 1] == pytest.approx(0.8) and bg[2, 2] == pytest.approx(0.8)
+    assert np.percentile(d, 90, axis=0)[1, 1] == 2.0  # what a plain percentile would take
 
 
 def test_bad_depth_and_bad_folders_raise(tmp_path):

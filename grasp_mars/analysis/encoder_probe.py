@@ -65,6 +65,7 @@ def probe_encoder(cfg: ProbeEncoderConfig) -> dict:
 
     torch.manual_seed(cfg.random_seed)
     random_enc = DepthEncoder(enc.config)
+    random_enc.set_background(enc.background_m.numpy())  # the same input, random weights
     random_enc.set_normalization(float(enc.depth_mean_m), float(enc.depth_std_m))
     results = {}
     for name, model in (("trained", enc), ("random", random_enc)):

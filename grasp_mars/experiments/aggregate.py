@@ -31,6 +31,7 @@ from grasp_mars.experiments.methods import (
     diagnosed_candidates,
     in_group,
     interval_of,
+    interval_parts,
     interval_words,
 )
 
@@ -375,7 +376,7 @@ def studies(methods: dict[str, dict], latent_dim: int = 8, rounds: int | None = 
             if name.split(AT, 1)[0] == m and not name.endswith(PACKED)
         }
         if len(points) > 1:
-            interval[m] = dict(sorted(points.items(), key=lambda kv: _interval_key(kv[0])))
+            interval[m] = dict(sorted(points.items(), key=lambda kv: interval_parts(kv[0])))
     latent: dict[str, dict] = {}
     where = None
     for name, r in methods.items():
@@ -388,11 +389,6 @@ def studies(methods: dict[str, dict], latent_dim: int = 8, rounds: int | None = 
         latent[str(latent_dim)] = _point(methods[at(HEADLINE, where)], rounds)
     latent = dict(sorted(latent.items(), key=lambda kv: int(kv[0])))
     return {"interval": interval, "latent_dim": latent, "latent_interval": where}
-
-
-def _interval_key(name: str) -> tuple[str, int]:
-    kind = name.rstrip("0123456789")
-    return kind, int(name[len(kind) :])
 
 
 def gate_checks(diagnostics: dict[str, dict]) -> dict[str, dict]:

@@ -184,9 +184,16 @@ def interval_of(method: str) -> str:
     return method.split(AT, 1)[1] if AT in method else PROTOCOL
 
 
+def interval_parts(interval: str) -> tuple[str, int]:
+    """``random16`` -> ``("random", 16)``: the kind and the length, the sort key of intervals
+    (fixed before random, shorter first). The names were checked by ``IntervalConfig.parse``."""
+    kind = interval.rstrip("0123456789")
+    return kind, int(interval[len(kind) :])
+
+
 def interval_words(interval: str) -> str:
     """``random16`` -> ``U{1..16}``, ``fixed8`` -> ``every 8 waypoints``."""
-    kind, n = interval.rstrip("0123456789"), interval[len(interval.rstrip("0123456789")) :]
+    kind, n = interval_parts(interval)
     return f"U{{1..{n}}}" if kind == "random" else f"every {n} waypoints"
 
 

@@ -4,8 +4,6 @@
 
 from __future__ import annotations
 
-import re
-
 from grasp_mars.experiments.aggregate import (
     CHANGE_METHODS,
     CRITIC_NAMES,
@@ -14,7 +12,13 @@ from grasp_mars.experiments.aggregate import (
     METRICS,
     label,
 )
-from grasp_mars.experiments.methods import LEROBOT_METHODS, METHODS, PACKED, interval_words
+from grasp_mars.experiments.methods import (
+    LEROBOT_METHODS,
+    METHODS,
+    PACKED,
+    interval_parts,
+    interval_words,
+)
 from grasp_mars.io import markdown_table
 
 
@@ -173,7 +177,7 @@ def ordering_md(goal: dict, methods: dict) -> list[str]:
 def interval_study_table(study: dict, methods: dict) -> str:
     """GSR / DR per row (lines) and interval (columns, fixed then random)."""
     intervals = list(dict.fromkeys(i for points in study.values() for i in points))
-    intervals.sort(key=lambda i: (i.rstrip("0123456789"), int(re.sub(r"\D", "", i))))
+    intervals.sort(key=interval_parts)
     rows = []
     for m, points in study.items():
         cells = [

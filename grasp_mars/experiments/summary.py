@@ -122,10 +122,11 @@ def trained_runs(methods: dict) -> dict[str, list[str]]:
 
 
 def draw_figures(
-    fig_dir: Path, methods: dict, ablation: dict, runs: Runs, first_seed, config: dict
+    fig_dir: Path, methods: dict, ablation: dict, runs: Runs, first_seed, config: dict, study: dict
 ) -> dict:
     """``fig_dir``'s figures: the comparison charts (pile, packed, each of the run's
-    ``eval_intervals``), the two studies' sensitivity plots, the learning curves (TD3-BC,
+    ``eval_intervals``), the sensitivity plots of the two studies (``study``, as
+    :func:`~grasp_mars.experiments.aggregate.studies` gives them), the learning curves (TD3-BC,
     MARS), the t-SNE of each latent space and the first seed's replay paths. Returns the replays
     the paths were drawn from."""
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -142,7 +143,6 @@ def draw_figures(
         if rows:
             title = f"pile, intervals {interval_words(interval)}"
             plot_comparison(rows, fig_dir / f"comparison_{interval}.png", goal=0.8, title=title)
-    study = studies(methods, MarsConfig.latent_dim, config.get("study_rounds"))
     if study["interval"]:
         plot_interval_study(study["interval"], fig_dir / "interval_study.png", labels)
     if len(study["latent_dim"]) > 1:
@@ -223,7 +223,10 @@ def summarize(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
     config = asdict(cfg)  # nested sections (--ray.*) as dicts, as every config is recorded
     methods = aggregate_methods(runs.evals, config)
     ablation = aggregate_mars(runs.mars_runs)
-    replays = draw_figures(results_dir / "figures", methods, ablation, runs, first_seed, config)
+    study = studies(methods, MarsConfig.latent_dim, config.get("study_rounds"))
+    replays = draw_figures(
+        results_dir / "figures", methods, ablation, runs, first_seed, config, study
+    )
     pretrained, acting = ship_pretrained(cfg, results_dir, runs)
     diagnostics, skipped = first_seed_diagnostics(
         runs.evals, first_seed, runs.encoded, cfg.candidates
@@ -233,7 +236,7 @@ def summarize(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
         "methods": {m: {k: r[k] for k in SUMMARY_KEYS} for m, r in methods.items()},
         "goal": goal_check(methods),
         "interval_goal": interval_goal_check(methods),
-        "studies": studies(methods, MarsConfig.latent_dim, config.get("study_rounds")),
+        "studies": study,
         "training": training_costs(pile_methods(methods), runs.enc_dir),
         "ablation": {
             v: {k: a[k] for k in ("recon_error_cm", "latent_delta_spearman")}

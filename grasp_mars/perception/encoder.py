@@ -50,6 +50,11 @@ class EncoderConfig:
     subtract_background: bool = True
     """Subtract a per-pixel background depth (the empty cell, estimated from the training
     frames and saved with the weights) before the CNN, so it sees only what stands on it."""
+    clip_unseen: bool = True
+    """With subtract_background: read a pixel farther than the empty cell as the empty cell (depth
+    minus background clipped at 0). The self filter's pixels, where the arm stood, lie on the far
+    plane; unclipped, their ~1.3 m dominate the input's statistics and drown the objects' few
+    centimetres. A folder saved before this field has it false (its pixels are read as they are)."""
 
     def grid(self) -> tuple[int, int]:
         f = 2 ** len(self.channels)
@@ -106,11 +111,18 @@ class DepthEncoder(nn.Module):
     def set_background(self, background_m: np.ndarray) -> None:
         self.background_m.copy_(torch.as_tensor(background_m, dtype=torch.float32))
 
-    def preprocess(self, depth_m: torch.Tensor) -> torch.Tensor:
-        """``(B, H, W)`` metres -> the normalised CNN input (also the autoencoder's target)."""
+    def relative(self, depth_m: torch.Tensor) -> torch.Tensor:
+        """``(B, H, W)`` metres -> the CNN's input before normalisation: depth, or depth minus the
+        background (clipped at 0 with ``clip_unseen``)."""
         if self.config.subtract_background:
             depth_m = depth_m - self.background_m
-        return (depth_m - self.depth_mean_m) / self.depth_std_m
+            if self.config.clip_unseen:
+                depth_m = depth_m.clamp(max=0.0)
+        return depth_m
+
+    def preprocess(self, depth_m: torch.Tensor) -> torch.Tensor:
+        """``(B, H, W)`` metres -> the normalised CNN input (also the autoencoder's target)."""
+        return (self.relative(depth_m) - self.depth_mean_m) / self.depth_std_m
 
     def forward(self, depth_m: torch.Tensor) -> torch.Tensor:
         return self.head(self.trunk(self.preprocess(depth_m).unsqueeze(1))).flatten(1)
@@ -190,6 +202,7 @@ class DepthEncoder(nn.Module):
         unknown = sorted(set(raw) - set(fields) - {"type", "training", "camera"})
         if unknown:
             raise ValueError(f"{path / CONFIG_FILE} has unknown fields {unknown}")
+        raw.setdefault("clip_unseen", False)  # saved before the field: read as they were
         config = EncoderConfig(**{k: v for k, v in raw.items() if k in fields})
         defaults = EncoderConfig()
         for name in fields:

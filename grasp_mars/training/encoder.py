@@ -13,6 +13,7 @@ Trained by the one loop of :mod:`grasp_mars.training.loop`: the folder is the en
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -54,6 +55,19 @@ class TrainEncoderConfig(LoopConfig):
     reconstruction spends the state on the table."""
 
 
+def empty_cell(depth: np.ndarray, far_m: float) -> np.ndarray:
+    """``(N, H, W)`` frames -> the ``(H, W)`` depth of the empty cell (table, box and beyond).
+    Objects are nearer than the table and cover any one pixel in a minority of frames, so the
+    per-pixel 90th percentile is the empty cell. Far-plane pixels (the self filter's, where the
+    arm stood) are left out of it where the pixel is seen in other frames; a pixel never seen
+    nearer than the far plane (open space beyond the table) is the far plane."""
+    seen = np.where(depth < far_m - 1e-3, depth, np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pixels: open space
+        background = np.nanpercentile(seen, 90, axis=0)
+    return np.where(np.isnan(background), far_m, background).astype(np.float32)
+
+
 def load_depth(root: str, want_env: bool = False) -> dict[str, np.ndarray]:
     info = read_info(root)
     require_feature(info, F.DEPTH, root)
@@ -83,16 +97,16 @@ class EncoderTrainer:
         self.train_idx, self.val_idx = np.flatnonzero(~val), np.flatnonzero(val)
 
         enc = DepthEncoder(cfg.encoder)
-        enc.set_camera(dataset_camera(cfg.dataset.root))  # recorded with the weights
+        camera = dataset_camera(cfg.dataset.root)
+        enc.set_camera(camera)  # recorded with the weights
         inputs = depth[self.train_idx]
         if cfg.encoder.subtract_background:
-            # objects are nearer than the table and cover any one pixel in a minority of frames:
-            # the per-pixel 90th percentile of depth is the empty cell (table and box)
-            background = np.percentile(
-                depth[self.train_idx[:: max(1, len(self.train_idx) // 4000)]], 90, axis=0
-            ).astype(np.float32)
-            enc.set_background(background)
-            inputs = inputs - background
+            enc.set_background(
+                empty_cell(
+                    depth[self.train_idx[:: max(1, len(self.train_idx) // 4000)]], camera.far_m
+                )
+            )
+        inputs = enc.relative(torch.as_tensor(inputs)).numpy()
         enc.set_normalization(inputs.mean(), inputs.std())
         self.policy = enc
         self.decoder = DepthDecoder(cfg.encoder)
