@@ -30,7 +30,7 @@ from grasp_mars.policies.scripted import RandomConfig
 from grasp_mars.rollout.loop import IntervalConfig
 from grasp_mars.rollout.metrics import METRICS_VERSION
 from grasp_mars.rollout.runner import RUNNER_FIELDS, RunnerConfig
-from grasp_mars.training.encoder import TrainEncoderConfig, train_encoder
+from grasp_mars.training.encoder import ENCODER_VERSION, TrainEncoderConfig, train_encoder
 from grasp_mars.training.loop import SUMMARY_FILE
 from grasp_mars.training.train import TrainConfig, train
 
@@ -170,7 +170,7 @@ def encoder_stage(root: Path, data_dir: Path, steps: int, seed: int) -> tuple[Pa
     """Train the depth encoder, encode the dataset, probe the encoder.
 
     Returns (encoder folder, encoded dataset, probe folder)."""
-    enc_dir = root / f"encoder_{key(d=data_dir.name, steps=steps, seed=seed)}"
+    enc_dir = root / f"encoder_{key(d=data_dir.name, steps=steps, seed=seed, v=ENCODER_VERSION)}"
     if not done(enc_dir, SUMMARY_FILE):
         resume = (enc_dir / "checkpoints" / "last").is_file()
         if not resume:

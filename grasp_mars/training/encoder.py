@@ -55,6 +55,12 @@ class TrainEncoderConfig(LoopConfig):
     reconstruction spends the state on the table."""
 
 
+ENCODER_VERSION = 2
+"""Bumped when training the same flags on the same data gives another encoder, so a pipeline's
+cached encoder is not reused: 2, self-filtered pixels read as the empty cell (``clip_unseen``)
+and left out of the background."""
+
+
 def empty_cell(depth: np.ndarray, far_m: float) -> np.ndarray:
     """``(N, H, W)`` frames -> the ``(H, W)`` depth of the empty cell (table, box and beyond).
     Objects are nearer than the table and cover any one pixel in a minority of frames, so the
