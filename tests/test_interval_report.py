@@ -113,9 +113,9 @@ def test_the_report_renders_the_interval_tables_goal_ordering_and_studies(tmp_pa
     goal = _section(text, "Goal check: intermittent control")
     assert "Goal met: **no**" in goal and "dense-observation TD3-BC" in goal
     assert "| > 0 | no (-0.100) |" in goal
-    assert "The scale condition v does not matter measurably" in goal
-    assert "The dynamics head helps (GSR lead +0.220)" in goal
-    assert "The critic's selection among candidates helps" in goal
+    assert "The scale condition v: no measurable effect" in goal
+    assert "The dynamics head: helps (GSR lead +0.220, beyond ±0.099 on 1 scene set)" in goal
+    assert "The critic's selection among candidates: helps" in goal
     study = _section(text, "Interval study")
     assert "0.97 / 0.95" in study and "figures/interval_study.png" in study
     latent = _section(text, "Latent-dimension study")

@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import math
+
 from grasp_mars.experiments.aggregate import (
     CHANGE_METHODS,
     CRITIC_NAMES,
@@ -158,19 +160,22 @@ def ordering_md(goal: dict, methods: dict) -> list[str]:
     for m, what in (
         ("mars_td3bc_no_v", "the scale condition v"),
         ("mars_td3bc_no_dynamics", "the dynamics head"),
-        ("mars_td3bc_plain_vae", "v and the dynamics head together"),
+        ("mars_td3bc_plain_vae", "the scale condition v and the dynamics head together"),
         ("mars_td3bc_actor", "the critic's selection among candidates"),
     ):
         if m not in leads:
             continue
-        g = leads[m]["gsr"]
-        if abs(g) <= 2 * NOISE:
-            verdict = f"does not matter measurably (GSR lead {g:+.3f}, within 2 x ±{NOISE})"
+        g, n = leads[m]["gsr"], int(leads[m].get("seeds") or 1)
+        # a paired difference of two evaluations has sqrt(2) x the noise of one, over n sets
+        band = 2 * NOISE * math.sqrt(2 / n)
+        sets = f"{n} scene set{'s' if n > 1 else ''}"
+        if abs(g) <= band:
+            verdict = f"no measurable effect (GSR lead {g:+.3f}, within ±{band:.3f} on {sets})"
         elif g > 0:
-            verdict = f"helps (GSR lead {g:+.3f})"
+            verdict = f"helps (GSR lead {g:+.3f}, beyond ±{band:.3f} on {sets})"
         else:
-            verdict = f"hurts (GSR lead {g:+.3f})"
-        words.append(f"- {what[0].upper() + what[1:]} {verdict}.")
+            verdict = f"hurts (GSR lead {g:+.3f}, beyond ±{band:.3f} on {sets})"
+        words.append(f"- {what[0].upper() + what[1:]}: {verdict}.")
     return [*out, *words, ""] if words else out
 
 
