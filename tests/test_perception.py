@@ -172,6 +172,17 @@ def test_train_encoder_writes_folder_log_and_plot(trained_encoder):
     DepthEncoder.from_pretrained(trained_encoder)
 
 
+def test_train_encoder_on_the_fresh_frames_alone(reference, tmp_path):
+    """--frames=fresh trains on the observations that reached the policy, no other frame."""
+    out = tmp_path / "e"
+    flags = [f"--dataset.root={reference}", f"--output_dir={out}", "--steps=2", "--frames=fresh"]
+    assert train_cli.main([*flags, "--batch_size=8"]) == 0
+    summary = json.loads((out / "train_summary.json").read_text())
+    fresh = read_columns(str(reference), [F.FRESH])[F.FRESH][:, 0]
+    assert 0 < fresh.sum() < len(fresh)
+    assert summary["frames_train"] + summary["frames_val"] == int(fresh.sum())
+
+
 def test_encode_adds_state_and_keeps_everything_else(reference, trained_encoder, tmp_path):
     before = {p: p.stat().st_mtime_ns for p in reference.rglob("*")}
     out = tmp_path / "d2"

@@ -51,7 +51,7 @@ class EncoderConfig:
     """Subtract a per-pixel background depth (the empty cell, estimated from the training
     frames and saved with the weights) before the CNN, so it sees only what stands on it."""
     clip_unseen: bool = True
-    """With subtract_background: read a pixel farther than the empty cell as the empty cell (depth
+    """Read a pixel farther than the empty cell as the empty cell, with subtract_background (depth
     minus background clipped at 0). The self filter's pixels, where the arm stood, lie on the far
     plane; unclipped, their ~1.3 m dominate the input's statistics and drown the objects' few
     centimetres. A folder saved before this field has it false (its pixels are read as they are)."""

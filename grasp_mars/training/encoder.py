@@ -49,6 +49,9 @@ class TrainEncoderConfig(LoopConfig):
     """Adam learning rate."""
     aux_weight: float = 0.0
     """Weight of the auxiliary object-heatmap loss (0 = purely self-supervised)."""
+    frames: str = "all"
+    """all (every frame of the dataset) | fresh (only the observations that reached the policy,
+    observation.fresh: the images the encoder will encode when acting)."""
     foreground_weight: float = 10.0
     """Extra reconstruction weight on pixels nearer than the background by > 5 mm (needs
     --encoder.subtract_background=true): objects cover a few percent of the image, and an unweighted
@@ -74,11 +77,21 @@ def empty_cell(depth: np.ndarray, far_m: float) -> np.ndarray:
     return np.where(np.isnan(background), far_m, background).astype(np.float32)
 
 
-def load_depth(root: str, want_env: bool = False) -> dict[str, np.ndarray]:
+def load_depth(
+    root: str, want_env: bool = False, fresh_only: bool = False
+) -> dict[str, np.ndarray]:
+    """The depth frames (and episodes, objects) of ``root``; with ``fresh_only`` the fresh
+    observations alone."""
     info = read_info(root)
     require_feature(info, F.DEPTH, root)
     keys = [F.DEPTH, "episode_index"] + ([F.OBJECTS] if want_env else [])
+    if fresh_only:
+        require_feature(info, F.FRESH, root)
+        keys.append(F.FRESH)
     cols = read_columns(root, keys)
+    if fresh_only:
+        keep = cols.pop(F.FRESH)[:, 0].astype(bool)
+        cols = {k: v[keep] for k, v in cols.items()}
     if not np.all(np.isfinite(cols[F.DEPTH])):
         raise ValueError(f"dataset {root} has NaN or infinite depth")
     return cols
@@ -89,7 +102,11 @@ class EncoderTrainer:
 
     def __init__(self, cfg: TrainEncoderConfig):
         self.cfg = cfg
-        cols = load_depth(cfg.dataset.root, want_env=cfg.aux_weight > 0)
+        if cfg.frames not in ("all", "fresh"):
+            raise ValueError(f"frames must be all or fresh, got {cfg.frames!r}")
+        cols = load_depth(
+            cfg.dataset.root, want_env=cfg.aux_weight > 0, fresh_only=cfg.frames == "fresh"
+        )
         depth, episodes = cols[F.DEPTH], cols["episode_index"]
         if depth.shape[1:] != (cfg.encoder.height, cfg.encoder.width):
             raise ValueError(
