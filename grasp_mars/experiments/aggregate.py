@@ -209,11 +209,9 @@ def _lead(key: str, what: str, methods: dict, head: str, metric: str, among) -> 
     headline's mean over the scene sets the other row met (the first ones; all of them when
     every row ran every seed)."""
     others = [m for m in among if m in methods]
-    per_seed = methods[head][metric]["per_seed"]
 
     def lead(m: str) -> float:
-        n = len(methods[m][metric]["per_seed"])
-        return float(np.mean(per_seed[:n]) - methods[m][metric]["mean"])
+        return _paired(methods[head], methods[m], metric)
 
     if not others:
         c = _level(key, f"{metric.upper()} lead over the best {what} (none run)", None, MARGIN)
@@ -268,16 +266,19 @@ def goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dict:
     }
 
 
-def _paired_lead(head: dict, other: dict) -> dict:
-    """``head``'s GSR and DR lead over ``other`` on the same scenes: a row of fewer
+def _paired(head: dict, other: dict, metric: str) -> float:
+    """``head``'s ``metric`` lead over ``other`` on the same scenes: a row of fewer
     evaluations (the comparison seeds) met the first of the headline's scene sets, so the
-    headline's mean is over those first ones. ``seeds``: how many were paired."""
-    n = len(other["gsr"]["per_seed"])
-    out = {
-        k: float(np.mean(head[k]["per_seed"][:n]) - np.mean(other[k]["per_seed"]))
-        for k in ("gsr", "dr")
-    }
-    return out | {"seeds": min(n, len(head["gsr"]["per_seed"]))}
+    headline's mean is over those first ones."""
+    n = len(other[metric]["per_seed"])
+    return float(np.mean(head[metric]["per_seed"][:n]) - other[metric]["mean"])
+
+
+def _paired_lead(head: dict, other: dict) -> dict:
+    """``head``'s GSR and DR leads over ``other`` (:func:`_paired`); ``seeds``: how many scene
+    sets were paired."""
+    out = {k: _paired(head, other, k) for k in ("gsr", "dr")}
+    return out | {"seeds": min(len(other["gsr"]["per_seed"]), len(head["gsr"]["per_seed"]))}
 
 
 def interval_goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dict:
