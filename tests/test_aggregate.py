@@ -283,3 +283,48 @@ def test_mars_curve_keys_are_what_mars_logs():
     _, info = MarsPolicy(cfg)(b, sample=False)
     logged = set(info) | {f"val_{k}" for k in info}
     assert set(figures.MARS_CURVE_KEYS) <= logged
+
+
+def test_round_decisions_and_single_step_checks_read_each_row_once(tmp_path, monkeypatch):
+    """round_decisions averages the rounds' decisions and sim seconds and sets the limit at
+    30 s per object; single_step_checks diagnoses each single-step folder once, skips other
+    rows, packed rows and later seeds, and files every interval row of a folder."""
+    from grasp_mars.io import write_json
+
+    rounds = [
+        {"interactions": 12, "total_s": 4.0, "objects": 6, "attempts": 1},
+        {"interactions": 18, "total_s": 6.0, "objects": 4, "attempts": 0},
+    ]
+    ev = tmp_path / "eval_td3bc"
+    ev.mkdir()
+    (tmp_path / "empty").mkdir()
+    write_json(ev / "eval_info.json", {"per_round": rounds, "aggregated": {}})
+    d = aggregate.round_decisions(ev)
+    assert d == {
+        "decisions_per_round": 15.0,
+        "sim_s_per_round": 5.0,
+        "time_limit_s_per_round": 150.0,
+        "attempts": 1,
+        "rounds": 2,
+    }
+    write_json(tmp_path / "empty" / "eval_info.json", {"per_round": []})
+    with pytest.raises(ValueError, match="no rounds"):
+        aggregate.round_decisions(tmp_path / "empty")
+
+    calls = []
+
+    def fake(policy_dir, encoded):
+        calls.append(policy_dir)
+        return {"close_at_grasp": 0.25}
+
+    monkeypatch.setattr(diagnostics, "single_step_diagnostics", fake)
+    evals = [
+        {"method": "td3bc", "seed": 0, "dir": "p/td3bc", "eval": str(ev)},
+        {"method": "td3bc@random16", "seed": 0, "dir": "p/td3bc", "eval": str(ev)},
+        {"method": "td3bc", "seed": 1, "dir": "p/td3bc1", "eval": str(ev)},
+        {"method": "dense_td3bc_packed", "seed": 0, "dir": "p/dense", "eval": str(ev)},
+        {"method": "mars_td3bc", "seed": 0, "dir": "p/mars", "eval": str(ev)},
+    ]
+    out = aggregate.single_step_checks(evals, 0, "enc")
+    assert set(out) == {"td3bc", "td3bc@random16"} and calls == ["p/td3bc"]
+    assert out["td3bc@random16"] == {"close_at_grasp": 0.25, **d}

@@ -160,3 +160,21 @@ def test_grasp_mars_report_renders_a_summary_and_never_overwrites_silently(tmp_p
     assert report_cli.main([f"--summary={bad}", f"--output={tmp_path / 'R.md'}"]) == 2
     assert "is not a summary.json of grasp-mars-reproduce" in capsys.readouterr().err
     assert not (tmp_path / "R.md").exists()
+
+
+def test_render_explains_the_single_step_rows_with_their_measurements(tmp_path):
+    """The single-step section shows each checked row's decisions, sim time against the limit,
+    attempts, gripper shares and target error; a summary without the checks has no section."""
+    summary = _summary(tmp_path, [0.5], [0.1])
+    assert "Why the single-step baselines" not in report.render(summary)
+    summary["single_step_first_seed"] = {
+        "td3bc": {
+            "decisions_per_round": 12.0, "sim_s_per_round": 4.3, "time_limit_s_per_round": 180.0,
+            "attempts": 1, "rounds": 15, "close_at_grasp": 0.342, "grasp_moments": 272,
+            "false_close": 0.051, "keep_closed": 0.807, "target_error_cm": 15.3,
+            "target_step_cm": 5.4,
+        }
+    }  # fmt: skip
+    row = _row(report.render(summary), "TD3-BC (vanilla)", "Why the single-step baselines")
+    assert row[1:] == ["12.0", "4.3 / 180", "1 in 15", "0.342 (272)", "0.051", "0.807",
+                       "15.3 (5.4)"]  # fmt: skip

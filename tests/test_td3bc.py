@@ -390,6 +390,81 @@ def test_policy_diagnostics_on_held_out_interactions(trained, encoded_reference)
         policy_diagnostics(trained["td3bc"], encoded_reference)
 
 
+class _ConstantActor(torch.nn.Module):
+    """An actor that outputs ``value`` whatever the state."""
+
+    def __init__(self, value):
+        super().__init__()
+        self.value = torch.as_tensor(value, dtype=torch.float32)
+
+    def forward(self, state):
+        return self.value.expand(len(state), -1).clone()
+
+
+def test_single_step_diagnostics_measure_the_actors_gripper_and_target(
+    encoded_reference, tmp_path, monkeypatch
+):
+    """On the held-out frames: an actor that always closes closes at every recorded grasp and
+    everywhere else; one that never closes, nowhere; the target error is the distance from its
+    constant target to the recorded ones. Sequence policies and a policy without the gripper
+    command are refused."""
+    from grasp_mars.analysis import diagnostics
+    from grasp_mars.control.action_space import normalised_to_world
+    from grasp_mars.data.chunks import split_by_episode
+    from grasp_mars.data.loading import read_columns
+    from grasp_mars.policies import factory
+    from grasp_mars.policies.td3bc.modeling_td3bc import OPEN_WIDTH_M
+
+    out = tmp_path / "td3bc_gripper"
+    flags = ["--policy.gripper=true", "--policy.robot_state=true", "--steps=10", *SMALL]
+    args = ["--policy.type=td3bc", f"--dataset.root={encoded_reference}", f"--output_dir={out}"]
+    assert train_cli.main([*args, *flags]) == 0
+    cols = read_columns(encoded_reference, [F.STATE, F.ACTION, "episode_index"])
+    _, val = split_by_episode(cols["episode_index"].reshape(-1), 0.1)
+    opened = cols[F.STATE][val, 3] >= OPEN_WIDTH_M
+    moment = opened & (cols[F.ACTION][val, 3] > 0)
+    assert moment.sum() > 0 and (opened & ~moment).sum() > 0  # the data have both kinds
+
+    real = factory.load_pretrained(out)
+    target = np.array([0.1, -0.2, 0.3], dtype=np.float32)
+    for grip, want in ((1.0, 1.0), (-1.0, 0.0)):
+        policy = factory.load_pretrained(out)
+        policy.actor = _ConstantActor(np.r_[target, grip])
+        monkeypatch.setattr(factory, "load_pretrained", lambda _p, pol=policy: pol)
+        d = diagnostics.single_step_diagnostics(out, encoded_reference)
+        assert d["held_out_decisions"] == len(val) and d["grasp_moments"] == moment.sum()
+        assert d["recorded_close_share"] == pytest.approx(moment.sum() / opened.sum())
+        assert d["close_at_grasp"] == want and d["false_close"] == want
+        err = np.linalg.norm(
+            normalised_to_world(cols[F.ACTION][val, :3]) - normalised_to_world(target), axis=1
+        )
+        assert d["target_error_cm"] == pytest.approx(np.median(err) * 100, rel=1e-5)
+        step = np.linalg.norm(
+            normalised_to_world(cols[F.ACTION][val, :3]) - cols[F.STATE][val, :3], axis=1
+        )
+        assert d["target_step_cm"] == pytest.approx(np.median(step) * 100, rel=1e-5)
+    monkeypatch.setattr(factory, "load_pretrained", lambda _p: real)
+    trained_actor = diagnostics.single_step_diagnostics(out, encoded_reference)
+    assert 0.0 <= trained_actor["close_at_grasp"] <= 1.0
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="gripper command"):
+        diagnostics.single_step_diagnostics(
+            _no_gripper(encoded_reference, tmp_path), encoded_reference
+        )
+    multistep = tmp_path / "multistep"
+    ms = ["--policy.type=multistep_td3bc", f"--dataset.root={encoded_reference}"]
+    assert train_cli.main([*ms, f"--output_dir={multistep}", "--steps=5", *SMALL]) == 0
+    with pytest.raises(ValueError, match="single-step"):
+        diagnostics.single_step_diagnostics(multistep, encoded_reference)
+
+
+def _no_gripper(encoded, tmp_path):
+    out = tmp_path / "td3bc_no_gripper"
+    args = ["--policy.type=td3bc", f"--dataset.root={encoded}", f"--output_dir={out}"]
+    assert train_cli.main([*args, "--steps=5", *SMALL]) == 0
+    return out
+
+
 def test_grasp_uv_projects_the_grasp_waypoint_into_the_depth_image(trained):
     import copy
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_mars.constants import GRIPPER_CLOSE_AFTER
+from grasp_mars.constants import GRIPPER_CLOSE_AFTER, HAND_DIM
 
 NEAR_OBJECT_CM = 2.0
 """Recorded grasps this close (xy) to an object centre count as near it: among them a critic
@@ -249,3 +249,71 @@ def _gates(critic_auc, q, success, objs, recorded, executed, cand_points, cand_q
         gates["candidates_within_1_5cm"] = float(on.mean())
         gates["candidate_ranking_auc"] = auc(cand_q.reshape(-1), on.reshape(-1))
     return gates
+
+
+def single_step_diagnostics(policy_dir: str | Path, encoded_root: str | Path) -> dict:
+    """For a single-step TD3-BC folder that outputs the gripper command (``--policy.gripper``),
+    on the decisions of its held-out episodes (its own validation split; a decision is a frame
+    for vanilla and dense TD3-BC, an interaction's first waypoint for frameskip): does its
+    actor close the gripper where the recording did, and does it aim where the recording aimed.
+
+    * ``grasp_moments``: the decisions where the recorded command closes while the gripper
+      (the robot's state) is still open: where a single-step policy must decide to close;
+      ``recorded_close_share``: their share of the open-gripper decisions;
+    * ``close_at_grasp``: share of those where the actor commands closed;
+    * ``false_close``: share of the other open-gripper decisions where it commands closed;
+    * ``keep_closed``: share of the decisions with the gripper closed and the recording
+      keeping it closed where the actor keeps it closed too;
+    * ``target_error_cm`` / ``target_error_at_grasp_cm``: median distance from the actor's hand
+      target to the recorded one, over every held-out decision / over the grasp moments;
+    * ``target_step_cm``: median distance from the hand to the recorded target (how far one
+      recorded waypoint moves the hand)."""
+    import torch
+
+    from grasp_mars.control.action_space import normalised_to_world
+    from grasp_mars.data import features as F
+    from grasp_mars.data.chunks import input_states, load_chunks, split_by_episode
+    from grasp_mars.policies.factory import load_pretrained
+    from grasp_mars.policies.td3bc.modeling_td3bc import OPEN_WIDTH_M
+
+    policy = load_pretrained(policy_dir).eval()
+    if policy.head.whole_sequence:
+        raise ValueError(f"{policy_dir}: single-step diagnostics need a single-step policy")
+    if not policy.config.gripper:
+        raise ValueError(f"{policy_dir}: the policy does not output the gripper command")
+    keys = (F.ENV_STATE, F.STATE)
+    chunks, cols = load_chunks(encoded_root, keys, policy.config.segments)
+    if policy.config.transition == "frame":  # every executed waypoint, its own action
+        frames = np.arange(len(cols[F.STATE]))
+        episodes, rec = cols["episode_index"].reshape(-1), cols[F.ACTION]
+    else:  # every interaction, its first executed waypoint (the head's BC target)
+        frames, episodes = chunks.start, chunks.episode
+        rec = policy.head.targets(chunks, None)[0]
+    train_cfg = json.loads((Path(policy_dir) / "train_config.json").read_text())
+    _, val = split_by_episode(episodes, float(train_cfg.get("val_fraction", 0.1)))
+    if not len(val):
+        raise ValueError(f"{policy_dir}: no held-out episodes in {encoded_root}")
+    states = input_states({k: cols[k][frames[val]] for k in keys}, policy.config.robot_state)
+    with torch.no_grad():
+        a = policy.actor(policy.normalize_state(torch.as_tensor(states))).numpy()
+    a, rec = a.astype(np.float64), np.asarray(rec, dtype=np.float64)[val]
+    robot_state = cols[F.STATE][frames[val]].astype(np.float64).reshape(len(val), -1)
+    opened = robot_state[:, HAND_DIM] >= OPEN_WIDTH_M
+    rec_closed, mine_closed = rec[:, HAND_DIM] > 0, a[:, HAND_DIM] > 0
+    moment = opened & rec_closed
+    holding = ~opened & rec_closed
+    target = normalised_to_world(rec[:, :HAND_DIM])
+    err = np.linalg.norm(normalised_to_world(a[:, :HAND_DIM]) - target, axis=1) * 100
+    step = np.linalg.norm(target - robot_state[:, :HAND_DIM], axis=1) * 100
+    med = lambda x: float(np.median(x)) if len(x) else float("nan")  # noqa: E731
+    return {
+        "held_out_decisions": int(len(val)),
+        "grasp_moments": int(moment.sum()),
+        "recorded_close_share": _ok_mean(moment.astype(float), opened),
+        "close_at_grasp": _ok_mean(mine_closed.astype(float), moment),
+        "false_close": _ok_mean(mine_closed.astype(float), opened & ~moment),
+        "keep_closed": _ok_mean(mine_closed.astype(float), holding),
+        "target_error_cm": med(err),
+        "target_error_at_grasp_cm": med(err[moment]),
+        "target_step_cm": med(step),
+    }

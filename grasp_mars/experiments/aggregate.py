@@ -34,6 +34,7 @@ from grasp_mars.experiments.methods import (
     interval_parts,
     interval_words,
 )
+from grasp_mars.io import read_json_dict
 
 METRICS = ("gsr", "dr", "msr")
 CRITIC_NAMES = {"grasp_map": "grasp-map critic", "mlp": "MLP critic"}
@@ -453,6 +454,49 @@ def first_seed_diagnostics(
             skipped[m] = str(err)
             print(f"diagnostics of {m} skipped: {err}")
     return diagnostics, skipped
+
+
+def round_decisions(eval_dir: str | Path) -> dict:
+    """How a row's evaluation rounds went: per round, its decisions (observations acted on) and
+    the sim seconds it ran against its time limit (30 s per object); its grasp attempts."""
+    from grasp_mars.rollout.loop import SECONDS_PER_OBJECT
+
+    rounds = read_json_dict(Path(eval_dir) / "eval_info.json").get("per_round") or []
+    if not rounds:
+        raise ValueError(f"{eval_dir}: no rounds")
+    mean = lambda k: float(np.mean([r[k] for r in rounds]))  # noqa: E731
+    return {
+        "decisions_per_round": mean("interactions"),
+        "sim_s_per_round": mean("total_s"),
+        "time_limit_s_per_round": SECONDS_PER_OBJECT * mean("objects"),
+        "attempts": int(sum(r["attempts"] for r in rounds)),
+        "rounds": len(rounds),
+    }
+
+
+def single_step_checks(evals: list[dict], first_seed: int, encoded: str | Path) -> dict:
+    """Why the single-step baselines grasp what they grasp, first seed: per row of
+    :data:`SINGLE_STEP_METHODS` (its interval rows included), the actor's gripper and target
+    on the held-out decisions
+    (:func:`~grasp_mars.analysis.diagnostics.single_step_diagnostics`, once per folder) and
+    how its evaluation rounds ended (:func:`round_decisions`)."""
+    from grasp_mars.analysis.diagnostics import single_step_diagnostics
+
+    out: dict[str, dict] = {}
+    by_dir: dict[str, dict] = {}
+    for e in evals:
+        m = e["method"]
+        if e["seed"] != first_seed or not e["dir"] or base(m) not in SINGLE_STEP_METHODS:
+            continue
+        if m.endswith(PACKED):
+            continue
+        try:
+            if e["dir"] not in by_dir:
+                by_dir[e["dir"]] = single_step_diagnostics(e["dir"], encoded)
+            out[m] = {**by_dir[e["dir"]], **round_decisions(e["eval"])}
+        except ValueError as err:
+            print(f"single-step check of {m} skipped: {err}")
+    return out
 
 
 def dataset_stats(data_dir: str | Path) -> dict:

@@ -423,6 +423,29 @@ def _diagnostics(s: dict) -> list[str]:
     ]
 
 
+def _single_step(s: dict) -> list[str]:
+    """Why the single-step baselines grasp what they grasp (none in an older summary)."""
+    checks = s.get("single_step_first_seed") or {}
+    if not checks:
+        return []
+    return [
+        "## Why the single-step baselines grasp so little",
+        "",
+        "Each single-step row's first-seed actor on the decisions of its held-out episodes (a "
+        "frame for vanilla and dense TD3-BC, an interaction's first waypoint for frameskip), "
+        "beside how its evaluation rounds ended. Decisions per round: the observations it acted "
+        "on; a round ends at its waypoint budget or at 30 s of sim time per object, whichever "
+        "comes first. Closes at a recorded grasp: the share of the decisions where the recording "
+        "closes the still-open gripper at which the actor commands closed too (n: how many); "
+        "closes elsewhere: the same over the other open-gripper decisions; keeps closed: over "
+        "the decisions where the recording keeps a closed gripper closed. Target error: median "
+        "distance from the actor's hand target to the recorded one (in brackets, the distance "
+        "from the hand to the recorded target: the error of staying put).",
+        "",
+        tables.single_step_table(checks, s["methods"]),
+    ]
+
+
 def _lerobot_points(s: dict) -> list[str]:
     """Where lerobot's policies put their grasp point (none in a summary without them)."""
     lp = s.get("lerobot_grasp_points") or {}
@@ -510,8 +533,8 @@ def _hardware(s: dict) -> list[str]:
 SECTIONS = (
     _title, _setup, _pile, _packed, _intervals, _goal, _interval_goal, _studies,
     _changes_section, _training, _ablation,
-    _curves_and_paths, _gates, _diagnostics, _lerobot_points, _probe, _analysis, _pretrained,
-    _commands, _hardware,
+    _curves_and_paths, _gates, _diagnostics, _single_step, _lerobot_points, _probe, _analysis,
+    _pretrained, _commands, _hardware,
 )  # fmt: skip
 """REPORT.md's sections in order; each takes the summary (``_analysis`` also analysis.md)."""
 

@@ -330,6 +330,36 @@ def diagnostics_table(diagnostics: dict, methods: dict) -> str:
     return markdown_table(header, rows)
 
 
+def single_step_table(checks: dict, methods: dict) -> str:
+    def num(d: dict, k: str, nd: int = 3) -> str:
+        return f"{d[k]:.{nd}f}" if d.get(k) is not None else "-"
+
+    rows = [
+        [
+            name(methods, m),
+            num(d, "decisions_per_round", 1),
+            f"{num(d, 'sim_s_per_round', 1)} / {num(d, 'time_limit_s_per_round', 0)}",
+            f"{d['attempts']} in {d['rounds']}",
+            f"{num(d, 'close_at_grasp')} ({d['grasp_moments']})",
+            num(d, "false_close"),
+            num(d, "keep_closed"),
+            f"{num(d, 'target_error_cm', 1)} ({num(d, 'target_step_cm', 1)})",
+        ]
+        for m, d in checks.items()
+    ]
+    header = [
+        "policy (first seed)",
+        "decisions per round",
+        "sim s per round / limit",
+        "grasp attempts in rounds",
+        "closes at a recorded grasp (n)",
+        "closes elsewhere, open",
+        "keeps closed, holding",
+        "target error (staying put) (cm)",
+    ]
+    return markdown_table(header, rows)
+
+
 def wall_table(wall: dict, dataset: dict) -> str:
     names = {
         "dataset": "dataset (inside grasp-mars-reproduce)",
