@@ -69,7 +69,7 @@ def test_reproduce_refuses_unknown_eval_scenes(tmp_path, capsys):
 def test_the_mirror_averaged_selection_is_named_and_checked(tmp_path):
     config = asdict(ReproduceConfig(flip_average=True))
     assert aggregate.label("mars_td3bc", config) == (
-        "MARS-TD3-BC (grasp-map critic, gamma 0, 32 candidates + 3 refinement rounds, "
+        "MARS-TD3-BC (grasp-map critic, gamma 0, 64 candidates + 3 refinement rounds, "
         "mirror-averaged crops)"
     )
     assert "mirror" not in aggregate.label("mars_td3bc", asdict(ReproduceConfig()))
@@ -221,9 +221,9 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
     evals = [e[:5] for e in evals]
     learned = [e for e in evals if e[0].startswith(("mars", "td3bc", "multistep"))]
     assert learned[:5] == [
-        ("mars_td3bc", f"{head}_c32_r3", 0, True, "pile"),
+        ("mars_td3bc", f"{head}_c64_r3", 0, True, "pile"),
         ("mars_td3bc_actor", f"{head}_c0", 0, False, "pile"),
-        ("mars_td3bc_packed", f"{head}_c32_r3", 0, False, "packed"),
+        ("mars_td3bc_packed", f"{head}_c64_r3", 0, False, "packed"),
         ("mars_td3bc_paper", paper, 0, True, "pile"),
         ("td3bc", learned[4][1], 0, True, "pile"),
     ]

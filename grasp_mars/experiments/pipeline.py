@@ -200,10 +200,13 @@ class PipelineConfig(RunnerConfig):
     discount: float = 0.0
     """gamma of the sequence policies, per interaction (0 = each interaction's own reward, a
     grasp's value is its outcome; 0.99 = the paper's, across the round)."""
-    candidates: int = 32
+    candidates: int = 64
     """MARS-TD3-BC (every latent space) acts by ranking the actor's latent and this many prior
-    latents with the critic (0 = the actor alone). 32 since 2026-12-17: on eval seeds 0-2 the
-    shipped policy grasps 0.925 with 32 against 0.891 with 64, in 0.67 of the decision time."""
+    latents with the critic (0 = the actor alone). 64 again since 2026-12-18: on the
+    any-interval recipe's policies, paired on 12 scene sets (3 training seeds; the protocol,
+    packed and U{1..16}, and 3 more scene sets), 64 grasped above 32 on 10 of them (docs/
+    benchmarks.md). 32 from 2026-12-17 to 2026-12-18 (the fixed-protocol recipe's policy: 0.925
+    with 32 against 0.891 with 64 on 3 scene sets)."""
     refine_iters: int = 3
     """Cross-entropy rounds over the critic after the candidates (--policy.refine_iters)."""
     flip_average: bool = False
