@@ -178,3 +178,27 @@ def test_render_explains_the_single_step_rows_with_their_measurements(tmp_path):
     row = _row(report.render(summary), "TD3-BC (vanilla)", "Why the single-step baselines")
     assert row[1:] == ["12.0", "4.3 / 180", "1 in 15", "0.342 (272)", "0.051", "0.807",
                        "15.3 (5.4)"]  # fmt: skip
+
+
+def test_an_unmet_dense_condition_points_to_its_measured_why(tmp_path):
+    """Where dense TD3-BC does not lead vanilla under U{1..16}, the goal check says so and
+    gives the dense row's measured why; with the condition met, or without the checks, no such
+    sentence."""
+    summary = _summary(tmp_path, [0.5], [0.1])
+    dense = {
+        "target_error_cm": 15.3, "target_step_cm": 5.4, "close_at_grasp": 0.342,
+        "decisions_per_round": 18.3, "attempts": 1, "rounds": 15,
+    }  # fmt: skip
+    cond = {"key": "dense_over_vanilla", "condition": "dense lead", "kind": "positive",
+            "value": 0.0, "target": 0.0, "met": False, "short_by": 0.0}  # fmt: skip
+    summary["interval_goal"] = {"method": HEADLINE, "label": HEADLINE, "conditions": [cond],
+                                "met": False, "leads": []}  # fmt: skip
+    summary["single_step_first_seed"] = {"dense_td3bc@random16": dense}
+    why = report._dense_why(summary)
+    assert len(why) == 2 and "15.3 cm" in why[0] and "(staying put: 5.4 cm)" in why[0]
+    assert "34% of the recorded grasps" in why[0] and "1 grasp attempt in 15 rounds" in why[0]
+    cond["met"] = True
+    assert report._dense_why(summary) == []
+    cond["met"] = False
+    summary["single_step_first_seed"] = {}
+    assert report._dense_why(summary) == []

@@ -20,6 +20,7 @@ from grasp_mars.experiments.aggregate import (
 from grasp_mars.experiments.methods import (
     LEROBOT_METHODS,
     METHODS,
+    at,
     interval_methods,
     interval_words,
     packed_methods,
@@ -255,7 +256,28 @@ def _interval_goal(s: dict) -> list[str]:
         tables.goal_table(goal),
         tables.verdict(goal),
         "",
+        *_dense_why(s),
         *tables.ordering_md(goal, s["methods"]),
+    ]
+
+
+def _dense_why(s: dict) -> list[str]:
+    """Where dense observation does not lead vanilla, the issue's alternative: the measured why
+    (the single-step section), in one sentence with its figures; nothing without them."""
+    conditions = (s.get("interval_goal") or {}).get("conditions") or []
+    cond = next((c for c in conditions if c.get("key") == "dense_over_vanilla"), None)
+    d = (s.get("single_step_first_seed") or {}).get(at("dense_td3bc", "random16"))
+    if cond is None or cond.get("met") is not False or not d:
+        return []
+    return [
+        "Dense observation does not lead vanilla here; the goal's alternative is that the report "
+        'shows why, in the section "Why the single-step baselines grasp so little": the dense '
+        f"row's actor aims {d['target_error_cm']:.1f} cm from the recorded targets (staying put: "
+        f"{d['target_step_cm']:.1f} cm), closes at {d['close_at_grasp']:.0%} of the recorded "
+        f"grasps, and its rounds under U{{1..16}} end after {d['decisions_per_round']:.1f} "
+        f"decisions, with {d['attempts']} grasp attempt{'' if d['attempts'] == 1 else 's'} in "
+        f"{d['rounds']} rounds.",
+        "",
     ]
 
 
