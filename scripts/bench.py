@@ -41,7 +41,7 @@ import numpy as np
 import pybullet
 import pybullet_data
 
-from grasp_mars.cell import CellConfig, GraspCell
+from grasp_mars.cell import CellConfig, GraspCell, robot_state
 from grasp_mars.constants import TCP_OFFSET_M, WORKSPACE_ORIGIN_WORLD_M, WORKSPACE_SIZE_M
 from grasp_mars.control.kinematics import R_WORLD_LINK6_TOPDOWN, ArmKinematics
 from grasp_mars.geometry import CameraConfig
@@ -212,7 +212,12 @@ def bench_decision(
             for i in range(repeats + 3):
                 depth = timed("render", cell.render)
                 d = torch.as_tensor(depth)[None]
+                batch = {F.DEPTH: d}
                 s = timed("encode", lambda d=d: policy.encoder(d))
+                if cfg.robot_state:  # the arm's own state, as the round loop gives it
+                    arm = robot_state(cell.robot.tcp_position_world(), cell.robot.gripper_closure())
+                    batch[F.STATE] = torch.as_tensor(np.asarray(arm, dtype=np.float32))[None]
+                    s = torch.cat([s, batch[F.STATE]], -1)
                 st = timed("heightmap", lambda s=s, d=d: policy.heightmap_states(s, d))
                 s_n = policy.normalize_state(st)
                 a = timed("actor", lambda s_n=s_n: policy.actor(s_n))
@@ -226,7 +231,7 @@ def bench_decision(
                     a = cand[torch.arange(1), q.argmax(1)]
                 timed("decode", lambda st=st, a=a: policy.actions_to_sequence(st, a))
                 policy.reseed_candidates(i)
-                timed("decision_total", lambda d=d: policy.predict_action_chunk({F.DEPTH: d}))
+                timed("decision_total", lambda b=batch: policy.predict_action_chunk(b))
         cell.close()
     finally:
         torch.set_num_threads(threads)
@@ -264,9 +269,9 @@ def _data_digest(root: Path) -> str:
     return h.hexdigest()
 
 
-BEFORE_SELECTION = (64, 3)
-"""The shipped policy's candidates and refinement rounds until 2026-12-17: the decision's
-baseline, measured in the same run."""
+BEFORE_SELECTION = (32, 3)
+"""The shipped policy's candidates and refinement rounds from 2026-12-17 to 2026-12-18 (64
+before and since): the decision's baseline, measured in the same run."""
 
 
 def _decisions(policy_path: str) -> dict:
@@ -609,7 +614,8 @@ def report(res: dict, args) -> None:
         before = decision["before"]
         print(
             f"| the same with {before['candidates']} candidates and {before['refine_iters']} "
-            f"refinements (the selection until 2026-12-17) | {before['ms']['decision_total']:.2f} "
+            "refinements (the selection from 2026-12-17 to 2026-12-18) | "
+            f"{before['ms']['decision_total']:.2f} "
             f"(ratio **{decision['ms']['decision_total'] / before['ms']['decision_total']:.2f}**) |"
         )
 
