@@ -14,6 +14,7 @@ from grasp_mars.experiments import report_tables as tables
 from grasp_mars.experiments.aggregate import (
     CHANGE_METHODS,
     GOAL_PACKED,
+    RANDOM,
     gate_checks,
     label,
 )
@@ -266,7 +267,7 @@ def _dense_why(s: dict) -> list[str]:
     (the single-step section), in one sentence with its figures; nothing without them."""
     conditions = (s.get("interval_goal") or {}).get("conditions") or []
     cond = next((c for c in conditions if c.get("key") == "dense_over_vanilla"), None)
-    d = (s.get("single_step_first_seed") or {}).get(at("dense_td3bc", "random16"))
+    d = (s.get("single_step_first_seed") or {}).get(at("dense_td3bc", RANDOM))
     if cond is None or cond.get("met") is not False or not d:
         return []
     return [

@@ -297,24 +297,26 @@ def gates_table(gates: dict, methods: dict, diagnostics: dict) -> str:
     return markdown_table(header, rows)
 
 
-def diagnostics_table(diagnostics: dict, methods: dict) -> str:
-    def num(d: dict, k: str, nd: int = 3) -> str:
-        return f"{d[k]:.{nd}f}" if d.get(k) is not None else "-"
+def _num(d: dict, k: str, nd: int = 3) -> str:
+    """``d[k]`` with ``nd`` decimals, "-" where it is missing or None."""
+    return f"{d[k]:.{nd}f}" if d.get(k) is not None else "-"
 
+
+def diagnostics_table(diagnostics: dict, methods: dict) -> str:
     rows = []
     for m, d in diagnostics.items():
         near = d.get("nearest_object_xy_cm") or {}
         rows.append(
             [
                 name(methods, m),
-                f"{num(d, 'critic_auc')} / {num(d, 'critic_advantage_auc')}",
-                f"{num(d, 'grasp_point_error_cm', 1)} "
-                f"({num(d, 'grasp_point_error_constant_cm', 1)})",
-                " / ".join(num(near, k, 1) for k in ("policy", "recorded", "constant")),
-                num(d, "actor_saturated"),
-                num(d, "bc_target_clipped"),
-                num(d, "decoder_state_sensitivity_cm", 1),
-                num(near, "prior_samples", 1),
+                f"{_num(d, 'critic_auc')} / {_num(d, 'critic_advantage_auc')}",
+                f"{_num(d, 'grasp_point_error_cm', 1)} "
+                f"({_num(d, 'grasp_point_error_constant_cm', 1)})",
+                " / ".join(_num(near, k, 1) for k in ("policy", "recorded", "constant")),
+                _num(d, "actor_saturated"),
+                _num(d, "bc_target_clipped"),
+                _num(d, "decoder_state_sensitivity_cm", 1),
+                _num(near, "prior_samples", 1),
             ]
         )
     header = [
@@ -331,19 +333,16 @@ def diagnostics_table(diagnostics: dict, methods: dict) -> str:
 
 
 def single_step_table(checks: dict, methods: dict) -> str:
-    def num(d: dict, k: str, nd: int = 3) -> str:
-        return f"{d[k]:.{nd}f}" if d.get(k) is not None else "-"
-
     rows = [
         [
             name(methods, m),
-            num(d, "decisions_per_round", 1),
-            f"{num(d, 'sim_s_per_round', 1)} / {num(d, 'time_limit_s_per_round', 0)}",
+            _num(d, "decisions_per_round", 1),
+            f"{_num(d, 'sim_s_per_round', 1)} / {_num(d, 'time_limit_s_per_round', 0)}",
             f"{d['attempts']} in {d['rounds']}",
-            f"{num(d, 'close_at_grasp')} ({d['grasp_moments']})",
-            num(d, "false_close"),
-            num(d, "keep_closed"),
-            f"{num(d, 'target_error_cm', 1)} ({num(d, 'target_step_cm', 1)})",
+            f"{_num(d, 'close_at_grasp')} ({d['grasp_moments']})",
+            _num(d, "false_close"),
+            _num(d, "keep_closed"),
+            f"{_num(d, 'target_error_cm', 1)} ({_num(d, 'target_step_cm', 1)})",
         ]
         for m, d in checks.items()
     ]
