@@ -4,8 +4,8 @@ A round: reset the world, build the scene (pile or packed), then up to ``interac
 interactions. Each interaction moves the arm to the observe pose (that time counts in the
 round's clock) or observes wherever the arm is, renders one side-view depth image (the arm
 hidden when it parks, else filtered out of the image: the self filter), hands an
-:class:`Observation` to the policy, executes the returned ``(16, 4)`` sequence (hand targets
-and gripper commands) and judges it. The grasp in progress belongs to
+:class:`Observation` to the policy, executes the returned ``(16, 5)`` sequence (hand targets,
+yaws and gripper commands) and judges it. The grasp in progress belongs to
 the cell, not to a sequence, so one sequence can close and the next one lift and place:
 
 * an **attempt** is a close of the gripper;
@@ -30,9 +30,10 @@ from grasp_mars.constants import (
     OBJECT_POSE_SIZE,
     OBJECTS_PER_ROUND,
 )
+from grasp_mars.control.action_space import ActionConfig
 from grasp_mars.control.executor import ExecutionRecord, Executor, ExecutorConfig
 from grasp_mars.control.kinematics import ArmKinematics
-from grasp_mars.geometry import CameraConfig
+from grasp_mars.geometry import CameraConfig, hand_yaw
 from grasp_mars.sim.camera import Camera
 from grasp_mars.sim.robot import OBSERVE_Q_RAD, Robot
 from grasp_mars.sim.scene import Scene, SceneConfig, build_scene, load_object_set
@@ -50,6 +51,7 @@ class CellConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    action: ActionConfig = field(default_factory=ActionConfig)
     interactions: int = INTERACTIONS_PER_ROUND
     """Interactions (observations) per round."""
     release_settle_s: float = 0.5
@@ -74,6 +76,8 @@ class Observation:
     intrinsics: np.ndarray  # (3, 3)
     T_world_cam: np.ndarray  # (4, 4)
     tcp_world_m: np.ndarray  # (3,)
+    tcp_yaw_rad: float
+    """The hand's yaw about world z (:func:`~grasp_mars.geometry.hand_yaw`)."""
     q_rad: np.ndarray  # (6,)
     gripper_closure: float
     gripper_closed: bool
@@ -81,12 +85,14 @@ class Observation:
     sim_time_s: float
     interaction: int
     objects: list[ObjectState]
+    wrist: bool = True
+    """The hand can turn its wrist (``action.yaw``); a scripted policy plans yaw 0 without."""
 
     @property
     def state(self) -> np.ndarray:
-        """The robot's own state ``(4,)`` float32 (``observation.state``): hand x, y, z and the
-        gripper's width."""
-        return robot_state(self.tcp_world_m, self.gripper_closure)
+        """The robot's own state ``(5,)`` float32 (``observation.state``): hand x, y, z, its yaw
+        and the gripper's width."""
+        return robot_state(self.tcp_world_m, self.tcp_yaw_rad, self.gripper_closure)
 
 
 def gripper_width_m(closure: float) -> float:
@@ -95,11 +101,14 @@ def gripper_width_m(closure: float) -> float:
     return float(GRIPPER_MAX_OPENING_M * (1.0 - float(closure)))
 
 
-def robot_state(tcp_world_m: np.ndarray, closure: float) -> np.ndarray:
-    """``(4,)`` float32: hand x, y, z (world, m) and the gripper's width (m)."""
-    return np.r_[np.asarray(tcp_world_m, dtype=np.float64), gripper_width_m(closure)].astype(
-        np.float32
-    )
+def robot_state(tcp_world_m: np.ndarray, yaw_rad: float, closure: float) -> np.ndarray:
+    """``(5,)`` float32: hand x, y, z (world, m), its yaw as a jaw yaw (canonical, in
+    ``[-pi/2, pi/2)`` rad: yaw and yaw + pi are one grasp) and the gripper's width (m)."""
+    from grasp_mars.control.action_space import canonical_yaw
+
+    return np.r_[
+        np.asarray(tcp_world_m, dtype=np.float64), canonical_yaw(yaw_rad), gripper_width_m(closure)
+    ].astype(np.float32)
 
 
 @dataclass
@@ -157,7 +166,9 @@ class GraspCell:
         self.robot = Robot(self.world, OBSERVE_Q_RAD)
         self.camera = Camera(self.world, self.config.camera)
         self.scene = build_scene(self.world, self.config.scene, self.object_set, rng)
-        self.executor = Executor(self.robot, self.config.executor, self.kinematics, self.timers)
+        self.executor = Executor(
+            self.robot, self.config.executor, self.kinematics, self.timers, self.config.action.yaw
+        )
         self.round_start_s = self.world.sim_time_s
         self.objects_at_start = len(self.scene.objects)
         self._slots = sorted(self.scene.objects)
@@ -210,19 +221,27 @@ class GraspCell:
         if move:
             observe_s = self.executor.move_joints(OBSERVE_Q_RAD)
             self.executor.take_path()  # the observe move is not part of any sequence's path
+        tcp, r_world_link6 = self.robot.tcp_pose_world()
         obs = Observation(
             depth_m=self.render(),
             intrinsics=self.camera.intrinsics,
             T_world_cam=self.camera.T_world_cam,
-            tcp_world_m=self.robot.tcp_position_world(),
+            tcp_world_m=tcp,
+            tcp_yaw_rad=float(hand_yaw(r_world_link6)),
             q_rad=self.robot.arm_q_rad(),
             gripper_closure=self.robot.gripper_closure(),
             gripper_closed=self.executor.closed,
             sim_time_s=self.world.sim_time_s,
             interaction=self.interaction,
             objects=self.objects_state(),
+            wrist=self.config.action.yaw,
         )
         return obs, observe_s
+
+    def robot_state(self) -> np.ndarray:
+        """The robot's own state now (``observation.state``, :func:`robot_state`)."""
+        tcp, r_world_link6 = self.robot.tcp_pose_world()
+        return robot_state(tcp, float(hand_yaw(r_world_link6)), self.robot.gripper_closure())
 
     def execute(
         self,

@@ -5,10 +5,11 @@ Frames
 * **world**: PyBullet's frame; the arm's base sits at the origin, +z up.
 * **workspace**: a 30 x 30 x 30 cm cube in front of the arm, as in GIGA/VGN. Its origin is
   the cube's corner ``WORKSPACE_ORIGIN_WORLD_M``; so ``p_world = p_workspace + origin``.
-* **normalised action space**: policies speak in ``[-1, 1]^3``. One function,
-  :func:`grasp_mars.control.action_space.normalised_to_workspace`, maps it to metres in the
-  workspace frame. The action volume is the workspace cube extended along -y over the target
-  box (the place phase of a grasp has to reach the box), see ``ACTION_LOW_WS_M``.
+* **normalised action space**: policies speak in ``[-1, 1]`` per channel. One function,
+  :func:`grasp_mars.control.action_space.normalised_to_workspace`, maps the hand target to metres
+  in the workspace frame, another (``normalised_to_yaw``) the yaw channel to radians. The
+  action volume is the workspace cube extended along -y over the target box (the place phase
+  of a grasp has to reach the box), see ``ACTION_LOW_WS_M``.
 """
 
 from __future__ import annotations
@@ -18,16 +19,26 @@ HORIZON = 16
 """Waypoints per action sequence (the paper's a_{t:t+15})."""
 HAND_DIM = 3
 """Cartesian hand target (x, y, z): the first columns of an action."""
-ACTION_DIM = 4
-"""One waypoint's action: the hand target (x, y, z) and the gripper command, as LeRobot's arm
-datasets end their actions with the gripper. Normalised, like the hand target: > 0 closes the
-gripper, <= 0 opens it (``GRIPPER_CLOSE`` / ``GRIPPER_OPEN`` are the values written)."""
+YAW_INDEX = 3
+"""The action's column of the hand's yaw about world z (the hand stays top-down)."""
+ACTION_DIM = 5
+"""One waypoint's action: the hand target (x, y, z), its yaw and the gripper command, as
+LeRobot's arm datasets end their actions with the gripper. Normalised, like the hand target:
+yaw in [-1, 1] spans the half turn [-pi/2, pi/2] (a parallel jaw's yaw and yaw + pi are one
+grasp); gripper > 0 closes it, <= 0 opens it (``GRIPPER_CLOSE`` / ``GRIPPER_OPEN`` are the
+values written). The gripper is always the last column."""
+FIXED_WRIST_ACTION_DIM = 4
+"""A fixed-wrist waypoint (the paper's hand): x, y, z and the gripper, no yaw column. Models
+trained before the wrist turned, and the paper's configuration, speak it."""
 GRIPPER_CLOSE = 1.0
 GRIPPER_OPEN = -1.0
 INTERACTIONS_PER_ROUND = 6
 OBJECTS_PER_ROUND = 6
-ROBOT_STATE_DIM = 4
-"""The robot's own state (``observation.state``): hand x, y, z and the gripper's width."""
+ROBOT_STATE_DIM = 5
+"""The robot's own state (``observation.state``): hand x, y, z, its yaw and the gripper's
+width."""
+FIXED_WRIST_STATE_INDEX = (0, 1, 2, 4)
+"""The columns of ``observation.state`` a fixed-wrist model reads (no yaw)."""
 OBJECT_POSE_SIZE = 8
 """Per object in ``observation.objects``: x, y, z, qx, qy, qz, qw, present."""
 

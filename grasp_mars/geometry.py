@@ -1,6 +1,6 @@
 """Pure-numpy geometry shared by the simulator and the policies (no PyBullet): the side-view
-camera's configuration, intrinsics and pose, back-projection of depth images, and the
-workspace's extent (what the cell counts as still on the table)."""
+camera's configuration, intrinsics and pose, back-projection of depth images, the workspace's
+extent (what the cell counts as still on the table) and the hand's yaw."""
 
 from __future__ import annotations
 
@@ -22,6 +22,14 @@ from grasp_mars.constants import (
     WORKSPACE_ORIGIN_WORLD_M,
     WORKSPACE_SIZE_M,
 )
+
+
+def hand_yaw(r_world_link6: np.ndarray) -> np.ndarray:
+    """The yaw about world z of link6 rotation(s) ``(..., 3, 3)``: the angle of its x axis, so
+    for a top-down hand ``Rz(psi) @ diag(1, -1, -1)`` it is ``psi`` (radians, in ``(-pi, pi]``).
+    The fingers then close along world y turned by ``psi``."""
+    r = np.asarray(r_world_link6, dtype=np.float64)
+    return np.arctan2(r[..., 1, 0], r[..., 0, 0])
 
 
 def in_workspace(position_world_m: np.ndarray) -> bool:

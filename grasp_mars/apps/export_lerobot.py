@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from grasp_mars.constants import YAW_INDEX
 from grasp_mars.data import features as F
 from grasp_mars.data import lerobot_format, writer
 from grasp_mars.data.lerobot_format import (
@@ -48,6 +49,7 @@ from grasp_mars.data.lerobot_format import (
     IMAGE_STATE,
     IMAGES,
     export_features,
+    image_state,
     observation_image,
 )
 from grasp_mars.data.loading import DatasetSpec, dataset_camera, read_columns, read_info
@@ -107,7 +109,9 @@ def export(cfg: ExportConfig) -> dict:
         info = read_info(src)
     except ValueError as e:
         raise UserError(str(e)) from None
-    for key in (F.DEPTH, F.EE_POS, F.GRIPPER, F.ACTION, F.SUCCESS, F.FRESH, F.INTERACTION_INDEX):
+    for key in (
+        F.DEPTH, F.EE_POS, F.STATE, F.GRIPPER, F.ACTION, F.SUCCESS, F.FRESH, F.INTERACTION_INDEX
+    ):
         if key not in info["features"]:
             raise UserError(f"dataset {src} has no {key!r}: not a grasp-mars-generate dataset")
     out = Path(cfg.output_dir).expanduser().resolve()
@@ -116,7 +120,7 @@ def export(cfg: ExportConfig) -> dict:
         out.rmdir()
     repo_id = cfg.repo_id or f"grasp_mars/{out.name}"
     t0 = time.perf_counter()
-    keys = [F.EE_POS, F.GRIPPER, F.ACTION, F.SUCCESS, F.FRESH, F.INTERACTION_INDEX]
+    keys = [F.EE_POS, F.STATE, F.GRIPPER, F.ACTION, F.SUCCESS, F.FRESH, F.INTERACTION_INDEX]
     cols = read_columns(src, [*keys, "episode_index"])
     groups = interactions(cols)
     if cfg.episodes == "successes":
@@ -128,7 +132,7 @@ def export(cfg: ExportConfig) -> dict:
         raise UserError(f"dataset {src}: interaction at frame {stale[0]} has no fresh first frame")
     first = np.array([g[0] for g in groups])
     depth = read_columns(src, [F.DEPTH], frames=first)[F.DEPTH]
-    state = np.concatenate([cols[F.EE_POS], cols[F.GRIPPER]], axis=1).astype(np.float32)
+    state = image_state(cols[F.EE_POS], cols[F.STATE][:, YAW_INDEX], cols[F.GRIPPER])
     key = IMAGES[cfg.image]
     first_image = observation_image(cfg.image, depth[0])
     feats = export_features(*first_image.shape[:2], image=cfg.image)

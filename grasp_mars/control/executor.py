@@ -1,8 +1,11 @@
-"""The executor: a ``(16, 4)`` sequence of normalised actions -> smooth joint motion.
+"""The executor: a ``(16, 5)`` sequence of normalised actions -> smooth joint motion.
 
-Each waypoint is a hand target (x, y, z) and a gripper command (> 0 closed). Targets are mapped
-to metres (:mod:`grasp_mars.control.action_space`), clipped into the action volume, solved by
-batched IK for a top-down hand (warm-started from the previous solution), chained by ruckig
+Each waypoint is a hand target (x, y, z), the hand's yaw and a gripper command (> 0 closed).
+Targets are mapped to metres and radians (:mod:`grasp_mars.control.action_space`), clipped into
+the action volume, each yaw turned into the wrist yaw nearest the one before (a parallel jaw's
+yaw and yaw + pi are one grasp: :func:`~grasp_mars.control.action_space.unwrap_yaw`), solved by
+batched IK for a top-down hand at that yaw (warm-started from the previous solution, its last
+joint turned to the yaw), chained by ruckig through all six joints
 through every waypoint without stopping, and streamed as joint position commands to a
 :class:`RobotInterface`. The gripper acts where its command changes: the arm stops at that
 waypoint, closes (or opens) and holds still while the fingers move (:class:`GripperConfig`), at
@@ -24,10 +27,16 @@ from typing import Protocol
 
 import numpy as np
 
-from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON
-from grasp_mars.control.action_space import gripper_closed, normalised_to_world
+from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON, YAW_INDEX
+from grasp_mars.control.action_space import (
+    gripper_closed,
+    normalised_to_world,
+    normalised_to_yaw,
+    unwrap_yaw,
+)
 from grasp_mars.control.kinematics import ARM_DOF, ArmKinematics
 from grasp_mars.control.trajectory import JointLimits, TrajectoryPlanner
+from grasp_mars.geometry import hand_yaw
 from grasp_mars.timing import Timers
 
 IK_FLAG_RESIDUAL_M = 1e-3
@@ -93,7 +102,7 @@ class ExecutorConfig:
 class ExecutionRecord:
     """Per waypoint ``(16, ...)`` arrays, plus the dense hand path. Times are sim seconds."""
 
-    target_norm: np.ndarray  # (16, 4) as given: hand target and gripper command
+    target_norm: np.ndarray  # (16, 5) as given (yaw 0 for a fixed wrist): hand, yaw, gripper
     commanded_world_m: np.ndarray  # (16, 3) after clipping
     reached_world_m: np.ndarray  # (16, 3) TCP when the waypoint's segment ended
     ik_residual_m: np.ndarray  # (16,)
@@ -112,6 +121,8 @@ class ExecutionRecord:
     cut: int = HORIZON  # the next observation came after this many waypoints
     path_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     path_world_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    commanded_yaw_rad: np.ndarray = field(default_factory=lambda: np.zeros(HORIZON))  # (16,)
+    """The wrist yaw each waypoint was solved for (unwrapped: it may leave [-pi/2, pi/2))."""
 
 
 def validate_sequence(targets: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
@@ -120,7 +131,8 @@ def validate_sequence(targets: np.ndarray, mask: np.ndarray | None = None) -> np
         raise ValueError(f"targets must be a numpy array, got {type(targets).__name__}")
     if targets.shape != (HORIZON, ACTION_DIM):
         raise ValueError(
-            f"targets must have shape ({HORIZON}, {ACTION_DIM}) (x, y, z, gripper per waypoint), "
+            f"targets must have shape ({HORIZON}, {ACTION_DIM}) (x, y, z, yaw, gripper per "
+            "waypoint), "
             f"got {targets.shape}"
         )
     if not np.issubdtype(targets.dtype, np.floating):
@@ -146,8 +158,12 @@ class Executor:
         config: ExecutorConfig | None = None,
         kinematics: ArmKinematics | None = None,
         timers: Timers | None = None,
+        wrist: bool = True,
     ):
+        """``wrist``: the hand turns to each waypoint's yaw; False holds it at yaw 0 (the
+        paper's fixed wrist) whatever the yaw column says."""
         self.robot = robot
+        self.wrist = wrist
         self.config = config or ExecutorConfig()
         self.kin = kinematics or ArmKinematics()
         self.planner = TrajectoryPlanner(ARM_DOF, self.config.limits)
@@ -228,15 +244,21 @@ class Executor:
     # -- a whole sequence ---------------------------------------------------------------
     def solve(self, targets_norm: np.ndarray, mask: np.ndarray | None = None):
         """Validate, clip and IK-solve a sequence without moving: returns
-        ``(mask, commanded_world (16,3), clipped (16,), IKResult)``."""
+        ``(mask, commanded_world (16,3), clipped (16,), IKResult, wrist yaw (16,))``."""
         mask = validate_sequence(targets_norm, mask)
         hand = targets_norm[:, :HAND_DIM]
-        clipped = np.any(np.abs(hand) > 1.0, axis=1)
+        yaw_norm = targets_norm[:, YAW_INDEX]
+        clipped = np.any(np.abs(hand) > 1.0, axis=1)  # a yaw is never clipped: it wraps
         commanded = normalised_to_world(np.clip(hand, -1.0, 1.0))
         q_init = self._q_prev if self._q_prev is not None else self.robot.arm_q_rad()
+        if self.wrist:
+            yaw_now = float(hand_yaw(self.kin.fk(q_init[None])[1][0]))
+            yaw = unwrap_yaw(normalised_to_yaw(yaw_norm), yaw_now)
+        else:
+            yaw = np.zeros(HORIZON)
         with self.timers("ik"):
-            ik = self.kin.ik(commanded, q_init)
-        return mask, commanded, clipped, ik
+            ik = self.kin.ik_topdown(commanded, yaw, q_init)
+        return mask, commanded, clipped, ik, yaw
 
     def execute(
         self,
@@ -252,7 +274,7 @@ class Executor:
         observation arrives after waypoint ``cut - 1``, so later waypoints do not run (the arm
         passes the last one at speed). ``on_waypoint(i)`` is called once waypoint ``i`` (and its
         gripper action) is done: the cell judges grasps there."""
-        mask, commanded, clipped, ik = self.solve(targets_norm, mask)
+        mask, commanded, clipped, ik, yaw = self.solve(targets_norm, mask)
         cfg = self.config
         start = self.robot.sim_time_s
         valid_idx = np.flatnonzero(mask)
@@ -296,8 +318,11 @@ class Executor:
             if len(ran) < len(valid_idx) and not change[ran[-1]]:  # cut in motion: keep going
                 self._moving = path.state_after(len(ran) - 1)
         path_t, path_p = self.take_path()
+        target = np.array(targets_norm, dtype=np.float64)
+        if not self.wrist:
+            target[:, YAW_INDEX] = 0.0
         return ExecutionRecord(
-            target_norm=np.array(targets_norm, dtype=np.float64),
+            target_norm=target,
             commanded_world_m=commanded,
             reached_world_m=reached,
             ik_residual_m=ik.pos_err_m,
@@ -316,12 +341,13 @@ class Executor:
             path_time_s=path_t,
             path_world_m=path_p,
             cut=int(cut),
+            commanded_yaw_rad=yaw,
         )
 
     def _gripper_changes(self, targets_norm: np.ndarray, valid_idx: np.ndarray):
         """``(16,)`` commanded closed, and where the command changes along the valid waypoints
         (from the gripper's state now)."""
-        closing = gripper_closed(targets_norm[:, HAND_DIM])
+        closing = gripper_closed(targets_norm[:, -1])
         before = np.r_[self.closed, closing[valid_idx][:-1]]
         change = np.zeros(HORIZON, dtype=bool)
         change[valid_idx] = closing[valid_idx] != before

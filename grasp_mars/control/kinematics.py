@@ -1,10 +1,12 @@
 """Batched kinematics of the xArm6 with pytorch-kinematics: FK of the tool centre point and a
-damped-least-squares IK for a top-down hand. No PyBullet here.
+damped-least-squares IK for a top-down hand at any yaw. No PyBullet here.
 
 The chain is built from ``sim_assets/xarm6_kinematics.urdf`` (pybullet_data's xArm6 with the
 ``<transmission>`` elements stripped) up to ``link6``; the TCP sits ``TCP_OFFSET_M`` along
-link6's +z. A top-down hand is link6 rotated by ``R_WORLD_LINK6_TOPDOWN = diag(1, -1, -1)``:
-the fingers then close along world y.
+link6's +z. A top-down hand at yaw 0 is link6 rotated by ``R_WORLD_LINK6_TOPDOWN =
+diag(1, -1, -1)``: the fingers then close along world y. At yaw ``psi`` it is
+``Rz(psi) @ R_WORLD_LINK6_TOPDOWN`` (:func:`topdown_rotation`): the fingers close along world y
+turned by ``psi`` about z.
 """
 
 from __future__ import annotations
@@ -17,12 +19,24 @@ import pytorch_kinematics as pk
 import torch
 
 from grasp_mars.constants import TCP_OFFSET_M
+from grasp_mars.geometry import hand_yaw
 
 ASSETS_DIR = Path(__file__).resolve().parents[2] / "sim_assets"
 KINEMATICS_URDF = ASSETS_DIR / "xarm6_kinematics.urdf"
 EE_LINK = "link6"
 ARM_DOF = 6
 R_WORLD_LINK6_TOPDOWN = np.diag([1.0, -1.0, -1.0])
+
+
+def topdown_rotation(yaw_rad: np.ndarray | float) -> np.ndarray:
+    """``(B, 3, 3)`` link6 rotations of a top-down hand turned by ``yaw_rad (B,)`` about world z
+    (``(3, 3)`` for a scalar)."""
+    yaw = np.asarray(yaw_rad, dtype=np.float64)
+    c, s = np.cos(yaw), np.sin(yaw)
+    rz = np.zeros(yaw.shape + (3, 3))
+    rz[..., 0, 0], rz[..., 0, 1], rz[..., 1, 0], rz[..., 1, 1] = c, -s, s, c
+    rz[..., 2, 2] = 1.0
+    return rz @ R_WORLD_LINK6_TOPDOWN
 
 
 @dataclass
@@ -79,7 +93,8 @@ class ArmKinematics:
         tol_rot_rad: float = 5e-4,
         damping: float = 1e-3,
     ) -> IKResult:
-        """Solve for TCP positions ``(B, 3)`` with a fixed hand rotation, warm-started from
+        """Solve for TCP positions ``(B, 3)`` with hand rotation ``r_world_link6`` (``(3, 3)`` for
+        all targets or ``(B, 3, 3)``, see :func:`topdown_rotation`), warm-started from
         ``q_init_rad`` (``(6,)`` for all targets or ``(B, 6)``). Joint limits are enforced by
         clamping every step. Damped least squares on the 6-d pose error with the Jacobian of
         the TCP point (pytorch-kinematics' ``locations``)."""
@@ -87,7 +102,7 @@ class ArmKinematics:
         batch = target.shape[0]
         q = torch.as_tensor(np.broadcast_to(q_init_rad, (batch, ARM_DOF)).copy())
         q = torch.clamp(q, self._low_t, self._high_t)
-        r_des = torch.as_tensor(r_world_link6, dtype=torch.float64).expand(batch, 3, 3)
+        r_des = torch.as_tensor(np.asarray(r_world_link6), dtype=torch.float64).expand(batch, 3, 3)
         eye6 = torch.eye(6, dtype=torch.float64)
         it = 0
         with torch.no_grad():
@@ -131,3 +146,18 @@ class ArmKinematics:
             cos = ((r_err.diagonal(dim1=1, dim2=2).sum(-1) - 1.0) / 2.0).clamp(-1.0, 1.0)
             rot_err = torch.arccos(cos)
         return IKResult(q.numpy(), pos_err.numpy(), rot_err.numpy(), it)
+
+    def ik_topdown(
+        self, p_world_tcp_m: np.ndarray, yaw_rad: np.ndarray, q_init_rad: np.ndarray, **kw
+    ) -> IKResult:
+        """IK for top-down hands at TCP positions ``(B, 3)`` and yaws ``(B,)`` (wrist yaws, as
+        :func:`~grasp_mars.control.action_space.unwrap_yaw` gives them). Each target's warm start
+        is ``q_init_rad`` with the last joint turned by the target's yaw change: with the hand
+        pointing down, joint 6 turns it about world z by minus its own angle, so the solve starts
+        at the target's yaw and converges as fast as a translation."""
+        yaw = np.asarray(yaw_rad, dtype=np.float64).reshape(-1)
+        q0 = np.broadcast_to(np.asarray(q_init_rad, dtype=np.float64), (len(yaw), ARM_DOF)).copy()
+        _, rot0 = self.fk(q0[:1])
+        turn = (yaw - float(hand_yaw(rot0[0])) + np.pi) % (2 * np.pi) - np.pi
+        q0[:, ARM_DOF - 1] -= turn
+        return self.ik(p_world_tcp_m, q0, r_world_link6=topdown_rotation(yaw), **kw)

@@ -2,8 +2,8 @@
 
 An interaction is what followed one fresh observation: the frames with the same
 ``episode_index`` and ``interaction_index``. Its executed waypoints are placed at their
-``waypoint_index`` in a ``(HORIZON, 3)`` chunk of hand targets, beside its ``(HORIZON,)``
-gripper commands; waypoints that were never executed (a random
+``waypoint_index`` in a ``(HORIZON, 3)`` chunk of hand targets, beside its ``(HORIZON,)`` yaws
+and gripper commands; waypoints that were never executed (a random
 interval cut the sequence, or the policy masked them) are padding, ``mask`` False, zeros.
 
 Per chunk ``i``:
@@ -30,7 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON, ROBOT_STATE_DIM
+from grasp_mars.constants import (
+    ACTION_DIM,
+    FIXED_WRIST_ACTION_DIM,
+    HAND_DIM,
+    HORIZON,
+    ROBOT_STATE_DIM,
+    YAW_INDEX,
+)
 from grasp_mars.data import features as F
 from grasp_mars.data.loading import read_columns, read_info, require_feature
 
@@ -52,7 +59,9 @@ class Chunks:
     next_start: np.ndarray
     episode: np.ndarray
     actions: np.ndarray
-    """``(N, 16, 3)`` hand targets (the learned policies' output today)."""
+    """``(N, 16, 3)`` hand targets."""
+    yaw: np.ndarray
+    """``(N, 16)`` normalised yaws."""
     gripper: np.ndarray
     """``(N, 16)`` gripper commands (> 0 closed)."""
     mask: np.ndarray
@@ -64,14 +73,20 @@ class Chunks:
     def __len__(self) -> int:
         return len(self.start)
 
-    def waypoints(self, dim: int = HAND_DIM) -> np.ndarray:
-        """``(N, 16, dim)`` recorded waypoints: the hand targets (``dim`` 3) or the hand
-        targets and the gripper command (``dim`` 4, the dataset's action)."""
+    def waypoints(self, dim: int = ACTION_DIM) -> np.ndarray:
+        """``(N, 16, dim)`` recorded waypoints: the hand targets (``dim`` 3), the hand targets
+        and the gripper command (``dim`` 4, a fixed wrist's) or the dataset's whole action
+        (``dim`` 5: hand, yaw, gripper)."""
         if dim == HAND_DIM:
             return self.actions
-        if dim == ACTION_DIM:
+        if dim == FIXED_WRIST_ACTION_DIM:
             return np.concatenate([self.actions, self.gripper[..., None]], axis=-1)
-        raise ValueError(f"a waypoint has {HAND_DIM} or {ACTION_DIM} dimensions, not {dim}")
+        if dim == ACTION_DIM:
+            return np.concatenate([self.actions, self.yaw[..., None], self.gripper[..., None]], -1)
+        raise ValueError(
+            f"a waypoint has {HAND_DIM}, {FIXED_WRIST_ACTION_DIM} or {ACTION_DIM} dimensions, "
+            f"not {dim}"
+        )
 
     def closed_at_end(self) -> np.ndarray:
         """``(N,)`` whether the gripper's command is closed after each chunk's last executed
@@ -114,7 +129,7 @@ def plan_columns(cols: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     first = np.r_[0, np.flatnonzero(ep[1:] != ep[:-1]) + 1]
     pos = np.arange(n) - np.repeat(first, np.diff(np.r_[first, n]))
     way = pos % HORIZON
-    closed = cols[F.ACTION][:, HAND_DIM] > 0
+    closed = cols[F.ACTION][:, -1] > 0
     if np.any(closed != (schedule_commands()[way] > 0)):
         raise ValueError(
             "plan chunks need whole 4-phase plans back to back (a dataset recorded by "
@@ -153,8 +168,10 @@ def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
         raise ValueError(f"action has shape {action.shape[1:]}, expected ({ACTION_DIM},)")
     actions = np.zeros((m, HORIZON, HAND_DIM), dtype=np.float32)
     actions[chunk_of, way] = action[:, :HAND_DIM]
+    yaw = np.zeros((m, HORIZON), dtype=np.float32)
+    yaw[chunk_of, way] = action[:, YAW_INDEX]
     gripper = np.zeros((m, HORIZON), dtype=np.float32)
-    gripper[chunk_of, way] = action[:, HAND_DIM]
+    gripper[chunk_of, way] = action[:, -1]
     reward = np.zeros(m, dtype=np.float64)
     np.add.at(reward, chunk_of, cols[F.REWARD].reshape(-1).astype(np.float64))
     success = np.zeros(m, bool)
@@ -169,6 +186,7 @@ def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
         next_start=next_start,
         episode=chunk_ep,
         actions=actions,
+        yaw=yaw,
         gripper=gripper,
         mask=mask,
         frames=frames,
@@ -178,17 +196,20 @@ def build_chunks(cols: dict[str, np.ndarray]) -> Chunks:
     )
 
 
-def input_states(cols: dict[str, np.ndarray], robot_state: bool) -> np.ndarray:
+def input_states(cols: dict[str, np.ndarray], robot_state: bool, yaw: bool = True) -> np.ndarray:
     """A policy's flat input state per frame: the embedding ``observation.environment_state``,
-    followed by the robot's own ``observation.state`` (hand x, y, z and gripper width) when
-    ``robot_state``; float32."""
+    followed by the robot's own ``observation.state`` (hand x, y, z, yaw and gripper width; a
+    fixed-wrist model, ``yaw`` False, reads it without the yaw) when ``robot_state``;
+    float32."""
+    from grasp_mars.control.action_space import state_columns
+
     s = cols[F.ENV_STATE].astype(np.float32)
     if not robot_state:
         return s
     robot = cols[F.STATE].astype(np.float32).reshape(len(s), -1)
     if robot.shape[1] != ROBOT_STATE_DIM:
         raise ValueError(f"{F.STATE} has {robot.shape[1]} dims, expected {ROBOT_STATE_DIM}")
-    return np.concatenate([s, robot], axis=1)
+    return np.concatenate([s, robot[:, state_columns(yaw)]], axis=1)
 
 
 def load_chunks(

@@ -1,9 +1,10 @@
 """The LeRobot feature spec of grasp_mars datasets: keys, dtypes, shapes. One frame = one
 executed waypoint; one episode = one round.
 
-In LeRobot's convention ``observation.state`` is the robot's own state (here the hand position
-and the gripper's width) and ``observation.environment_state`` the state of the world around it
-(here the depth image's 512-d embedding, added on a derived dataset by ``grasp-mars-encode``).
+In LeRobot's convention ``observation.state`` is the robot's own state (here the hand position,
+its yaw and the gripper's width) and ``observation.environment_state`` the state of the world
+around it (here the depth image's 512-d embedding, added on a derived dataset by
+``grasp-mars-encode``).
 The privileged object poses, which no policy reads, are ``observation.objects``.
 
 Keys never contain the word "image": lerobot 0.4.4's stats code then expects image shapes.
@@ -26,12 +27,16 @@ EE_POS = "observation.ee_pos"
 JOINT_POS = "observation.joint_pos"
 GRIPPER = "observation.gripper"
 STATE = "observation.state"
-"""The robot's own state, ``(4,)``: hand x, y, z (world, m) and the gripper's width (m)."""
+"""The robot's own state, ``(5,)``: hand x, y, z (world, m), its yaw (rad, canonical in
+``[-pi/2, pi/2)``) and the gripper's width (m)."""
+STATE_NAMES = ["x", "y", "z", "yaw", "gripper_width"]
 OBJECTS = "observation.objects"
 """Privileged object poses (analysis and the encoder's probe only)."""
 ENV_STATE = "observation.environment_state"
 """The depth image's embedding, added on a derived dataset by grasp-mars-encode."""
 ACTION = "action"
+ACTION_NAMES = ["x", "y", "z", "yaw", "gripper"]
+"""One waypoint, normalised: the hand target, its yaw and the gripper command (> 0 closed)."""
 REWARD = "next.reward"
 DONE = "next.done"
 SUCCESS = "next.success"
@@ -39,6 +44,14 @@ INTERACTION_INDEX = "interaction_index"
 INTERVAL = "interval"
 """Waypoints the frame's sequence ran before the next observation came (16: the whole)."""
 WAYPOINT_INDEX = "waypoint_index"
+YAW_SOURCE = "yaw_source"
+"""How the recording policy chose the frame's yaw, an index into ``YAW_SOURCES``."""
+YAW_SOURCES = ("fixed", "axis", "axis_noise", "uniform", "hand", "policy")
+"""fixed: yaw 0 (a fixed wrist, or a policy without a yaw of its own) | axis: the jaws across
+the object's narrowest horizontal extent (the oracle's vertices, the heightmap rule's blob) |
+axis_noise: that axis plus Gaussian noise (the random policy's depth picks) | uniform: drawn
+uniformly over the half turn | hand: the yaw the hand already had (a carry or a wait) |
+policy: a learned policy's own."""
 
 
 def dataset_features(height: int, width: int) -> dict[str, dict]:
@@ -54,7 +67,7 @@ def dataset_features(height: int, width: int) -> dict[str, dict]:
         EE_POS: f("float32", (3,), ["x", "y", "z"]),
         JOINT_POS: f("float32", (6,), [f"joint{i}" for i in range(1, 7)]),
         GRIPPER: f("float32", (1,), ["closure"]),
-        STATE: f("float32", (ROBOT_STATE_DIM,), ["x", "y", "z", "gripper_width"]),
+        STATE: f("float32", (ROBOT_STATE_DIM,), STATE_NAMES),
         OBJECTS: f(
             "float32",
             (OBJECTS_PER_ROUND * OBJECT_POSE_SIZE,),
@@ -64,11 +77,12 @@ def dataset_features(height: int, width: int) -> dict[str, dict]:
                 for c in ("x", "y", "z", "qx", "qy", "qz", "qw", "present")
             ],
         ),
-        ACTION: f("float32", (ACTION_DIM,), ["x", "y", "z", "gripper"]),
+        ACTION: f("float32", (ACTION_DIM,), ACTION_NAMES),
         REWARD: f("float32", (1,), None),
         DONE: f("bool", (1,), None),
         SUCCESS: f("bool", (1,), None),
         INTERACTION_INDEX: f("int64", (1,), None),
         INTERVAL: f("int64", (1,), None),
         WAYPOINT_INDEX: f("int64", (1,), None),
+        YAW_SOURCE: f("int64", (1,), None),
     }

@@ -13,6 +13,9 @@ import numpy as np
 from grasp_mars.constants import ACTION_DIM
 from grasp_mars.data import features as F
 
+IMAGE_STATE_NAMES = ["x", "y", "z", "yaw", "gripper"]
+"""The exported robot state: the hand (world, m), its yaw (rad) and the gripper's closure."""
+
 DEPTH_IMAGE = "observation.images.depth"
 HEIGHTMAP_IMAGE = "observation.images.heightmap"
 IMAGE_STATE = "observation.state"
@@ -70,6 +73,15 @@ def export_features(height: int, width: int, image: str = "depth") -> dict[str, 
             "shape": (height, width, 3),
             "names": ["height", "width", "channels"],
         },
-        IMAGE_STATE: {"dtype": "float32", "shape": (4,), "names": ["x", "y", "z", "gripper"]},
-        F.ACTION: {"dtype": "float32", "shape": (ACTION_DIM,), "names": ["x", "y", "z", "gripper"]},
+        IMAGE_STATE: {"dtype": "float32", "shape": (5,), "names": IMAGE_STATE_NAMES},
+        F.ACTION: {"dtype": "float32", "shape": (ACTION_DIM,), "names": F.ACTION_NAMES},
     }
+
+
+def image_state(tcp_world_m: np.ndarray, yaw_rad: np.ndarray, closure: np.ndarray) -> np.ndarray:
+    """``(..., 5)`` float32 exported states (``IMAGE_STATE_NAMES``) from the hand ``(..., 3)``,
+    its yaw ``(...)`` and the gripper's closure ``(...)`` or ``(..., 1)``."""
+    tcp = np.asarray(tcp_world_m, dtype=np.float32)
+    yaw = np.asarray(yaw_rad, dtype=np.float32).reshape(tcp.shape[:-1] + (1,))
+    closure = np.asarray(closure, dtype=np.float32).reshape(tcp.shape[:-1] + (1,))
+    return np.concatenate([tcp, yaw, closure], axis=-1)

@@ -14,7 +14,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from grasp_mars.constants import HAND_DIM
+from grasp_mars.constants import FIXED_WRIST_ACTION_DIM, HAND_DIM
 from grasp_mars.data import features as F
 from grasp_mars.io import read_json_dict
 
@@ -32,10 +32,12 @@ def read_info(root: str | Path) -> dict:
     if not isinstance(info.get("features"), dict) or not info["features"]:
         raise ValueError(f"{path} has no 'features': not a LeRobot dataset's info")
     action = info["features"].get(F.ACTION)
-    if isinstance(action, dict) and list(action.get("shape", [])) == [HAND_DIM]:
+    shape = list(action.get("shape", [])) if isinstance(action, dict) else None
+    if shape in ([HAND_DIM], [FIXED_WRIST_ACTION_DIM]):
+        what = "gripper command and the yaw" if shape == [HAND_DIM] else "yaw"
         raise ValueError(
-            f"dataset {root} was recorded before the gripper command joined the action (its "
-            f"action is (x, y, z), now (x, y, z, gripper)); record it again with "
+            f"dataset {root} was recorded before the {what} joined the action (its action is "
+            f"{shape[0]} wide, now (x, y, z, yaw, gripper)); record it again with "
             "grasp-mars-generate"
         )
     episodes = sorted((Path(root) / "meta" / "episodes").rglob("*.parquet"))

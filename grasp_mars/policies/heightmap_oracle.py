@@ -5,12 +5,11 @@ The privileged oracle (:class:`~grasp_mars.policies.scripted.OraclePolicy`) pick
 along its narrowest slab under the finger pads and avoids objects whose neighbours lie in the
 fingers' closing sweep, from the objects' true vertices. This policy runs the same rule on the
 connected blobs of the top-down heightmap of the depth image (each seen cell a column down to
-the table; touching objects merge into one blob), so it needs no privileged state:
+the table; touching objects merge into one blob), so it needs no privileged state. With a
+turning wrist its yaw comes from the same search, on the blob: the axis of the second moments of
+its top cells first, then every 15 degrees:
 
     grasp-mars-eval --policy.type=heightmap_oracle --seed=0 --workers=2
-
-Measured 2026-12-16 (pile, 15 rounds): GSR 0.920 / 0.867 / 0.933 on evaluation seeds 0 / 1 / 2,
-against 0.933 / 0.967 / 0.922 for the privileged oracle (results/analysis.md).
 """
 
 from __future__ import annotations
@@ -22,7 +21,7 @@ import numpy as np
 
 from grasp_mars.constants import WORKSPACE_ORIGIN_WORLD_M
 from grasp_mars.perception.heightmap import HEIGHTMAP_CELLS, Heightmap, blob_cells
-from grasp_mars.policies.scripted import OracleConfig, OraclePolicy
+from grasp_mars.policies.scripted import OracleConfig, OraclePolicy, wrist_of
 
 BLOB_NAME_GRID_M = 0.02
 """A blob is named by this grid of its centre, so the oracle's failure memory carries over from
@@ -69,4 +68,5 @@ class HeightmapOraclePolicy(OraclePolicy):
         return out
 
     def choose(self, obs, busy=frozenset()):
-        return super().choose(SimpleNamespace(objects=self.blobs(obs)), busy)
+        seen = SimpleNamespace(objects=self.blobs(obs), wrist=wrist_of(obs))
+        return super().choose(seen, busy)

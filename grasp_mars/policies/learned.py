@@ -2,9 +2,10 @@
 
 The folder is self-contained (see :mod:`grasp_mars.policies.td3bc.modeling_td3bc`): the policy
 encodes the rendered depth with its own encoder (and reads the robot's own state, the hand
-position and the gripper's width, if it was trained to), decides, and returns the ``(16, 4)``
-sequence: a model whose output is the hand alone (``(16, 3)``) follows the 4-phase sequence's
-gripper commands (:func:`grasp_mars.control.action_space.with_schedule`).
+position, its yaw and the gripper's width, if it was trained to), decides, and returns the
+``(16, 5)`` sequence: a model whose output is the hand alone (``(16, 3)``) follows the 4-phase
+sequence's gripper commands, and a fixed-wrist model (``(16, 4)``, no yaw) acts at yaw 0
+(:func:`grasp_mars.control.action_space.full_action`).
 Dense-observation policies also say how often they observe (``observe_every`` waypoints).
 Build one from a folder with :func:`grasp_mars.policies.factory.make_policy`.
 
@@ -33,16 +34,21 @@ import numpy as np
 import torch
 
 from grasp_mars.constants import (
+    ACTION_DIM,
     GRIPPER_MAX_OPENING_M,
     HAND_DIM,
     HORIZON,
     WORKSPACE_ORIGIN_WORLD_M,
+    YAW_INDEX,
 )
 from grasp_mars.control.action_space import (
     GRIPPER_OPEN,
+    canonical_yaw,
+    full_action,
     normalised_to_world,
-    with_schedule,
+    normalised_to_yaw,
     world_to_normalised,
+    yaw_to_normalised,
 )
 from grasp_mars.data import features as F
 from grasp_mars.policies.td3bc.configuration_td3bc import EXECUTIONS
@@ -102,7 +108,7 @@ class LearnedPolicy:
         self._clear()
 
     def _clear(self) -> None:
-        self._queue = np.zeros((0, 4), dtype=np.float32)
+        self._queue = np.zeros((0, ACTION_DIM), dtype=np.float32)
         self._done = 0
 
     def use_camera(self, camera) -> None:
@@ -119,8 +125,8 @@ class LearnedPolicy:
         self._clear()
 
     def decide(self, depth_m: np.ndarray, robot_state: np.ndarray | None) -> np.ndarray:
-        """The ``(16, 4)`` float32 sequence the model decides for one depth image and the
-        robot's state ``(4,)`` (read by a model trained with ``robot_state``)."""
+        """The ``(16, 5)`` float32 sequence the model decides for one depth image and the
+        robot's state ``(5,)`` (read by a model trained with ``robot_state``)."""
         depth = torch.as_tensor(np.asarray(depth_m, dtype=np.float32))[None]
         expected = (self.model.encoder.config.height, self.model.encoder.config.width)
         if tuple(depth.shape[1:]) != expected:
@@ -134,14 +140,13 @@ class LearnedPolicy:
                 raise ValueError("this policy reads the robot's state; the observation has none")
             batch[F.STATE] = torch.as_tensor(np.asarray(robot_state, dtype=np.float32))[None]
         seq = self.model.predict_action_chunk(batch)[0].cpu().numpy()
-        seq = seq.astype(np.float32)
-        return with_schedule(seq) if seq.shape[-1] == HAND_DIM else seq
+        return full_action(seq.astype(np.float32))
 
     def select_sequence(self, obs) -> np.ndarray:
         if self.execution == "replace":
             return self.decide(obs.depth_m, getattr(obs, "state", None))
         rest = self._queue[self._done :]
-        due = len(rest) < HORIZON and not gripper_acts_ahead(rest[:, HAND_DIM], obs.gripper_closed)
+        due = len(rest) < HORIZON and not gripper_acts_ahead(rest[:, -1], obs.gripper_closed)
         end = self._end_state(rest, obs)
         if due and self._something_to_pick(obs):
             plan = self.decide(obs.depth_m, end)
@@ -149,7 +154,8 @@ class LearnedPolicy:
             rest = self._queue
         window = rest[:HORIZON]
         if len(window) < HORIZON:  # hold where the queue ends (a grasp to finish, nothing left)
-            hold = np.r_[world_to_normalised(end[:HAND_DIM]), GRIPPER_OPEN].astype(np.float32)
+            yaw = yaw_to_normalised(end[YAW_INDEX])
+            hold = np.r_[world_to_normalised(end[:HAND_DIM]), yaw, GRIPPER_OPEN].astype(np.float32)
             if len(rest):
                 hold = rest[-1]
             window = np.concatenate([window, np.repeat(hold[None], HORIZON - len(window), 0)])
@@ -170,8 +176,9 @@ class LearnedPolicy:
         state = np.asarray(obs.state, dtype=np.float32).copy()
         if len(rest):
             state[:HAND_DIM] = normalised_to_world(rest[-1, :HAND_DIM])
-            if rest[-1, HAND_DIM] <= 0:
-                state[HAND_DIM] = GRIPPER_MAX_OPENING_M
+            state[YAW_INDEX] = canonical_yaw(normalised_to_yaw(rest[-1, YAW_INDEX]))
+            if rest[-1, -1] <= 0:
+                state[-1] = GRIPPER_MAX_OPENING_M
         return state
 
     def feedback(self, result) -> None:

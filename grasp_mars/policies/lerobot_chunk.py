@@ -21,10 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON
-from grasp_mars.control.action_space import with_schedule
+from grasp_mars.constants import ACTION_DIM, FIXED_WRIST_ACTION_DIM, HAND_DIM, HORIZON, YAW_INDEX
+from grasp_mars.control.action_space import full_action
 from grasp_mars.data import features as F
-from grasp_mars.data.lerobot_format import EXPORT_FILE, IMAGE_STATE, IMAGES, observation_image
+from grasp_mars.data.lerobot_format import (
+    EXPORT_FILE,
+    IMAGE_STATE,
+    IMAGES,
+    image_state,
+    observation_image,
+)
 from grasp_mars.io import UserError, read_json_dict
 
 PROCESSOR_FILES = ("policy_preprocessor.json", "policy_postprocessor.json")
@@ -93,9 +99,11 @@ class LerobotChunkPolicy:
             )
         self.view = views[0]
         action = cfg.output_features.get("action")
-        if action is None or tuple(action.shape) not in ((ACTION_DIM,), (HAND_DIM,)):
+        widths = ((ACTION_DIM,), (FIXED_WRIST_ACTION_DIM,), (HAND_DIM,))
+        if action is None or tuple(action.shape) not in widths:
             raise ValueError(
-                f"{path}: its action is not a ({ACTION_DIM},) hand target and gripper command"
+                f"{path}: its action is not a ({ACTION_DIM},) hand target, yaw and gripper "
+                f"command (nor a fixed wrist's ({FIXED_WRIST_ACTION_DIM},))"
             )
         self.policy = lerobot_model(cfg, path)
         self.config = cfg
@@ -141,8 +149,12 @@ class LerobotChunkPolicy:
 
         observation = {
             IMAGES[self.view]: observation_image(self.view, obs.depth_m),
-            IMAGE_STATE: np.array([*obs.tcp_world_m, obs.gripper_closure], dtype=np.float32),
+            IMAGE_STATE: image_state(obs.tcp_world_m, obs.state[YAW_INDEX], obs.gripper_closure),
         }
+        if IMAGE_STATE in self.config.input_features and self.config.input_features[
+            IMAGE_STATE
+        ].shape == (FIXED_WRIST_ACTION_DIM,):  # exported before the wrist turned: no yaw
+            observation[IMAGE_STATE] = observation[IMAGE_STATE][[0, 1, 2, 4]]
         if IMAGE_STATE not in self.config.input_features:
             observation.pop(IMAGE_STATE)
         self.policy.reset()  # a fresh observation: the old chunk is gone
@@ -162,4 +174,4 @@ class LerobotChunkPolicy:
             for _ in range(HORIZON)
         ]
         seq = np.clip(np.stack(seq), -1.0, 1.0).astype(np.float32)
-        return with_schedule(seq) if seq.shape[-1] == HAND_DIM else seq
+        return full_action(seq)

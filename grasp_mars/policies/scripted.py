@@ -1,16 +1,20 @@
 """Scripted reference policies with the 4-phase structure of a grasp sequence.
 
-Both build 16 hand targets from a pick point: approach (0-3) from the hand's position to above
-the pick point, descend (4-7) to it (the gripper command closes at 7), lift and carry (8-11)
-towards the box, place (12-15) at the release point (the command opens at 15).
+Both build 16 hand targets from a pick point and a yaw: approach (0-3) from the hand's position
+to above the pick point, descend (4-7) to it (the gripper command closes at 7), lift and carry
+(8-11) towards the box, place (12-15) at the release point (the command opens at 15). Every
+waypoint of a plan has its grasp's yaw (the wrist turns during the approach), so no plan's yaw
+crosses the half turn's wrap.
 
 * :class:`OraclePolicy` reads the true object vertices (privileged) and picks the most
-  graspable object: the highest one whose grasp slab fits the open gripper across y (the
-  closing direction of a fixed top-down hand) and whose closing sweep is clear of other
-  objects; the pick point is the centre of that slab's vertices.
+  graspable object: the highest one whose grasp slab fits the open gripper between the jaws
+  and whose closing sweep is clear of other objects, over the yaws a wrist can take (the
+  object's principal axis and every 15 degrees; yaw 0 alone for a fixed wrist); the pick
+  point is the centre of that slab's vertices.
 * :class:`RandomPolicy` draws the pick point uniformly over the workspace floor region, or
   (``pick="depth"``) among depth pixels above the table, back-projected with the camera
-  (optionally jittered in xy), or (``pick="mix"``) one of the two per plan.
+  (optionally jittered in xy), or (``pick="mix"``) one of the two per plan; its yaw uniformly,
+  or for depth picks the local axis of the depth points plus noise (``RandomConfig``).
 
 Both are phase-aware (:class:`PlanFollower`): a plan is the 16-waypoint grasp sequence, and
 when the next observation cuts it (intermittent control), the next sequence is what is left of
@@ -31,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from grasp_mars.constants import (
+    ACTION_DIM,
     GRIPPER_MAX_OPENING_M,
     GRIPPER_OPEN,
     HORIZON,
@@ -38,11 +43,14 @@ from grasp_mars.constants import (
     TABLE_TOP_Z_M,
     WORKSPACE_ORIGIN_WORLD_M,
     WORKSPACE_SIZE_M,
+    YAW_INDEX,
 )
 from grasp_mars.control.action_space import (
+    canonical_yaw,
     normalised_to_world,
     with_schedule,
     world_to_normalised,
+    yaw_to_normalised,
 )
 from grasp_mars.geometry import depth_to_points_world, in_workspace
 
@@ -95,9 +103,12 @@ class GraspCandidate:
     name: str
     pick_world_m: np.ndarray
     top_z_m: float
-    width_y_m: float
+    width_m: float
+    """The slab's extent between the jaws (across the closing direction)."""
     obstruction: int
     """Points of other objects in the fingers' closing sweep (0: clear)."""
+    yaw_rad: float = 0.0
+    """The jaw yaw (canonical): the fingers close along world y turned by it."""
 
     @property
     def clear(self) -> bool:
@@ -105,14 +116,51 @@ class GraspCandidate:
 
 
 FINGER_HALF_WIDTH_X_M = 0.019
-"""Half the finger pads' extent along x (the fingers close along y)."""
+"""Half the finger pads' extent along the hand's x (the fingers close along its y)."""
 PICK_X_OFFSETS_M = (-0.02, -0.01, 0.0, 0.01, 0.02)
+YAW_BINS = 12
+"""Yaws a turning wrist tries per object besides the principal axis: every 15 degrees of the
+half turn."""
+
+
+def hand_frame(points_world_m: np.ndarray, yaw_rad: float) -> np.ndarray:
+    """``(N, 3)`` world points -> the hand frame at ``yaw_rad`` (x along the pads, y the closing
+    direction, z up; both frames share the origin)."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    p = np.asarray(points_world_m, dtype=np.float64)
+    return np.stack([c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1], p[:, 2]], axis=1)
+
+
+def world_from_hand(point_hand: np.ndarray, yaw_rad: float) -> np.ndarray:
+    """Inverse of :func:`hand_frame` for one point ``(3,)``."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    u, w, z = point_hand
+    return np.array([c * u - s * w, s * u + c * w, z])
+
+
+def principal_yaw(xy: np.ndarray) -> float:
+    """The jaw yaw that closes across the points' narrowest second-moment axis (``xy (N, 2)``):
+    the fingers close along the eigenvector of the least spread."""
+    d = np.asarray(xy, dtype=np.float64) - np.mean(xy, axis=0)
+    _, vecs = np.linalg.eigh(d.T @ d / max(len(d), 1))
+    minor = vecs[:, 0]  # closing direction (-sin yaw, cos yaw)
+    return float(canonical_yaw(np.arctan2(-minor[0], minor[1])))
+
+
+def candidate_yaws(xy: np.ndarray, wrist: bool) -> np.ndarray:
+    """The yaws to try for an object whose top-slab points are ``xy (N, 2)``: 0 alone for a
+    fixed wrist; else its principal axis (:func:`principal_yaw`) first, then ``YAW_BINS`` over
+    the half turn."""
+    if not wrist:
+        return np.zeros(1)
+    return np.r_[principal_yaw(xy), -np.pi / 2 + np.arange(YAW_BINS) * np.pi / YAW_BINS]
 
 
 def sweep_obstruction(pick: np.ndarray, half_width_y_m: float, others: list[np.ndarray]) -> int:
     """How many surface points of other objects lie where the open fingers come down and close:
-    within the pads' x band, between the object's side and the open finger, above the tips.
-    0 means the sweep is clear."""
+    within the pads' x band, between the object's side and the open finger, above the tips
+    (all in the hand frame: x along the pads, y the closing direction). 0 means the sweep is
+    clear."""
     count = 0
     for w in others:
         dy = np.abs(w[:, 1] - pick[1])
@@ -126,10 +174,39 @@ def sweep_obstruction(pick: np.ndarray, half_width_y_m: float, others: list[np.n
     return count
 
 
-def grasp_candidates(objects) -> list[GraspCandidate]:
-    """For each object (``.name``, ``.vertices_world_m``), its best top-down grasp at fixed yaw:
-    among pick points shifted along x over the object, the clear one with the narrowest slab
-    under the finger pads."""
+def _grasp_at_yaw(slab: np.ndarray, others: list[np.ndarray], pick_z: float):
+    """The best pick (hand frame) over the pads' offsets along x of a slab in the hand frame:
+    ``(pick, width, obstruction, offset)``, the clear one with the narrowest slab under the
+    pads, or the whole slab's centre when no offset has points under the pads."""
+    x_mid = (slab[:, 0].min() + slab[:, 0].max()) / 2
+    best = None
+    for dx in PICK_X_OFFSETS_M:
+        band = slab[np.abs(slab[:, 0] - (x_mid + dx)) < FINGER_HALF_WIDTH_X_M]
+        if len(band) < 3 or (dx != 0 and not (band[:, 0].min() < x_mid + dx < band[:, 0].max())):
+            continue
+        width = float(band[:, 1].max() - band[:, 1].min())
+        pick = np.array([x_mid + dx, (band[:, 1].max() + band[:, 1].min()) / 2, pick_z])
+        cand = (pick, width, sweep_obstruction(pick, width / 2, others), abs(dx))
+        if best is None or _rank(cand) > _rank(best):
+            best = cand
+    if best is None:
+        width = float(slab[:, 1].max() - slab[:, 1].min())
+        pick = np.array([x_mid, (slab[:, 1].max() + slab[:, 1].min()) / 2, pick_z])
+        best = (pick, width, sweep_obstruction(pick, width / 2, others), 0.0)
+    return best
+
+
+def _rank(cand) -> tuple:
+    """Clear first, then the narrowest slab, off-centre picks a little worse."""
+    _, width, obstruction, offset = cand
+    return (-obstruction, -width - 0.5 * offset)
+
+
+def grasp_candidates(objects, wrist: bool = True) -> list[GraspCandidate]:
+    """For each object (``.name``, ``.vertices_world_m``), its best top-down grasp: over the
+    yaws a wrist may take (:func:`candidate_yaws`; yaw 0 alone for a fixed wrist) and pick
+    points shifted along the pads over the object, the clear one with the narrowest slab
+    between the jaws."""
     out = []
     verts = [obj.vertices_world_m for obj in objects]
     for i, obj in enumerate(objects):
@@ -138,31 +215,19 @@ def grasp_candidates(objects) -> list[GraspCandidate]:
         top = float(v[:, 2].max())
         pick_z = max(top - GRASP_DEPTH_M, MIN_TCP_Z_M, float(v[:, 2].min()) + 0.008)
         slab = v[v[:, 2] > pick_z - 0.006]
-        x_mid = (slab[:, 0].min() + slab[:, 0].max()) / 2
-        best = None
-        for dx in PICK_X_OFFSETS_M:
-            band = slab[np.abs(slab[:, 0] - (x_mid + dx)) < FINGER_HALF_WIDTH_X_M]
-            if len(band) < 3 or (
-                dx != 0 and not (band[:, 0].min() < x_mid + dx < band[:, 0].max())
-            ):
-                continue
-            width = float(band[:, 1].max() - band[:, 1].min())
-            pick = np.array([x_mid + dx, (band[:, 1].max() + band[:, 1].min()) / 2, pick_z])
-            cand = GraspCandidate(
-                obj.name, pick, top, width, sweep_obstruction(pick, width / 2, others)
+        best, best_yaw = None, 0.0
+        for yaw in candidate_yaws(slab[:, :2], wrist):
+            cand = _grasp_at_yaw(
+                hand_frame(slab, yaw), [hand_frame(o, yaw) for o in others], pick_z
             )
-            if best is None or (-cand.obstruction, -cand.width_y_m - 0.5 * abs(dx)) > (
-                -best.obstruction,
-                -best.width_y_m - 0.5 * abs(best.pick_world_m[0] - x_mid),
-            ):
-                best = cand
-        if best is None:
-            w_all = float(slab[:, 1].max() - slab[:, 1].min())
-            pick = np.array([x_mid, (slab[:, 1].max() + slab[:, 1].min()) / 2, pick_z])
-            best = GraspCandidate(
-                obj.name, pick, top, w_all, sweep_obstruction(pick, w_all / 2, others)
+            if best is None or _rank(cand) > _rank(best):
+                best, best_yaw = cand, float(yaw)
+        pick, width, obstruction, _ = best
+        out.append(
+            GraspCandidate(
+                obj.name, world_from_hand(pick, best_yaw), top, width, obstruction, best_yaw
             )
-        out.append(best)
+        )
     return out
 
 
@@ -170,11 +235,36 @@ CARRY_FROM = 8
 """A plan made while the gripper is closed starts at the carry (waypoint 8 on), from the hand."""
 
 
-def carry_plan(tcp_world_m: np.ndarray) -> np.ndarray:
-    """``(16, 4)``: the grasp sequence of a pick point where the hand is; its waypoints from
-    ``CARRY_FROM`` on lift, carry to the box and open."""
+def carry_plan(tcp_world_m: np.ndarray, yaw: float = 0.0) -> np.ndarray:
+    """``(16, 5)``: the grasp sequence of a pick point where the hand is, at its yaw
+    (normalised); its waypoints from ``CARRY_FROM`` on lift, carry to the box and open."""
     w = grasp_sequence_world(tcp_world_m, tcp_world_m)
-    return with_schedule(world_to_normalised(w).astype(np.float32))
+    return with_schedule(world_to_normalised(w).astype(np.float32), yaw)
+
+
+def hold_plan(start_world_m: np.ndarray, yaw: float) -> np.ndarray:
+    """``(16, 5)``: wait at ``start_world_m`` with the gripper open, at ``yaw`` (normalised)."""
+    hold = np.r_[world_to_normalised(start_world_m), yaw, GRIPPER_OPEN].astype(np.float32)
+    return np.repeat(hold[None], HORIZON, axis=0)
+
+
+def yaw_source(name: str) -> int:
+    """The index of a yaw source (:data:`grasp_mars.data.features.YAW_SOURCES`)."""
+    from grasp_mars.data.features import YAW_SOURCES
+
+    return YAW_SOURCES.index(name)
+
+
+@dataclass
+class Plan:
+    """What a scripted policy plans: the sequence, what it picks and how its yaw was chosen."""
+
+    seq: np.ndarray
+    """``(16, 5)`` float32 normalised actions."""
+    target: str | None = None
+    """What it picks (the oracle's object name), for its failure memory; None: nothing named."""
+    yaw_source: str = "fixed"
+    """How its yaw was chosen (a name of ``YAW_SOURCES``)."""
 
 
 @dataclass
@@ -196,40 +286,53 @@ class PlanFollower(ABC):
 
     The plans queue up: when what is left of the current one is shorter than a sequence, the
     next one (planned now, from the end of the current one) fills the sequence, so a short
-    interval wastes no waypoint. Subclasses make a plan with ``plan(obs, start_world_m,
-    busy)`` (``(16, 4)`` normalised actions and what it picks; ``busy``: what the plans still
-    queued pick); the round loop's ``feedback`` says how many waypoints ran, and
-    ``plan_done(target, attempted, success)`` is called when a plan has run to its end."""
+    interval wastes no waypoint. Subclasses make a :class:`Plan` with ``plan(obs,
+    start_world_m, start_yaw, busy)`` (from where the queue ends, at the hand's yaw there,
+    normalised; ``busy``: what the plans still queued pick); the round loop's ``feedback`` says
+    how many waypoints ran, and ``plan_done(target, attempted, success)`` is called when a plan
+    has run to its end. ``yaw_sources()`` says how the yaw of each waypoint of the last
+    sequence was chosen (the recorder writes it)."""
 
     def _start(self) -> None:
-        self._queue = np.zeros((0, 4), dtype=np.float32)
+        self._queue = np.zeros((0, ACTION_DIM), dtype=np.float32)
+        self._sources = np.zeros(0, dtype=np.int64)
         self._plans: list[_Planned] = []
         self._done = 0
         """Waypoints of the queue that ran."""
 
     @abstractmethod
-    def plan(self, obs, start_world_m: np.ndarray, busy: set) -> tuple[np.ndarray, str | None]:
-        """The next plan from ``start_world_m``, and what it picks (None: nothing named)."""
+    def plan(self, obs, start_world_m: np.ndarray, start_yaw: float, busy: set) -> Plan:
+        """The next plan from ``start_world_m`` at the normalised yaw ``start_yaw``."""
 
     def plan_done(self, target: str | None, attempted: bool, success: bool) -> None:
         """A plan ran to its end (``attempted``: it closed the gripper); an optional hook."""
         return None
 
-    def _push(self, seq: np.ndarray, target: str | None, first: int = 0) -> None:
-        self._plans.append(_Planned(len(self._queue), target, first))
-        self._queue = np.concatenate([self._queue, seq[first:]])
+    def _push(self, plan: Plan, first: int = 0) -> None:
+        self._plans.append(_Planned(len(self._queue), plan.target, first))
+        self._queue = np.concatenate([self._queue, plan.seq[first:]])
+        source = np.full(HORIZON - first, yaw_source(plan.yaw_source), dtype=np.int64)
+        self._sources = np.concatenate([self._sources, source])
 
     def select_sequence(self, obs) -> np.ndarray:
-        """``(16, 4)`` float32 normalised actions: what is left of the queued plans, the next
+        """``(16, 5)`` float32 normalised actions: what is left of the queued plans, the next
         plan appended when that is shorter than 16."""
+        hand_yaw = float(yaw_to_normalised(obs.tcp_yaw_rad)) if wrist_of(obs) else 0.0
         if self._done == len(self._queue) and obs.gripper_closed:  # holding, or not: carry
-            self._push(carry_plan(obs.tcp_world_m), None, CARRY_FROM)
+            self._push(Plan(carry_plan(obs.tcp_world_m, hand_yaw), None, "hand"), CARRY_FROM)
         while len(self._queue) - self._done < HORIZON:
-            end = self._queue[-1, :3] if len(self._queue) else None
-            start = obs.tcp_world_m if end is None else normalised_to_world(end)
+            if len(self._queue):
+                start, yaw = normalised_to_world(self._queue[-1, :3]), self._queue[-1, YAW_INDEX]
+            else:
+                start, yaw = obs.tcp_world_m, hand_yaw
             busy = {p.target for p in self._plans if p.target is not None}
-            self._push(*self.plan(obs, start, busy))
+            self._push(self.plan(obs, start, float(yaw), busy))
         return self._queue[self._done : self._done + HORIZON].copy()
+
+    def yaw_sources(self) -> np.ndarray:
+        """``(16,)`` int64: how the yaw of each waypoint of the last sequence was chosen (an
+        index into :data:`grasp_mars.data.features.YAW_SOURCES`)."""
+        return self._sources[self._done : self._done + HORIZON].copy()
 
     def feedback(self, result) -> None:
         """Count the waypoints that ran, credit each plan with its close and its success, and
@@ -250,6 +353,11 @@ class PlanFollower(ABC):
 
     def _end(self, plan: _Planned) -> int:
         return plan.start + HORIZON - plan.first
+
+
+def wrist_of(obs) -> bool:
+    """Whether the hand observed can turn its wrist (an observation that does not say can)."""
+    return bool(getattr(obs, "wrist", True))
 
 
 def on_table(obj) -> bool:
@@ -276,7 +384,7 @@ class OracleConfig:
     """The privileged scripted policy."""
 
     max_width_m: float = 0.075
-    """Widest slab (across the closing direction) it will try to grasp."""
+    """Widest slab (between the jaws) it will try to grasp."""
 
 
 class OraclePolicy(PlanFollower):
@@ -301,24 +409,25 @@ class OraclePolicy(PlanFollower):
         ``busy`` (picked by a plan still queued)."""
         away = {o.name for o in obs.objects if not on_table(o) or in_hand(o, obs)}
         away |= set(busy)
-        cands = [c for c in grasp_candidates(obs.objects) if c.name not in away]
+        cands = [c for c in grasp_candidates(obs.objects, wrist_of(obs)) if c.name not in away]
         if not cands:
             return None
-        fits = [c for c in cands if c.width_y_m <= self.config.max_width_m]
+        fits = [c for c in cands if c.width_m <= self.config.max_width_m]
 
         def key(c):  # fewest failures so far, least obstructed, then the highest
             return (-self.failures.get(c.name, 0), -c.obstruction, c.top_z_m)
 
         return max(fits or cands, key=key)
 
-    def plan(self, obs, start_world_m, busy=frozenset()) -> tuple[np.ndarray, str | None]:
-        """``(16, 4)`` float32 normalised actions for the object it chooses, and its name."""
+    def plan(self, obs, start_world_m, start_yaw=0.0, busy=frozenset()) -> Plan:
+        """The grasp sequence for the object it chooses, the jaws at its grasp's yaw."""
         c = self.choose(obs, busy)
         if c is None:  # nothing left to pick (or it is in hand): wait where the queue ends
-            hold = np.r_[world_to_normalised(start_world_m), GRIPPER_OPEN].astype(np.float32)
-            return np.repeat(hold[None], HORIZON, axis=0), None
+            return Plan(hold_plan(start_world_m, start_yaw), None, "hand")
         w = grasp_sequence_world(start_world_m, c.pick_world_m)
-        return with_schedule(world_to_normalised(w).astype(np.float32)), c.name
+        yaw = float(yaw_to_normalised(c.yaw_rad))
+        seq = with_schedule(world_to_normalised(w).astype(np.float32), yaw)
+        return Plan(seq, c.name, "axis" if wrist_of(obs) else "fixed")
 
 
 @dataclass
@@ -346,6 +455,16 @@ class RandomConfig:
     """smooth (the approach half and the carry half each bow by one Gaussian offset per axis,
     shaped as a half sine that vanishes at the start, the pick point and the release) | iid
     (independent noise on every waypoint, jittery paths)."""
+    yaw_uniform_fraction: float = 0.3
+    """With a turning wrist, the probability that a depth pick's yaw is drawn uniformly over the
+    half turn; the others take the local axis of the depth points around the pick point (the
+    jaws across their narrowest second-moment axis, within yaw_radius_m) plus Gaussian noise
+    (yaw_noise_rad), so the data hold good and bad yaws at every kind of pick. A uniform pick's
+    yaw is always uniform. The frame's yaw_source records which."""
+    yaw_noise_rad: float = 0.35
+    """Std of the noise on a depth pick's axis yaw (0.35 rad = 20 degrees)."""
+    yaw_radius_m: float = 0.03
+    """Radius (xy) of the depth points around a depth pick whose second moments give its axis."""
 
 
 def _smooth_noise_shape() -> np.ndarray:
@@ -376,6 +495,15 @@ class RandomPolicy(PlanFollower):
             raise ValueError(f"policy.pick_jitter_m must be >= 0, got {self.config.pick_jitter_m}")
         if self.config.noise not in ("smooth", "iid"):
             raise ValueError(f"policy.noise must be smooth or iid, got {self.config.noise!r}")
+        if not 0.0 <= self.config.yaw_uniform_fraction <= 1.0:
+            raise ValueError(
+                "policy.yaw_uniform_fraction must be in [0, 1], "
+                f"got {self.config.yaw_uniform_fraction}"
+            )
+        for name in ("yaw_noise_rad", "yaw_radius_m"):
+            value = getattr(self.config, name)
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ValueError(f"policy.{name} must be >= 0, got {value}")
         self.rng = np.random.default_rng(0)
         self._start()
 
@@ -384,6 +512,12 @@ class RandomPolicy(PlanFollower):
         self._start()
 
     def pick_point(self, obs) -> np.ndarray:
+        """A pick point ``(3,)`` (world, m) drawn as ``pick`` says."""
+        return self.pick(obs)[0]
+
+    def pick(self, obs) -> tuple[np.ndarray, np.ndarray | None]:
+        """A pick point and, for a depth pick, the xy ``(N, 2)`` of the depth points within
+        ``yaw_radius_m`` of the pixel it was drawn at (None for a uniform pick)."""
         lo = np.asarray(WORKSPACE_ORIGIN_WORLD_M)
         by_depth = self.config.pick == "depth"
         if self.config.pick == "mix":
@@ -397,16 +531,30 @@ class RandomPolicy(PlanFollower):
             )
             if inside.any():
                 p = pts[self.rng.choice(np.flatnonzero(inside))].copy()
+                near = pts[inside][
+                    np.linalg.norm(pts[inside, :2] - p[:2], axis=1) <= self.config.yaw_radius_m
+                ]
                 p[2] = max(p[2] - GRASP_DEPTH_M, MIN_TCP_Z_M)
                 if self.config.pick_jitter_m > 0:
                     p[:2] += self.rng.normal(0.0, self.config.pick_jitter_m, size=2)
                     p[:2] = np.clip(p[:2], lo[:2], lo[:2] + WORKSPACE_SIZE_M)
-                return p
+                return p, near[:, :2]
         xy = lo[:2] + self.rng.uniform(0.0, WORKSPACE_SIZE_M, size=2)
-        return np.array([xy[0], xy[1], self.rng.uniform(MIN_TCP_Z_M, self.config.max_pick_z_m)])
+        z = self.rng.uniform(MIN_TCP_Z_M, self.config.max_pick_z_m)
+        return np.array([xy[0], xy[1], z]), None
 
-    def plan(self, obs, start_world_m, busy=frozenset()) -> tuple[np.ndarray, None]:
-        w = grasp_sequence_world(start_world_m, self.pick_point(obs))
+    def draw_yaw(self, near_xy: np.ndarray | None) -> tuple[float, str]:
+        """A normalised yaw for a pick and how it was drawn (``RandomConfig.yaw_*``)."""
+        share = self.config.yaw_uniform_fraction
+        if near_xy is None or len(near_xy) < 3 or self.rng.random() < share:
+            return float(self.rng.uniform(-1.0, 1.0)), "uniform"
+        yaw = principal_yaw(near_xy) + self.rng.normal(0.0, self.config.yaw_noise_rad)
+        return float(yaw_to_normalised(yaw)), "axis_noise"
+
+    def plan(self, obs, start_world_m, start_yaw=0.0, busy=frozenset()) -> Plan:
+        pick, near = self.pick(obs)
+        yaw, source = self.draw_yaw(near) if wrist_of(obs) else (0.0, "fixed")
+        w = grasp_sequence_world(start_world_m, pick)
         sigma = self.config.waypoint_noise_m
         if self.config.noise == "iid":
             noise = self.rng.normal(0.0, sigma, size=w.shape)
@@ -415,4 +563,4 @@ class RandomPolicy(PlanFollower):
             noise = SMOOTH_NOISE_SHAPE[:, :, None] * self.rng.normal(0.0, sigma, size=(1, 2, 3))
             noise = noise.sum(axis=1)
         seq = np.clip(world_to_normalised(w + noise), -1.0, 1.0).astype(np.float32)
-        return with_schedule(seq), None
+        return Plan(with_schedule(seq, yaw), None, source)

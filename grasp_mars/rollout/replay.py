@@ -28,8 +28,9 @@ from grasp_mars.constants import (
     HAND_DIM,
     WORKSPACE_ORIGIN_WORLD_M,
     WORKSPACE_SIZE_M,
+    YAW_INDEX,
 )
-from grasp_mars.control.action_space import normalised_to_world
+from grasp_mars.control.action_space import normalised_to_world, normalised_to_yaw
 from grasp_mars.reward import frame_rewards
 from grasp_mars.rollout.loop import RoundObserver
 
@@ -162,7 +163,8 @@ def log_episode(
         target = normalised_to_world(action[k, :HAND_DIM].astype(np.float64))
         rec.log("world/plan", rr.Points3D([target], radii=0.004))
         rec.log("gripper/closure", rr.Scalars(float(gripper_closure[k])))
-        rec.log("gripper/command", rr.Scalars(float(action[k, HAND_DIM] > 0)))
+        rec.log("gripper/command", rr.Scalars(float(action[k, -1] > 0)))
+        rec.log("gripper/yaw", rr.Scalars(float(normalised_to_yaw(action[k, YAW_INDEX]))))
         rec.log("metrics/reward", rr.Scalars(float(reward[k])))
     rec.flush()
     rec.disconnect()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from grasp_mars.constants import HAND_DIM, HORIZON, ROBOT_STATE_DIM
+from grasp_mars.constants import ACTION_DIM, FIXED_WRIST_ACTION_DIM, HAND_DIM, HORIZON
 from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
 
 ENCODER_STATES = ("sequence", "endpoints", "start")
@@ -18,16 +18,17 @@ class MarsConfig(GraspMarsPolicyConfig):
 
     horizon: int = HORIZON
     """Waypoints per action sequence (c)."""
-    action_dim: int = HAND_DIM
-    """Dimensions of one waypoint, 3 (the normalised Cartesian hand target, the gripper
-    following the 4-phase commands) or 4 (the hand target and the gripper command, > 0 closed,
-    the dataset's whole action, for intermittent control at any interval)."""
+    action_dim: int = ACTION_DIM
+    """Dimensions of one waypoint: 5, the dataset's whole action (the normalised Cartesian hand
+    target, its yaw and the gripper command, > 0 closed) | 4 (the paper's fixed wrist: hand
+    target and gripper command, executed at yaw 0) | 3 (the hand target alone, at yaw 0, the
+    gripper following the 4-phase commands)."""
     state_dim: int = 512
     """Size of observation.environment_state (the depth encoder's output)."""
     robot_state: bool = False
-    """Also condition on observation.state, the robot's own state (hand x, y, z and the
-    gripper's width), appended to the embedding: the state MARS reads is then state_dim + 4
-    wide. Never dropped out (state_dropout applies to the embedding)."""
+    """Also condition on observation.state, the robot's own state (hand x, y, z, its yaw and the
+    gripper's width; without the yaw unless action_dim is 5), appended to the embedding. Never
+    dropped out (state_dropout applies to the embedding)."""
     segments: str = "interaction"
     """What one training sequence is. interaction (from one observation to the next, the
     paper's) | plan (each 16-waypoint plan of the recording policy from the frame where it
@@ -92,7 +93,12 @@ class MarsConfig(GraspMarsPolicyConfig):
             )
         if not 0 <= self.state_dropout < 1:
             raise ValueError("policy.state_dropout must be in [0, 1)")
-        for name in ("horizon", "action_dim", "state_dim", "latent_dim", "hidden_dim"):
+        if self.action_dim not in (HAND_DIM, FIXED_WRIST_ACTION_DIM, ACTION_DIM):
+            raise ValueError(
+                f"policy.action_dim must be {HAND_DIM}, {FIXED_WRIST_ACTION_DIM} or "
+                f"{ACTION_DIM}, got {self.action_dim}"
+            )
+        for name in ("horizon", "state_dim", "latent_dim", "hidden_dim"):
             if getattr(self, name) < 1:
                 raise ValueError(f"policy.{name} must be >= 1")
         if self.horizon < 2:
@@ -104,9 +110,16 @@ class MarsConfig(GraspMarsPolicyConfig):
             raise ValueError("policy.latent_percentiles must satisfy 0 <= low < high <= 100")
 
     @property
+    def yaw(self) -> bool:
+        """Its waypoints carry the hand's yaw (and its robot state reads it)."""
+        return self.action_dim == ACTION_DIM
+
+    @property
     def input_dim(self) -> int:
         """Width of the state MARS reads: the embedding, and the robot's state if used."""
-        return self.state_dim + (ROBOT_STATE_DIM if self.robot_state else 0)
+        from grasp_mars.control.action_space import state_columns
+
+        return self.state_dim + (len(state_columns(self.yaw)) if self.robot_state else 0)
 
     @property
     def variant(self) -> str:

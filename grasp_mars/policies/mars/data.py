@@ -36,7 +36,7 @@ class MarsData:
 
     def __init__(self, chunks: Chunks, states: np.ndarray, config: MarsConfig, device="cpu"):
         if states.shape[1] != config.input_dim:
-            robot = " (with observation.state's 4 appended)" if config.robot_state else ""
+            robot = " (with observation.state appended)" if config.robot_state else ""
             raise ValueError(
                 f"the states have {states.shape[1]} dims, the model expects "
                 f"{config.input_dim}{robot}; set --policy.state_dim"
@@ -72,7 +72,7 @@ class MarsData:
 def load_mars_data(root: str, config: MarsConfig, device: str = "cpu") -> MarsData:
     keys = (F.ENV_STATE, F.STATE) if config.robot_state else (F.ENV_STATE,)
     chunks, cols = load_chunks(root, keys, config.segments)
-    return MarsData(chunks, input_states(cols, config.robot_state), config, device)
+    return MarsData(chunks, input_states(cols, config.robot_state, config.yaw), config, device)
 
 
 def encode_latents(

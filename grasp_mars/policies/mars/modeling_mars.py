@@ -26,14 +26,15 @@ collapses (measured: under 1 nat of KL).
 v (Eq. 3) is ``sum_i |a_{i+1} - a_i| / ((c - 1) * B)`` where ``|.|`` is the mean absolute
 change over the hand target's three dimensions (so each term is at most B and v lies in
 [0, 1]); only pairs of executed waypoints count, padding never does. A model with the gripper
-command in its waypoints (``action_dim`` 4) leaves it out of v: v is the scale of the arm's
-motion, which the paper conditions on so that a smooth path decodes smooth, while the command
-is a two-valued switch whose one or two changes per sequence would add the same jump to every
-grasp's v and say nothing about the path.
+command or the yaw in its waypoints (``action_dim`` 4 or 5) leaves them out of v: v is the
+scale of the arm's motion, which the paper conditions on so that a smooth path decodes smooth,
+while the command is a two-valued switch whose one or two changes per sequence would add the
+same jump to every grasp's v and say nothing about the path (and a yaw is not a distance).
 
-With ``robot_state`` the state is ``[embedding, robot state (4)]`` (the hand position and the
-gripper's width, normalised like the rest); state dropout applies to the embedding only, so
-the decoder always knows whether the hand holds something.
+With ``robot_state`` the state is ``[embedding, robot state]`` (the hand position, its yaw for
+a model whose waypoints carry one, and the gripper's width, normalised like the rest); state
+dropout applies to the embedding only, so the decoder always knows whether the hand holds
+something.
 
 The per-dimension latent bounds (the 2nd-98th percentile of encoded z on the training chunks)
 are buffers too: :meth:`MarsPolicy.decode` maps a policy's [-1, 1] output into them.
@@ -46,6 +47,7 @@ import torch.nn.functional as Fn
 from torch import Tensor, nn
 
 from grasp_mars.constants import HAND_DIM
+from grasp_mars.control.action_space import robot_state_of
 from grasp_mars.data import features as F
 from grasp_mars.policies.base import GraspMarsPolicy
 from grasp_mars.policies.mars.configuration_mars import MarsConfig
@@ -271,7 +273,7 @@ class MarsPolicy(GraspMarsPolicy):
             return s
         if F.STATE not in batch:
             raise ValueError(f"this MARS model reads the robot's state, the batch needs {F.STATE}")
-        return torch.cat([s, batch[F.STATE].to(s)], -1)
+        return torch.cat([s, robot_state_of(batch[F.STATE], self.config.yaw).to(s)], -1)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:

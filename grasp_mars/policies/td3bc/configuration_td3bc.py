@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON, ROBOT_STATE_DIM
+from grasp_mars.constants import ACTION_DIM, FIXED_WRIST_ACTION_DIM, HAND_DIM, HORIZON
 from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
 from grasp_mars.policies.td3bc.heads import ActionHead, LatentHead, SequenceHead, SingleHead
 
@@ -39,15 +39,19 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     state_dim: int = 512
     """Size of observation.environment_state (the depth encoder's output)."""
     robot_state: bool = False
-    """Also read observation.state, the robot's own state (hand x, y, z and the gripper's
-    width), appended to the embedding: what a policy needs under intermittent control, where an
-    observation may come mid-carry. A mars_td3bc policy needs a MARS model trained with the
-    same setting."""
+    """Also read observation.state, the robot's own state (hand x, y, z, its yaw when the
+    waypoints carry one, and the gripper's width), appended to the embedding: what a policy
+    needs under intermittent control, where an observation may come mid-carry. A mars_td3bc
+    policy needs a MARS model trained with the same setting."""
     gripper: bool = False
-    """Output the gripper command with every waypoint (x, y, z, gripper; > 0 closed), so a
-    sequence may close or open at any index; false follows the 4-phase commands (close after
-    waypoint 7, open after 15). A mars_td3bc policy takes it from its MARS model (action_dim 4
-    is true)."""
+    """Output the gripper command with every waypoint (> 0 closed), so a sequence may close or
+    open at any index; false follows the 4-phase commands (close after waypoint 7, open after
+    15) at yaw 0. A mars_td3bc policy takes it from its MARS model (action_dim 4 or 5 is
+    true)."""
+    yaw: bool = True
+    """With gripper, also output the hand's yaw with every waypoint (x, y, z, yaw, gripper) and
+    read it in the robot's state; false is the paper's fixed wrist (x, y, z, gripper, executed
+    at yaw 0). A mars_td3bc policy takes it from its MARS model (action_dim 5 is true)."""
     segments: str = "interaction"
     """Interaction transitions only. What one transition is, interaction (from one observation
     to the next, the paper's) | plan (each 16-waypoint plan of the recording policy from the
@@ -114,12 +118,22 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     @property
     def input_dim(self) -> int:
         """Width of the actor's state: the embedding, and the robot's state if read."""
-        return self.state_dim + (ROBOT_STATE_DIM if self.robot_state else 0)
+        from grasp_mars.control.action_space import state_columns
+
+        return self.state_dim + (len(state_columns(self.reads_yaw)) if self.robot_state else 0)
 
     @property
     def waypoint_dim(self) -> int:
-        """Dimensions of one waypoint of the policy's output: 4 with the gripper, else 3."""
-        return ACTION_DIM if self.gripper else HAND_DIM
+        """Dimensions of one waypoint of the policy's output: 5 with the gripper and the yaw, 4
+        with the gripper alone (a fixed wrist), else 3."""
+        if not self.gripper:
+            return HAND_DIM
+        return ACTION_DIM if self.yaw else FIXED_WRIST_ACTION_DIM
+
+    @property
+    def reads_yaw(self) -> bool:
+        """Its waypoints carry the yaw, and its robot state reads the hand's."""
+        return self.waypoint_dim == ACTION_DIM
 
     # what distinguishes the five policies (fixed per type, not flags)
     @property

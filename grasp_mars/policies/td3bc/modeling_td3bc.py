@@ -10,8 +10,9 @@ A saved folder::
 ``predict_action_chunk({"observation.environment_state": s})`` (or ``{"observation.depth": d}``,
 which the policy encodes itself; with ``robot_state`` also ``{"observation.state": r}``, the
 robot's own state) returns the ``(B, 16, 3)`` hand targets the executor runs with the 4-phase
-gripper commands, or with ``gripper`` the ``(B, 16, 4)`` hand targets and gripper commands: the
-single-step heads repeat their target over the sequence (the arm moves there and holds still).
+gripper commands at yaw 0, or with ``gripper`` the ``(B, 16, 5)`` hand targets, yaws and gripper
+commands (``(B, 16, 4)`` without the yaw, a fixed wrist): the single-step heads repeat their
+target over the sequence (the arm moves there and holds still).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import torch
 from torch import Tensor
 
 from grasp_mars.constants import GRIPPER_CLOSE_AFTER, GRIPPER_MAX_OPENING_M, HAND_DIM
+from grasp_mars.control.action_space import robot_state_of
 from grasp_mars.data import features as F
 from grasp_mars.perception.encoder import DepthEncoder
 from grasp_mars.perception.heightmap import Heightmap
@@ -106,7 +108,7 @@ class GraspPoint:
         if seq.shape[-1] == HAND_DIM:
             g = seq[:, GRASP_WAYPOINT]
         else:
-            k, closes = first_close(seq[..., HAND_DIM], p.gripper_closed(state))
+            k, closes = first_close(seq[..., -1], p.gripper_closed(state))
             g = seq[torch.arange(len(seq)), k, :HAND_DIM]
             gate = closes.to(seq.dtype)[:, None]
         g = g.clamp(-1.0, 1.0)
@@ -199,6 +201,7 @@ class TD3BCPolicy(GraspMarsPolicy):
                     f"the policy {config.robot_state}: set --policy.robot_state to match"
                 )
             config.gripper = self.mars.config.action_dim > HAND_DIM  # its waypoints decide
+            config.yaw = self.mars.config.yaw
         self.head = config.action_head(config.horizon, self.mars, config.waypoint_dim)
         self.act_dim = self.head.action_dim
         d = config.input_dim
@@ -296,13 +299,13 @@ class TD3BCPolicy(GraspMarsPolicy):
         if self.config.robot_state:
             if F.STATE not in batch:
                 raise ValueError(f"this policy reads the robot's state, the batch needs {F.STATE}")
-            s = torch.cat([s, batch[F.STATE].to(s)], -1)
+            s = torch.cat([s, robot_state_of(batch[F.STATE], self.config.reads_yaw).to(s)], -1)
         return self.heightmap_states(s, batch[F.DEPTH]) if self.heightmap is not None else s
 
     def actions_to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
         """Actor outputs ``(B, act_dim)`` in [-1, 1] -> the ``(B, 16, 3)`` (with the gripper
-        ``(B, 16, 4)``) sequence (the head's mapping, which reads the actor's part of the
-        state)."""
+        ``(B, 16, 5)``, or ``(B, 16, 4)`` for a fixed wrist) sequence (the head's mapping,
+        which reads the actor's part of the state)."""
         return self.head.to_sequence(state[:, : self.config.input_dim], action)
 
     @torch.no_grad()

@@ -52,8 +52,10 @@ class Transitions:
 def frame_transitions(cols: dict[str, np.ndarray], dim: int = HAND_DIM) -> Transitions:
     """One transition per executed waypoint: s = the frame's state, s' = the next frame's (the
     same frame at the round's end, where done is True); the action is the hand target (``dim``
-    3: the gripper follows the 4-phase commands) or the hand target and the gripper command
-    (``dim`` 4)."""
+    3: the gripper follows the 4-phase commands), the hand target and the gripper command
+    (``dim`` 4, a fixed wrist) or the whole action (``dim`` 5)."""
+    from grasp_mars.control.action_space import waypoint_columns
+
     ep = cols["episode_index"].reshape(-1)
     n = len(ep)
     idx = np.arange(n)
@@ -64,11 +66,11 @@ def frame_transitions(cols: dict[str, np.ndarray], dim: int = HAND_DIM) -> Trans
     return Transitions(
         state=idx,
         next_state=nxt,
-        action=cols[F.ACTION][:, :dim].astype(np.float32),
+        action=cols[F.ACTION][:, waypoint_columns(dim)].astype(np.float32),
         reward=cols[F.REWARD].reshape(-1).astype(np.float32),
         done=done,
         episode=ep,
-        holding=cols[F.ACTION][:, HAND_DIM] > 0,
+        holding=cols[F.ACTION][:, -1] > 0,
     )
 
 
@@ -153,7 +155,7 @@ class TD3BCTrainer:
                 f"observation.environment_state has {cols[F.ENV_STATE].shape[1]} dims, "
                 f"--policy.state_dim is {config.state_dim}"
             )
-        states = input_states(cols, config.robot_state)
+        states = input_states(cols, config.robot_state, config.reads_yaw)
         self.policy = TD3BCPolicy(config, encoder_path=str(dataset_encoder(dataset_root)))
         if config.transition == "frame":
             tr = frame_transitions(cols, config.waypoint_dim)
