@@ -6,10 +6,10 @@ runs (depth rendered with the arm hidden, at every frame), ``action`` is that wa
 normalised action as executed (hand target, yaw, gripper command; yaw 0 for a fixed wrist),
 ``yaw_source`` how the policy chose its yaw, ``next.*`` what followed. With random intervals a
 sequence cut by the next observation is recorded up to the cut (the paper's execution flags:
-the rest never ran); ``interaction_index`` tells which sequence each executed action came from, ``waypoint_index``
-its place in it, ``interval`` how many of that sequence's waypoints ran before the next
-observation (a mixed-interval dataset draws each round's interval, named in the per-round
-stats). ``next.done`` is True on a round's last frame; ``next.success`` on the frame
+the rest never ran); ``interaction_index`` tells which sequence each executed action came
+from, ``waypoint_index`` its place in it, ``interval`` how many of that sequence's waypoints
+ran before the next observation (a mixed-interval dataset draws each round's interval, named in
+the per-round stats). ``next.done`` is True on a round's last frame; ``next.success`` on the frame
 where a grasp was judged successful.
 """
 
