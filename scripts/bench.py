@@ -41,8 +41,9 @@ import numpy as np
 import pybullet
 import pybullet_data
 
-from grasp_mars.cell import CellConfig, GraspCell, robot_state
+from grasp_mars.cell import CellConfig, GraspCell
 from grasp_mars.constants import TCP_OFFSET_M, WORKSPACE_ORIGIN_WORLD_M, WORKSPACE_SIZE_M
+from grasp_mars.control.action_space import robot_state_of
 from grasp_mars.control.kinematics import R_WORLD_LINK6_TOPDOWN, ArmKinematics
 from grasp_mars.geometry import CameraConfig
 from grasp_mars.policies.scripted import OraclePolicy
@@ -215,9 +216,8 @@ def bench_decision(
                 batch = {F.DEPTH: d}
                 s = timed("encode", lambda d=d: policy.encoder(d))
                 if cfg.robot_state:  # the arm's own state, as the round loop gives it
-                    arm = robot_state(cell.robot.tcp_position_world(), cell.robot.gripper_closure())
-                    batch[F.STATE] = torch.as_tensor(np.asarray(arm, dtype=np.float32))[None]
-                    s = torch.cat([s, batch[F.STATE]], -1)
+                    batch[F.STATE] = torch.as_tensor(cell.robot_state())[None]
+                    s = torch.cat([s, robot_state_of(batch[F.STATE], cfg.reads_yaw)], -1)
                 st = timed("heightmap", lambda s=s, d=d: policy.heightmap_states(s, d))
                 s_n = policy.normalize_state(st)
                 a = timed("actor", lambda s_n=s_n: policy.actor(s_n))

@@ -36,9 +36,10 @@ def _cols(interactions: list[tuple[int, list[float]]]) -> dict[str, np.ndarray]:
         for k in range(n):
             rows.append((i, k, grip[k]))
     n = len(rows)
-    action = np.zeros((n, 4), np.float32)
+    action = np.zeros((n, 5), np.float32)
     action[:, :3] = np.arange(n)[:, None] / 100
-    action[:, 3] = [g for _, _, g in rows]
+    action[:, 3] = 0.25  # the yaw
+    action[:, 4] = [g for _, _, g in rows]
     return {
         F.ACTION: action,
         F.FRESH: np.array([k == 0 for _, k, _ in rows]),
@@ -60,11 +61,14 @@ def test_chunks_give_the_gripper_beside_the_hand_and_whether_a_grasp_is_in_progr
     w = chunks.waypoints(4)
     assert w.shape == (2, HORIZON, 4)
     np.testing.assert_array_equal(w[..., :3], chunks.waypoints(3))
+    full = chunks.waypoints(5)
+    np.testing.assert_array_equal(full[..., [0, 1, 2, 4]], w)
+    np.testing.assert_array_equal(full[0, :10, 3], 0.25)  # the yaw, beside the hand
     np.testing.assert_array_equal(w[0, :10, 3], FOUR_PHASE[:10])
     assert w[0, 10:].sum() == 0  # padding
     assert chunks.closed_at_end().tolist() == [True, False]
-    with pytest.raises(ValueError, match="3 or 4"):
-        chunks.waypoints(5)
+    with pytest.raises(ValueError, match="3, 4 or 5"):
+        chunks.waypoints(6)
 
 
 def test_plan_chunks_join_what_observations_cut_into_the_recording_policy_s_plans():
@@ -89,11 +93,13 @@ def test_plan_chunks_join_what_observations_cut_into_the_recording_policy_s_plan
 
 
 def test_input_states_append_the_robot_state_to_the_embedding():
-    cols = {F.ENV_STATE: np.ones((3, 5)), F.STATE: np.arange(12).reshape(3, 4)}
+    cols = {F.ENV_STATE: np.ones((3, 5)), F.STATE: np.arange(15).reshape(3, 5)}
     assert input_states(cols, False).shape == (3, 5)
     s = input_states(cols, True)
-    assert s.shape == (3, 9) and s.dtype == np.float32
+    assert s.shape == (3, 10) and s.dtype == np.float32
     np.testing.assert_array_equal(s[:, 5:], cols[F.STATE])
+    fixed = input_states(cols, True, yaw=False)  # a fixed wrist reads no yaw
+    np.testing.assert_array_equal(fixed[:, 5:], cols[F.STATE][:, [0, 1, 2, 4]])
 
 
 def test_a_grasp_in_progress_takes_the_recorded_rewards_until_the_gripper_opens():
@@ -151,9 +157,9 @@ def test_the_crop_counts_only_for_a_sequence_that_closes():
 
 
 def test_v_is_the_hand_path_alone():
-    u = torch.rand(2, HORIZON, 4) * 2 - 1
+    u = torch.rand(2, HORIZON, 5) * 2 - 1
     flipped = u.clone()
-    flipped[..., 3] = -flipped[..., 3]
+    flipped[..., 3:] = -flipped[..., 3:]  # the yaw and the gripper are not the hand's path
     assert torch.allclose(transition_scale(u), transition_scale(u[..., :3]))
     assert torch.allclose(transition_scale(u), transition_scale(flipped))
 
@@ -170,7 +176,7 @@ def test_mars_never_drops_the_robot_state_out():
 def arm_mars(encoded_reference, tmp_path_factory):
     out = tmp_path_factory.mktemp("arm_mars") / "m"
     return train_tiny_mars(
-        encoded_reference, out, "--policy.robot_state=true", "--policy.action_dim=4"
+        encoded_reference, out, "--policy.robot_state=true", "--policy.action_dim=5"
     )
 
 
@@ -230,16 +236,19 @@ def test_policies_read_the_arm_state_and_output_the_gripper(arm_policies):
     for kind, path in arm_policies.items():
         policy = load_pretrained(path)
         assert policy.config.robot_state and policy.config.gripper, kind
-        open_ = {F.DEPTH: d, F.STATE: torch.tensor([[0.45, 0.0, 0.2, GRIPPER_MAX_OPENING_M]])}
-        held = {F.DEPTH: d, F.STATE: torch.tensor([[0.45, 0.1, 0.1, 0.03]])}
+        open_ = {
+            F.DEPTH: d,
+            F.STATE: torch.tensor([[0.45, 0.0, 0.2, 0.0, GRIPPER_MAX_OPENING_M]]),
+        }
+        held = {F.DEPTH: d, F.STATE: torch.tensor([[0.45, 0.1, 0.1, 0.0, 0.03]])}
         a = policy.predict_action_chunk(open_)
-        assert a.shape == (1, HORIZON, 4) and torch.all(a.abs() <= 1), kind
+        assert a.shape == (1, HORIZON, 5) and torch.all(a.abs() <= 1), kind
         assert not torch.equal(a, policy.predict_action_chunk(held)), kind  # it reads the state
         with pytest.raises(ValueError, match=F.STATE):
             policy.predict_action_chunk({F.DEPTH: d})
         # in the round loop, the gripper is the policy's own, not the 4-phase commands
         seq = LearnedPolicy(policy).select_sequence(_obs(d[0].numpy(), open_[F.STATE]))
-        assert seq.shape == (HORIZON, 4)
+        assert seq.shape == (HORIZON, 5)
         np.testing.assert_allclose(seq, a[0].numpy(), atol=1e-6)
 
 
@@ -285,9 +294,10 @@ class _FakeModel:
 
 
 def _plan(x: float) -> np.ndarray:
-    p = np.zeros((HORIZON, 4), np.float32)
+    p = np.zeros((HORIZON, 5), np.float32)
     p[:, 0] = x + np.arange(HORIZON) / 100
-    p[:, 3] = FOUR_PHASE
+    p[:, 3] = 0.3  # the yaw
+    p[:, 4] = FOUR_PHASE
     return p
 
 
@@ -304,7 +314,7 @@ def test_follow_runs_each_decided_sequence_to_its_end_across_observations():
     model = _FakeModel([a, b, _plan(0.4)])
     policy = LearnedPolicy(model, "follow")
     policy._something_to_pick = lambda obs: True
-    obs = _obs(np.zeros((8, 8), np.float32), torch.tensor([[0.45, 0.0, 0.2, 0.089]]))
+    obs = _obs(np.zeros((8, 8), np.float32), torch.tensor([[0.45, 0.0, 0.2, 0.0, 0.089]]))
     obs.gripper_closed = False
     np.testing.assert_array_equal(policy.select_sequence(obs), a)
     policy.feedback(_result(5))
@@ -322,7 +332,7 @@ def test_follow_runs_each_decided_sequence_to_its_end_across_observations():
     policy.select_sequence(obs)
     policy.feedback(_result(2))
     obs.gripper_closed = False
-    obs.state = np.array([0.45, -0.33, 0.05, 0.089], np.float32)
+    obs.state = np.array([0.45, -0.33, 0.05, 0.0, 0.089], np.float32)
     w = policy.select_sequence(obs)
     np.testing.assert_array_equal(w, b)
     np.testing.assert_array_equal(model.asked[1], obs.state)
@@ -337,7 +347,8 @@ def test_follow_runs_each_decided_sequence_to_its_end_across_observations():
     w = policy.select_sequence(obs)
     np.testing.assert_array_equal(w[2:], b[:14])
     np.testing.assert_allclose(model.asked[2][:3], normalised_to_world(a[-1, :3]), atol=1e-6)
-    assert model.asked[2][3] == pytest.approx(GRIPPER_MAX_OPENING_M)
+    assert model.asked[2][3] == pytest.approx(0.3 * np.pi / 2)  # the hand's yaw there
+    assert model.asked[2][4] == pytest.approx(GRIPPER_MAX_OPENING_M)
     # under the fixed protocol every sequence runs whole: the same as replacing
     policy.feedback(_result(16))
     policy.reset(np.random.default_rng(0))
@@ -382,12 +393,12 @@ def test_follow_waits_when_nothing_is_left_to_pick():
     model = _FakeModel([_plan(0.1)])
     policy = LearnedPolicy(model, "follow")
     policy._something_to_pick = lambda obs: False
-    state = torch.tensor([[0.45, 0.0, 0.2, 0.089]])
+    state = torch.tensor([[0.45, 0.0, 0.2, 0.4, 0.089]])
     obs = _obs(np.zeros((8, 8), np.float32), state)
     obs.gripper_closed = False
     w = policy.select_sequence(obs)
-    assert not model.asked  # nothing decided: the arm holds where it is, open
-    expected = np.r_[world_to_normalised(state[0, :3].numpy()), -1.0]
+    assert not model.asked  # nothing decided: the arm holds where it is, at its yaw, open
+    expected = np.r_[world_to_normalised(state[0, :3].numpy()), 0.4 / (np.pi / 2), -1.0]
     np.testing.assert_allclose(w, np.repeat(expected[None], HORIZON, 0), atol=1e-6)
 
 

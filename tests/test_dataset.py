@@ -40,8 +40,10 @@ def test_round_trip_keys_shapes_and_counts(reference):
     item = ds[0]
     assert item[F.DEPTH].shape == (64, 64) and item[F.DEPTH].dtype.is_floating_point
     assert 0.3 < float(item[F.DEPTH].min()) and float(item[F.DEPTH].max()) <= 2.0
-    assert item[F.ACTION].shape == (4,) and item[F.OBJECTS].shape == (48,)
-    assert ds.meta.features[F.ACTION]["names"] == ["x", "y", "z", "gripper"]
+    assert item[F.ACTION].shape == (5,) and item[F.OBJECTS].shape == (48,)
+    assert ds.meta.features[F.ACTION]["names"] == ["x", "y", "z", "yaw", "gripper"]
+    sources = ds.hf_dataset[F.YAW_SOURCE]
+    assert {int(x) for x in sources} <= set(range(len(F.YAW_SOURCES)))
     assert bool(item[F.FRESH]) and int(item[F.WAYPOINT_INDEX]) == 0
     assert (reference / "generate_config.json").exists()
     assert not (reference / "rounds").exists()
@@ -69,13 +71,13 @@ def test_frames_follow_the_interaction_layout(reference):
 
 
 def test_action_chunks_load_as_16_by_4_with_pad_mask(reference):
-    """delta_timestamps gives (16, 4) chunks (hand target, gripper command): at a fresh frame,
+    """delta_timestamps gives (16, 5) chunks (hand target, yaw, gripper command): at a fresh frame,
     the interaction's sequence; at the round's end, padded."""
     ds = load(reference, delta_timestamps={F.ACTION: [i / F.FPS for i in range(HORIZON)]})
     plain = load(reference)
     first = ds[0]
-    assert first[F.ACTION].shape == (HORIZON, 4)
-    assert np.array_equal(first[F.ACTION].numpy()[:, 3], schedule_commands())
+    assert first[F.ACTION].shape == (HORIZON, 5)
+    assert np.array_equal(first[F.ACTION].numpy()[:, -1], schedule_commands())
     assert not first["action_is_pad"].any()
     expected = np.stack([plain[i][F.ACTION].numpy() for i in range(HORIZON)])
     assert np.array_equal(first[F.ACTION].numpy(), expected)
@@ -99,8 +101,15 @@ def test_a_dataset_from_before_the_gripper_command_is_refused(reference, tmp_pat
     info["features"][F.ACTION] |= {"shape": [3], "names": ["x", "y", "z"]}
     info_path.write_text(json.dumps(info))
     before = info_path.read_bytes()
-    with pytest.raises(ValueError, match="recorded before the gripper command joined the action"):
+    with pytest.raises(ValueError, match="recorded before the gripper command and the yaw joined"):
         load_chunks(old, extra_keys=())
+    info["features"][F.ACTION] |= {"shape": [4], "names": ["x", "y", "z", "gripper"]}
+    info_path.write_text(json.dumps(info))
+    with pytest.raises(ValueError, match="recorded before the yaw joined the action"):
+        load_chunks(old, extra_keys=())
+    info["features"][F.ACTION] |= {"shape": [3], "names": ["x", "y", "z"]}
+    info_path.write_text(json.dumps(info))
+    before = info_path.read_bytes()
     out = tmp_path / "encoded"
     shipped = Path(__file__).parents[1] / "results" / "pretrained" / "encoder"
     flags = [f"--dataset.root={old}", f"--encoder.path={shipped}", f"--output_dir={out}"]
@@ -246,22 +255,28 @@ def test_the_merge_reads_episode_metadata_as_lerobot_does(reference):
 
 
 def test_observation_state_is_the_robots_own_state(reference):
-    """observation.state (4,) is the hand position and the gripper's width, frame by frame: the
-    width is the open 8.9 cm at fresh frames of the fixed protocol, and narrower where a frame
-    follows a close; the privileged poses are observation.objects."""
+    """observation.state (5,) is the hand position, its yaw and the gripper's width, frame by
+    frame: the width is the open 8.9 cm at fresh frames of the fixed protocol, and narrower where
+    a frame follows a close; the yaw is the hand's (canonical, the action's at the frame before,
+    once the hand has turned); the privileged poses are observation.objects."""
     from grasp_mars.cell import gripper_width_m
     from grasp_mars.constants import GRIPPER_MAX_OPENING_M
+    from grasp_mars.control.action_space import canonical_yaw, normalised_to_yaw
 
     t = data_table(reference).to_pydict()
     state = np.array(t[F.STATE], dtype=np.float64)
     ee = np.array(t[F.EE_POS], dtype=np.float64)
     closure = np.array(t[F.GRIPPER], dtype=np.float64).ravel()
     wp = np.array(t[F.WAYPOINT_INDEX]).ravel()
-    assert state.shape == (len(wp), 4)
+    assert state.shape == (len(wp), 5)
     assert np.allclose(state[:, :3], ee, atol=1e-6)
-    assert np.allclose(state[:, 3], [gripper_width_m(c) for c in closure], atol=1e-6)
-    assert np.allclose(state[wp == 0, 3], GRIPPER_MAX_OPENING_M, atol=1e-3)
-    assert state[wp == 9, 3].max() < GRIPPER_MAX_OPENING_M - 0.01  # closed after waypoint 7
+    assert np.allclose(state[:, 4], [gripper_width_m(c) for c in closure], atol=1e-6)
+    assert np.allclose(state[wp == 0, 4], GRIPPER_MAX_OPENING_M, atol=1e-3)
+    assert state[wp == 9, 4].max() < GRIPPER_MAX_OPENING_M - 0.01  # closed after waypoint 7
+    action = np.array(t[F.ACTION], dtype=np.float64)
+    yaw = np.abs(np.asarray(canonical_yaw(state[1:, 3] - normalised_to_yaw(action[:-1, 3]))))
+    assert np.all(np.abs(state[:, 3]) <= np.pi / 2 + 1e-6)
+    assert np.median(yaw[wp[1:] > 3]) < 0.02  # the hand holds the plan's yaw once turned
     assert np.array(t[F.OBJECTS]).shape[1] == 48
 
 

@@ -11,7 +11,7 @@ from grasp_mars.policies.scripted import grasp_sequence_world
 def a_sequence(fake_arm):
     pick = np.array([0.42, 0.03, 0.02])
     hand = world_to_normalised(grasp_sequence_world(fake_arm.tcp_position_world(), pick))
-    return with_schedule(hand.astype(np.float32))
+    return with_schedule(hand.astype(np.float32), 0.0)
 
 
 def test_executor_reaches_every_waypoint(fake_arm):
@@ -40,12 +40,12 @@ def test_the_gripper_acts_where_its_command_changes_at_any_index(fake_arm):
     state carries over to the next sequence, whose first waypoint opens (no change: no stop)."""
     ex = Executor(fake_arm, kinematics=fake_arm.kin)
     seq = a_sequence(fake_arm)
-    seq[:, 3] = GRIPPER_OPEN
-    seq[:3, 3] = GRIPPER_CLOSE
+    seq[:, -1] = GRIPPER_OPEN
+    seq[:3, -1] = GRIPPER_CLOSE
     rec = ex.execute(seq)
     assert rec.gripper_closed[:3].all() and not rec.gripper_closed[3:].any()
     assert np.flatnonzero(rec.gripper_stop).tolist() == [0, 3]
-    seq[:, 3] = GRIPPER_CLOSE
+    seq[:, -1] = GRIPPER_CLOSE
     rec = ex.execute(seq)
     assert rec.gripper_closed.all() and ex.closed and fake_arm.closed
     assert np.flatnonzero(rec.gripper_stop).tolist() == [0]
@@ -102,10 +102,10 @@ def test_masked_waypoints_hold_still(fake_arm):
 @pytest.mark.parametrize(
     "bad, message",
     [
-        (np.full((16, 4), np.nan, dtype=np.float32), "NaN"),
-        (np.zeros((15, 4), dtype=np.float32), "shape"),
-        (np.zeros((16, 3), dtype=np.float32), r"\(16, 4\) \(x, y, z, gripper"),
-        (np.zeros((16, 4), dtype=np.int64), "dtype"),
+        (np.full((16, 5), np.nan, dtype=np.float32), "NaN"),
+        (np.zeros((15, 5), dtype=np.float32), "shape"),
+        (np.zeros((16, 4), dtype=np.float32), r"\(16, 5\) \(x, y, z, yaw, gripper"),
+        (np.zeros((16, 5), dtype=np.int64), "dtype"),
         ([[0.0, 0.0, 0.0, 0.0]] * 16, "numpy array"),
     ],
 )

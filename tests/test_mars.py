@@ -215,7 +215,11 @@ def test_chunks_from_a_hand_made_dataset():
         F.REWARD: reward.reshape(-1, 1),
         F.SUCCESS: success.reshape(-1, 1),
         F.DONE: np.isin(np.arange(9), [5, 8]).reshape(-1, 1),
-        F.ACTION: np.c_[np.arange(27, dtype=np.float32).reshape(9, 3), np.arange(9) % 2 * 2.0 - 1],
+        F.ACTION: np.c_[
+            np.arange(27, dtype=np.float32).reshape(9, 3),
+            np.full(9, -0.5, np.float32),  # the yaw
+            np.arange(9) % 2 * 2.0 - 1,
+        ],
     }
     ch = build_chunks(cols)
     assert ch.start.tolist() == [0, 4, 6]
@@ -225,7 +229,8 @@ def test_chunks_from_a_hand_made_dataset():
     assert ch.success.tolist() == [True, False, False]
     assert ch.mask.sum(1).tolist() == [4, 2, 3]
     assert np.array_equal(ch.actions[1, :2], cols[F.ACTION][4:6, :3])
-    assert np.array_equal(ch.gripper[1, :2], cols[F.ACTION][4:6, 3])
+    assert np.array_equal(ch.gripper[1, :2], cols[F.ACTION][4:6, 4])
+    assert np.array_equal(ch.yaw[1, :2], cols[F.ACTION][4:6, 3])
     assert not ch.actions[1, 2:].any() and not ch.gripper[1, 2:].any()
     assert ch.frames[0, :5].tolist() == [0, 1, 2, 3, -1]
     seq = encoder_state_frames(ch, "sequence")

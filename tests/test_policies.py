@@ -104,7 +104,7 @@ def test_random_noise_spares_pick_and_release_and_smooth_is_smooth(one_object_ce
         for seed in range(30):
             policy.reset(np.random.default_rng(seed))
             raw = policy.select_sequence(obs).astype(np.float64)
-            assert np.array_equal(raw[:, 3], schedule_commands())  # the noise spares the gripper
+            assert np.array_equal(raw[:, -1], schedule_commands())  # the noise spares the gripper
             raw = raw[:, :3]
             seq = normalised_to_world(raw)
             policy.reset(np.random.default_rng(seed))
@@ -195,5 +195,5 @@ def test_the_heightmap_oracle_finds_each_object_as_a_blob():
         for b in blobs:
             c = b.vertices_world_m[:, :2].mean(0)
             assert min(np.linalg.norm(o - c) for o in centres) < 0.015
-        assert policy.select_sequence(obs).shape == (16, 4)
+        assert policy.select_sequence(obs).shape == (16, 5)
     cell.close()

@@ -258,7 +258,7 @@ def test_the_any_interval_recipe_trains_every_row_for_it_and_evaluates_it_at_eve
     assert len(by["mars_td3bc", 5]) == 3 and len(by["mars_td3bc", 6]) == 1
     assert ("td3bc", 6) not in by and ("multistep_td3bc", 6) not in by
     for m in by["mars", 5]:
-        assert (m.segments, m.robot_state, m.action_dim) == ("plan", True, 4)
+        assert (m.segments, m.robot_state, m.action_dim) == ("plan", True, 5)
     assert sorted(m.latent_dim for m in by["mars", 5]) == [4, 8, 8]
     for t in by["mars_td3bc", 5] + by["multistep_td3bc", 5]:
         assert (t.segments, t.robot_state, t.execution) == ("plan", True, "follow")

@@ -102,7 +102,11 @@ def _hand_made():
         F.REWARD: np.array([0.1, 0.2, 1.0, 0.0, 2.0, -0.5, 0.0, 0.5], np.float32).reshape(-1, 1),
         F.SUCCESS: np.zeros((8, 1), bool),
         F.DONE: np.array([0, 0, 0, 0, 1, 0, 0, 1], bool).reshape(-1, 1),
-        F.ACTION: np.c_[np.arange(24, dtype=np.float32).reshape(8, 3) / 30, np.ones(8, np.float32)],
+        F.ACTION: np.c_[
+            np.arange(24, dtype=np.float32).reshape(8, 3) / 30,
+            np.zeros(8, np.float32),  # the yaw
+            np.ones(8, np.float32),
+        ],
     }
 
 

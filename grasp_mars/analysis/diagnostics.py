@@ -129,7 +129,7 @@ def _held_out(policy_dir, encoded_root):
     robot = bool(policy.config.robot_state)
     keys = (F.ENV_STATE, F.OBJECTS) + ((F.STATE,) if robot else ())
     chunks, cols = load_chunks(encoded_root, keys)
-    states = input_states(cols, robot)
+    states = input_states(cols, robot, policy.config.reads_yaw)
     train_cfg = json.loads((Path(policy_dir) / "train_config.json").read_text())
     _, val = split_by_episode(chunks.episode, float(train_cfg.get("val_fraction", 0.1)))
     s = torch.as_tensor(policy_states(policy, encoded_root, states, chunks.start[val]))
@@ -293,13 +293,15 @@ def single_step_diagnostics(policy_dir: str | Path, encoded_root: str | Path) ->
     _, val = split_by_episode(episodes, float(train_cfg.get("val_fraction", 0.1)))
     if not len(val):
         raise ValueError(f"{policy_dir}: no held-out episodes in {encoded_root}")
-    states = input_states({k: cols[k][frames[val]] for k in keys}, policy.config.robot_state)
+    states = input_states(
+        {k: cols[k][frames[val]] for k in keys}, policy.config.robot_state, policy.config.reads_yaw
+    )
     with torch.no_grad():
         a = policy.actor(policy.normalize_state(torch.as_tensor(states))).numpy()
     a, rec = a.astype(np.float64), np.asarray(rec, dtype=np.float64)[val]
     robot_state = cols[F.STATE][frames[val]].astype(np.float64).reshape(len(val), -1)
-    opened = robot_state[:, HAND_DIM] >= OPEN_WIDTH_M
-    rec_closed, mine_closed = rec[:, HAND_DIM] > 0, a[:, HAND_DIM] > 0
+    opened = robot_state[:, -1] >= OPEN_WIDTH_M
+    rec_closed, mine_closed = rec[:, -1] > 0, a[:, -1] > 0
     moment = opened & rec_closed
     holding = ~opened & rec_closed
     target = normalised_to_world(rec[:, :HAND_DIM])

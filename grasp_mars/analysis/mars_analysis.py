@@ -115,7 +115,7 @@ def _reconstruction(policy: MarsPolicy, data, held: np.ndarray):
     # a model with the gripper channel: whether each decoded command is the recorded one
     gripper_ok = None
     if u_hat.shape[-1] > HAND_DIM:
-        gripper_ok = (u_hat[..., HAND_DIM] > 0) == (actions[..., HAND_DIM] > 0)
+        gripper_ok = (u_hat[..., -1] > 0) == (actions[..., -1] > 0)
     return z, v, delta, delta_hat, err_m, gripper_ok
 
 

@@ -26,6 +26,7 @@ from tqdm import tqdm
 
 from grasp_mars.cell import CellConfig, GraspCell
 from grasp_mars.constants import INTERACTIONS_PER_ROUND
+from grasp_mars.control.action_space import ActionConfig
 from grasp_mars.control.executor import ExecutorConfig
 from grasp_mars.geometry import CameraConfig
 from grasp_mars.io import (
@@ -62,6 +63,7 @@ class EvalConfig(RunnerConfig):
     scene: SceneConfig = field(default_factory=SceneConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    action: ActionConfig = field(default_factory=ActionConfig)
     rounds: int = 15
     """Number of rounds (the paper's 15; each with scene.num_objects objects from the test
     split and `interactions` observations, at most 30 s of sim time per object)."""
@@ -81,7 +83,11 @@ class EvalConfig(RunnerConfig):
 def cell_config(cfg: EvalConfig) -> CellConfig:
     """The cell an evaluation config describes (also used by grasp-mars-replay)."""
     return CellConfig(
-        scene=cfg.scene, camera=cfg.camera, executor=cfg.executor, interactions=cfg.interactions
+        scene=cfg.scene,
+        camera=cfg.camera,
+        executor=cfg.executor,
+        action=cfg.action,
+        interactions=cfg.interactions,
     )
 
 

@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from grasp_mars.cell import CellConfig
 from grasp_mars.constants import INTERACTIONS_PER_ROUND
+from grasp_mars.control.action_space import ActionConfig
 from grasp_mars.control.executor import ExecutorConfig
 from grasp_mars.data import features as F
 from grasp_mars.data import writer
@@ -95,6 +96,7 @@ class GenerateConfig(RunnerConfig):
     interval: IntervalConfig = field(default_factory=IntervalConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    action: ActionConfig = field(default_factory=ActionConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
 
 
@@ -114,7 +116,11 @@ def _init_worker(cfg: GenerateConfig, output_dir: str, probe: str | None = None)
     _worker["writes"] = sees_output(probe)
     _worker["cell"] = worker_cell(
         CellConfig(
-            scene=cfg.scene, camera=cfg.camera, executor=cfg.executor, interactions=cfg.interactions
+            scene=cfg.scene,
+            camera=cfg.camera,
+            executor=cfg.executor,
+            action=cfg.action,
+            interactions=cfg.interactions,
         )
     )
     _worker["policy"] = make_policy(cfg.policy)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from grasp_mars.constants import ACTION_DIM, FIXED_WRIST_ACTION_DIM, HAND_DIM, HORIZON
+from grasp_mars.constants import ACTION_DIM, HORIZON
 from grasp_mars.policies.base import GraspMarsPolicyConfig, register_policy
 
 ENCODER_STATES = ("sequence", "endpoints", "start")
@@ -19,10 +19,10 @@ class MarsConfig(GraspMarsPolicyConfig):
     horizon: int = HORIZON
     """Waypoints per action sequence (c)."""
     action_dim: int = ACTION_DIM
-    """Dimensions of one waypoint: 5, the dataset's whole action (the normalised Cartesian hand
-    target, its yaw and the gripper command, > 0 closed) | 4 (the paper's fixed wrist: hand
-    target and gripper command, executed at yaw 0) | 3 (the hand target alone, at yaw 0, the
-    gripper following the 4-phase commands)."""
+    """Dimensions of one waypoint, 5 (the dataset's whole action, the normalised Cartesian hand
+    target, its yaw and the gripper command, > 0 closed) | 4 (the paper's fixed wrist, the hand
+    target and the gripper command, executed at yaw 0) | 3 (the hand target alone, at yaw 0,
+    the gripper following the 4-phase commands)."""
     state_dim: int = 512
     """Size of observation.environment_state (the depth encoder's output)."""
     robot_state: bool = False
@@ -93,12 +93,7 @@ class MarsConfig(GraspMarsPolicyConfig):
             )
         if not 0 <= self.state_dropout < 1:
             raise ValueError("policy.state_dropout must be in [0, 1)")
-        if self.action_dim not in (HAND_DIM, FIXED_WRIST_ACTION_DIM, ACTION_DIM):
-            raise ValueError(
-                f"policy.action_dim must be {HAND_DIM}, {FIXED_WRIST_ACTION_DIM} or "
-                f"{ACTION_DIM}, got {self.action_dim}"
-            )
-        for name in ("horizon", "state_dim", "latent_dim", "hidden_dim"):
+        for name in ("horizon", "action_dim", "state_dim", "latent_dim", "hidden_dim"):
             if getattr(self, name) < 1:
                 raise ValueError(f"policy.{name} must be >= 1")
         if self.horizon < 2:

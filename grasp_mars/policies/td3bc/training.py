@@ -155,8 +155,9 @@ class TD3BCTrainer:
                 f"observation.environment_state has {cols[F.ENV_STATE].shape[1]} dims, "
                 f"--policy.state_dim is {config.state_dim}"
             )
-        states = input_states(cols, config.robot_state, config.reads_yaw)
         self.policy = TD3BCPolicy(config, encoder_path=str(dataset_encoder(dataset_root)))
+        # after the policy: a mars_td3bc policy takes its waypoints' layout from its MARS model
+        states = input_states(cols, config.robot_state, config.reads_yaw)
         if config.transition == "frame":
             tr = frame_transitions(cols, config.waypoint_dim)
         else:
