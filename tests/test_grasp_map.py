@@ -201,7 +201,7 @@ def test_a_grasp_map_policy_trains_reloads_and_acts_from_depth(grasp_map_policy)
     assert policy.heightmap is not None and policy.heightmap.cells == 24
     d = torch.rand(2, 64, 64) * 0.3 + 0.5
     a = policy.predict_action_chunk({F.DEPTH: d})
-    assert a.shape == (2, 16, 3) and torch.all(a.abs() <= 1)
+    assert a.shape == (2, 16, policy.head.dim) and torch.all(a.abs() <= 1)
     assert torch.equal(a, load_pretrained(grasp_map_policy).predict_action_chunk({F.DEPTH: d}))
     with pytest.raises(ValueError, match="observation.depth"):
         policy.predict_action_chunk({F.ENV_STATE: torch.zeros(2, 512)})

@@ -120,7 +120,7 @@ class _Hold:
     def select_sequence(self, obs):
         from grasp_mars.control.action_space import world_to_normalised
 
-        hold = np.r_[world_to_normalised(np.asarray(obs.state)[:3]), -1.0]
+        hold = np.r_[world_to_normalised(np.asarray(obs.state)[:3]), 0.0, -1.0]
         return np.repeat(hold[None].astype(np.float32), 16, 0)
 
     def feedback(self, result):

@@ -51,7 +51,16 @@ def test_depth_image_maps_the_range_to_0_255():
 def test_one_episode_per_interaction_with_its_fresh_image(reference, exported):
     src = read_columns(
         reference,
-        ["episode_index", F.INTERACTION_INDEX, F.DEPTH, F.EE_POS, F.GRIPPER, F.ACTION, F.FRESH],
+        [
+            "episode_index",
+            F.INTERACTION_INDEX,
+            F.DEPTH,
+            F.EE_POS,
+            F.STATE,
+            F.GRIPPER,
+            F.ACTION,
+            F.FRESH,
+        ],
     )
     groups = interactions(src)
     ds = load(exported)
@@ -65,7 +74,7 @@ def test_one_episode_per_interaction_with_its_fresh_image(reference, exported):
         for k in (0, len(g) - 1):  # every frame carries the interaction's fresh view
             item = ds[int(ds.meta.episodes[e]["dataset_from_index"]) + k]
             np.testing.assert_allclose(item[DEPTH_IMAGE][0].numpy(), want, atol=1e-6)
-            state = np.r_[src[F.EE_POS][g[k]], src[F.GRIPPER][g[k]]]
+            state = np.r_[src[F.EE_POS][g[k]], src[F.STATE][g[k], 3], src[F.GRIPPER][g[k]]]
             np.testing.assert_allclose(item[IMAGE_STATE].numpy(), state, rtol=1e-6)
             np.testing.assert_allclose(item[F.ACTION].numpy(), src[F.ACTION][g[k]], rtol=1e-6)
 

@@ -48,6 +48,7 @@ def _make(kind, encoded_reference, root):
         args = [
             "--policy.type=mars",
             "--policy.hidden_dim=32",
+            "--policy.action_dim=3",  # the hand path this known answer decodes
             f"--dataset.root={encoded_reference}",
             f"--output_dir={model}",
             "--steps=30",
@@ -61,6 +62,7 @@ def _make(kind, encoded_reference, root):
         cfg = MarsConfig(
             state_dim=states.shape[1],
             hidden_dim=32,
+            action_dim=3,
             encoder_states="endpoints",
             standardize_actions="none",
         )

@@ -174,7 +174,8 @@ def test_each_policy_saves_a_self_contained_folder(trained, tmp_path):
             assert torch.equal(v, again.state_dict()[k]), (kind, k)
         d = torch.rand(2, 64, 64) * 0.3 + 0.5
         a = policy.predict_action_chunk({F.DEPTH: d})
-        assert a.shape == (2, 16, 3) and torch.all(a.abs() <= 1)
+        assert a.shape == (2, 16, policy.head.dim) and torch.all(a.abs() <= 1)
+        assert policy.head.dim == (5 if kind == "mars_td3bc" else 3)  # MARS's default: 5 wide
         assert torch.equal(a, again.predict_action_chunk({F.DEPTH: d}))
         if policy.head.name == "single":
             assert torch.all(a == a[:, :1])  # one target held over the sequence
@@ -425,15 +426,15 @@ def test_single_step_diagnostics_measure_the_actors_gripper_and_target(
     assert train_cli.main([*args, *flags]) == 0
     cols = read_columns(encoded_reference, [F.STATE, F.ACTION, "episode_index"])
     _, val = split_by_episode(cols["episode_index"].reshape(-1), 0.1)
-    opened = cols[F.STATE][val, 3] >= OPEN_WIDTH_M
-    moment = opened & (cols[F.ACTION][val, 3] > 0)
+    opened = cols[F.STATE][val, -1] >= OPEN_WIDTH_M
+    moment = opened & (cols[F.ACTION][val, -1] > 0)
     assert moment.sum() > 0 and (opened & ~moment).sum() > 0  # the data have both kinds
 
     real = factory.load_pretrained(out)
     target = np.array([0.1, -0.2, 0.3], dtype=np.float32)
     for grip, want in ((1.0, 1.0), (-1.0, 0.0)):
         policy = factory.load_pretrained(out)
-        policy.actor = _ConstantActor(np.r_[target, grip])
+        policy.actor = _ConstantActor(np.r_[target, 0.0, grip])
         monkeypatch.setattr(factory, "load_pretrained", lambda _p, pol=policy: pol)
         d = diagnostics.single_step_diagnostics(out, encoded_reference)
         assert d["held_out_decisions"] == len(val) and d["grasp_moments"] == moment.sum()
