@@ -1,10 +1,13 @@
 """Build grasp_mars's simulation assets into ``sim_assets/`` (deterministic; safe to re-run).
 
 * ``primitives/``: boxes, cylinders, capsules and spheres sized for the xArm gripper
-  (8.9 cm open), made with trimesh, each an OBJ + URDF.
+  (8.9 cm open), and the elongated families a turning wrist needs (bars, slabs, sticks, L
+  shapes, aspect ratios up to 8, lying with their long axis along x), made with trimesh, each
+  an OBJ + URDF.
 * ``xarm6_kinematics.urdf``: pybullet_data's xArm6 without ``<transmission>`` elements, which
   pytorch-kinematics cannot parse.
-* ``object_sets.json``: the fixed train / test split of objects (see sim_assets/README.md).
+* ``object_sets.json``: the fixed train / test split of objects, and the held-out family
+  (``unseen``: a kind of shape never trained on; see sim_assets/README.md).
 
     python scripts/make_primitives.py
 """
@@ -30,9 +33,19 @@ DEGENERATE_RANDOM_URDFS = {168, 295, 297, 602, 824}
 """NaN vertices (168) or discs thinner than 1.5 mm."""
 MIN_THICKNESS_M = 0.02
 MAX_GRASP_WIDTH_M = 0.07
-"""A random_urdf is kept when, at scale 0.5, its smallest extent is >= 2 cm (thinner plates lying
-flat slip out of a fixed top-down parallel gripper) and its middle
-extent <= 7 cm (so some resting orientation fits the 8.9 cm open gripper with margin)."""
+"""A random_urdf is kept when, at scale 0.5, its smallest extent is >= 2 cm and its middle
+extent <= 7 cm (so some resting orientation fits the 8.9 cm open gripper with margin). The
+thinner plates are still out: a turning wrist grasps them in piles (the oracle 0.983 on the
+unfiltered set, 10 rounds), but packed rounds stand each object as its URDF is authored, and
+plates standing on edge topple onto their neighbours (tests/test_sim.py's packed scene touches
+with them in); they come back with a packed layout that lays them down."""
+MAX_LENGTH_M = 0.12
+"""Longest extent of an elongated primitive (the workspace is 30 cm across)."""
+FAMILIES = ("box", "cylinder", "capsule", "sphere", "bar", "slab", "stick", "ell")
+"""Primitive kinds, 10 of each."""
+UNSEEN_FAMILY = "ell"
+"""The family held out whole: no L shape is in the train or test split; all ten are the
+``unseen`` set, a kind of shape no policy trained on."""
 DENSITY_KG_M3 = 500.0
 
 URDF_TEMPLATE = """<?xml version="1.0"?>
@@ -77,7 +90,46 @@ def make_primitive(kind: str, rng: np.random.Generator) -> trimesh.Trimesh:
         )
     if kind == "sphere":
         return trimesh.creation.icosphere(subdivisions=2, radius=rng.uniform(0.02, 0.03))
+    if kind == "bar":  # a square-ish beam 6-12 cm long, 3-8 times as long as wide
+        length = rng.uniform(0.06, MAX_LENGTH_M)
+        w = rng.uniform(max(0.015, length / 8), min(0.03, length / 3))
+        return trimesh.creation.box(extents=[length, w * rng.uniform(0.9, 1.2), w])
+    if kind == "slab":  # a flat plate lying down, 0.8-1.5 cm thick, 2-4 times as long as wide
+        width = rng.uniform(0.025, 0.045)
+        length = min(width * rng.uniform(2.0, 4.0), MAX_LENGTH_M)
+        return trimesh.creation.box(extents=[length, width, rng.uniform(0.008, 0.015)])
+    if kind == "stick":  # a thin cylinder lying along x, 5-8 times as long as thick
+        r = rng.uniform(0.007, 0.012)
+        length = min(2 * r * rng.uniform(5.0, 8.0), MAX_LENGTH_M)
+        mesh = trimesh.creation.cylinder(radius=r, height=length, sections=20)
+        mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+        return mesh
     raise ValueError(kind)
+
+
+def make_ell(rng: np.random.Generator) -> list[trimesh.Trimesh]:
+    """An L lying flat: two bars (each arm 3-6 times as long as wide) that touch, not overlap,
+    as two convex parts (PyBullet collides each part's hull, so the L stays concave)."""
+    w = rng.uniform(0.015, 0.025)
+    h = w * rng.uniform(0.8, 1.2)
+    a = min(w * rng.uniform(3.0, 6.0), MAX_LENGTH_M)
+    b = min(w * rng.uniform(3.0, 6.0), MAX_LENGTH_M)
+    long = trimesh.creation.box(extents=[a, w, h])
+    long.apply_translation([a / 2, w / 2, 0])
+    short = trimesh.creation.box(extents=[w, b - w, h])
+    short.apply_translation([w / 2, w + (b - w) / 2, 0])
+    return [long, short]
+
+
+def write_obj(parts: list[trimesh.Trimesh], path: Path) -> None:
+    """One OBJ with an ``o`` object per part."""
+    lines, offset = [], 0
+    for i, part in enumerate(parts):
+        lines.append(f"o part{i}")
+        lines += ["v {:.6f} {:.6f} {:.6f}".format(*v) for v in part.vertices]
+        lines += ["f {} {} {}".format(*(f + 1 + offset)) for f in part.faces]
+        offset += len(part.vertices)
+    path.write_text("\n".join(lines) + "\n")
 
 
 def write_primitives() -> list[dict]:
@@ -85,14 +137,21 @@ def write_primitives() -> list[dict]:
     out_dir = ROOT / "primitives"
     out_dir.mkdir(parents=True, exist_ok=True)
     entries = []
-    for kind in ("box", "cylinder", "capsule", "sphere"):
+    for kind in FAMILIES:
         for k in range(PER_KIND):
             name = f"{kind}_{k:02d}"
-            mesh = make_primitive(kind, rng)
-            mesh.apply_translation(-mesh.center_mass)  # link origin = centre of mass
+            parts = make_ell(rng) if kind == "ell" else [make_primitive(kind, rng)]
+            mesh = trimesh.util.concatenate(parts)  # disjoint closed parts: mass adds up
+            centre = mesh.center_mass
+            for part in parts:
+                part.apply_translation(-centre)  # link origin = centre of mass
+            mesh.apply_translation(-centre)
             mass = DENSITY_KG_M3 * mesh.volume
             inertia = mesh.moment_inertia * DENSITY_KG_M3  # trimesh assumes density 1
-            mesh.export(out_dir / f"{name}.obj")
+            if len(parts) == 1:
+                mesh.export(out_dir / f"{name}.obj")
+            else:
+                write_obj(parts, out_dir / f"{name}.obj")
             r, g, b = rng.uniform(0.2, 0.9, 3)
             (out_dir / f"{name}.urdf").write_text(
                 URDF_TEMPLATE.format(
@@ -111,10 +170,16 @@ def write_primitives() -> list[dict]:
                     "name": name,
                     "urdf": f"primitives/{name}.urdf",
                     "scale": 1.0,
-                    "split": "test" if k % TEST_EVERY == 0 else "train",
+                    "split": _split(kind, k),
                 }
             )
     return entries
+
+
+def _split(kind: str, k: int) -> str:
+    if kind == UNSEEN_FAMILY:
+        return "unseen"
+    return "test" if k % TEST_EVERY == 0 else "train"
 
 
 def random_urdf_entries() -> list[dict]:
@@ -159,8 +224,7 @@ def main() -> None:
     write_kinematics_urdf()
     entries = write_primitives() + random_urdf_entries()
     sets = {
-        "train": [e for e in entries if e["split"] == "train"],
-        "test": [e for e in entries if e["split"] == "test"],
+        split: [e for e in entries if e["split"] == split] for split in ("train", "test", "unseen")
     }
     for split in sets.values():
         for e in split:

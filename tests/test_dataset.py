@@ -42,8 +42,14 @@ def test_round_trip_keys_shapes_and_counts(reference):
     assert 0.3 < float(item[F.DEPTH].min()) and float(item[F.DEPTH].max()) <= 2.0
     assert item[F.ACTION].shape == (5,) and item[F.OBJECTS].shape == (48,)
     assert ds.meta.features[F.ACTION]["names"] == ["x", "y", "z", "yaw", "gripper"]
-    sources = ds.hf_dataset[F.YAW_SOURCE]
-    assert {int(x) for x in sources} <= set(range(len(F.YAW_SOURCES)))
+    t = data_table(reference).to_pydict()
+    sources = np.array(t[F.YAW_SOURCE]).ravel()
+    yaw = np.array(t[F.ACTION])[:, 3]
+    key = np.array(t["episode_index"]) * 100 + np.array(t[F.INTERACTION_INDEX]).ravel()
+    picks = {F.YAW_SOURCES.index(k) for k in ("axis_noise", "uniform")}
+    for k in np.unique(key):  # each recorded plan: one yaw, drawn one way (depth picks)
+        assert len(set(sources[key == k])) == 1 and set(sources[key == k]) <= picks
+        assert np.ptp(yaw[key == k]) == 0 and -1 <= yaw[key == k][0] < 1
     assert bool(item[F.FRESH]) and int(item[F.WAYPOINT_INDEX]) == 0
     assert (reference / "generate_config.json").exists()
     assert not (reference / "rounds").exists()

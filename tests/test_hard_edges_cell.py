@@ -145,7 +145,7 @@ def test_defaults_and_shipped_object_sets_are_valid():
     CameraConfig().validate()
     CameraConfig(width=128, height=96, fov_deg=60.0).validate()
     assert len(load_object_set("train")) > 0 and len(load_object_set("test")) > 0
-    assert len(load_object_set(str(PRIMITIVES))) == 40
+    assert len(load_object_set(str(PRIMITIVES))) == 80  # 8 families of 10
 
 
 @pytest.mark.parametrize(

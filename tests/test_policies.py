@@ -186,9 +186,13 @@ def test_the_heightmap_oracle_finds_each_object_as_a_blob():
 
     policy = make_policy(PolicySpec(type="heightmap_oracle"))
     cell = GraspCell(CellConfig(scene=SceneConfig(num_objects=3)))
-    for seed in (1, 2):
+    checked = 0
+    for seed in range(1, 12):
         cell.reset(np.random.default_rng(seed))
         obs, _ = cell.observe()
+        if len(obs.objects) < 3 or _closest_pair_m(obs.objects) < 0.02:
+            continue  # touching objects merge into one blob: not this test's scene
+        checked += 1
         blobs = policy.blobs(obs)
         centres = [o.vertices_world_m[:, :2].mean(0) for o in obs.objects]
         assert len(blobs) == len(centres) == 3
@@ -196,4 +200,17 @@ def test_the_heightmap_oracle_finds_each_object_as_a_blob():
             c = b.vertices_world_m[:, :2].mean(0)
             assert min(np.linalg.norm(o - c) for o in centres) < 0.015
         assert policy.select_sequence(obs).shape == (16, 5)
+        if checked == 2:
+            break
+    assert checked == 2
     cell.close()
+
+
+def _closest_pair_m(objects) -> float:
+    """The smallest xy gap between any two objects' points."""
+    pts = [o.vertices_world_m[:, :2] for o in objects]
+    return min(
+        float(np.min(np.linalg.norm(a[:, None] - b[None], axis=-1)))
+        for i, a in enumerate(pts)
+        for b in pts[i + 1 :]
+    )

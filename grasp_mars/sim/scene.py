@@ -64,14 +64,19 @@ def _resolve_urdf(entry: str) -> str:
     return str(ASSETS_DIR / entry)
 
 
+OBJECT_SETS = ("train", "test", "unseen")
+"""The named object sets of ``sim_assets/object_sets.json`` (sim_assets/README.md)."""
+
+
 def load_object_set(objects: str, scale: float = 1.0) -> list[ObjectSpec]:
-    """``train`` | ``test`` | a folder of URDFs | a glob of URDFs -> object specs.
+    """``train`` | ``test`` | ``unseen`` (the held-out family) | a folder of URDFs | a glob of
+    URDFs -> object specs.
 
     Every URDF is checked up front (:func:`validate_urdf`) so that a bad file is a one-line
     error naming it before any output folder exists, not a PyBullet traceback mid-run. Raises
     ValueError when nothing matches or a URDF is malformed, FileNotFoundError when the path or
     a mesh a URDF refers to does not exist."""
-    if objects in ("train", "test"):
+    if objects in OBJECT_SETS:
         sets = json.loads(OBJECT_SETS_JSON.read_text())
         specs = [ObjectSpec(e["name"], _resolve_urdf(e["urdf"]), e["scale"]) for e in sets[objects]]
     else:
@@ -163,7 +168,8 @@ class SceneConfig:
     packed_fraction: float = 0.5
     """The share of packed rounds (layout=mixed only)."""
     objects: str = "test"
-    """train | test | a folder or glob of URDFs."""
+    """train | test | unseen (a whole family of shapes held out of both, the L shapes) | a folder
+    or glob of URDFs."""
     num_objects: int = OBJECTS_PER_ROUND
     """Objects placed per round."""
     object_scale: float = 1.0
@@ -292,6 +298,11 @@ def _load_object(world: World, spec: ObjectSpec, pos, quat) -> SceneObject:
         spec.urdf_path, basePosition=pos, baseOrientation=quat, globalScaling=spec.scale
     )
     key = (spec.urdf_path, spec.scale)
+    parts = None if key in _HULL_POINTS_CACHE else collision_parts(spec.urdf_path, spec.scale)
+    if parts is not None:  # a compound of convex parts: each part's own hull
+        _HULL_POINTS_CACHE[key] = np.vstack(
+            [_hull_surface_points(v, HULL_SAMPLES // len(parts)) for v in parts]
+        )
     if key not in _HULL_POINTS_CACHE:
         _, verts = p.getMeshData(body, -1)
         verts = np.asarray(verts, dtype=np.float64).reshape(-1, 3)
@@ -310,13 +321,42 @@ _HULL_POINTS_CACHE: dict[tuple[str, float], np.ndarray] = {}
 per process."""
 
 
-def _hull_surface_points(verts: np.ndarray) -> np.ndarray:
+def collision_parts(urdf_path: str, scale: float) -> list[np.ndarray] | None:
+    """The vertices ``(N_k, 3)`` (body frame, scaled) of each convex part of a URDF whose
+    collision mesh is an OBJ of several objects (``o`` lines), as PyBullet collides it: one
+    convex hull per part (a concave shape such as an L, like pybullet_data's ``*_vhacd.obj``).
+    None for a single mesh (collided as one hull) or a collision that is no OBJ file.
+
+    Only grasp_mars's own assets (``sim_assets/``) are read this way. pybullet_data's
+    random_urdfs are OBJs of several objects too (so PyBullet collides them part by part), but
+    their grasp geometry has always been the whole mesh's hull, and changing it changes every
+    privileged grasp on them: that is left for a measured change of its own."""
+    import re
+
+    urdf = Path(urdf_path)
+    if ASSETS_DIR.resolve() not in urdf.resolve().parents:
+        return None
+    m = re.search(r"<collision>.*?<mesh filename=\"([^\"]+)\"", urdf.read_text(), flags=re.S)
+    if m is None or not m.group(1).endswith(".obj") or not (urdf.parent / m.group(1)).is_file():
+        return None
+    parts: list[list[list[float]]] = []
+    for line in (urdf.parent / m.group(1)).read_text().splitlines():
+        if line.startswith("o "):
+            parts.append([])
+        elif line.startswith("v ") and parts:
+            parts[-1].append([float(x) for x in line.split()[1:4]])
+    if len(parts) < 2:
+        return None
+    return [np.asarray(v, dtype=np.float64) * scale for v in parts]
+
+
+def _hull_surface_points(verts: np.ndarray, samples: int = HULL_SAMPLES) -> np.ndarray:
     """Dense points on the convex hull of ``verts`` (plus the hull's corners). PyBullet collides
     a dynamic mesh as its convex hull, and the coarse meshes of random_urdfs leave wide gaps
     between vertices, so grasp geometry is computed on these points instead."""
     try:
         hull = trimesh.convex.convex_hull(verts)
-        pts = trimesh.sample.sample_surface_even(hull, HULL_SAMPLES, seed=0)[0]
+        pts = trimesh.sample.sample_surface_even(hull, samples, seed=0)[0]
         return np.vstack([np.asarray(hull.vertices), np.asarray(pts)])
     except Exception:  # degenerate (flat) point sets: keep the raw vertices
         return verts

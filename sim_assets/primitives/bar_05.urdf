@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<robot name="bar_05">
+  <link name="bar_05">
+    <contact>
+      <lateral_friction value="1.0"/>
+      <rolling_friction value="0.001"/>
+      <spinning_friction value="0.001"/>
+    </contact>
+    <inertial>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <mass value="0.02592"/>
+      <inertia ixx="2.184e-06" ixy="0" ixz="0" iyy="2.379e-05" iyz="0" izz="2.390e-05"/>
+    </inertial>
+    <visual>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry><mesh filename="bar_05.obj" scale="1 1 1"/></geometry>
+      <material name="m"><color rgba="0.75 0.26 0.61 1"/></material>
+    </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry><mesh filename="bar_05.obj" scale="1 1 1"/></geometry>
+    </collision>
+  </link>
+</robot>

@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<robot name="slab_02">
+  <link name="slab_02">
+    <contact>
+      <lateral_friction value="1.0"/>
+      <rolling_friction value="0.001"/>
+      <spinning_friction value="0.001"/>
+    </contact>
+    <inertial>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <mass value="0.01807"/>
+      <inertia ixx="1.447e-06" ixy="0" ixz="0" iyy="1.378e-05" iyz="0" izz="1.466e-05"/>
+    </inertial>
+    <visual>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry><mesh filename="slab_02.obj" scale="1 1 1"/></geometry>
+      <material name="m"><color rgba="0.89 0.79 0.50 1"/></material>
+    </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry><mesh filename="slab_02.obj" scale="1 1 1"/></geometry>
+    </collision>
+  </link>
+</robot>

@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<robot name="stick_02">
+  <link name="stick_02">
+    <contact>
+      <lateral_friction value="1.0"/>
+      <rolling_friction value="0.001"/>
+      <spinning_friction value="0.001"/>
+    </contact>
+    <inertial>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <mass value="0.02546"/>
+      <inertia ixx="1.720e-06" ixy="0" ixz="0" iyy="3.141e-05" iyz="0" izz="3.141e-05"/>
+    </inertial>
+    <visual>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry><mesh filename="stick_02.obj" scale="1 1 1"/></geometry>
+      <material name="m"><color rgba="0.56 0.22 0.31 1"/></material>
+    </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry><mesh filename="stick_02.obj" scale="1 1 1"/></geometry>
+    </collision>
+  </link>
+</robot>
