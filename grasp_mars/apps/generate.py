@@ -70,8 +70,8 @@ class GenerateSceneConfig(SceneConfig):
     """The scenes of the recorded rounds (training objects by default)."""
 
     objects: str = "train"
-    """train | test | unseen (the held-out family: never record it for training) | a folder or
-    glob of URDFs."""
+    """train | test | unseen (the held-out family, never to be recorded for training) | a folder
+    or glob of URDFs."""
 
 
 @dataclass
