@@ -20,6 +20,7 @@ from grasp_mars.control.executor import Executor
 from grasp_mars.control.kinematics import topdown_rotation
 from grasp_mars.geometry import hand_yaw
 from grasp_mars.policies.scripted import (
+    OracleConfig,
     OraclePolicy,
     grasp_candidates,
     grasp_sequence_world,
@@ -164,3 +165,46 @@ def test_principal_yaw_reads_the_second_moments():
     a = np.radians(30)
     xy = t @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
     assert principal_yaw(xy) == pytest.approx(a, abs=0.03)
+
+
+def test_the_oracle_plans_its_next_grasp_once_the_queued_one_has_released():
+    """Cut after 10 waypoints (closed, carrying), the oracle's window is what is left of its plan
+    held at its last waypoint, no next plan yet; once what is left no longer acts the gripper the
+    next plan follows it. plan_after_release=false plans at once, from where the queue ends."""
+    bar = SimpleNamespace(name="bar", vertices_world_m=a_bar(0.4))
+    other = SimpleNamespace(name="cube", vertices_world_m=a_bar(0.0, 0.03, 0.03, 0.03, (0.5, 0.1)))
+    obs = SimpleNamespace(
+        objects=[bar, other],
+        wrist=True,
+        gripper_closed=False,
+        tcp_world_m=np.array([0.45, -0.33, 0.2]),
+        tcp_yaw_rad=0.0,
+    )
+    ran = lambda n: SimpleNamespace(  # noqa: E731
+        record=SimpleNamespace(
+            valid=np.arange(16) < n,
+            gripper_stop=np.zeros(16, bool),
+            gripper_closed=np.zeros(16, bool),
+        ),
+        success_at=None,
+    )
+    policy = OraclePolicy()
+    policy.reset(np.random.default_rng(0))
+    first = policy.select_sequence(obs)
+    policy.feedback(ran(10))
+    obs.gripper_closed = True
+    w = policy.select_sequence(obs)
+    np.testing.assert_array_equal(w[:6], first[10:])
+    assert np.all(w[6:] == first[15]) and len(policy._plans) == 1
+    assert policy.yaw_sources()[6:].tolist() == [4] * 10  # "hand": holding
+    policy.feedback(ran(6))  # the release ran: the next plan now
+    obs.gripper_closed = False
+    nxt = policy.select_sequence(obs)
+    assert len(policy._plans) == 1 and nxt[7, -1] > 0 and not np.all(nxt == first[15])
+    eager = OraclePolicy(OracleConfig(plan_after_release=False))
+    eager.reset(np.random.default_rng(0))
+    eager.select_sequence(obs)
+    eager.feedback(ran(10))
+    obs.gripper_closed = True
+    w = eager.select_sequence(obs)
+    assert len(eager._plans) == 2 and not np.all(w[6:] == w[5])

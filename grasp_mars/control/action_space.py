@@ -170,6 +170,14 @@ def gripper_closed(commands: np.ndarray) -> np.ndarray:
     return np.asarray(commands) > 0.0
 
 
+def gripper_acts_ahead(commands: np.ndarray, closed_now: bool) -> bool:
+    """Whether gripper ``commands`` (> 0 closed) close or open the gripper somewhere, starting
+    from the commanded state ``closed_now``."""
+    closed = np.asarray(commands) > 0
+    prev = np.r_[closed_now, closed[:-1]]
+    return bool(np.any(closed != prev))
+
+
 def schedule_commands(
     close_after: int = GRIPPER_CLOSE_AFTER, open_after: int = GRIPPER_OPEN_AFTER
 ) -> np.ndarray:

@@ -45,6 +45,7 @@ from grasp_mars.control.action_space import (
     GRIPPER_OPEN,
     canonical_yaw,
     full_action,
+    gripper_acts_ahead,
     normalised_to_world,
     normalised_to_yaw,
     world_to_normalised,
@@ -71,14 +72,6 @@ def something_to_pick(heights: np.ndarray, cell_m: float, hand_xy=None) -> bool:
         if np.linalg.norm(centre - np.asarray(hand_xy)[:2]) >= IN_HAND_XY_M:
             return True
     return False
-
-
-def gripper_acts_ahead(commands: np.ndarray, closed_now: bool) -> bool:
-    """Whether gripper ``commands`` (> 0 closed) close or open the gripper somewhere, starting
-    from the commanded state ``closed_now``."""
-    closed = np.asarray(commands) > 0
-    prev = np.r_[closed_now, closed[:-1]]
-    return bool(np.any(closed != prev))
 
 
 class LearnedPolicy:

@@ -47,6 +47,7 @@ from grasp_mars.constants import (
 )
 from grasp_mars.control.action_space import (
     canonical_yaw,
+    gripper_acts_ahead,
     normalised_to_world,
     with_schedule,
     world_to_normalised,
@@ -314,13 +315,21 @@ class PlanFollower(ABC):
         source = np.full(HORIZON - first, yaw_source(plan.yaw_source), dtype=np.int64)
         self._sources = np.concatenate([self._sources, source])
 
+    plan_after_release = False
+    """Plan the next grasp only once what is queued no longer closes or opens the gripper; until
+    then the window holds the last queued waypoint (see ``OracleConfig.plan_after_release``)."""
+
     def select_sequence(self, obs) -> np.ndarray:
         """``(16, 5)`` float32 normalised actions: what is left of the queued plans, the next
-        plan appended when that is shorter than 16."""
+        plan appended when that is shorter than 16 (with ``plan_after_release``, once what is
+        left no longer acts the gripper; the window holds its last waypoint until then)."""
         hand_yaw = float(yaw_to_normalised(obs.tcp_yaw_rad)) if wrist_of(obs) else 0.0
         if self._done == len(self._queue) and obs.gripper_closed:  # holding, or not: carry
             self._push(Plan(carry_plan(obs.tcp_world_m, hand_yaw), None, "hand"), CARRY_FROM)
         while len(self._queue) - self._done < HORIZON:
+            rest = self._queue[self._done :, -1]
+            if self.plan_after_release and gripper_acts_ahead(rest, obs.gripper_closed):
+                return self._padded(self._queue[self._done :])
             if len(self._queue):
                 start, yaw = normalised_to_world(self._queue[-1, :3]), self._queue[-1, YAW_INDEX]
             else:
@@ -329,16 +338,23 @@ class PlanFollower(ABC):
             self._push(self.plan(obs, start, float(yaw), busy))
         return self._queue[self._done : self._done + HORIZON].copy()
 
+    @staticmethod
+    def _padded(window: np.ndarray) -> np.ndarray:
+        """``window`` filled to 16 waypoints by holding its last one."""
+        pad = np.repeat(window[-1:], HORIZON - len(window), axis=0)
+        return np.concatenate([window, pad]).astype(np.float32)
+
     def yaw_sources(self) -> np.ndarray:
         """``(16,)`` int64: how the yaw of each waypoint of the last sequence was chosen (an
-        index into :data:`grasp_mars.data.features.YAW_SOURCES`)."""
-        return self._sources[self._done : self._done + HORIZON].copy()
+        index into :data:`grasp_mars.data.features.YAW_SOURCES`; "hand" for a hold)."""
+        out = self._sources[self._done : self._done + HORIZON]
+        return np.r_[out, np.full(HORIZON - len(out), yaw_source("hand"))].astype(np.int64)
 
     def feedback(self, result) -> None:
         """Count the waypoints that ran, credit each plan with its close and its success, and
         end the plans that have run out."""
         base = self._done
-        self._done += int(result.record.valid.sum())
+        self._done = min(self._done + int(result.record.valid.sum()), len(self._queue))
         closes = base + np.flatnonzero(result.record.gripper_stop & result.record.gripper_closed)
         for plan in self._plans:
             span = (plan.start, self._end(plan))
@@ -385,6 +401,12 @@ class OracleConfig:
 
     max_width_m: float = 0.075
     """Widest slab (between the jaws) it will try to grasp."""
+    plan_after_release: bool = True
+    """Under intermittent control, plan the next grasp only once what is queued no longer closes
+    or opens the gripper (the object in hand is released): the scene it then reads has settled
+    after the lift, instead of showing the neighbours the lift is still dragging; until then
+    the arm holds where the queue ends. The same under the protocol, where every plan runs
+    whole. false: plan as soon as what is queued is shorter than a sequence."""
 
 
 class OraclePolicy(PlanFollower):
@@ -392,6 +414,7 @@ class OraclePolicy(PlanFollower):
 
     def __init__(self, config: OracleConfig | None = None):
         self.config = config or OracleConfig()
+        self.plan_after_release = self.config.plan_after_release
         self.failures: dict[str, int] = {}
         self._start()
 
