@@ -30,7 +30,7 @@ from grasp_mars.constants import (
     OBJECT_POSE_SIZE,
     OBJECTS_PER_ROUND,
 )
-from grasp_mars.control.action_space import ActionConfig
+from grasp_mars.control.action_space import ActionConfig, canonical_yaw
 from grasp_mars.control.executor import ExecutionRecord, Executor, ExecutorConfig
 from grasp_mars.control.kinematics import ArmKinematics
 from grasp_mars.geometry import CameraConfig, hand_yaw
@@ -104,8 +104,6 @@ def gripper_width_m(closure: float) -> float:
 def robot_state(tcp_world_m: np.ndarray, yaw_rad: float, closure: float) -> np.ndarray:
     """``(5,)`` float32: hand x, y, z (world, m), its yaw as a jaw yaw (canonical, in
     ``[-pi/2, pi/2)`` rad: yaw and yaw + pi are one grasp) and the gripper's width (m)."""
-    from grasp_mars.control.action_space import canonical_yaw
-
     return np.r_[
         np.asarray(tcp_world_m, dtype=np.float64), canonical_yaw(yaw_rad), gripper_width_m(closure)
     ].astype(np.float32)

@@ -123,11 +123,24 @@ def unwrap_yaw(yaw_rad: np.ndarray, yaw_now_rad: float, limit_rad: float = math.
     return out
 
 
+WAYPOINT_LAYOUTS = {
+    HAND_DIM: [0, 1, 2],
+    FIXED_WRIST_ACTION_DIM: [0, 1, 2, ACTION_DIM - 1],
+    ACTION_DIM: list(range(ACTION_DIM)),
+}
+"""The action columns a waypoint of each width holds: the hand alone, a fixed wrist's (hand and
+gripper), the whole action."""
+
+
 def waypoint_columns(width: int) -> list[int]:
-    """The action columns a waypoint of ``width`` values holds: 3, the hand; 4, the hand and
-    the gripper (a fixed wrist); 5, all of them."""
-    cols = {HAND_DIM: [0, 1, 2], FIXED_WRIST_ACTION_DIM: [0, 1, 2, ACTION_DIM - 1]}
-    return cols.get(width, list(range(ACTION_DIM)))
+    """The action columns a waypoint of ``width`` values holds (:data:`WAYPOINT_LAYOUTS`);
+    ValueError for another width."""
+    if width not in WAYPOINT_LAYOUTS:
+        raise ValueError(
+            f"a waypoint has {HAND_DIM}, {FIXED_WRIST_ACTION_DIM} or {ACTION_DIM} values, "
+            f"not {width}"
+        )
+    return WAYPOINT_LAYOUTS[width]
 
 
 def full_action(seq: np.ndarray) -> np.ndarray:
@@ -136,15 +149,11 @@ def full_action(seq: np.ndarray) -> np.ndarray:
     gripper: yaw 0); 5, itself."""
     seq = np.asarray(seq)
     width = seq.shape[-1]
+    waypoint_columns(width)  # a known layout
     if width == ACTION_DIM:
         return seq
     if width == HAND_DIM:
         seq = with_schedule(seq)
-    elif width != FIXED_WRIST_ACTION_DIM:
-        raise ValueError(
-            f"a waypoint has {HAND_DIM}, {FIXED_WRIST_ACTION_DIM} or {ACTION_DIM} values, "
-            f"not {width}"
-        )
     return np.insert(seq, YAW_INDEX, 0.0, axis=-1)
 
 

@@ -32,7 +32,6 @@ import numpy as np
 
 from grasp_mars.constants import (
     ACTION_DIM,
-    FIXED_WRIST_ACTION_DIM,
     HAND_DIM,
     HORIZON,
     ROBOT_STATE_DIM,
@@ -77,16 +76,13 @@ class Chunks:
         """``(N, 16, dim)`` recorded waypoints: the hand targets (``dim`` 3), the hand targets
         and the gripper command (``dim`` 4, a fixed wrist's) or the dataset's whole action
         (``dim`` 5: hand, yaw, gripper)."""
+        from grasp_mars.control.action_space import waypoint_columns
+
+        columns = waypoint_columns(dim)
         if dim == HAND_DIM:
             return self.actions
-        if dim == FIXED_WRIST_ACTION_DIM:
-            return np.concatenate([self.actions, self.gripper[..., None]], axis=-1)
-        if dim == ACTION_DIM:
-            return np.concatenate([self.actions, self.yaw[..., None], self.gripper[..., None]], -1)
-        raise ValueError(
-            f"a waypoint has {HAND_DIM}, {FIXED_WRIST_ACTION_DIM} or {ACTION_DIM} dimensions, "
-            f"not {dim}"
-        )
+        full = np.concatenate([self.actions, self.yaw[..., None], self.gripper[..., None]], -1)
+        return full[..., columns]
 
     def closed_at_end(self) -> np.ndarray:
         """``(N,)`` whether the gripper's command is closed after each chunk's last executed
