@@ -110,7 +110,14 @@ def export(cfg: ExportConfig) -> dict:
     except ValueError as e:
         raise UserError(str(e)) from None
     for key in (
-        F.DEPTH, F.EE_POS, F.STATE, F.GRIPPER, F.ACTION, F.SUCCESS, F.FRESH, F.INTERACTION_INDEX
+        F.DEPTH,
+        F.EE_POS,
+        F.STATE,
+        F.GRIPPER,
+        F.ACTION,
+        F.SUCCESS,
+        F.FRESH,
+        F.INTERACTION_INDEX,
     ):
         if key not in info["features"]:
             raise UserError(f"dataset {src} has no {key!r}: not a grasp-mars-generate dataset")

@@ -251,13 +251,13 @@ class Executor:
         clipped = np.any(np.abs(hand) > 1.0, axis=1)  # a yaw is never clipped: it wraps
         commanded = normalised_to_world(np.clip(hand, -1.0, 1.0))
         q_init = self._q_prev if self._q_prev is not None else self.robot.arm_q_rad()
+        yaw_now = float(hand_yaw(self.kin.fk(q_init[None])[1][0]))
         if self.wrist:
-            yaw_now = float(hand_yaw(self.kin.fk(q_init[None])[1][0]))
             yaw = unwrap_yaw(normalised_to_yaw(yaw_norm), yaw_now)
         else:
             yaw = np.zeros(HORIZON)
         with self.timers("ik"):
-            ik = self.kin.ik_topdown(commanded, yaw, q_init)
+            ik = self.kin.ik_topdown(commanded, yaw, q_init, yaw_init_rad=yaw_now)
         return mask, commanded, clipped, ik, yaw
 
     def execute(

@@ -148,16 +148,23 @@ class ArmKinematics:
         return IKResult(q.numpy(), pos_err.numpy(), rot_err.numpy(), it)
 
     def ik_topdown(
-        self, p_world_tcp_m: np.ndarray, yaw_rad: np.ndarray, q_init_rad: np.ndarray, **kw
+        self,
+        p_world_tcp_m: np.ndarray,
+        yaw_rad: np.ndarray,
+        q_init_rad: np.ndarray,
+        yaw_init_rad: float | None = None,
+        **kw,
     ) -> IKResult:
         """IK for top-down hands at TCP positions ``(B, 3)`` and yaws ``(B,)`` (wrist yaws, as
         :func:`~grasp_mars.control.action_space.unwrap_yaw` gives them). Each target's warm start
         is ``q_init_rad`` with the last joint turned by the target's yaw change: with the hand
         pointing down, joint 6 turns it about world z by minus its own angle, so the solve starts
-        at the target's yaw and converges as fast as a translation."""
+        at the target's yaw and converges as fast as a translation. ``yaw_init_rad``: the hand's
+        yaw at ``q_init_rad`` when the caller has it (else one FK finds it)."""
         yaw = np.asarray(yaw_rad, dtype=np.float64).reshape(-1)
         q0 = np.broadcast_to(np.asarray(q_init_rad, dtype=np.float64), (len(yaw), ARM_DOF)).copy()
-        _, rot0 = self.fk(q0[:1])
-        turn = (yaw - float(hand_yaw(rot0[0])) + np.pi) % (2 * np.pi) - np.pi
+        if yaw_init_rad is None:
+            yaw_init_rad = float(hand_yaw(self.fk(q0[:1])[1][0]))
+        turn = (yaw - yaw_init_rad + np.pi) % (2 * np.pi) - np.pi
         q0[:, ARM_DOF - 1] -= turn
         return self.ik(p_world_tcp_m, q0, r_world_link6=topdown_rotation(yaw), **kw)

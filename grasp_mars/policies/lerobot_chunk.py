@@ -21,7 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_mars.constants import ACTION_DIM, FIXED_WRIST_ACTION_DIM, HAND_DIM, HORIZON, YAW_INDEX
+from grasp_mars.constants import (
+    ACTION_DIM,
+    FIXED_WRIST_ACTION_DIM,
+    FIXED_WRIST_STATE_INDEX,
+    HAND_DIM,
+    HORIZON,
+    YAW_INDEX,
+)
 from grasp_mars.control.action_space import full_action
 from grasp_mars.data import features as F
 from grasp_mars.data.lerobot_format import (
@@ -151,10 +158,10 @@ class LerobotChunkPolicy:
             IMAGES[self.view]: observation_image(self.view, obs.depth_m),
             IMAGE_STATE: image_state(obs.tcp_world_m, obs.state[YAW_INDEX], obs.gripper_closure),
         }
-        if IMAGE_STATE in self.config.input_features and self.config.input_features[
-            IMAGE_STATE
-        ].shape == (FIXED_WRIST_ACTION_DIM,):  # exported before the wrist turned: no yaw
-            observation[IMAGE_STATE] = observation[IMAGE_STATE][[0, 1, 2, 4]]
+        trained = self.config.input_features.get(IMAGE_STATE)
+        if trained is not None and tuple(trained.shape) == (len(FIXED_WRIST_STATE_INDEX),):
+            # exported before the wrist turned: the state without the yaw
+            observation[IMAGE_STATE] = observation[IMAGE_STATE][list(FIXED_WRIST_STATE_INDEX)]
         if IMAGE_STATE not in self.config.input_features:
             observation.pop(IMAGE_STATE)
         self.policy.reset()  # a fresh observation: the old chunk is gone

@@ -22,6 +22,7 @@ import glob
 import json
 import math
 import os
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -331,8 +332,6 @@ def collision_parts(urdf_path: str, scale: float) -> list[np.ndarray] | None:
     random_urdfs are OBJs of several objects too (so PyBullet collides them part by part), but
     their grasp geometry has always been the whole mesh's hull, and changing it changes every
     privileged grasp on them: that is left for a measured change of its own."""
-    import re
-
     urdf = Path(urdf_path)
     if ASSETS_DIR.resolve() not in urdf.resolve().parents:
         return None
