@@ -22,7 +22,9 @@ this same run (the machine is shared and noisy; absolute times drift).
    local workers and with 2 Ray workers (the ratios; the per-round results must agree), and of
    the whole ``grasp-mars-demo`` in a fresh folder (skip with --no-demo).
 8. The learned policy's decision time per interaction on one core (``--policy``, the shipped
-   MARS-TD3-BC by default): render, encode, heightmap, actor, candidates, refinement, decode.
+   MARS-TD3-BC by default): render, encode, heightmap, actor, the critic's value maps,
+   candidates, refinement, decode; with the fcn grasp-map critic (value maps once per
+   observation) against the crop critic (a CNN pass per candidate), the same candidates.
 
     python scripts/bench.py [--rounds 5] [--ik-repeats 50] [--out bench_results/bench.json]
     python scripts/bench.py --only=generate,evaluation   # some sections only
@@ -178,12 +180,18 @@ def bench_encoder(images: int = 2048) -> dict:
 
 
 def bench_decision(
-    policy_path: str, repeats: int = 50, candidates: int | None = None, refine: int | None = None
+    policy_path: str,
+    repeats: int = 50,
+    candidates: int | None = None,
+    refine: int | None = None,
+    net: str | None = None,
 ) -> dict:
     """The learned policy's decision per interaction on one core: render the depth image, then
-    encode it, reproject the heightmap, run the actor, rank the candidates, refine, decode;
-    each stage's mean ms over ``repeats`` observations of one scene, and the whole
-    ``predict_action_chunk`` (render excluded) over the render time of the same run."""
+    encode it, reproject the heightmap, run the actor, compute the critic's value maps (fcn),
+    rank the candidates, refine, decode; each stage's mean ms over ``repeats`` observations of
+    one scene, and the whole ``predict_action_chunk`` (render excluded) over the render time of
+    the same run. ``net``: the grasp-map critic's local net to time (a folder whose critic is
+    another gets a fresh one of that net: the same work per decision, untrained weights)."""
     import torch
 
     from grasp_mars.data import features as F
@@ -198,6 +206,9 @@ def bench_decision(
             cfg.candidates = candidates
         if refine is not None:
             cfg.refine_iters = refine
+        if net is not None and cfg.grasp_map and cfg.grasp_map_net != net:
+            cfg.grasp_map_net = net
+            policy.critic = policy.build_critic().eval()
         k, iters = int(getattr(cfg, "candidates", 0)), int(getattr(cfg, "refine_iters", 0))
         cell = GraspCell(CellConfig())
         cell.reset(np.random.default_rng(0))
@@ -223,10 +234,11 @@ def bench_decision(
                 a = timed("actor", lambda s_n=s_n: policy.actor(s_n))
                 if k > 0:
                     policy.reseed_candidates(i)
-                    cand, q = timed("candidates", partial(policy.candidates, s_n, a, k))
+                    maps = timed("value_maps", partial(policy.value_maps, s_n))
+                    cand, q = timed("candidates", partial(policy.candidates, s_n, a, k, maps))
                     if iters > 0:
                         elites = cfg.refine_elites
-                        refine = partial(policy.refine, s_n, cand, q, k, iters, elites)
+                        refine = partial(policy.refine, s_n, cand, q, k, iters, elites, maps)
                         cand, q = timed("refine", refine)
                     a = cand[torch.arange(1), q.argmax(1)]
                 timed("decode", lambda st=st, a=a: policy.actions_to_sequence(st, a))
@@ -238,6 +250,7 @@ def bench_decision(
     ms = {name: float(np.mean(v[3:])) for name, v in times.items()}  # 3 warm-up decisions
     return {
         "policy": str(policy_path),
+        "grasp_map_net": getattr(cfg, "grasp_map_net", None) if cfg.grasp_map else None,
         "candidates": k,
         "refine_iters": iters,
         "ms": ms,
@@ -269,16 +282,16 @@ def _data_digest(root: Path) -> str:
     return h.hexdigest()
 
 
-BEFORE_SELECTION = (32, 3)
-"""The shipped policy's candidates and refinement rounds from 2026-12-17 to 2026-12-18 (64
-before and since): the decision's baseline, measured in the same run."""
+BEFORE_NET = "crop"
+"""The grasp-map critic of the policies trained before the wrist turned (a CNN per candidate's
+crop): the decision's baseline, the folder's own candidates and refinement, the same run."""
 
 
 def _decisions(policy_path: str) -> dict:
-    """The shipped policy's decision, with the earlier selection's beside it (same run)."""
-    out = bench_decision(policy_path)
-    k, iters = BEFORE_SELECTION
-    out["before"] = bench_decision(policy_path, candidates=k, refine=iters)
+    """The policy's decision with the fcn critic's value maps, and with the crop critic beside
+    it (same run, same candidates and refinement)."""
+    out = bench_decision(policy_path, net="fcn")
+    out["before"] = bench_decision(policy_path, net=BEFORE_NET)
     return out
 
 
@@ -604,17 +617,18 @@ def report(res: dict, args) -> None:
     if decision is not None:
         print(
             f"\n| decision per interaction, one core ({decision['policy']}, "
-            f"{decision['candidates']} candidates, {decision['refine_iters']} refinements) | ms |"
+            f"{decision['grasp_map_net']} grasp-map critic, {decision['candidates']} candidates, "
+            f"{decision['refine_iters']} refinements) | ms |"
         )
         print("|---|---|")
         for name, v in decision["ms"].items():
-            goal = " (goal <= 20)" if name == "decision_total" else ""
+            goal = " (goal <= 10)" if name == "decision_total" else ""
             print(f"| {name}{goal} | {v:.2f} |")
         print(f"| decision / render | {decision['decision_over_render']:.2f} |")
         before = decision["before"]
         print(
-            f"| the same with {before['candidates']} candidates and {before['refine_iters']} "
-            "refinements (the selection from 2026-12-17 to 2026-12-18) | "
+            f"| the same with the {before['grasp_map_net']} critic (a CNN pass per candidate, "
+            "the critic before the value maps) | "
             f"{before['ms']['decision_total']:.2f} "
             f"(ratio **{decision['ms']['decision_total'] / before['ms']['decision_total']:.2f}**) |"
         )

@@ -13,7 +13,7 @@ from grasp_mars.constants import WORKSPACE_ORIGIN_WORLD_M, WORKSPACE_SIZE_M
 from grasp_mars.data import features as F
 from grasp_mars.perception.heightmap import Heightmap
 from grasp_mars.policies.factory import load_pretrained
-from grasp_mars.policies.td3bc.grasp_map import HEIGHT_SCALE_M, GraspMapCritic
+from grasp_mars.policies.td3bc.grasp_map import HEIGHT_SCALE_M, GraspMapCritic, MapTrunk
 
 CELLS, CROP, S = 16, 5, 4
 CELL_M = WORKSPACE_SIZE_M / CELLS
@@ -180,6 +180,7 @@ def grasp_map_policy(encoded_reference, tmp_path_factory):
         "--policy.type=mars_td3bc",
         f"--policy.mars_path={mars}",
         "--policy.grasp_map=true",
+        "--policy.grasp_map_net=crop",
         "--policy.grasp_map_cells=24",
         "--policy.grasp_map_crop=9",
         "--policy.hidden_dims=[32,32]",
@@ -250,3 +251,104 @@ def test_rank_heads_ranks_by_q1_alone_or_the_min_of_all(grasp_map_policy):
     assert not torch.equal(heads[0], torch.stack(heads).min(0).values)
     with pytest.raises(ValueError, match="rank_heads must be in 0..2"):
         policy.set_acting(rank_heads=3)
+
+
+# ---- the fully convolutional critic (grasp_map_net=fcn) -------------------------------------
+FCN_CELLS = 48
+
+
+def _fcn(heads: int = 2, bins: int = 12) -> GraspMapCritic:
+    """An fcn critic whose action is the grasp pose (x, y, z, yaw) in world metres/radians."""
+    torch.manual_seed(0)
+    hm = Heightmap(cells=FCN_CELLS)
+    return GraspMapCritic(
+        S, 4, [16], FCN_CELLS, 17, lambda s, a: (a, None), hm.grid_coords, heads=heads,
+        net="fcn", yaw_bins=bins,
+    ).eval()  # fmt: skip
+
+
+def _random_state(seed: int, batch: int = 2) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    hmap = torch.rand(batch, 2, FCN_CELLS, FCN_CELLS, generator=g)
+    hmap[:, 0] *= 0.08
+    hmap[:, 1] = (hmap[:, 1] > 0.3).float()
+    return torch.cat([torch.randn(batch, S, generator=g), hmap.flatten(1)], 1)
+
+
+def _on_nodes(critic, maps, bins, nodes) -> torch.Tensor:
+    """Grasp poses (1, n, 4) on output nodes ``nodes`` (n, 2) of the maps' bins ``bins``, at
+    the bins' yaws."""
+    from grasp_mars.policies.td3bc.grasp_map import _rotation
+
+    yaw = maps.yaws[torch.as_tensor(bins)]
+    off = torch.as_tensor(nodes, dtype=torch.float32) * 2 * critic.cell_m
+    xy = critic._centre_xy(off) + (off[:, None] @ _rotation(yaw).transpose(1, 2))[:, 0]
+    return torch.cat([xy, torch.full((len(xy), 1), 0.02), yaw[:, None]], 1)[None]
+
+
+def test_the_value_map_read_on_its_nodes_is_the_crop_value_exactly():
+    """On an output node of a bin's map, at the bin's yaw, the map's features are the crop's
+    (the same heightmap samples, the receptive field inside the crop); between nodes and bins
+    they interpolate, close to the crop's."""
+    critic = _fcn()
+    state = _random_state(0, batch=1)
+    maps = critic.value_maps(state)
+    assert maps.features.shape[:3] == (1, 12, MapTrunk().features)
+    g = _on_nodes(critic, maps, [0, 3, 7, 11, 5], [[10, -6], [0, 0], [-12, 4], [6, 14], [-3, -9]])
+    hmap = critic.split(state)[1]
+    on_map, on_crop = critic.read_features(maps, g), critic.crop_features(hmap, g)
+    assert on_map.abs().mean() > 0.05
+    assert torch.allclose(on_map, on_crop, atol=1e-5)
+    q_map = critic.score(state, g, maps=maps)
+    q_crop = critic.score(state, g)
+    assert all(torch.allclose(a, b, atol=1e-5) for a, b in zip(q_map, q_crop, strict=True))
+    # between nodes and between bins: interpolated, near the crop's value (and not equal)
+    g2 = g.clone()
+    g2[..., :2] += 0.002
+    g2[..., 3] += 0.07
+    gap = (critic.read_features(maps, g2) - critic.crop_features(hmap, g2)).abs()
+    assert 1e-5 < gap.mean() < 0.2 * on_crop.abs().mean()
+
+
+def test_the_fcn_value_turns_with_the_scene():
+    """A scene turned a quarter turn, grasped at the turned point and yaw + pi/2, has the same
+    value (the input is sampled in the grasp's frame); another yaw over an elongated bump is
+    another value."""
+    critic = _fcn()
+    hmap = torch.zeros(1, 2, FCN_CELLS, FCN_CELLS)
+    hmap[:, 1] = 1.0
+    hmap[0, 0, 20:24, 14:30] = 0.03  # a bar along y
+    # rot90: cell (i, j) moves to (n-1-j, i), the world turned a quarter turn about the centre
+    turned = torch.rot90(hmap, 1, dims=(2, 3))
+    c = critic._centre_xy(torch.zeros(1))
+    p = torch.tensor([OX + 22 * critic.cell_m, OY + 22 * critic.cell_m])  # on the bar's axis
+    q = c + torch.tensor([[0.0, -1.0], [1.0, 0.0]]) @ (p - c)
+    pose = lambda xy, yaw: torch.tensor([[[xy[0], xy[1], 0.01, yaw]]])  # noqa: E731
+    f = lambda h, g: critic.crop_features(h, g)  # noqa: E731
+    for yaw in (0.0, 0.4, 1.2):
+        a = f(hmap, pose(p, yaw))
+        assert torch.allclose(a, f(turned, pose(q, yaw + torch.pi / 2)), atol=1e-4), yaw
+    assert (f(hmap, pose(p, 0.0)) - f(hmap, pose(p, torch.pi / 2))).abs().max() > 1e-3
+
+
+def test_fcn_heads_share_one_trunk_and_score_their_min():
+    critic = _fcn(heads=3)
+    keys = {k.split(".")[0] for k in critic.state_dict()}
+    assert keys == {"trunk"} | {f"{p}{i}" for p in ("local", "global") for i in (1, 2, 3)}
+    state = _random_state(1, batch=2)
+    maps = critic.value_maps(state)
+    g = torch.cat([_on_nodes(critic, maps, [2, 4, 6], [[1, 2], [3, -4], [0, 5]])] * 2)
+    qs = critic.score(state, g, maps=maps)
+    assert len(qs) == 3 and all(q.shape == (2, 3) for q in qs)
+    assert (qs[0][0] - qs[0][1]).abs().max() > 1e-4  # each state reads its own maps
+
+
+def test_fcn_bins_and_net_are_validated():
+    from grasp_mars.policies.td3bc.configuration_td3bc import MarsTD3BCConfig
+
+    with pytest.raises(ValueError, match="grasp_map_net"):
+        MarsTD3BCConfig(grasp_map=True, grasp_map_net="unet")
+    with pytest.raises(ValueError, match="grasp_map_yaw_bins"):
+        MarsTD3BCConfig(grasp_map=True, grasp_map_yaw_bins=0)
+    with pytest.raises(ValueError, match="flip_average"):
+        MarsTD3BCConfig(grasp_map=True, flip_average=True)  # the fcn has no mirrored crops

@@ -210,7 +210,7 @@ def test_a_lerobot_folder_takes_no_mars_flags(exported, tmp_path, capsys):
     assert eval_cli.main(
         [f"--policy.path={folder}", "--policy.candidates=4", f"--output_dir={out}"]
     )
-    assert "applies to mars_td3bc folders" in capsys.readouterr().err
+    assert "applies to grasp_mars sequence-policy folders" in capsys.readouterr().err
     assert not out.exists()
 
 

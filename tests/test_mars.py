@@ -123,6 +123,25 @@ def test_loss_terms_add_up_with_the_paper_weights():
     assert no_dyn.dynamics_head is None and no_dyn(batch(cfg))[1]["dyn"] == 0.0
 
 
+@pytest.mark.parametrize("use_scale", [True, False])
+def test_decoding_n_latents_per_state_equals_decoding_the_repeated_states(use_scale):
+    """Ranking candidates decodes n latents per state with the state's part of the condition
+    computed once: the same sequences as the states repeated n times; a count that is no
+    multiple of the states is refused."""
+    cfg = small()
+    cfg.use_scale = use_scale
+    torch.manual_seed(0)
+    model = MarsPolicy(cfg).eval()
+    s = torch.randn(3, cfg.state_dim)
+    z, v = torch.rand(12, 4) * 2 - 1, torch.rand(12) * 0.2
+    many = model.decode(s, z, v)
+    assert many.shape == (12, cfg.horizon, cfg.action_dim)
+    assert torch.allclose(many, model.decode(s.repeat_interleave(4, 0), z, v), atol=1e-5)
+    assert (many[0] - many[4]).abs().max() > 1e-4  # another state, another sequence
+    with pytest.raises(ValueError, match="latents for 3 states"):
+        model.decode(s, z[:10], v[:10])
+
+
 def test_decode_shape_and_bounds():
     cfg = small()
     model = MarsPolicy(cfg).eval()

@@ -173,8 +173,9 @@ def _fake_stages(tmp_path, monkeypatch):
         trained.append((out.name, tcfg.policy.type, tcfg.seed, tcfg.policy))
 
     def fake_eval(root, name, spec, ident, rounds, seed, rerun, timings=None, layout="pile",
-                  runner=None, interval=None):  # fmt: skip
-        evals.append((name, ident, seed, rerun, layout, interval.name if interval else "fixed16"))
+                  runner=None, interval=None, objects="test"):  # fmt: skip
+        iv = interval.name if interval else "fixed16"
+        evals.append((name, ident, seed, rerun, layout, iv, objects))
         return root / f"eval_{name}"
 
     root = tmp_path / "out"
@@ -201,7 +202,7 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
     cfg = ReproduceConfig(
         output_dir=str(root), seeds=[5], variants=["mars"], baselines=["td3bc", "multistep_td3bc"],
         lerobot_baselines=[], mars_analysis=False, any_interval=False, paper_row=True,
-        eval_intervals=[], interval_study=[], latent_dims=[], oracle_intervals=[],
+        eval_intervals=[], interval_study=[], latent_dims=[], oracle_intervals=[], unseen=False,
     )  # fmt: skip
     pipeline.run_stages(cfg, pipeline.Timings())
     fields = {"encoder_states": cfg.mars_encoder_states}
@@ -227,10 +228,48 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
         ("mars_td3bc_paper", paper, 0, True, "pile"),
         ("td3bc", learned[4][1], 0, True, "pile"),
     ]
-    scripted = [e[0] for e in evals[:7]]
-    packed = ["oracle_packed", "random_data_packed", "random_packed"]  # not the heightmap rule
-    assert scripted == ["oracle", "heightmap_oracle", "random_data", "random", *packed]
-    assert evals[4][3] is True  # the scripted rows' replays, packed too
+    scripted = [e[0] for e in evals[:8]]
+    assert scripted == [
+        f"{m}{p}" for m in ("oracle", "heightmap_oracle", "random_data", "random")
+        for p in ("", "_packed")
+    ]  # fmt: skip
+    assert [e[3] for e in evals[:8]] == [True, False] * 4  # replays of the pile only
+    assert not any("_unseen" in e[0] for e in evals)  # unseen=false: no unseen family
+
+
+def test_the_unseen_family_rows_are_evaluated_on_its_objects_under_every_interval(
+    tmp_path, monkeypatch
+):
+    """unseen (default true): the headline, the oracle and the heightmap rule also on the
+    unseen family, pile and packed, under every eval interval, as NAME_unseen(_packed)@..., with
+    --scene.objects=unseen; the equal-selection row reuses multistep TD3-BC's folder."""
+    from grasp_mars.experiments import pipeline
+
+    trained, evals, root = _fake_stages(tmp_path, monkeypatch)
+    cfg = ReproduceConfig(
+        output_dir=str(root), seeds=[5], variants=["mars", "fixed_wrist"],
+        baselines=["multistep_td3bc"], lerobot_baselines=[], mars_analysis=False,
+        interval_study=[], latent_dims=[], oracle_intervals=[],
+    )  # fmt: skip
+    pipeline.run_stages(cfg, pipeline.Timings())
+    by = {e[0]: e for e in evals}
+    for m in ("mars_td3bc", "oracle", "heightmap_oracle"):
+        for suffix in ("_unseen", "_unseen_packed"):
+            for iv in ("", "@random16"):
+                e = by[f"{m}{suffix}{iv}"]
+                assert e[6] == "unseen" and e[4] == ("packed" if "packed" in suffix else "pile")
+                assert e[5] == ("random16" if iv else "fixed16") and not e[3]
+    assert not any(e[0].startswith(("random", "multistep", "mars_td3bc_fixed")) and e[6] ==
+                   "unseen" for e in evals)  # fmt: skip
+    assert by["mars_td3bc_packed@random16"][4] == "packed"  # packed under every interval
+    # multistep TD3-BC trained once, evaluated as itself and with the headline's selection
+    assert [t[1] for t in trained].count("multistep_td3bc") == 1
+    plain, select = by["multistep_td3bc"], by["multistep_td3bc_select"]
+    assert select[1] == plain[1] + "_c64_r3"
+    # the paper's hand: MARS with (x, y, z, gripper) waypoints under the any-interval recipe
+    wrist = [t[3] for t in trained if t[1] == "mars" and t[3].action_dim == 4]
+    assert len(wrist) == 1 and wrist[0].robot_state and wrist[0].segments == "plan"
+    assert "mars_td3bc_fixed_wrist" in by and "mars_td3bc_fixed_wrist_unseen" not in by
 
 
 def test_the_any_interval_recipe_trains_every_row_for_it_and_evaluates_it_at_every_interval(

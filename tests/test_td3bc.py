@@ -295,6 +295,54 @@ def test_candidates_execute_the_latent_the_critic_values_most(trained):
     assert torch.allclose(chunk, policy.actions_to_sequence(s, best).clamp(-1, 1))
 
 
+def test_sequence_proposals_move_the_actors_sequence_as_a_whole():
+    """multistep_td3bc's candidates: the actor's 16 x 5 sequence shifted in x, y, z and turned,
+    the same shift at every waypoint, the gripper commands untouched, yaws wrapped into
+    [-1, 1); refinement draws around the elites across the yaw's wrap; a seed repeats."""
+    head = SequenceHead(16, dim=5)
+    g = torch.Generator().manual_seed(0)
+    seq = torch.zeros(2, 16, 5)
+    seq[..., 0] = torch.linspace(-0.5, 0.5, 16)
+    seq[..., 3] = 0.9
+    seq[:, 8:, 4] = 1.0  # closes after waypoint 7
+    cand = head.prior_candidates(seq.reshape(2, -1), 64, g).reshape(2, 64, 16, 5)
+    shift = cand - seq[:, None]
+    inner = (cand[..., :3].abs() < 0.999).all(-1).all(-1)  # no waypoint clipped
+    assert inner.float().mean() > 0.5
+    d = shift[inner][..., :3]
+    assert torch.allclose(d, d[:, :1].expand_as(d), atol=1e-5)  # one shift per proposal
+    assert 0.2 < d[:, 0, :2].std() < 0.4 and d[:, 0, 2].std() < 0.1
+    assert torch.equal(cand[..., 4], seq[:, None, :, 4].expand(2, 64, 16))  # gripper kept
+    assert (cand[..., 3] >= -1).all() and (cand[..., 3] < 1).all()
+    turned = torch.remainder(cand[..., 3] - 0.9 + 1, 2) - 1  # the turn, across the wrap
+    assert torch.allclose(turned, turned[..., :1].expand_as(turned), atol=1e-5)
+    assert turned[..., 0].std() > 0.4  # uniform over the half turn
+    again = head.prior_candidates(seq.reshape(2, -1), 64, torch.Generator().manual_seed(0))
+    assert torch.equal(again.reshape(2, 64, 16, 5), cand)
+    elites = seq[:, None].repeat(1, 4, 1, 1)
+    elites[:, 1, :, 3] = -0.95  # across the wrap from 0.9: 0.15 away, not 1.85
+    new = head.around(elites.reshape(2, 4, -1), 32, g).reshape(2, 32, 16, 5)
+    gap = torch.remainder(new[..., 3] - 0.9 + 1, 2) - 1
+    assert gap.abs().max() < 0.5
+
+
+def test_multistep_td3bc_ranks_its_proposals_as_mars_td3bc_does(trained):
+    """candidates K > 0 on a multistep folder: the executed sequence is the best-valued of the
+    actor's and K proposals, never worse than the actor's."""
+    policy = load_pretrained(trained["multistep_td3bc"])
+    s = policy.encoder(torch.rand(3, 64, 64) * 0.3 + 0.5)
+    s_n = policy.normalize_state(s)
+    a = policy.actor(s_n)
+    policy.config.candidates, policy.config.refine_iters = 16, 1
+    policy.reseed_candidates(2)
+    best = policy.best_candidate(s_n, a, 16)
+    q = lambda x: torch.minimum(*policy.critic(s_n, x))[:, 0]  # noqa: E731
+    assert torch.all(q(best) >= q(a) - 1e-6) and (best - a).abs().max() > 1e-3
+    policy.reseed_candidates(2)
+    chunk = policy.predict_action_chunk({F.ENV_STATE: s})
+    assert torch.allclose(chunk, policy.actions_to_sequence(s, best).clamp(-1, 1))
+
+
 def test_refinement_draws_around_the_elites_and_never_does_worse(trained):
     """refine_iters: each round adds K draws from a Gaussian fitted to the best elites (z only,
     the best elite's v); the executed latent is the best of all, so its value is at least the
@@ -555,12 +603,15 @@ def test_grasp_features_train_save_and_reload(encoded_reference, tiny_mars, tmp_
     assert not bad.exists()
 
 
-def test_refine_iters_override_applies_to_mars_td3bc_only(trained):
-    """The acting overrides reach a mars_td3bc folder's config and are validated there."""
+def test_refine_iters_override_applies_to_sequence_policies_only(trained):
+    """The acting overrides reach a mars_td3bc or multistep_td3bc folder's config and are
+    validated there; a single-step policy has no candidates."""
     p = make_policy(PolicySpec(path=str(trained["mars_td3bc"]), candidates=4, refine_iters=2))
     assert p.model.config.candidates == 4 and p.model.config.refine_iters == 2
-    with pytest.raises(ValueError, match="refine_iters applies to mars_td3bc"):
-        make_policy(PolicySpec(path=str(trained["multistep_td3bc"]), refine_iters=2))
+    p = make_policy(PolicySpec(path=str(trained["multistep_td3bc"]), refine_iters=2))
+    assert p.model.config.refine_iters == 2
+    with pytest.raises(ValueError, match="refine_iters applies to mars_td3bc and multistep"):
+        make_policy(PolicySpec(path=str(trained["td3bc"]), refine_iters=2))
     with pytest.raises(ValueError, match="refine_iters must be >= 0"):
         make_policy(PolicySpec(path=str(trained["mars_td3bc"]), refine_iters=-1))
     with pytest.raises(ValueError, match="needs --policy.path"):

@@ -25,7 +25,10 @@ from grasp_mars.experiments.methods import (
     HEADLINE,
     METHODS,
     PACKED,
+    PROTOCOL,
     SINGLE_STEP,
+    SPLITS,
+    UNSEEN,
     at,
     base,
     diagnosed_candidates,
@@ -33,6 +36,8 @@ from grasp_mars.experiments.methods import (
     interval_of,
     interval_parts,
     interval_words,
+    split_of,
+    split_row,
 )
 from grasp_mars.io import read_json_dict
 
@@ -112,7 +117,9 @@ def label(method: str, config: dict | None = None) -> str:
         stem = method.split(AT, 1)[0]
         return f"{label(stem, config)}, {interval_words(interval_of(method))}"
     if method.endswith(PACKED):
-        return f"{label(base(method), config)} (packed)"
+        return f"{label(method.removesuffix(PACKED), config)} (packed)"
+    if method.endswith(UNSEEN):
+        return f"{label(method.removesuffix(UNSEEN), config)}, unseen family"
     latent = LATENT_ROW.match(method)
     if latent:
         return f"MARS-TD3-BC, latent dimension {latent.group(1)}"
@@ -332,6 +339,63 @@ def interval_goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dic
     }
 
 
+WRIST_ORACLE = {"test": 0.95, "unseen": 0.90}
+"""GSR the oracle with the turning wrist must reach per object set, both layouts, under the
+protocol and under U{1..16} (the wrist issue's ceiling)."""
+WRIST_HEADLINE = {("pile", "test"): 0.94, ("packed", "test"): 0.92, ("pile", "unseen"): 0.85}
+"""GSR (and, on the test objects, DR) the headline must reach per (layout, objects), under the
+protocol and under U{1..16}."""
+RULE_MARGIN = 0.03
+"""GSR lead the headline must have over the heightmap rule on every split, same scenes."""
+RULE = "heightmap_oracle"
+
+
+def _wrist_split(methods: dict, method: str, layout: str, objects: str, interval: str) -> list:
+    """:func:`wrist_goal_check`'s conditions on one split and interval."""
+    where = f"{objects} {layout}, " + (
+        "protocol" if interval == PROTOCOL else interval_words(interval)
+    )
+    tag = f"{layout}_{objects}_{interval}"
+    o, h, r = (methods.get(at(split_row(m, layout, objects), interval))
+               for m in ("oracle", method, RULE))  # fmt: skip
+    out = [_level(f"oracle_{tag}", f"oracle GSR, {where}", o and o["gsr"]["mean"],
+                  WRIST_ORACLE[objects])]  # fmt: skip
+    target = WRIST_HEADLINE.get((layout, objects))
+    if target is None:
+        return out
+    for metric in ("gsr", "dr") if objects == "test" else ("gsr",):
+        value = h and h[metric]["mean"]
+        out.append(_level(f"{metric}_{tag}", f"{metric.upper()}, {where}", value, target))
+    lead = _paired(h, r, "gsr") if h and r else None
+    c = _level(f"rule_{tag}", f"GSR lead over the heightmap rule, {where}", lead, RULE_MARGIN)
+    c["kind"] = "lead"
+    if h and r:
+        c["seeds"] = min(len(h["gsr"]["per_seed"]), len(r["gsr"]["per_seed"]))
+    return [*out, c]
+
+
+def wrist_goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dict:
+    """The turning wrist's goal, per split (layout, objects) and interval (protocol,
+    U{1..16}): the oracle's GSR >= WRIST_ORACLE; the headline's GSR (and DR on the test
+    objects) >= WRIST_HEADLINE; its paired GSR lead over the heightmap rule >= RULE_MARGIN
+    (:func:`_paired`; ``seeds``: the scene sets both met). Conditions whose rows did not run
+    are "not evaluated". {} when the headline has no row at all."""
+    if method not in methods:
+        return {}
+    conditions = [
+        c
+        for layout, objects in SPLITS
+        for interval in (PROTOCOL, RANDOM)
+        for c in _wrist_split(methods, method, layout, objects, interval)
+    ]
+    return {
+        "method": method,
+        "label": _name(methods, method),
+        "conditions": conditions,
+        "met": all(c["met"] is True for c in conditions),
+    }
+
+
 STUDY_METHODS = ("oracle", HEADLINE, "multistep_td3bc")
 """The interval study's rows (``grasp_mars.experiments.pipeline.STUDY_METHODS``)."""
 
@@ -375,7 +439,7 @@ def studies(methods: dict[str, dict], latent_dim: int = 8, rounds: int | None = 
         points = {
             interval_of(name): _point(r, rounds)
             for name, r in methods.items()
-            if name.split(AT, 1)[0] == m and not name.endswith(PACKED)
+            if name.split(AT, 1)[0] == m
         }
         if len(points) > 1:
             interval[m] = dict(sorted(points.items(), key=lambda kv: interval_parts(kv[0])))
@@ -488,7 +552,7 @@ def single_step_checks(evals: list[dict], first_seed: int, encoded: str | Path) 
         m = e["method"]
         if e["seed"] != first_seed or not e["dir"] or base(m) not in SINGLE_STEP_METHODS:
             continue
-        if m.endswith(PACKED):
+        if split_of(m) != ("pile", "test"):
             continue
         try:
             if e["dir"] not in by_dir:
@@ -538,7 +602,7 @@ def training_costs(methods: dict[str, dict], encoder_dir: str | Path | None = No
     for m, r in methods.items():
         dirs = list(dict.fromkeys(r["policy_dirs"]))
         reused = m in METHODS and METHODS[m].reuses  # the headline's folders
-        if m.endswith(PACKED) or reused or not dirs:
+        if split_of(m) != ("pile", "test") or reused or not dirs:
             continue
         records = [training_record(d) for d in dirs]
         if all(records):

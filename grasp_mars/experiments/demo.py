@@ -103,7 +103,10 @@ class DemoConfig(PipelineConfig):
     paper_row: bool = False
     """Also train and evaluate the paper-faithful MARS-TD3-BC (row mars_td3bc_paper)."""
     packed: bool = False
-    """Also evaluate MARS-TD3-BC, the oracle and the random policies on the packed layout."""
+    """Also evaluate MARS-TD3-BC, the oracle, the heightmap rule and the random policies on
+    the packed layout."""
+    unseen: bool = False
+    """Also evaluate MARS-TD3-BC, the oracle and the heightmap rule on the unseen family."""
     rounds: int = 3
     """Evaluation rounds per policy (the protocol's 15 with --full=true)."""
     rerun: bool = True

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from grasp_mars.constants import FIXED_WRIST_ACTION_DIM
+
 SCRIPTED, MARS, BASELINE, LEROBOT = "scripted", "mars", "baseline", "lerobot"
 """Kinds of row: a scripted policy (no training); MARS-TD3-BC on one of MARS's latent spaces
 (needs that MARS model, trained per seed); a TD3-BC baseline on the encoded dataset; one of
@@ -41,8 +43,11 @@ VARIANTS: dict[str, dict] = {
     "no_v": {"use_scale": False},
     "no_dynamics": {"use_dynamics": False},
     "plain_vae": {"use_scale": False, "use_dynamics": False},
+    "fixed_wrist": {"action_dim": FIXED_WRIST_ACTION_DIM},
 }
-"""MARS and its ablations (ReproduceConfig.variants): MarsConfig fields that differ from MARS's."""
+"""MARS and its ablations (ReproduceConfig.variants): MarsConfig fields that differ from MARS's
+(over the run's recipe). fixed_wrist is the paper's configuration of the hand: waypoints
+(x, y, z, gripper), the wrist held at yaw 0."""
 
 CRITICS: dict[str, dict] = {"grasp_map": {"grasp_map": True}, "mlp": {}}
 """The sequence rows' critic (ReproduceConfig.critic): TD3BCConfig fields."""
@@ -77,6 +82,10 @@ class Method:
     """Of COMPARISON, SINGLE_STEP, CHANGE, PATHS."""
     packed: bool = False
     """Also evaluated on the packed layout (ReproduceConfig.packed); its row is NAME_packed."""
+    unseen: bool = False
+    """Also evaluated on the unseen family, the shapes no training set holds (ReproduceConfig.
+    unseen; --scene.objects=unseen): its rows NAME_unseen (pile) and, for a packed row,
+    NAME_unseen_packed."""
     episodes: str = ""
     """LEROBOT rows: the exported interactions (all | successes)."""
     image: str = ""
@@ -92,6 +101,7 @@ METHODS: dict[str, Method] = {
     "mars_td3bc": Method(
         "MARS-TD3-BC (headline)", MARS, "mars_td3bc", latent="mars", critic=RUN_CRITIC,
         acting=SELECT, folder="mars_td3bc_mars", groups=(CHANGE, PATHS), packed=True,
+        unseen=True,
     ),
     "mars_td3bc_actor": Method(
         "MARS-TD3-BC, actor alone", MARS, "mars_td3bc", latent="mars", critic=RUN_CRITIC,
@@ -106,6 +116,11 @@ METHODS: dict[str, Method] = {
         "MARS-TD3-BC, grasp-feature critic (gamma 0.99, actor alone)", MARS, "mars_td3bc",
         latent="mars", critic=MLP_CRITIC, train={"grasp_features": True}, needs="grasp_features",
     ),
+    "mars_td3bc_fixed_wrist": Method(
+        "MARS-TD3-BC, fixed wrist (the paper's hand: x, y, z and the gripper, yaw 0)", MARS,
+        "mars_td3bc", latent="fixed_wrist", critic=RUN_CRITIC, acting=SELECT,
+        groups=(COMPARISON,),
+    ),
     "td3bc": Method(
         "TD3-BC (vanilla)", BASELINE, "td3bc", critic=MLP_CRITIC,
         groups=(COMPARISON, SINGLE_STEP, PATHS),
@@ -113,6 +128,11 @@ METHODS: dict[str, Method] = {
     "multistep_td3bc": Method(
         "Multistep TD3-BC", BASELINE, "multistep_td3bc", critic=RUN_CRITIC,
         groups=(COMPARISON, PATHS),
+    ),
+    "multistep_td3bc_select": Method(
+        "Multistep TD3-BC, equal selection (the headline's candidates and refinement)",
+        BASELINE, "multistep_td3bc", critic=RUN_CRITIC, acting=SELECT,
+        reuses="multistep_td3bc", needs="candidates", groups=(COMPARISON,),
     ),
     "dense_td3bc": Method(
         "Dense-observation TD3-BC", BASELINE, "dense_td3bc", critic=MLP_CRITIC,
@@ -148,10 +168,10 @@ METHODS: dict[str, Method] = {
         image="heightmap", groups=(COMPARISON,),
     ),
     "oracle": Method("oracle (privileged, ceiling)", SCRIPTED, "oracle", groups=(PATHS,),
-                     packed=True),
+                     packed=True, unseen=True),
     "heightmap_oracle": Method(
         "oracle's rule on the heightmap (the depth image's perception ceiling)", SCRIPTED,
-        "heightmap_oracle",
+        "heightmap_oracle", packed=True, unseen=True,
     ),
     "random_data": Method(
         "random mixed pick (recorded the data)", SCRIPTED, "random", needs="recorder",
@@ -166,6 +186,24 @@ METHODS: dict[str, Method] = {
 
 PACKED = "_packed"
 """Suffix of a row evaluated on the packed layout instead of the pile."""
+UNSEEN = "_unseen"
+"""Suffix of a row evaluated on the unseen family instead of the test objects (before
+:data:`PACKED`: ``oracle_unseen_packed``)."""
+SPLITS = (("pile", "test"), ("packed", "test"), ("pile", "unseen"), ("packed", "unseen"))
+"""Where rows are evaluated, (layout, objects), in the order the pipeline runs them."""
+
+
+def split_row(method: str, layout: str, objects: str) -> str:
+    """Row ``method``'s name on ``layout`` with ``objects`` (test or unseen)."""
+    return method + (UNSEEN if objects == "unseen" else "") + (PACKED if layout != "pile" else "")
+
+
+def split_of(method: str) -> tuple[str, str]:
+    """(layout, objects) of a row's name (any interval)."""
+    stem = method.split(AT, 1)[0]
+    layout = "packed" if stem.endswith(PACKED) else "pile"
+    return layout, "unseen" if stem.removesuffix(PACKED).endswith(UNSEEN) else "test"
+
 
 PROTOCOL = "fixed16"
 """The paper's protocol (an observation every 16 waypoints, the arm parked): the interval of a
@@ -205,8 +243,9 @@ def in_group(group: str) -> tuple[str, ...]:
     return tuple(m for m, r in METHODS.items() if group in r.groups)
 
 
-BASELINE_METHODS = of_kind(BASELINE)
-"""The paper's TD3-BC baselines (the policy types of ``policies.factory.BASELINES``)."""
+BASELINE_METHODS = tuple(m for m in of_kind(BASELINE) if not METHODS[m].reuses)
+"""The paper's TD3-BC baselines (the policy types of ``policies.factory.BASELINES``); rows that
+reuse one's folders (multistep_td3bc_select) act differently, on the same training."""
 ABLATION_METHODS = tuple(m for m in of_kind(MARS) if METHODS[m].latent != "mars")
 """MARS-TD3-BC on the ablated latent spaces (same critic and selection as the headline)."""
 LEROBOT_METHODS = of_kind(LEROBOT)
@@ -216,13 +255,14 @@ LEROBOT_BASELINES = {m: METHODS[m] for m in LEROBOT_METHODS}
 
 
 def base(method: str) -> str:
-    """The row of ``method`` (NAME for NAME_packed and NAME@INTERVAL)."""
-    return method.split(AT, 1)[0].removesuffix(PACKED)
+    """The row of ``method`` (NAME for NAME_packed, NAME_unseen and NAME@INTERVAL)."""
+    return method.split(AT, 1)[0].removesuffix(PACKED).removesuffix(UNSEEN)
 
 
 def pile_methods(methods: dict) -> dict:
-    """The rows of ``methods`` (a name -> row dict) evaluated on the pile under the protocol."""
-    return {m: r for m, r in methods.items() if not m.endswith(PACKED) and AT not in m}
+    """The rows of ``methods`` (a name -> row dict) evaluated on the pile of test objects
+    under the protocol."""
+    return {m: r for m, r in methods.items() if split_of(m) == ("pile", "test") and AT not in m}
 
 
 def interval_methods(methods: dict, interval: str) -> dict:
@@ -235,8 +275,13 @@ def interval_methods(methods: dict, interval: str) -> dict:
 
 
 def packed_methods(methods: dict) -> dict:
-    """The rows of ``methods`` evaluated on the packed layout."""
-    return {m: r for m, r in methods.items() if m.endswith(PACKED)}
+    """The rows of ``methods`` evaluated on the packed layout of test objects, protocol."""
+    return {m: r for m, r in methods.items() if split_of(m) == ("packed", "test") and AT not in m}
+
+
+def unseen_methods(methods: dict) -> dict:
+    """The rows of ``methods`` evaluated on the unseen family (any layout and interval)."""
+    return {m: r for m, r in methods.items() if split_of(m)[1] == "unseen"}
 
 
 def diagnosed_candidates(method: str, candidates: int) -> int | None:
@@ -270,7 +315,7 @@ def selected(cfg) -> list[str]:
         chosen = {
             SCRIPTED: True,
             MARS: r.latent in cfg.variants,
-            BASELINE: m in cfg.baselines,
+            BASELINE: (r.reuses or m) in cfg.baselines,
             LEROBOT: m in cfg.lerobot_baselines,
         }[r.kind]
         if chosen and needed(r):

@@ -36,14 +36,15 @@ from grasp_mars.experiments.methods import (
     LEROBOT_BASELINES,
     MARS,
     METHODS,
-    PACKED,
     PROTOCOL,
     RUN_CRITIC,
     SCRIPTED,
     SELECT,
+    SPLITS,
     VARIANTS,
     at,
     selected,
+    split_row,
 )
 from grasp_mars.experiments.stages import (
     DEPTH_PICK,
@@ -218,7 +219,12 @@ class PipelineConfig(RunnerConfig):
     recipe, to fit 2 h: under the fixed protocol it grasped 0.196 (3 training seeds), the
     actor-alone row shows what it shares with it."""
     packed: bool = True
-    """Also evaluate MARS-TD3-BC, the oracle and the random policies on the packed layout."""
+    """Also evaluate MARS-TD3-BC, the oracle, the heightmap rule and the random policies on the
+    packed layout (under every eval_intervals, as the pile)."""
+    unseen: bool = True
+    """Also evaluate MARS-TD3-BC, the oracle and the heightmap rule on the unseen family
+    (--scene.objects=unseen, a kind of shape no training set holds): the pile, and the packed
+    layout with packed, under every eval_intervals (rows NAME_unseen, NAME_unseen_packed)."""
     grasp_features: bool = False
     """Also train MARS-TD3-BC (full MARS) with --policy.grasp_features=true, a critic that sees
     the encoder's features under the grasp point (rows mars_td3bc_gf, and _gf_cK)."""
@@ -357,45 +363,58 @@ class _Pipeline:
 
     def evaluate(self, method: str, seed, spec: PolicySpec, ident: str, rerun: bool,
                  layout: str = "pile", eval_seed: int | None = None,
-                 interval: str = PROTOCOL, rounds: int | None = None) -> None:  # fmt: skip
+                 interval: str = PROTOCOL, rounds: int | None = None,
+                 objects: str = "test") -> None:  # fmt: skip
         """``spec`` on the protocol's rounds (``rounds``, the run's by default), recorded as
-        row ``method`` (NAME_packed on the packed layout, NAME@INTERVAL under another interval
-        than the protocol's) of training seed ``seed`` (None: scripted)."""
+        row ``method`` (NAME_packed on the packed layout, NAME_unseen on the unseen family,
+        NAME@INTERVAL under another interval than the protocol's) of training seed ``seed``
+        (None: scripted)."""
         es = self.scenes[seed] if eval_seed is None else eval_seed
-        name = at(method if layout == "pile" else method + PACKED, interval)
+        name = at(split_row(method, layout, objects), interval)
         iv = None if interval == PROTOCOL else IntervalConfig.parse(interval)
         e = eval_stage(self.root, name, spec, ident, rounds or self.cfg.rounds, es, rerun,
-                       self.timings, layout, self.cfg, iv)  # fmt: skip
+                       self.timings, layout, self.cfg, iv, objects)  # fmt: skip
         self.runs.evals.append({"method": name, "seed": seed, "dir": spec.path, "eval": str(e)})
 
-    def intervals(self, layout: str = "pile", method: str = "") -> list[str]:
-        """The intervals row ``method`` is evaluated under on ``layout`` (the packed one: the
-        protocol's alone; the oracle's pile: oracle_intervals too)."""
-        if layout != "pile":
-            return [PROTOCOL]
-        extra = [i for i in self.cfg.oracle_intervals if method == "oracle"]
+    def intervals(self, layout: str = "pile", method: str = "", objects: str = "test") -> list:
+        """The intervals row ``method`` is evaluated under on ``layout`` with ``objects``: the
+        run's eval_intervals; the oracle's pile of test objects also oracle_intervals."""
+        extra = [
+            i for i in self.cfg.oracle_intervals
+            if method == "oracle" and (layout, objects) == ("pile", "test")
+        ]  # fmt: skip
         return list(dict.fromkeys([PROTOCOL, *self.cfg.eval_intervals, *extra]))
+
+    def splits(self, method: str) -> list[tuple[str, str]]:
+        """Where row ``method`` is evaluated: (layout, objects) of :data:`SPLITS` its row's
+        packed and unseen flags and the run's allow."""
+        r, cfg = METHODS[method], self.cfg
+        return [
+            (layout, objects)
+            for layout, objects in SPLITS
+            if (layout == "pile" or (cfg.packed and r.packed))
+            and (objects == "test" or (cfg.unseen and r.unseen))
+        ]
 
     def every_scene(self, method: str, seed, spec: PolicySpec, ident: str, layout="pile"):
         """A row without training seeds of its own, under every interval, on the scenes of every
         training seed it meets: the comparison seeds', and the oracle under every interval but
         the protocol's (the ceiling of the intermittent goal) every seed's. Replays of the
         first only."""
-        for interval in self.intervals(layout, method):
-            every = method == "oracle" and interval != PROTOCOL
-            scenes = sorted({self.scenes[s] for s in (self.scenes if every else self.comparison)})
-            for j, es in enumerate(scenes):
-                rerun = self.cfg.rerun and j == 0
-                self.evaluate(method, seed, spec, ident, rerun, layout, es, interval)
+        for layout, objects in self.splits(method):
+            for interval in self.intervals(layout, method, objects):
+                every = method == "oracle" and interval != PROTOCOL
+                seeds = self.scenes if every else self.comparison
+                scenes = sorted({self.scenes[s] for s in seeds})
+                for j, es in enumerate(scenes):
+                    rerun = self.cfg.rerun and j == 0 and (layout, objects) == ("pile", "test")
+                    self.evaluate(method, seed, spec, ident, rerun, layout, es, interval,
+                                  objects=objects)  # fmt: skip
 
     def scripted(self) -> None:
-        layouts = ["pile", "packed"] if self.cfg.packed else ["pile"]
-        for layout in layouts:
-            for m in self.rows:
-                r = METHODS[m]
-                if r.kind != SCRIPTED or (layout != "pile" and not r.packed):
-                    continue
-                self.every_scene(m, None, *self.scripted_spec(m), layout)
+        for m in self.rows:
+            if METHODS[m].kind == SCRIPTED:
+                self.every_scene(m, None, *self.scripted_spec(m))
 
     def scripted_spec(self, m: str) -> tuple[PolicySpec, str]:
         spec, ident = PolicySpec(type=METHODS[m].policy), m
@@ -412,8 +431,8 @@ class _Pipeline:
         cfg, encoded = self.cfg, self.runs.encoded
         fields = {
             "encoder_states": cfg.mars_encoder_states,
-            **VARIANTS[variant],
             **recipe(cfg.any_interval, "mars"),
+            **VARIANTS[variant],
             **(extra or {}),
         }
         k = key(d=encoded.name, steps=cfg.mars_steps, seed=seed, f=fields)
@@ -485,14 +504,14 @@ class _Pipeline:
         group = [method, *(m for m in self.rows if METHODS[m].reuses == method)]
         group = [m for m in group if self.trains(m, seed)]
         first = self.cfg.rerun and seed == self.cfg.seeds[0]
-        for interval in self.intervals():
-            for m in group:
-                spec, ident = self.acting(m, out)
-                rerun = first and METHODS[m].acting != ACTOR
-                self.evaluate(m, seed, spec, ident, rerun, interval=interval)
-        for m in group if self.cfg.packed else []:
-            if METHODS[m].packed:
-                self.evaluate(m, seed, *self.acting(m, out), False, "packed")
+        for layout, objects in SPLITS:
+            for interval in self.intervals(layout, objects=objects):
+                for m in (m for m in group if (layout, objects) in self.splits(m)):
+                    spec, ident = self.acting(m, out)
+                    rerun = first and METHODS[m].acting != ACTOR and layout == "pile"
+                    rerun = rerun and objects == "test"
+                    self.evaluate(m, seed, spec, ident, rerun, layout, interval=interval,
+                                  objects=objects)  # fmt: skip
 
     def interval_study(self) -> None:
         """The first training seed's oracle, MARS-TD3-BC and multistep TD3-BC under each of
@@ -568,7 +587,7 @@ def run_stages(cfg: PipelineConfig, timings: Timings) -> Runs:
             for method in acting:
                 p.trained(method, seed, m)
         for method in (m for m in p.rows if METHODS[m].kind == BASELINE):
-            if p.trains(method, seed):
+            if p.trains(method, seed) and not METHODS[method].reuses:
                 p.trained(method, seed, runs.encoded)
     p.interval_study()
     p.latent_study()

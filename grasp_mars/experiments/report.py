@@ -26,6 +26,7 @@ from grasp_mars.experiments.methods import (
     interval_words,
     packed_methods,
     pile_methods,
+    unseen_methods,
 )
 from grasp_mars.io import UserError, markdown_table, read_json_dict, write_text_atomic
 
@@ -259,6 +260,42 @@ def _interval_goal(s: dict) -> list[str]:
         "",
         *_dense_why(s),
         *tables.ordering_md(goal, s["methods"]),
+    ]
+
+
+def _unseen(s: dict) -> list[str]:
+    """The rows evaluated on the unseen family (every layout and interval), one table."""
+    rows = unseen_methods(s["methods"])
+    if not rows:
+        return []
+    return [
+        "## The unseen family (mean ± std over training seeds)",
+        "",
+        "A kind of shape no training set holds (the L shapes, `--scene.objects=unseen`), beside "
+        "the test split: the headline, the oracle and the heightmap rule, on the pile and packed, "
+        "under the protocol and U{1..16}.",
+        "",
+        tables.main_table(rows),
+        "",
+    ]
+
+
+def _wrist_goal(s: dict) -> list[str]:
+    goal = s.get("wrist_goal")
+    if not goal:
+        return []
+    return [
+        "## Goal check: the turning wrist",
+        "",
+        "Goal (means over training seeds, paired on the same scenes): the oracle grasps ≥ 0.95 of "
+        "the test objects and ≥ 0.90 of the unseen family, both layouts, under the protocol and "
+        "U{1..16}; the headline grasps and declutters ≥ 0.94 on the test pile and ≥ 0.92 packed, "
+        "and grasps ≥ 0.85 of the unseen family, under both; it leads the heightmap rule by ≥ "
+        "0.03 GSR on every split (seeds: the scene sets the lead rests on).",
+        "",
+        tables.goal_table(goal),
+        tables.verdict(goal),
+        "",
     ]
 
 
@@ -554,7 +591,8 @@ def _hardware(s: dict) -> list[str]:
 
 
 SECTIONS = (
-    _title, _setup, _pile, _packed, _intervals, _goal, _interval_goal, _studies,
+    _title, _setup, _pile, _packed, _intervals, _unseen, _goal, _interval_goal, _wrist_goal,
+    _studies,
     _changes_section, _training, _ablation,
     _curves_and_paths, _gates, _diagnostics, _single_step, _lerobot_points, _probe, _analysis,
     _pretrained, _commands, _hardware,

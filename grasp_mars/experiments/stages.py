@@ -224,13 +224,17 @@ def eval_stage(
     layout: str = "pile",
     runner: RunnerConfig | None = None,
     interval: IntervalConfig | None = None,
+    objects: str = "test",
 ) -> Path:
     """Evaluate ``spec`` on the protocol's rounds (``layout`` pile or packed; ``interval``, the
-    protocol's by default) into ``root/eval_KEY_NAME``.
+    protocol's by default; ``objects``, the test split or the unseen family) into
+    ``root/eval_KEY_NAME``.
 
     ``ident`` names what is evaluated (a policy folder's name, or the scripted type); ``runner``
     (where its rounds run) is not part of the key: the metrics do not depend on it."""
     extra = {} if layout == "pile" else {"l": layout}
+    if objects != "test":
+        extra["o"] = objects
     if interval is not None:
         extra["i"] = asdict(interval)
     # the metrics' version: an evaluation cached under an older metric definition reruns
@@ -248,6 +252,7 @@ def eval_stage(
         **runner_fields(runner),
     )
     cfg.scene.layout = layout
+    cfg.scene.objects = objects
     if interval is not None:
         cfg.interval = copy.deepcopy(interval)
     evaluate(cfg)

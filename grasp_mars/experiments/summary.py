@@ -30,6 +30,7 @@ from grasp_mars.experiments.aggregate import (
     studies,
     train_log,
     training_costs,
+    wrist_goal_check,
     write_pretrained,
 )
 from grasp_mars.experiments.commands import command_line, command_of
@@ -237,6 +238,7 @@ def summarize(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
         "methods": {m: {k: r[k] for k in SUMMARY_KEYS} for m, r in methods.items()},
         "goal": goal_check(methods),
         "interval_goal": interval_goal_check(methods),
+        "wrist_goal": wrist_goal_check(methods),
         "studies": study,
         "training": training_costs(pile_methods(methods), runs.enc_dir),
         "ablation": {

@@ -51,7 +51,8 @@ TD3BC_TYPES = tuple(k for k in TRAINABLE if k != "mars")
 BASELINES = tuple(k for k, t in POLICY_TYPES.items() if t.baseline)
 LEROBOT_TYPES = tuple(k for k, t in POLICY_TYPES.items() if t.family == LEROBOT)
 SELECTION_FLAGS = ("candidates", "refine_iters", "flip_average", "rank_heads")
-"""Acting settings of a mars_td3bc folder that ``--policy.*`` overrides."""
+"""Acting settings of a sequence-policy folder (mars_td3bc, multistep_td3bc) that
+``--policy.*`` overrides."""
 
 
 def get_policy_class(kind: str) -> type:
@@ -116,17 +117,19 @@ class PolicySpec:
     --policy.type=mars_td3bc) or a lerobot-train pretrained_model of ACT or Diffusion Policy
     trained on a grasp-mars-export-lerobot dataset."""
     candidates: int | None = None
-    """With path to a mars_td3bc folder, override its candidates (prior latents the critic
-    ranks against the actor's, 0 = the actor's alone); default the folder's own."""
+    """With path to a mars_td3bc or multistep_td3bc folder, override its candidates (proposals
+    the critic ranks against the actor's action, 0 = the actor's alone); default the folder's
+    own."""
     refine_iters: int | None = None
-    """With path to a mars_td3bc folder, override its refine_iters (cross-entropy rounds over
-    the critic after the candidates); default the folder's own."""
+    """With path to a sequence-policy folder, override its refine_iters (cross-entropy rounds
+    over the critic after the candidates); default the folder's own."""
     flip_average: bool | None = None
-    """With path to a mars_td3bc folder with a grasp-map critic, override its flip_average
-    (rank candidates by each crop's value averaged over its four mirror images)."""
+    """With path to a sequence-policy folder with a crop grasp-map critic, override its
+    flip_average (rank candidates by each crop's value averaged over its four mirror
+    images)."""
     rank_heads: int | None = None
-    """With path to a mars_td3bc folder, override its rank_heads (how many critic heads rank the
-    candidates by their min, 0 for all, 1 for Q1 alone); default the folder's own."""
+    """With path to a sequence-policy folder, override its rank_heads (how many critic heads
+    rank the candidates by their min, 0 for all, 1 for Q1 alone); default the folder's own."""
     execution: str | None = None
     """With path to a grasp_mars folder, how its sequences meet the next observation (by
     default the folder's own, replace for a folder that records none). replace
@@ -157,7 +160,9 @@ def make_policy(spec: PolicySpec):
                 raise ValueError("policy.execution applies to grasp_mars folders, not lerobot's")
             if spec.overrides():
                 flag = next(iter(spec.overrides()))
-                raise ValueError(f"policy.{flag} applies to mars_td3bc folders, not lerobot's")
+                raise ValueError(
+                    f"policy.{flag} applies to grasp_mars sequence-policy folders, not lerobot's"
+                )
             return LerobotChunkPolicy(spec.path)
         from grasp_mars.policies.learned import LearnedPolicy
 
@@ -166,7 +171,9 @@ def make_policy(spec: PolicySpec):
         raise ValueError("policy.execution needs --policy.path (the scripted policies follow)")
     if spec.overrides():
         flag = next(iter(spec.overrides()))
-        raise ValueError(f"policy.{flag} needs --policy.path to a mars_td3bc folder")
+        raise ValueError(
+            f"policy.{flag} needs --policy.path to a mars_td3bc or multistep_td3bc folder"
+        )
     if spec.type not in SCRIPTED_TYPES:
         raise ValueError(f"policy.type must be one of {SCRIPTED_TYPES}, got {spec.type!r}")
     cls = get_policy_class(spec.type)

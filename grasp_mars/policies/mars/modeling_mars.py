@@ -191,8 +191,23 @@ class MarsPolicy(GraspMarsPolicy):
 
     # ---- decoder ---------------------------------------------------------------------
     def decoder_features(self, state: Tensor, z: Tensor, v: Tensor | None = None) -> Tensor:
-        """Output of the shared trunk p_psi0 for raw states ``(B, state_dim)`` and latents."""
-        x = Fn.relu(self.dec_cond(self._cond(self._drop(self.normalize_state(state)), v)))
+        """Output of the shared trunk p_psi0 for raw states ``(B, state_dim)`` and latents
+        ``(B, latent_dim)``, or ``n`` latents per state ``(B * n, latent_dim)`` (row-major: the
+        candidates of one state), whose state's part of the condition is computed once."""
+        s = self._drop(self.normalize_state(state))
+        b, rows = len(state), len(z)
+        if rows == b:
+            x = Fn.relu(self.dec_cond(self._cond(s, v)))
+        elif b and rows % b == 0:  # W [s, v] = W_s s + w_v v, W_s s once per state
+            w, d = self.dec_cond.weight, s.shape[-1]
+            h = Fn.linear(s, w[:, :d]).repeat_interleave(rows // b, 0) + self.dec_cond.bias
+            if self.config.use_scale:
+                if v is None:
+                    raise ValueError("this MARS model is conditioned on v; pass the scale")
+                h = h + Fn.linear(v.reshape(-1, 1).to(h.dtype), w[:, d:])
+            x = Fn.relu(h)
+        else:
+            raise ValueError(f"{rows} latents for {b} states: need as many, or n per state")
         return self.trunk(x * Fn.relu(self.dec_latent(z)))
 
     def decode_latent(
@@ -226,7 +241,8 @@ class MarsPolicy(GraspMarsPolicy):
         return v_unit * half + (self.scale_high + self.scale_low) / 2
 
     def decode(self, state: Tensor, z_unit: Tensor, v: Tensor | None = None) -> Tensor:
-        """A policy's output -> the ``(B, c, d)`` sequence in [-1, 1].
+        """A policy's output -> the ``(B, c, d)`` sequence in [-1, 1] (``(B * n, c, d)`` for
+        ``n`` latents per state, :meth:`decoder_features`).
 
         ``z_unit`` in [-1, 1]^latent_dim is mapped into the latent bounds; ``v`` is the raw
         transition scale in [0, 1] (ignored by a model without the scale condition)."""

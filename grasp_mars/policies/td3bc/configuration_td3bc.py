@@ -30,6 +30,11 @@ EXECUTIONS = ("replace", "follow")
 GRASP_MAP_GLOBAL = ("state_action", "state", "none")
 """What the grasp-map critic's global term may read (``grasp_map_global``)."""
 
+GRASP_MAP_NETS = ("fcn", "crop")
+"""The grasp-map critic's local networks (``grasp_map_net``)."""
+MAX_YAW_BINS = 72
+"""At most this many yaw bins (every 2.5 degrees): each is one pass of the map's network."""
+
 
 @register_policy("td3bc")
 @dataclass
@@ -112,6 +117,15 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     """Value heads of the grasp-map critic (each a crop CNN and a global MLP); every head is
     fitted to the same target, whose next-state value, and the candidates' score, is the min
     over all of them (2 = sfujim's twins; more = a more pessimistic min, as in SAC-N)."""
+    grasp_map_net: str = "fcn"
+    """The grasp-map critic's local term, fcn (a fully convolutional net over the heightmap
+    turned to the grasp's yaw, trained on 21-cell crops around the grasp point; when acting it
+    runs once per observation, a value map per yaw bin, and every candidate is read from it) |
+    crop (a CNN over an unturned crop of grasp_map_crop cells, flattened, blind to the yaw; the
+    critic of the policies trained before the wrist turned)."""
+    grasp_map_yaw_bins: int = 12
+    """Acting only, fcn. Yaw bins of the value map over the half turn (12 = every 15 degrees);
+    a candidate's value interpolates between its two nearest bins."""
     horizon: int = HORIZON
     """Waypoints of the executed sequence (c)."""
 
@@ -176,6 +190,16 @@ class TD3BCConfig(GraspMarsPolicyConfig):
             raise ValueError(
                 f"policy.grasp_map_crop must be odd and >= 1, got {self.grasp_map_crop}"
             )
+        if self.grasp_map_net not in GRASP_MAP_NETS:
+            raise ValueError(
+                f"policy.grasp_map_net must be one of {list(GRASP_MAP_NETS)}, "
+                f"got {self.grasp_map_net!r}"
+            )
+        if not 1 <= self.grasp_map_yaw_bins <= MAX_YAW_BINS:
+            raise ValueError(
+                f"policy.grasp_map_yaw_bins must be in 1..{MAX_YAW_BINS}, "
+                f"got {self.grasp_map_yaw_bins}"
+            )
         if self.grasp_map_global not in GRASP_MAP_GLOBAL:
             raise ValueError(
                 f"policy.grasp_map_global must be one of {list(GRASP_MAP_GLOBAL)}, "
@@ -229,41 +253,26 @@ class FrameskipTD3BCConfig(TD3BCConfig):
         return "interaction"
 
 
-@register_policy("multistep_td3bc")
 @dataclass
-class MultistepTD3BCConfig(TD3BCConfig):
-    """Multistep TD3-BC: the actor outputs the 16 x 3 sequence (48-d) directly."""
+class SelectionConfig(TD3BCConfig):
+    """Acting by critic-ranked candidates (the sequence policies, mars_td3bc and
+    multistep_td3bc): the actor's action among K proposals of its head, then cross-entropy
+    refinement; the same budget for both, so the comparison of the two action spaces is on
+    equal selection."""
 
-    critic_lr: float = 1e-3
-    """Critic learning rate (App. B, Multistep-TD3)."""
-
-    @property
-    def action_head(self) -> type[ActionHead]:
-        return SequenceHead
-
-    @property
-    def transition(self) -> str:
-        return "interaction"
-
-
-@register_policy("mars_td3bc")
-@dataclass
-class MarsTD3BCConfig(TD3BCConfig):
-    """MARS-TD3-BC: the actor picks (z, v) in a trained MARS latent space, the MARS decoder
-    turns them into the sequence."""
-
-    mars_path: str | None = None
-    """Trained MARS folder (grasp-mars-train --policy.type=mars); copied into the policy."""
     candidates: int = 0
-    """Acting only. 0 = execute the actor's (z, v) (the paper's MARS-TD3-BC). K > 0 = also decode
-    K latents drawn from MARS's prior N(0, I) (with the actor's v) and execute whichever of the
-    K + 1 the critic values most (min of the twin Q), as BCQ selects among generative samples.
-    grasp-mars-eval --policy.candidates=K overrides it for a trained folder."""
+    """Acting only. 0 = execute the actor's action (the paper's). K > 0 = also draw K proposals
+    of the action head and execute whichever of the K + 1 the critic values most (min of the
+    twin Q), as BCQ selects among generative samples. mars_td3bc draws K latents from MARS's
+    prior N(0, I) with the actor's v; multistep_td3bc shifts the actor's sequence by a random
+    planar offset and a random yaw (heads.SequenceHead). grasp-mars-eval --policy.candidates=K
+    overrides it for a trained folder."""
 
     refine_iters: int = 0
-    """Acting only, with candidates K > 0. Cross-entropy refinement (QT-Opt's CEM, in MARS's
-    latent space): after ranking the K + 1 candidates, draw K more from a Gaussian fitted to
-    the best refine_elites of all seen so far, this many times, and execute the best of all.
+    """Acting only, with candidates K > 0. Cross-entropy refinement (QT-Opt's CEM, in the head's
+    action space, MARS's latent space for mars_td3bc): after ranking the K + 1 candidates, draw
+    K more from a Gaussian fitted to the best refine_elites of all seen so far, this many
+    times, and execute the best of all.
     grasp-mars-eval --policy.refine_iters=N overrides it for a trained folder."""
     refine_elites: int = 8
     """Candidates the refinement's Gaussian is fitted to."""
@@ -273,7 +282,7 @@ class MarsTD3BCConfig(TD3BCConfig):
     uses; half the critic's work, measured 3-4 points worse). grasp-mars-eval
     --policy.rank_heads=N overrides it."""
     flip_average: bool = False
-    """Acting only, with a grasp-map critic. Rank candidates by the mean of each crop's value
+    """Acting only, with a crop grasp-map critic. Rank candidates by the mean of each crop's value
     over its four mirror images (the critic was trained on mirrored crops; test-time
     augmentation, 4x the crop CNN's work). grasp-mars-eval --policy.flip_average=true overrides
     it for a trained folder."""
@@ -289,8 +298,39 @@ class MarsTD3BCConfig(TD3BCConfig):
         heads = self.grasp_map_heads if self.grasp_map else 2
         if not 0 <= self.rank_heads <= heads:
             raise ValueError(f"policy.rank_heads must be in 0..{heads}, got {self.rank_heads}")
-        if self.flip_average and not self.grasp_map:
-            raise ValueError("policy.flip_average needs a grasp-map critic (policy.grasp_map=true)")
+        if self.flip_average and not (self.grasp_map and self.grasp_map_net == "crop"):
+            raise ValueError(
+                "policy.flip_average needs a crop grasp-map critic "
+                "(policy.grasp_map=true, policy.grasp_map_net=crop)"
+            )
+
+
+@register_policy("multistep_td3bc")
+@dataclass
+class MultistepTD3BCConfig(SelectionConfig):
+    """Multistep TD3-BC: the actor outputs the 16-waypoint sequence directly (16 x 5 = 80-d with
+    the yaw and the gripper, 48-d for the hand alone)."""
+
+    critic_lr: float = 1e-3
+    """Critic learning rate (App. B, Multistep-TD3)."""
+
+    @property
+    def action_head(self) -> type[ActionHead]:
+        return SequenceHead
+
+    @property
+    def transition(self) -> str:
+        return "interaction"
+
+
+@register_policy("mars_td3bc")
+@dataclass
+class MarsTD3BCConfig(SelectionConfig):
+    """MARS-TD3-BC: the actor picks (z, v) in a trained MARS latent space, the MARS decoder
+    turns them into the sequence."""
+
+    mars_path: str | None = None
+    """Trained MARS folder (grasp-mars-train --policy.type=mars); copied into the policy."""
 
     @property
     def action_head(self) -> type[ActionHead]:

@@ -22,6 +22,19 @@ so that only the crop ranks the actions of one scene, and ``none`` drops it). Tr
 each crop left-right and front-back at random (a mirrored scene under a mirrored gripper grasps
 the same).
 
+With the turning wrist the local term is fully convolutional (``--policy.grasp_map_net=fcn``,
+the default): :class:`MapTrunk` reads the heightmap turned to the grasp's yaw (the jaws always
+close along the same axis of its input, as VPG and the SE(2)-equivariant learners turn theirs),
+and a small MLP per head reads its features at the grasp point beside the grasp height. In
+training each value comes from a 21-cell crop sampled around the grasp point at its yaw, which
+holds the trunk's whole 19-cell receptive field; when acting, :meth:`GraspMapCritic.value_maps`
+runs the trunk once per observation over the whole workspace turned to each of
+``grasp_map_yaw_bins`` yaws, and every candidate is read from those maps (bilinear in the
+point, linear between the two nearest yaw bins), so ranking hundreds of candidates costs a
+lookup each. On a grid node at a bin's yaw the map's value is the crop's, exactly
+(``tests/test_grasp_map.py``). ``grasp_map_net=crop`` is the earlier CNN over an unturned crop,
+flattened (it cannot see the yaw; the policies trained before the wrist turned).
+
 The critic's input state is ``[s (state_dim), heightmap (2 x cells x cells)]``: the policy
 appends the heightmap of the observation's depth (:class:`~grasp_mars.perception.heightmap.
 Heightmap`) to the encoder's state; the actor and the MARS decoder read ``s`` only.
@@ -29,15 +42,23 @@ Heightmap`) to the encoder's state; the actor and the MARS decoder read ``s`` on
 
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn.functional as Fn
 from torch import Tensor, nn
 
+from grasp_mars.constants import WORKSPACE_ORIGIN_WORLD_M, WORKSPACE_SIZE_M
 from grasp_mars.policies.td3bc.configuration_td3bc import GRASP_MAP_GLOBAL
 from grasp_mars.policies.td3bc.core import mlp
 
 HEIGHT_SCALE_M = 0.05
 """Heights enter the CNN in units of 5 cm (objects are at most ~8 cm tall)."""
+LOCAL_HIDDEN = 128
+"""Hidden units of the fcn's value head (its features at the grasp point and the grasp height
+-> one value)."""
+CANVAS_MARGIN_CELLS = 8
+"""The turned maps cover the workspace's diagonal and this many cells more."""
 
 
 class _LocalQ(nn.Module):
@@ -62,6 +83,54 @@ class _LocalQ(nn.Module):
         return self.head(torch.cat([self.conv(crop).flatten(1), grasp_z], 1))
 
 
+class MapTrunk(nn.Module):
+    """The fully convolutional local term's trunk: ``(N, 2, h, w)`` (height in units of
+    HEIGHT_SCALE_M, seen) in the grasp's frame (rows along the jaws' closing axis at yaw 0, the
+    world x) -> ``(N, features, (h + 1) // 2, (w + 1) // 2)``: a 3 x 3 convolution of stride
+    2, three 3 x 3 convolutions at that stride (the second dilated by 2) and a 1 x 1 one.
+    Output node ``j`` sits over input cell ``2 j``; its receptive field is RECEPTIVE_FIELD
+    cells (11.9 cm at 48 cells, the 8.9 cm opening and the fingers)."""
+
+    RECEPTIVE_FIELD = 19
+    CROP = 21
+    """Training crops' side: odd, centre on an output node ((CROP - 1) / 2 even), and the
+    centre node's receptive field inside it, so zero padding never reaches its value."""
+
+    def __init__(self, channels: int = 16, features: int = 32):
+        super().__init__()
+        c = channels
+        self.features = features
+        self.net = nn.Sequential(
+            nn.Conv2d(2, c, 3, stride=2, padding=1),
+            nn.ReLU(),
+            nn.Conv2d(c, c, 3, padding=1),
+            nn.ReLU(),
+            nn.Conv2d(c, c, 3, padding=2, dilation=2),
+            nn.ReLU(),
+            nn.Conv2d(c, c, 3, padding=1),
+            nn.ReLU(),
+            nn.Conv2d(c, features, 1),
+        )
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.net(x)
+
+
+def _rotation(yaw: Tensor) -> Tensor:
+    """``(...,)`` yaws -> ``(..., 2, 2)`` rotations of world xy."""
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    return torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)
+
+
+class ValueMaps:
+    """What :meth:`GraspMapCritic.value_maps` computed for ``B`` states: the trunk's features
+    ``(B, R, F, m, m)`` over the workspace turned to each of ``R`` yaws, and the heightmaps
+    ``(B, 2, cells, cells)`` (for the height under a point)."""
+
+    def __init__(self, features: Tensor, hmap: Tensor, yaws: Tensor, nodes: int):
+        self.features, self.hmap, self.yaws, self.nodes = features, hmap, yaws, nodes
+
+
 class GraspMapCritic(nn.Module):
     """``heads`` values ``Q1, Q2, ... (s, a)`` = local crop value + global MLP value (module
     docstring); two are sfujim's twins, more make the min over them more pessimistic.
@@ -81,8 +150,15 @@ class GraspMapCritic(nn.Module):
         grid_coords,
         global_input: str = "state_action",
         heads: int = 2,
+        net: str = "crop",
+        yaw_bins: int = 12,
     ):
         super().__init__()
+        if net not in ("crop", "fcn"):
+            raise ValueError(f"unknown grasp-map net {net!r}")
+        self.net, self.yaw_bins = net, int(yaw_bins)
+        if net == "fcn":
+            crop = MapTrunk.CROP
         if crop < 1 or crop % 2 == 0:
             raise ValueError(f"policy.grasp_map_crop must be odd and >= 1, got {crop}")
         if heads < 2:
@@ -93,8 +169,13 @@ class GraspMapCritic(nn.Module):
         self.global_input = global_input
         g_in = state_dim + (action_dim if global_input == "state_action" else 0)
         # local1, global1, local2, global2, ...: sfujim's twins' names for the first two heads
+        if net == "fcn":  # one trunk, a head per value (as DrQ's twins share their encoder)
+            self.trunk = MapTrunk()
         for i in range(1, heads + 1):
-            setattr(self, f"local{i}", _LocalQ(crop))
+            if net == "fcn":
+                setattr(self, f"local{i}", mlp(self.trunk.features + 2, [LOCAL_HIDDEN], 1))
+            else:
+                setattr(self, f"local{i}", _LocalQ(crop))
             if global_input != "none":
                 setattr(self, f"global{i}", mlp(g_in, hidden, 1))
         # plain functions, not submodules: nothing of them enters the state dict
@@ -102,15 +183,121 @@ class GraspMapCritic(nn.Module):
         k = (torch.arange(crop, dtype=torch.float32) - (crop - 1) / 2) * 2.0 / cells
         gx, gy = torch.meshgrid(k, k, indexing="xy")  # x = column (world y), y = row (world x)
         self.register_buffer("offsets", torch.stack([gx, gy], -1), persistent=False)
+        # the fcn's crop in the grasp's frame, world metres: [i, j] = rows (along the jaws'
+        # axis at yaw 0, world x) and columns (world y) about the grasp point
+        self.cell_m = WORKSPACE_SIZE_M / cells
+        r = (torch.arange(crop, dtype=torch.float32) - (crop - 1) / 2) * self.cell_m
+        ri, rj = torch.meshgrid(r, r, indexing="ij")
+        self.register_buffer("frame_offsets", torch.stack([ri, rj], -1), persistent=False)
         self.augment = True
         self.flip_average = False
         """At acting time (not training), each crop's value is the mean over its four mirror
         images."""
 
+    @property
+    def canvas_cells(self) -> int:
+        """Side of the turned maps in cells: the workspace's diagonal and a margin, odd, with
+        the centre on an output node of the trunk (``(M - 1) / 2`` even)."""
+        m = math.ceil(self.cells * math.sqrt(2)) + CANVAS_MARGIN_CELLS
+        return m + (1 - m) % 4
+
     def split(self, state: Tensor) -> tuple[Tensor, Tensor]:
         """Critic state -> (s ``(B, state_dim)``, heightmap ``(B, 2, cells, cells)``)."""
         s, m = state[:, : self.state_dim], state[:, self.state_dim :]
         return s, m.reshape(-1, 2, self.cells, self.cells)
+
+    # ---- the fully convolutional local term (net=fcn) ------------------------------------
+    def _centre_xy(self, like: Tensor) -> Tensor:
+        o = torch.as_tensor(WORKSPACE_ORIGIN_WORLD_M[:2], dtype=like.dtype, device=like.device)
+        return o + WORKSPACE_SIZE_M / 2
+
+    def _trunk_input(self, sampled: Tensor) -> Tensor:
+        """Sampled (height m, seen) -> the trunk's channels (height in HEIGHT_SCALE_M, seen)."""
+        return torch.cat([sampled[:, :1] / HEIGHT_SCALE_M, sampled[:, 1:]], 1)
+
+    @staticmethod
+    def _yaw(g: Tensor) -> Tensor:
+        """The yaw of grasp poses ``(..., 3 or 4)`` (0 without one)."""
+        return g[..., 3] if g.shape[-1] > 3 else g.new_zeros(g.shape[:-1])
+
+    def crop_features(self, hmap: Tensor, g: Tensor) -> Tensor:
+        """The trunk's features ``(B * n, F)`` at ``n`` grasp poses per state ``g (B, n, 4)``
+        (world x, y, z metres, yaw radians), each from a CROP-cell crop sampled around its
+        point in its frame (what training reads; flipped at random in training)."""
+        b, n, _ = g.shape
+        k = self.crop
+        rot = _rotation(self._yaw(g).reshape(b * n))  # (N, 2, 2)
+        off = self.frame_offsets.reshape(1, k * k, 2) @ rot.transpose(1, 2)  # (N, kk, 2)
+        world = g[..., :2].reshape(b * n, 1, 2) + off
+        grid = self._fn["grid_coords"](world).reshape(b, n * k, k, 2)
+        crop = Fn.grid_sample(hmap, grid, align_corners=False, padding_mode="zeros")
+        x = self._trunk_input(crop.reshape(b, 2, n, k, k).transpose(1, 2).reshape(b * n, 2, k, k))
+        if self.training and self.augment:  # the parallel jaw is symmetric about both axes
+            flip_r = torch.rand(b * n, device=x.device) < 0.5
+            flip_c = torch.rand(b * n, device=x.device) < 0.5
+            x = torch.where(flip_r[:, None, None, None], x.flip(2), x)
+            x = torch.where(flip_c[:, None, None, None], x.flip(3), x)
+        c = (k - 1) // 4  # the centre output node
+        return self.trunk(x)[:, :, c, c]
+
+    @torch.no_grad()
+    def value_maps(self, state: Tensor) -> ValueMaps | None:
+        """The fcn's trunk over the whole workspace turned to each of ``yaw_bins`` yaws
+        (-pi/2 + r pi / R), once per state: what :meth:`score` reads every candidate from.
+        None for the crop net (it has no map)."""
+        if self.net != "fcn":
+            return None
+        _, hmap = self.split(state)
+        b, r, m = len(hmap), self.yaw_bins, self.canvas_cells
+        yaws = -math.pi / 2 + torch.arange(r, dtype=hmap.dtype, device=hmap.device) * (math.pi / r)
+        side = (torch.arange(m, dtype=hmap.dtype, device=hmap.device) - (m - 1) / 2) * self.cell_m
+        fi, fj = torch.meshgrid(side, side, indexing="ij")
+        frame = torch.stack([fi, fj], -1).reshape(1, m * m, 2)
+        world = self._centre_xy(hmap) + frame @ _rotation(yaws).transpose(1, 2)  # (R, mm, 2)
+        grid = self._fn["grid_coords"](world).reshape(1, r * m, m, 2).expand(b, -1, -1, -1)
+        can = Fn.grid_sample(hmap, grid, align_corners=False, padding_mode="zeros")
+        x = self._trunk_input(can.reshape(b, 2, r, m, m).transpose(1, 2).reshape(b * r, 2, m, m))
+        feat = self.trunk(x)
+        nodes = feat.shape[-1]
+        return ValueMaps(feat.reshape(b, r, -1, nodes, nodes), hmap, yaws, nodes)
+
+    def read_features(self, maps: ValueMaps, g: Tensor) -> Tensor:
+        """The maps' features ``(B * n, F)`` at grasp poses ``g (B, n, 4)``: bilinear at the
+        point in each bin's frame, linear between the two bins nearest its yaw (mod pi)."""
+        b, n, _ = g.shape
+        _, r, f, m, _ = maps.features.shape
+        rel = g[..., :2] - self._centre_xy(g)  # (B, n, 2)
+        frame = torch.einsum("bnk,rkl->brnl", rel, _rotation(maps.yaws.to(g)))  # R^T rel
+        grid = (frame / (self.cell_m * (m - 1))).flip(-1)  # x = column (frame j), y = row
+        read = Fn.grid_sample(
+            maps.features.reshape(b * r, f, m, m),
+            grid.reshape(b * r, n, 1, 2),
+            align_corners=True,
+            padding_mode="zeros",
+        ).reshape(b, r, f, n)
+        read = read.permute(0, 3, 1, 2)  # (B, n, R, F)
+        t = torch.remainder(self._yaw(g) + math.pi / 2, math.pi) / (math.pi / r)
+        lo = torch.floor(t)
+        w = (t - lo)[..., None]
+        r0 = lo.long() % r
+        r1 = (r0 + 1) % r
+        pick = lambda idx: read.gather(2, idx[..., None, None].expand(b, n, 1, f))[:, :, 0]  # noqa: E731
+        return ((1 - w) * pick(r0) + w * pick(r1)).reshape(b * n, f)
+
+    def _local_terms(self, hmap: Tensor, g: Tensor, maps: ValueMaps | None = None):
+        """``head i -> (B * n, 1)`` local values at grasp poses ``g (B, n, d)``: the crop net's,
+        or the fcn's from its crops (training) or from ``maps`` (acting)."""
+        b, n, d = g.shape
+        if self.net == "crop":
+            x, gz = self._crops(hmap, g)
+            return lambda i: self._local(x, gz, i)
+        feat = self.read_features(maps, g) if maps is not None else self.crop_features(hmap, g)
+        gz = g.reshape(b * n, d)[:, 2:3]
+        centre = self._fn["grid_coords"](g[..., :2]).reshape(b, n, 1, 2)
+        h = Fn.grid_sample(hmap[:, :1], centre, align_corners=False, padding_mode="zeros")
+        h = h.reshape(b * n, 1)
+        x = torch.cat([feat, gz / HEIGHT_SCALE_M, (gz - h) / HEIGHT_SCALE_M], 1)
+        return lambda i: getattr(self, f"local{i}")(x)
 
     def local_input(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
         """The crop ``(B, 3, k, k)`` (height relative to the grasp, height, seen; heights in
@@ -125,14 +312,14 @@ class GraspMapCritic(nn.Module):
         -> ``(B * n, 3, k, k)`` and the grasp heights ``(B * n, 1)``, row-major in (B, n). Each
         heightmap is sampled where its own row's grasp points lie, so ``n`` candidates of one
         state never copy its heightmap."""
-        b, n, _ = g.shape
+        b, n, d = g.shape
         k = self.crop
         centre = self._fn["grid_coords"](g[..., :2].reshape(b * n, 2)).reshape(b, n, 1, 1, 2)
         grid = (centre + self.offsets).reshape(b, n * k, k, 2)
         crop = Fn.grid_sample(hmap, grid, align_corners=False, padding_mode="zeros")
         crop = crop.reshape(b, 2, n, k, k).transpose(1, 2).reshape(b * n, 2, k, k)
         h, seen = crop[:, :1], crop[:, 1:]
-        gz = g.reshape(b * n, 3)[:, 2:3]
+        gz = g.reshape(b * n, d)[:, 2:3]
         rel = (h - gz[:, :, None, None]) / HEIGHT_SCALE_M
         x = torch.cat([rel, h / HEIGHT_SCALE_M, seen], 1)
         if self.training and self.augment:
@@ -151,7 +338,12 @@ class GraspMapCritic(nn.Module):
         net = getattr(self, f"global{i}")
         if self.global_input == "state":
             return net(s).repeat_interleave(n, 0)
-        return net(torch.cat([s.repeat_interleave(n, 0) if n > 1 else s, action], 1))
+        if n == 1:
+            return net(torch.cat([s, action], 1))
+        # the first layer's state half once per state (W [s, a] = W_s s + W_a a), not per action
+        first, d = net[0], s.shape[1]
+        h = Fn.linear(s, first.weight[:, :d]).repeat_interleave(n, 0)
+        return net[1:](h + Fn.linear(action, first.weight[:, d:], first.bias))
 
     def _local(self, x: Tensor, gz: Tensor, i: int) -> Tensor:
         net = getattr(self, f"local{i}")
@@ -165,24 +357,32 @@ class GraspMapCritic(nn.Module):
         return tuple(q.reshape(-1, 1) for q in self.score(state, action[:, None]))
 
     def Q1(self, state: Tensor, action: Tensor) -> Tensor:  # noqa: N802 (sfujim's name)
-        x, gz, gate = self.local_input(state, action)
-        local = self._local(x, gz, 1)
+        s, hmap = self.split(state)
+        g, gate = self._fn["grasp_point"](state, action)
+        local = self._local_terms(hmap, g[:, None])(1)
         local = local if gate is None else local * gate
-        return local + self._global(self.split(state)[0], action, 1)
+        return local + self._global(s, action, 1)
 
-    def score(self, state: Tensor, actions: Tensor, heads: int | None = None) -> tuple[Tensor, ...]:
+    def score(
+        self,
+        state: Tensor,
+        actions: Tensor,
+        heads: int | None = None,
+        maps: ValueMaps | None = None,
+    ) -> tuple[Tensor, ...]:
         """Each head's values ``(B, n)`` of ``n`` actions per state, ``actions (B, n,
         action_dim)``: the same values as ``forward`` on each state repeated ``n`` times,
         without repeating the heightmap (what ranking candidates at every decision costs).
-        ``heads``: only the first this many (default all)."""
+        ``heads``: only the first this many (default all). ``maps``: the fcn's
+        :meth:`value_maps` of these states, read instead of running the trunk per candidate."""
         b, n, d = actions.shape
         s, hmap = self.split(state)
         a = actions.reshape(b * n, d)
-        g, gate = self._fn["grasp_point"](s.repeat_interleave(n, 0), a)
-        x, gz = self._crops(hmap, g.reshape(b, n, 3))
+        g, gate = self._fn["grasp_point"](s, a)  # n actions per state: decoded as such
+        terms = self._local_terms(hmap, g.reshape(b, n, -1), maps)
 
         def local(i: int) -> Tensor:
-            q = self._local(x, gz, i)
+            q = terms(i)
             return q if gate is None else q * gate
 
         return tuple(

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from grasp_mars.constants import HAND_DIM, HORIZON
+from grasp_mars.constants import ACTION_DIM, HAND_DIM, HORIZON, YAW_INDEX
 from grasp_mars.data.chunks import Chunks
 
 
@@ -93,11 +93,57 @@ class SingleHead(ActionHead):
         return c.waypoints(self.dim)[np.arange(len(c)), first].astype(np.float32), None
 
 
+PROPOSAL_XY_STD = 0.3
+"""Std of a sequence proposal's planar shift in normalised units (0.3 = 4.5 cm over the 30 cm
+workspace): about the spread of MARS's prior's grasp points around the actor's."""
+PROPOSAL_Z_STD = 0.05
+"""Std of its height shift (0.05 = 0.75 cm)."""
+
+
+def _wrap_yaw(a: Tensor) -> Tensor:
+    """Normalised yaws into ``[-1, 1)`` (one half turn: the same parallel-jaw grasp)."""
+    return torch.remainder(a + 1.0, 2.0) - 1.0
+
+
 class SequenceHead(ActionHead):
     """The sequence itself. A cut sequence is padded by repeating its last executed waypoint,
-    and the padding is masked out of the BC term."""
+    and the padding is masked out of the BC term.
+
+    Its candidates for critic-ranked selection (multistep_td3bc's equal selection) are in the
+    raw sequence space: the actor's sequence moved as a whole, a planar shift
+    N(0, PROPOSAL_XY_STD), a height shift N(0, PROPOSAL_Z_STD) and, with the yaw, a uniform
+    turn, so every proposal keeps the actor's shape (approach, grasp, carry) and its gripper
+    commands; refinement is the cross-entropy method per dimension over the sequence."""
 
     name = "sequence"
+
+    def prior_candidates(self, action: Tensor, k: int, generator: torch.Generator) -> Tensor:
+        """``k`` copies of the actor's sequence, each shifted and turned as a whole."""
+        b, d = action.shape
+        seq = action.reshape(b, 1, self.horizon, self.dim).expand(b, k, -1, -1).clone()
+        shift = torch.randn(b, k, 1, 3, generator=generator).to(action)
+        shift = shift * action.new_tensor([PROPOSAL_XY_STD, PROPOSAL_XY_STD, PROPOSAL_Z_STD])
+        seq[..., :HAND_DIM] = seq[..., :HAND_DIM] + shift
+        if self.dim == ACTION_DIM:  # a uniform turn of the whole sequence
+            turn = torch.rand(b, k, 1, generator=generator).to(action) * 2 - 1
+            seq[..., YAW_INDEX] = _wrap_yaw(seq[..., YAW_INDEX] + turn)
+        return seq.clamp(-1.0, 1.0).reshape(b, k, d)
+
+    def around(self, elites: Tensor, k: int, generator: torch.Generator) -> Tensor:
+        """N(mean, std) of the elites per dimension (std at least 0.02), clipped; the yaw's
+        spread about the best elite's yaw, wrapped."""
+        b, e, d = elites.shape
+        x = elites.reshape(b, e, self.horizon, self.dim).clone()
+        if self.dim == ACTION_DIM:  # yaws as offsets from the best elite's, across the wrap
+            ref = x[:, :1, :, YAW_INDEX]
+            x[..., YAW_INDEX] = ref + _wrap_yaw(x[..., YAW_INDEX] - ref)
+        x = x.reshape(b, e, d)
+        mean, std = x.mean(1, keepdim=True), x.std(1, keepdim=True, unbiased=False)
+        eps = torch.randn(b, k, d, generator=generator).to(elites)
+        new = (mean + eps * std.clamp_min(0.02)).reshape(b, k, self.horizon, self.dim)
+        if self.dim == ACTION_DIM:
+            new[..., YAW_INDEX] = _wrap_yaw(new[..., YAW_INDEX])
+        return new.clamp(-1.0, 1.0).reshape(b, k, d)
 
     @property
     def action_dim(self) -> int:

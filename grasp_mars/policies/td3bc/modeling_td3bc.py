@@ -24,8 +24,14 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from grasp_mars.constants import GRIPPER_CLOSE_AFTER, GRIPPER_MAX_OPENING_M, HAND_DIM
-from grasp_mars.control.action_space import robot_state_of
+from grasp_mars.constants import (
+    ACTION_DIM,
+    GRIPPER_CLOSE_AFTER,
+    GRIPPER_MAX_OPENING_M,
+    HAND_DIM,
+    YAW_INDEX,
+)
+from grasp_mars.control.action_space import YAW_HALF_RANGE_RAD, robot_state_of
 from grasp_mars.data import features as F
 from grasp_mars.perception.encoder import DepthEncoder
 from grasp_mars.perception.heightmap import Heightmap
@@ -79,9 +85,10 @@ def first_close(command: Tensor, closed_before: Tensor) -> tuple[Tensor, Tensor]
 
 
 class GraspPoint:
-    """``(normalised state, action) -> ((B, 3), gate)``: the grasp waypoint in world metres,
-    differentiable in the action, and ``gate`` ``(B, 1)`` (1 where the sequence grasps there,
-    0 where it closes nowhere) or None.
+    """``(normalised state, action) -> ((B, 4), gate)``: the grasp waypoint in world metres and
+    the hand's yaw there in radians (0 for waypoints without one), differentiable in the action,
+    and ``gate`` ``(B, 1)`` (1 where the sequence grasps there, 0 where it closes nowhere) or
+    None.
 
     With the 4-phase gripper commands the grasp waypoint is waypoint 7 and every sequence
     grasps (gate None). A policy that outputs the gripper command grasps where its sequence
@@ -101,18 +108,26 @@ class GraspPoint:
         return self
 
     def __call__(self, state_n: Tensor, action: Tensor) -> tuple[Tensor, Tensor | None]:
+        """``state_n (B, .)`` and ``action (B, act_dim)``, or ``n`` actions per state ``(B * n,
+        act_dim)`` (row-major), whose state is then decoded once (a latent head's)."""
         p = self.policy
         state = p.denormalize_state(state_n[:, : p.config.input_dim])  # the actor's part
         seq = p.actions_to_sequence(state, action)
         gate = None
         if seq.shape[-1] == HAND_DIM:
-            g = seq[:, GRASP_WAYPOINT]
+            w = seq[:, GRASP_WAYPOINT]
         else:
-            k, closes = first_close(seq[..., -1], p.gripper_closed(state))
-            g = seq[torch.arange(len(seq)), k, :HAND_DIM]
+            closed = p.gripper_closed(state).repeat_interleave(len(seq) // len(state), 0)
+            k, closes = first_close(seq[..., -1], closed)
+            w = seq[torch.arange(len(seq)), k]
             gate = closes.to(seq.dtype)[:, None]
-        g = g.clamp(-1.0, 1.0)
-        return self.low.to(g) + (g + 1.0) * 0.5 * self.span.to(g), gate
+        g = w[:, :HAND_DIM].clamp(-1.0, 1.0)
+        g = self.low.to(g) + (g + 1.0) * 0.5 * self.span.to(g)
+        if w.shape[-1] == ACTION_DIM:
+            yaw = w[:, YAW_INDEX : YAW_INDEX + 1].clamp(-1.0, 1.0) * YAW_HALF_RANGE_RAD
+        else:
+            yaw = g.new_zeros(len(g), 1)
+        return torch.cat([g, yaw], 1), gate
 
 
 def _f32(x) -> Tensor:
@@ -138,7 +153,7 @@ class GraspUV:
         return self
 
     def __call__(self, state_n: Tensor, action: Tensor) -> Tensor:
-        world, _ = self.point(state_n, action)
+        world = self.point(state_n, action)[0][:, :HAND_DIM]
         cam = (world - self.t.to(world)) @ self.r.to(world)  # R^T (p - t), row vectors
         z = cam[:, 2:3].clamp_min(1e-3)
         uv = cam[:, :2] / z * self.k[[0, 1], [0, 1]].to(world) + self.k[:2, 2].to(world)
@@ -213,8 +228,14 @@ class TD3BCPolicy(GraspMarsPolicy):
             self.actor = SliceActor(d, self.act_dim, config.hidden_dims)
         else:
             self.actor = Actor(d, self.act_dim, config.hidden_dims)
+        self.critic = self.build_critic()
+
+    def build_critic(self) -> torch.nn.Module:
+        """The critic the config names (fresh weights): the grasp-map critic, the grasp-feature
+        critic or sfujim's twin MLPs."""
+        config, d = self.config, self.config.input_dim
         if config.grasp_map:
-            self.critic = GraspMapCritic(
+            critic = GraspMapCritic(
                 d,
                 self.act_dim,
                 config.hidden_dims,
@@ -224,10 +245,13 @@ class TD3BCPolicy(GraspMarsPolicy):
                 GridCoords(self.heightmap),
                 config.grasp_map_global,
                 config.grasp_map_heads,
+                config.grasp_map_net,
+                config.grasp_map_yaw_bins,
             )
-            self.critic.flip_average = bool(getattr(config, "flip_average", False))
-        elif config.grasp_features:
-            self.critic = GraspFeatureCritic(
+            critic.flip_average = bool(getattr(config, "flip_average", False))
+            return critic
+        if config.grasp_features:
+            return GraspFeatureCritic(
                 config.state_dim,
                 self.act_dim,
                 config.hidden_dims,
@@ -235,8 +259,7 @@ class TD3BCPolicy(GraspMarsPolicy):
                 config.grasp_window,
                 GraspUV(self),
             )
-        else:
-            self.critic = Critic(d, self.act_dim, config.hidden_dims)
+        return Critic(d, self.act_dim, config.hidden_dims)
 
     @property
     def encoder(self) -> DepthEncoder:
@@ -315,12 +338,13 @@ class TD3BCPolicy(GraspMarsPolicy):
 
     def set_acting(self, **settings) -> None:
         """Override acting settings of a trained policy (``candidates``, ``refine_iters``,
-        ``flip_average`` of a mars_td3bc policy), validated by its config like every other
+        ``flip_average`` of a sequence policy), validated by its config like every other
         field."""
         for flag, value in settings.items():
             if not hasattr(self.config, flag):
                 raise ValueError(
-                    f"policy.{flag} applies to mars_td3bc policies, this is {self.config.type}"
+                    f"policy.{flag} applies to mars_td3bc and multistep_td3bc policies, "
+                    f"this is {self.config.type}"
                 )
             setattr(self.config, flag, value)
         self.config.validate()
@@ -331,31 +355,49 @@ class TD3BCPolicy(GraspMarsPolicy):
         """Seed the draws of ``candidates`` (the round runner does it per round)."""
         self._candidate_gen = torch.Generator().manual_seed(int(seed))
 
-    def candidates(self, state_n: Tensor, action: Tensor, k: int) -> tuple[Tensor, Tensor]:
+    def value_maps(self, state_n: Tensor):
+        """The critic's grasp-value maps of normalised states (computed once per decision and
+        read by every candidate), or None for a critic without them."""
+        maps = getattr(self.critic, "value_maps", None)
+        return maps(state_n) if maps is not None else None
+
+    def candidates(
+        self, state_n: Tensor, action: Tensor, k: int, maps=None
+    ) -> tuple[Tensor, Tensor]:
         """The actor's ``action`` and ``k`` prior draws per row (normalised states ``state_n``):
         ``(B, k + 1, act_dim)`` candidates (the actor's first) and their min(Q1, Q2)
-        ``(B, k + 1)``."""
+        ``(B, k + 1)``; ``maps``: :meth:`value_maps` of ``state_n``."""
         gen = getattr(self, "_candidate_gen", None)
         if gen is None:
             self.reseed_candidates(0)
             gen = self._candidate_gen
         cand = torch.cat([action[:, None], self.head.prior_candidates(action, k, gen)], 1)
-        return cand, self.score(state_n, cand)
+        return cand, self.score(state_n, cand, maps)
 
-    def score(self, state_n: Tensor, actions: Tensor) -> Tensor:
+    def score(self, state_n: Tensor, actions: Tensor, maps=None) -> Tensor:
         """The value that ranks ``n`` actions per state (``actions (B, n, act_dim)``), ``(B, n)``:
         min(Q1, Q2), the min over all heads of a grasp-map critic with more than two, or with
-        ``rank_heads=1`` Q1 alone (half the critic's work)."""
+        ``rank_heads=1`` Q1 alone (half the critic's work). ``maps``: the critic's
+        :meth:`value_maps` of ``state_n`` (None: computed per candidate)."""
         b, n, d = actions.shape
         heads = int(getattr(self.config, "rank_heads", 0)) or None
         if hasattr(self.critic, "score"):  # the grasp-map critic: no repeated heightmaps
-            qs = self.critic.score(state_n, actions, heads)
+            qs = self.critic.score(state_n, actions, heads, maps)
         else:
             qs = self.critic(state_n.repeat_interleave(n, 0), actions.reshape(-1, d))
             qs = qs[:heads] if heads else qs
         return min_q(qs).reshape(b, n)
 
-    def refine(self, state_n: Tensor, cand: Tensor, q: Tensor, k: int, iters: int, elites: int):
+    def refine(
+        self,
+        state_n: Tensor,
+        cand: Tensor,
+        q: Tensor,
+        k: int,
+        iters: int,
+        elites: int,
+        maps=None,
+    ):
         """The cross-entropy method from ranked candidates ``cand (B, n, d)``, ``q (B, n)``:
         ``iters`` times, ``k`` draws around the best ``elites`` seen so far are ranked and
         added. Returns all candidates and their min(Q1, Q2)."""
@@ -365,17 +407,19 @@ class TD3BCPolicy(GraspMarsPolicy):
             elite = cand[torch.arange(b)[:, None], top]
             new = self.head.around(elite, k, self._candidate_gen)
             cand = torch.cat([cand, new], 1)
-            q = torch.cat([q, self.score(state_n, new)], 1)
+            q = torch.cat([q, self.score(state_n, new, maps)], 1)
         return cand, q
 
     def best_candidate(self, state_n: Tensor, action: Tensor, k: int) -> Tensor:
         """Of the actor's ``action`` and ``k`` prior latents per row (then ``refine_iters``
-        rounds of refinement), the one with the highest min(Q1, Q2); ``(B, act_dim)``."""
-        cand, q = self.candidates(state_n, action, k)
+        rounds of refinement), the one with the highest min(Q1, Q2); ``(B, act_dim)``. A
+        critic with value maps computes them once, for every candidate."""
+        maps = self.value_maps(state_n)
+        cand, q = self.candidates(state_n, action, k, maps)
         iters = int(getattr(self.config, "refine_iters", 0))
         if iters > 0:
             elites = int(getattr(self.config, "refine_elites", 8))
-            cand, q = self.refine(state_n, cand, q, k, iters, elites)
+            cand, q = self.refine(state_n, cand, q, k, iters, elites, maps)
         return cand[torch.arange(len(cand)), q.argmax(1)]
 
     @torch.inference_mode()  # as no_grad, the same values, without autograd's bookkeeping
