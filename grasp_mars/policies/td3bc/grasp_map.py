@@ -189,6 +189,7 @@ class GraspMapCritic(nn.Module):
         r = (torch.arange(crop, dtype=torch.float32) - (crop - 1) / 2) * self.cell_m
         ri, rj = torch.meshgrid(r, r, indexing="ij")
         self.register_buffer("frame_offsets", torch.stack([ri, rj], -1), persistent=False)
+        self._canvases: dict = {}
         self.augment = True
         self.flip_average = False
         """At acting time (not training), each crop's value is the mean over its four mirror
@@ -249,17 +250,30 @@ class GraspMapCritic(nn.Module):
             return None
         _, hmap = self.split(state)
         b, r, m = len(hmap), self.yaw_bins, self.canvas_cells
-        yaws = -math.pi / 2 + torch.arange(r, dtype=hmap.dtype, device=hmap.device) * (math.pi / r)
-        side = (torch.arange(m, dtype=hmap.dtype, device=hmap.device) - (m - 1) / 2) * self.cell_m
-        fi, fj = torch.meshgrid(side, side, indexing="ij")
-        frame = torch.stack([fi, fj], -1).reshape(1, m * m, 2)
-        world = self._centre_xy(hmap) + frame @ _rotation(yaws).transpose(1, 2)  # (R, mm, 2)
-        grid = self._fn["grid_coords"](world).reshape(1, r * m, m, 2).expand(b, -1, -1, -1)
-        can = Fn.grid_sample(hmap, grid, align_corners=False, padding_mode="zeros")
+        yaws, grid = self._canvas(hmap)
+        can = Fn.grid_sample(hmap, grid.expand(b, -1, -1, -1), align_corners=False)
         x = self._trunk_input(can.reshape(b, 2, r, m, m).transpose(1, 2).reshape(b * r, 2, m, m))
-        feat = self.trunk(x)
+        # channels-last: the same values, faster on one core (make bench)
+        feat = self.trunk(x.contiguous(memory_format=torch.channels_last)).contiguous()
         nodes = feat.shape[-1]
         return ValueMaps(feat.reshape(b, r, -1, nodes, nodes), hmap, yaws, nodes)
+
+    def _canvas(self, like: Tensor) -> tuple[Tensor, Tensor]:
+        """The bins' yaws ``(R,)`` and the turned maps' sampling grid ``(1, R * m, m, 2)`` into
+        the heightmap (computed once per dtype and device)."""
+        k = (self.yaw_bins, like.dtype, like.device)
+        if k not in self._canvases:
+            r, m = self.yaw_bins, self.canvas_cells
+            yaws = torch.arange(r, dtype=like.dtype, device=like.device) * (math.pi / r)
+            yaws = yaws - math.pi / 2
+            side = (
+                torch.arange(m, dtype=like.dtype, device=like.device) - (m - 1) / 2
+            ) * self.cell_m
+            fi, fj = torch.meshgrid(side, side, indexing="ij")
+            frame = torch.stack([fi, fj], -1).reshape(1, m * m, 2)
+            world = self._centre_xy(like) + frame @ _rotation(yaws).transpose(1, 2)  # (R, mm, 2)
+            self._canvases[k] = (yaws, self._fn["grid_coords"](world).reshape(1, r * m, m, 2))
+        return self._canvases[k]
 
     def read_features(self, maps: ValueMaps, g: Tensor) -> Tensor:
         """The maps' features ``(B * n, F)`` at grasp poses ``g (B, n, 4)``: bilinear at the
