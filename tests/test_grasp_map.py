@@ -352,3 +352,51 @@ def test_fcn_bins_and_net_are_validated():
         MarsTD3BCConfig(grasp_map=True, grasp_map_yaw_bins=0)
     with pytest.raises(ValueError, match="flip_average"):
         MarsTD3BCConfig(grasp_map=True, flip_average=True)  # the fcn has no mirrored crops
+
+
+@pytest.fixture(scope="module")
+def fcn_policy(encoded_reference, tmp_path_factory):
+    """A tiny mars_td3bc folder with the fcn grasp-map critic (the default net)."""
+    root = tmp_path_factory.mktemp("fcn")
+    mars = root / "mars"
+    assert train_cli.main([
+        "--policy.type=mars", "--policy.hidden_dim=32", f"--dataset.root={encoded_reference}",
+        f"--output_dir={mars}", "--steps=30", "--batch_size=8", "--log_every=10",
+    ]) == 0  # fmt: skip
+    out = root / "fcn"
+    assert train_cli.main([
+        "--policy.type=mars_td3bc", f"--policy.mars_path={mars}", "--policy.grasp_map=true",
+        "--policy.grasp_map_cells=24", "--policy.hidden_dims=[32,32]", "--policy.discount=0.0",
+        "--policy.candidates=16", "--policy.refine_iters=1", f"--dataset.root={encoded_reference}",
+        f"--output_dir={out}", "--steps=30", "--batch_size=8", "--log_every=10",
+        "--save_every=0",
+    ]) == 0  # fmt: skip
+    return out
+
+
+def test_an_fcn_policy_ranks_its_candidates_from_maps_computed_once(fcn_policy):
+    """The folder acts with value maps: one trunk pass per decision (of every yaw bin at once)
+    however many candidates and refinement rounds; the traced scoring gives the eager values
+    on states and candidates it was not traced with; the decision is the same either way."""
+    policy = load_pretrained(fcn_policy).eval()
+    assert policy.config.grasp_map_net == "fcn" and policy.critic.net == "fcn"
+    calls = []
+    policy.critic.trunk.register_forward_hook(lambda *a: calls.append(a[1][0].shape[0]))
+    d = torch.rand(2, 64, 64) * 0.3 + 0.5
+    policy.reseed_candidates(0)
+    chunk = policy.predict_action_chunk({F.DEPTH: d})
+    assert chunk.shape == (2, 16, 5) and calls == [2 * policy.config.grasp_map_yaw_bins]
+    with torch.inference_mode():
+        s_n = policy.normalize_state(policy._state({F.DEPTH: d}))
+        maps = policy.value_maps(s_n)
+        for seed in (1, 2):  # the trace is made on the first, reused on the second
+            g = torch.Generator().manual_seed(seed)
+            cand = torch.rand(2, 7, policy.act_dim, generator=g) * 2 - 1
+            traced = policy.score(s_n, cand, maps)
+            policy.trace_scoring = False
+            eager = policy.score(s_n, cand, maps)
+            policy.trace_scoring = True
+            assert torch.allclose(traced, eager, atol=1e-5) and traced.std() > 1e-4
+    policy.trace_scoring = False
+    policy.reseed_candidates(0)
+    assert torch.allclose(policy.predict_action_chunk({F.DEPTH: d}), chunk, atol=1e-5)

@@ -18,6 +18,7 @@ target over the sequence (the arm moves there and holds still).
 from __future__ import annotations
 
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -270,6 +271,7 @@ class TD3BCPolicy(GraspMarsPolicy):
         return self._aux["mars"]
 
     def _apply(self, fn, *args, **kwargs):  # .to(device) moves the encoder and MARS too
+        self.__dict__.pop("_traces", None)
         super()._apply(fn, *args, **kwargs)
         for m in self._aux.values():
             if m is not None:
@@ -348,6 +350,7 @@ class TD3BCPolicy(GraspMarsPolicy):
                 )
             setattr(self.config, flag, value)
         self.config.validate()
+        self.__dict__.pop("_traces", None)
         if isinstance(self.critic, GraspMapCritic):
             self.critic.flip_average = bool(self.config.flip_average)
 
@@ -378,15 +381,64 @@ class TD3BCPolicy(GraspMarsPolicy):
         """The value that ranks ``n`` actions per state (``actions (B, n, act_dim)``), ``(B, n)``:
         min(Q1, Q2), the min over all heads of a grasp-map critic with more than two, or with
         ``rank_heads=1`` Q1 alone (half the critic's work). ``maps``: the critic's
-        :meth:`value_maps` of ``state_n`` (None: computed per candidate)."""
+        :meth:`value_maps` of ``state_n`` (None: computed per candidate); with them, acting
+        (eval mode, no autograd) runs a TorchScript trace of this scoring per shape, the same
+        values without Python's per-operation cost (:meth:`_traced_score`)."""
         b, n, d = actions.shape
         heads = int(getattr(self.config, "rank_heads", 0)) or None
+        if maps is not None and self.trace_scoring and not self.training:
+            if not torch.is_grad_enabled():
+                return self._traced_score(state_n, actions, maps, heads)
         if hasattr(self.critic, "score"):  # the grasp-map critic: no repeated heightmaps
             qs = self.critic.score(state_n, actions, heads, maps)
         else:
             qs = self.critic(state_n.repeat_interleave(n, 0), actions.reshape(-1, d))
             qs = qs[:heads] if heads else qs
         return min_q(qs).reshape(b, n)
+
+    trace_scoring = True
+    """Whether acting with value maps runs the traced scoring (False: eager, the reference)."""
+
+    def _traced_score(self, state_n: Tensor, actions: Tensor, maps, heads: int | None) -> Tensor:
+        """:meth:`score` with ``maps`` through ``torch.jit.trace``, one trace per (shapes, heads,
+        dtype, device), made at its first call (a few hundred ms) and dropped when the policy
+        changes mode, device or weights. The trace fixes what depends on shapes only (the
+        candidates' count, which heads); the values are the eager path's
+        (``tests/test_grasp_map.py``)."""
+        key = (tuple(state_n.shape), tuple(actions.shape), heads, state_n.dtype, state_n.device)
+        traces = self.__dict__.setdefault("_traces", {})
+        fn = traces.get(key)
+        if fn is None:
+            from grasp_mars.policies.td3bc.grasp_map import ValueMaps
+
+            def scores(s, a, features, hmap, yaws):
+                m = ValueMaps(features, hmap, yaws, features.shape[-1])
+                return min_q(self.critic.score(s, a, heads, m))
+
+            params = [q for m in (self, *filter(None, self._aux.values())) for q in m.parameters()]
+            grads = [q.requires_grad for q in params]
+            for q in params:  # a trace holds the weights as constants, which may not need grad
+                q.requires_grad_(False)
+            try:
+                with warnings.catch_warnings():  # they name shapes and constants, fixed per key
+                    warnings.filterwarnings("ignore", category=torch.jit.TracerWarning)
+                    fn = torch.jit.trace(
+                        scores, (state_n, actions, maps.features, maps.hmap, maps.yaws),
+                        check_trace=False,
+                    )  # fmt: skip
+            finally:
+                for q, g in zip(params, grads, strict=True):
+                    q.requires_grad_(g)
+            traces[key] = fn
+        return fn(state_n, actions, maps.features, maps.hmap, maps.yaws)
+
+    def train(self, mode: bool = True):  # a new mode (or weights after training): new traces
+        self.__dict__.pop("_traces", None)
+        return super().train(mode)
+
+    def load_state_dict(self, *args, **kwargs):
+        self.__dict__.pop("_traces", None)
+        return super().load_state_dict(*args, **kwargs)
 
     def refine(
         self,
