@@ -400,3 +400,54 @@ def test_an_fcn_policy_ranks_its_candidates_from_maps_computed_once(fcn_policy):
     policy.trace_scoring = False
     policy.reseed_candidates(0)
     assert torch.allclose(policy.predict_action_chunk({F.DEPTH: d}), chunk, atol=1e-5)
+
+
+def test_the_critic_values_the_data_at_its_executed_grasps_and_the_actor_at_its_own():
+    """Within ``executed(action, poses, gates)``, forward of that very action tensor (TD3's
+    critic loss) reads the given grasp poses; Q1 (the actor's loss), another tensor of the same
+    values, and forward outside the context decode the action as always."""
+    critic = _fcn()
+    state = _random_state(3, batch=2)
+    maps = critic.value_maps(state)
+    on = _on_nodes(critic, maps, [1, 8], [[4, 4], [-6, 2]])[0]  # two grasp poses
+    action = on.flip(0).clone()  # its own decoding (the identity here) grasps elsewhere
+    gates = torch.tensor([[1.0], [0.0]])
+    with critic.executed(action, on, gates):
+        q1, q2 = critic(state, action)
+        assert torch.allclose(critic.Q1(state, action), critic(state, action.clone())[0])
+    eager = critic(state, action)
+    s, hmap = critic.split(state)
+    local = critic._local_terms(hmap, on[:, None])
+    want = local(1) * gates + critic._global(s, action, 1)
+    assert torch.allclose(q1, want, atol=1e-6)
+    assert (q1[1] - critic._global(s, action, 1)[1]).abs() < 1e-6  # gate 0: no grasp term
+    assert (q1[0] - eager[0][0]).abs() > 1e-4  # not the decoded grasp's value
+    assert critic._executed is None
+
+
+def test_executed_grasps_are_where_the_recorded_gripper_first_closed(fcn_policy, encoded_reference):
+    """The poses the trainer fits the data's values at: each recorded chunk's waypoint where
+    its gripper command first turns closed, in world metres, its yaw in radians; gate 0 for a
+    chunk that never closes."""
+    import numpy as np
+
+    from grasp_mars.control.action_space import normalised_to_world
+    from grasp_mars.data.chunks import input_states, load_chunks
+
+    policy = load_pretrained(fcn_policy)
+    chunks, cols = load_chunks(encoded_reference, (F.ENV_STATE, F.STATE))
+    states = input_states(cols, False)
+    poses, gates = policy.executed_grasps(chunks, states)
+    wp = chunks.waypoints(5)
+    checked = 0
+    for i in range(len(chunks)):
+        closed = wp[i, :, -1] > 0
+        first = np.flatnonzero(closed)
+        assert gates[i, 0].item() == float(len(first) > 0)
+        if len(first):
+            k = first[0]
+            want = normalised_to_world(np.clip(wp[i, k, :3], -1, 1))
+            assert np.allclose(poses[i, :3].numpy(), want, atol=1e-5)
+            assert poses[i, 3].item() == pytest.approx(wp[i, k, 3] * np.pi / 2, abs=1e-5)
+            checked += 1
+    assert checked > 3

@@ -77,7 +77,10 @@ def policy_diagnostics(
       selection) within ON_OBJECT_CM of an object centre; with ``candidates`` K > 0 (the
       folder's own by default), ``candidates_within_1_5cm`` over all K + 1 candidates and
       ``candidate_ranking_auc``, how well min(Q1, Q2) tells the candidates on an object from
-      the others."""
+      the others; for a grasp-map critic ``grasp_value_auc`` (and ``_near_object``): the value
+      map's reading (the local term) at the grasp each recorded sequence executed, over the
+      held-out grasp attempts (``grasp_attempts``), and ``critic_auc_at_executed_grasps``, the
+      whole critic there (no MARS decoding of the recorded sequence involved)."""
     import torch
 
     from grasp_mars.data import features as F
@@ -102,6 +105,14 @@ def policy_diagnostics(
     objs = objects_xy(cols[F.OBJECTS][chunks.start[val]], max_z_m=0.12)
     out["gates"] = _gates(out["critic_auc"], q, success, objs, recorded, executed, cand_points,
                           cand_q)  # fmt: skip
+    grasp = _grasp_values(policy, chunks, states, val, s_n)
+    if grasp is not None:  # the grasp-map critic at the grasps the data executed
+        local, full, grasps = grasp
+        near = (dist_cm(recorded, objs) < NEAR_OBJECT_CM) & grasps
+        out["gates"]["grasp_value_auc"] = auc(local[grasps], success[grasps])
+        out["gates"]["grasp_value_auc_near_object"] = auc(local[near], success[near])
+        out["gates"]["grasp_attempts"] = int(grasps.sum())
+        out["critic_auc_at_executed_grasps"] = auc(full[grasps], success[grasps])
     out["nearest_object_xy_cm"] = {
         "policy": _nearest(mine, objs),
         "recorded": _nearest(recorded, objs),
@@ -156,6 +167,32 @@ def _critic_ranking(policy, chunks, states, val, s_n, gen, out: dict) -> np.ndar
     adv = q - torch.stack(others).mean(0).numpy()
     out["critic_advantage_auc"] = auc(adv, chunks.success[val])
     return q
+
+
+def _grasp_values(policy, chunks, states, val, s_n):
+    """A grasp-map critic at the grasp each held-out recorded sequence executed (where its
+    gripper first closed, :meth:`GraspMapCritic.executed`): the grasp value itself (the min
+    over the heads of the local term, the value map's reading), the whole critic's min(Q1, Q2)
+    there, and which sequences grasp at all (a plan that never closes is no grasp attempt),
+    each ``(len(val),)``; None for other critics. No MARS decoding of the recorded sequence is
+    involved, unlike ``critic_auc``."""
+    import torch
+
+    from grasp_mars.policies.td3bc.core import min_q
+
+    critic = policy.critic
+    if not hasattr(critic, "executed"):
+        return None
+    target, _ = policy.head.targets(chunks, states, val)
+    action = torch.as_tensor(target, dtype=torch.float32)
+    poses, gates = policy.executed_grasps(chunks.subset(val), states)
+    grasps = np.ones(len(val), bool) if gates is None else gates[:, 0].numpy() > 0
+    with torch.no_grad():
+        with critic.executed(action, poses, gates):
+            full = min_q(critic(s_n, action))[:, 0].numpy()
+        terms = critic._local_terms(critic.split(s_n)[1], poses[:, None])
+        local = min_q(terms(i) for i in range(1, critic.heads + 1))[:, 0].numpy()
+    return local, full, grasps
 
 
 def _candidates(policy, s, s_n, a, k: int):

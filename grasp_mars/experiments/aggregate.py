@@ -62,6 +62,8 @@ MSR_TOLERANCE = 0.03
 MARGIN = 0.10
 """Lead the headline must have over the comparison set (GSR, DR) and single-step MSR."""
 GATES = (
+    ("grasp_value_auc", "grasp-value AUC (the value map at the executed grasps)", 0.85),
+    ("grasp_value_auc_near_object", "near-object grasp-value AUC", 0.80),
     ("critic_auc", "critic AUC", 0.85),
     ("critic_auc_near_object", "near-object AUC", 0.80),
     ("policy_within_1_5cm", "policy grasp points within 1.5 cm", 0.90),

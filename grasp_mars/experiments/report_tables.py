@@ -274,24 +274,23 @@ def gate_cell(g: dict | None, extra: str = "") -> str:
 
 
 def gates_table(gates: dict, methods: dict, diagnostics: dict) -> str:
+    """One row per diagnosed policy, one column per gate of :data:`GATES` (the grasp-value
+    ones only where some row has them: they need a grasp-map critic of issue 33's)."""
+    keys = [
+        (k, n, t) for k, n, t in GATES
+        if not k.startswith("grasp_value") or any(k in g for g in gates.values())
+    ]  # fmt: skip
     rows = []
     for m, g in gates.items():
         n = g.get("near_object_interactions")
         k = diagnostics.get(m, {}).get("candidates_ranked")
-        rows.append(
-            [
-                name(methods, m),
-                gate_cell(g.get("critic_auc")),
-                gate_cell(g.get("critic_auc_near_object"), f"; n = {n}" if n is not None else ""),
-                gate_cell(g.get("policy_within_1_5cm")),
-                gate_cell(g.get("candidates_within_1_5cm")),
-                gate_cell(g.get("candidate_ranking_auc")),
-                "-" if k is None else k,
-            ]
-        )
+        near = f"; n = {n}" if n is not None else ""
+        cells = [gate_cell(g.get(key), near if key == "critic_auc_near_object" else "")
+                 for key, _, _ in keys]  # fmt: skip
+        rows.append([name(methods, m), *cells, "-" if k is None else k])
     header = [
         "policy (first seed)",
-        *(f"{name} (≥ {target:.2f})" for _, name, target in GATES),
+        *(f"{label} (≥ {target:.2f})" for _, label, target in keys),
         "candidates ranked",
     ]
     return markdown_table(header, rows)

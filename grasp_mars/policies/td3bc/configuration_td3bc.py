@@ -123,6 +123,11 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     runs once per observation, a value map per yaw bin, and every candidate is read from it) |
     crop (a CNN over an unturned crop of grasp_map_crop cells, flattened, blind to the yaw; the
     critic of the policies trained before the wrist turned)."""
+    grasp_map_executed: bool = True
+    """Interaction transitions with grasp_map only. Fit the critic's value of each recorded
+    action at the grasp its sequence executed (where the recorded gripper first closed), not
+    at the grasp the action decodes to (a MARS latent's decoding may put it centimetres away,
+    with another's outcome); the actor's gradient and the candidates read the decoded grasp."""
     grasp_map_yaw_bins: int = 12
     """Acting only, fcn. Yaw bins of the value map over the half turn (12 = every 15 degrees);
     a candidate's value interpolates between its two nearest bins."""

@@ -43,6 +43,7 @@ Heightmap`) to the encoder's state; the actor and the MARS decoder read ``s`` on
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 
 import torch
 import torch.nn.functional as Fn
@@ -190,6 +191,7 @@ class GraspMapCritic(nn.Module):
         ri, rj = torch.meshgrid(r, r, indexing="ij")
         self.register_buffer("frame_offsets", torch.stack([ri, rj], -1), persistent=False)
         self._canvases: dict = {}
+        self._executed = None
         self.augment = True
         self.flip_average = False
         """At acting time (not training), each crop's value is the mean over its four mirror
@@ -366,8 +368,30 @@ class GraspMapCritic(nn.Module):
             return net(x4, gz.repeat(4, 1)).reshape(4, -1, 1).mean(0)
         return net(x, gz)
 
+    @contextmanager
+    def executed(self, action: Tensor, poses: Tensor, gates: Tensor | None):
+        """Within it, :meth:`forward` of this very ``action`` tensor (the recorded batch's, as
+        TD3's critic loss passes it) values the executed grasp poses ``(B, 4)`` and gates
+        ``(B, 1)`` instead of decoding the action's: the data's own grasps, exactly where they
+        happened (a latent's decoding may put the grasp elsewhere). Q1 (the actor's loss) and
+        every other action decode as before."""
+        self._executed = (action, poses, gates)
+        try:
+            yield
+        finally:
+            self._executed = None
+
     def forward(self, state: Tensor, action: Tensor) -> tuple[Tensor, ...]:
         """One ``(B, 1)`` value per head (two: sfujim's Q1, Q2)."""
+        ex = self._executed
+        if ex is not None and action is ex[0]:
+            s, hmap = self.split(state)
+            terms = self._local_terms(hmap, ex[1][:, None])
+            gate = ex[2]
+            return tuple(
+                (terms(i) if gate is None else terms(i) * gate) + self._global(s, action, i)
+                for i in range(1, self.heads + 1)
+            )
         return tuple(q.reshape(-1, 1) for q in self.score(state, action[:, None]))
 
     def Q1(self, state: Tensor, action: Tensor) -> Tensor:  # noqa: N802 (sfujim's name)

@@ -95,7 +95,7 @@ class SingleHead(ActionHead):
 
 PROPOSAL_XY_STD = 0.3
 """Std of a sequence proposal's planar shift in normalised units (0.3 = 4.5 cm over the 30 cm
-workspace): about the spread of MARS's prior's grasp points around the actor's."""
+workspace)."""
 PROPOSAL_Z_STD = 0.05
 """Std of its height shift (0.05 = 0.75 cm)."""
 

@@ -114,11 +114,16 @@ class GraspPoint:
         p = self.policy
         state = p.denormalize_state(state_n[:, : p.config.input_dim])  # the actor's part
         seq = p.actions_to_sequence(state, action)
+        closed = p.gripper_closed(state).repeat_interleave(len(seq) // len(state), 0)
+        return self.of_sequence(seq, closed)
+
+    def of_sequence(self, seq: Tensor, closed: Tensor) -> tuple[Tensor, Tensor | None]:
+        """The grasp pose ``(B, 4)`` and gate of sequences ``seq (B, c, d)`` in normalised
+        units, the gripper closed before them where ``closed (B,)``."""
         gate = None
         if seq.shape[-1] == HAND_DIM:
             w = seq[:, GRASP_WAYPOINT]
         else:
-            closed = p.gripper_closed(state).repeat_interleave(len(seq) // len(state), 0)
             k, closes = first_close(seq[..., -1], closed)
             w = seq[torch.arange(len(seq)), k]
             gate = closes.to(seq.dtype)[:, None]
@@ -357,6 +362,16 @@ class TD3BCPolicy(GraspMarsPolicy):
     def reseed_candidates(self, seed: int) -> None:
         """Seed the draws of ``candidates`` (the round runner does it per round)."""
         self._candidate_gen = torch.Generator().manual_seed(int(seed))
+
+    def executed_grasps(self, chunks, states: np.ndarray) -> tuple[Tensor, Tensor | None]:
+        """The grasp pose ``(N, 4)`` (world x, y, z, yaw) and gate ``(N, 1)`` (None with the
+        4-phase commands) of each recorded chunk's executed sequence, where its gripper first
+        closes (the robot's state before it says whether the gripper was closed): what the
+        grasp-map critic is trained at for the data's own actions (``grasp_map_executed``)."""
+        seq = torch.as_tensor(chunks.waypoints(self.head.dim), dtype=torch.float32)
+        closed = self.gripper_closed(torch.as_tensor(states[chunks.start], dtype=torch.float32))
+        point = GraspPoint(self)
+        return point.of_sequence(seq, closed)
 
     def value_maps(self, state_n: Tensor):
         """The critic's grasp-value maps of normalised states (computed once per decision and

@@ -162,6 +162,10 @@ class TD3BCTrainer:
             tr = frame_transitions(cols, config.waypoint_dim)
         else:
             tr = interaction_transitions(chunks, self.policy.head, states)
+        self.grasps = None  # the executed grasps the critic's data values are fitted at
+        if config.grasp_map and config.grasp_map_executed and config.transition != "frame":
+            poses, gates = self.policy.executed_grasps(chunks, states)
+            self.grasps = (poses.to(device), None if gates is None else gates.to(device))
         self.train_idx, self.val_idx = split_by_episode(tr.episode, val_fraction)
         if len(self.train_idx) == 0:
             raise ValueError(f"dataset {dataset_root} has no training transitions")
@@ -195,7 +199,16 @@ class TD3BCTrainer:
         idx = rng.choice(
             self.train_idx, size=min(self.batch_size, len(self.train_idx)), replace=False
         )
-        info = self.algo.train(*self.sampler.batch(idx), stats=want_info)
+        batch = self.sampler.batch(idx)
+        if self.grasps is None:
+            info = self.algo.train(*batch, stats=want_info)
+        else:
+            i = torch.as_tensor(idx, dtype=torch.long, device=self.sampler.device)
+            poses, gates = self.grasps
+            with self.policy.critic.executed(
+                batch[1], poses[i], None if gates is None else gates[i]
+            ):
+                info = self.algo.train(*batch, stats=want_info)
         if want_info:
             info["loss"] = info["critic_loss"]
         return info
