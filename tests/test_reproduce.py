@@ -203,6 +203,7 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
         output_dir=str(root), seeds=[5], variants=["mars"], baselines=["td3bc", "multistep_td3bc"],
         lerobot_baselines=[], mars_analysis=False, any_interval=False, paper_row=True,
         eval_intervals=[], interval_study=[], latent_dims=[], oracle_intervals=[], unseen=False,
+        grasp_map_global="state_action",
     )  # fmt: skip
     pipeline.run_stages(cfg, pipeline.Timings())
     fields = {"encoder_states": cfg.mars_encoder_states}
@@ -270,6 +271,9 @@ def test_the_unseen_family_rows_are_evaluated_on_its_objects_under_every_interva
     wrist = [t[3] for t in trained if t[1] == "mars" and t[3].action_dim == 4]
     assert len(wrist) == 1 and wrist[0].robot_state and wrist[0].segments == "plan"
     assert "mars_td3bc_fixed_wrist" in by and "mars_td3bc_fixed_wrist_unseen" not in by
+    # the recipe's grasp-map critic: the grasp's value alone, no global MLP beside it
+    seq = [t[3] for t in trained if t[1] in ("mars_td3bc", "multistep_td3bc")]
+    assert seq and all(t.grasp_map and t.grasp_map_global == "none" for t in seq)
 
 
 def test_the_any_interval_recipe_trains_every_row_for_it_and_evaluates_it_at_every_interval(

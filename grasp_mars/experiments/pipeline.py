@@ -64,6 +64,7 @@ from grasp_mars.io import UserError
 from grasp_mars.policies.factory import BASELINES, PolicySpec
 from grasp_mars.policies.mars.configuration_mars import ENCODER_STATES, MarsConfig
 from grasp_mars.policies.scripted import RandomPolicy
+from grasp_mars.policies.td3bc.configuration_td3bc import GRASP_MAP_GLOBAL, TD3BCConfig
 from grasp_mars.rollout.loop import IntervalConfig
 from grasp_mars.rollout.runner import RunnerConfig
 from grasp_mars.training.encoder import TrainEncoderConfig
@@ -195,9 +196,13 @@ class PipelineConfig(RunnerConfig):
     pick_jitter_m: float = 0.01
     """Std of the xy jitter of the depth picks."""
     critic: str = "grasp_map"
-    """Critic of the sequence policies (every MARS-TD3-BC and multistep TD3-BC), grasp_map (a
-    CNN on the heightmap crop at the decoded grasp point, plus sfujim's MLP) | mlp (sfujim's
-    MLP over the state and the action, the paper's)."""
+    """Critic of the sequence policies (every MARS-TD3-BC and multistep TD3-BC), grasp_map (the
+    value map of the heightmap turned to the grasp's yaw, read at the decoded grasp) | mlp
+    (sfujim's MLP over the state and the action, the paper's)."""
+    grasp_map_global: str = "none"
+    """With critic grasp_map, its global term (--policy.grasp_map_global), none (the grasp's
+    value alone) | state | state_action (sfujim's MLP beside the map; held-out grasp-value AUC
+    0.60 against 0.91 with none, the same GSR, on the 2026-12-23 dataset, docs/models.md)."""
     discount: float = 0.0
     """gamma of the sequence policies, per interaction (0 = each interaction's own reward, a
     grasp's value is its outcome; 0.99 = the paper's, across the round)."""
@@ -276,6 +281,9 @@ def check(cfg: PipelineConfig) -> None:
         raise UserError(f"variants must be among {list(VARIANTS)}, got {cfg.variants}")
     _one_of("variants", cfg.variants, VARIANTS)
     _one_of("baselines", cfg.baselines, BASELINES)
+    if cfg.grasp_map_global not in GRASP_MAP_GLOBAL:
+        choices = list(GRASP_MAP_GLOBAL)
+        raise UserError(f"grasp_map_global must be one of {choices}, got {cfg.grasp_map_global!r}")
     if cfg.mars_encoder_states not in ENCODER_STATES:
         raise UserError("mars_encoder_states must be sequence | endpoints | start")
     if cfg.critic not in CRITICS:
@@ -472,6 +480,8 @@ class _Pipeline:
         any-interval recipe's fields under ``x``."""
         cfg, r = self.cfg, METHODS[method]
         seq = {**CRITICS[cfg.critic], "discount": cfg.discount} if r.critic == RUN_CRITIC else {}
+        if seq.get("grasp_map") and cfg.grasp_map_global != TD3BCConfig.grasp_map_global:
+            seq["grasp_map_global"] = cfg.grasp_map_global  # (the default's folders keep names)
         common = {"u": source.name, "steps": cfg.td3bc_steps, "seed": seed, "a": cfg.alpha}
         rec = recipe(cfg.any_interval, r.policy)
         if rec:
