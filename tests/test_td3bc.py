@@ -437,8 +437,9 @@ def test_policy_diagnostics_on_held_out_interactions(trained, encoded_reference)
     c = policy_diagnostics(trained["mars_td3bc"], encoded_reference, candidates=8)["gates"]
     assert 0.0 <= c["candidates_within_1_5cm"] <= 1.0
     assert np.isnan(c["candidate_ranking_auc"]) or 0.0 <= c["candidate_ranking_auc"] <= 1.0
-    with pytest.raises(ValueError, match="candidates"):
-        policy_diagnostics(trained["multistep_td3bc"], encoded_reference, candidates=8)
+    # multistep TD3-BC ranks the same budget of its own proposals (equal selection)
+    m = policy_diagnostics(trained["multistep_td3bc"], encoded_reference, candidates=8)["gates"]
+    assert 0.0 <= m["candidates_within_1_5cm"] <= 1.0
     with pytest.raises(ValueError, match="interaction-level"):
         policy_diagnostics(trained["td3bc"], encoded_reference)
 
