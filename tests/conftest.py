@@ -79,7 +79,8 @@ def train_tiny_mars(encoded: Path, out: Path, *flags: str, steps: int = 50) -> P
 
 def kill_9_after_the_first_round(out: Path, *flags: str) -> Path:
     """Run grasp-mars-generate (SMALL, 3 rounds, ``flags``) in a process and SIGKILL it as soon
-    as its first round is finished; returns that round's shard."""
+    as its first round is finished, whichever round that is (with 2 workers round 0 may finish
+    last, and a driver killed then is past its rounds, in the merge); returns that shard."""
     import signal
     import subprocess
     import sys
@@ -89,13 +90,18 @@ def kill_9_after_the_first_round(out: Path, *flags: str) -> Path:
     proc = subprocess.Popen(
         [*cmd, "--rounds=3", *flags], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
-    first = out / "rounds" / "round_000000"
+    rounds = out / "rounds"
+
+    def finished() -> list[Path]:  # renamed shards only, not the .tmp-... ones being written
+        return sorted(p for p in rounds.glob("round_*") if ".tmp" not in p.name)
+
     deadline = time.time() + 120
-    while not first.exists() and time.time() < deadline and proc.poll() is None:
+    while not finished() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert first.exists(), "the run died before finishing a round"
+    assert finished(), "the run died before finishing a round"
+    first = finished()[0]
     assert not (out / "meta").exists()  # killed before the merge
     return first
 
