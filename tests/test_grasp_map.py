@@ -255,6 +255,7 @@ def test_rank_heads_ranks_by_q1_alone_or_the_min_of_all(grasp_map_policy):
 
 # ---- the fully convolutional critic (grasp_map_net=fcn) -------------------------------------
 FCN_CELLS = 48
+CELL_FCN = WORKSPACE_SIZE_M / FCN_CELLS
 
 
 def _fcn(heads: int = 2, bins: int = 12) -> GraspMapCritic:
@@ -301,6 +302,11 @@ def test_the_value_map_read_on_its_nodes_is_the_crop_value_exactly():
     assert torch.allclose(on_map, on_crop, atol=1e-5)
     q_map = critic.score(state, g, maps=maps)
     q_crop = critic.score(state, g)
+    # every node inside the data's support (the third just beyond the heightmap's edge, within
+    # the margin), where acting adds no penalty
+    edge = critic._fn["grid_coords"](g[0, :, :2]).abs().amax(1)
+    assert (edge > 1).tolist() == [False, False, True, False, False]
+    assert not critic.outside_support(g[0]).any() and (maps.reach == 1).all()
     assert all(torch.allclose(a, b, atol=1e-5) for a, b in zip(q_map, q_crop, strict=True))
     # between nodes and between bins: interpolated, near the crop's value (and not equal)
     g2 = g.clone()
@@ -451,3 +457,218 @@ def test_executed_grasps_are_where_the_recorded_gripper_first_closed(fcn_policy,
             assert poses[i, 3].item() == pytest.approx(wp[i, k, 3] * np.pi / 2, abs=1e-5)
             checked += 1
     assert checked > 3
+
+
+def _local_min(critic, state, poses, maps) -> torch.Tensor:
+    """The min over the heads of the local term (the map's reading) at poses ``(1, n, 4)``."""
+    terms = critic._local_terms(critic.split(state)[1], poses, maps)
+    return torch.stack([terms(i) for i in range(1, critic.heads + 1)]).amin(0).reshape(-1)
+
+
+def test_the_maps_top_poses_are_their_best_grasps_on_objects_apart():
+    """``top_poses`` ranks every node of every bin over an object by its local value: the poses
+    come best first, each over an object, inside the workspace and 2 cm from the others, and
+    none of the object nodes it passed over (within that separation of none chosen) is
+    better; an empty table proposes nothing."""
+    from grasp_mars.policies.td3bc.grasp_map import PROPOSAL_SEPARATION_M
+
+    critic = _fcn()
+    hmap = torch.zeros(1, 2, FCN_CELLS, FCN_CELLS)
+    hmap[:, 1] = 1.0
+    hmap[0, 0, 10:14, 8:26] = 0.03  # a bar along y
+    hmap[0, 0, 30:36, 30:36] = 0.05  # a block
+    state = torch.cat([torch.zeros(1, S), hmap.flatten(1)], 1)
+    maps = critic.value_maps(state)
+    poses, real = critic.top_poses(maps, 6)
+    assert poses.shape == (1, 6, 4) and real.all()
+    q = _local_min(critic, state, poses, maps)
+    assert (q[:-1] >= q[1:] - 1e-5).all()  # best first
+    cells = ((poses[0, :, :2] - torch.tensor([OX, OY])) / critic.cell_m).floor().long()
+    assert (hmap[0, 0, cells[:, 0], cells[:, 1]] > 0.01).all()
+    assert (torch.pdist(poses[0, :, :2]) >= PROPOSAL_SEPARATION_M - 1e-6).all()
+    # every object node of every bin, read as a grasp pose: none better than the best
+    world = critic.node_world(maps)
+    on = maps.heights[0] > 0.01
+    xy = world[on]
+    ri = on.nonzero()[:, 0]
+    gz = (maps.heights[0][on] - 0.05).clamp_min(0.007)
+    every = torch.cat([xy, gz[:, None], maps.yaws[ri, None]], 1)[None]
+    q_all = _local_min(critic, state, every, maps)
+    assert q_all.max() <= q[0] + 1e-5 and len(q_all) > 50
+    empty = torch.cat([torch.zeros(1, S), torch.zeros(1, 2 * FCN_CELLS**2)], 1)
+    assert not critic.top_poses(critic.value_maps(empty), 3)[1].any()
+
+
+def test_map_proposals_are_the_scripted_grasps_at_the_maps_best_poses(fcn_policy, monkeypatch):
+    """``--policy.map_proposals=M``: M candidates more, each the scripted grasp sequence from the
+    hand to one of the maps' best poses, in the head's action space (for MARS, its encoder's
+    mean); a row whose gripper is closed gets the actor's action instead."""
+    from grasp_mars.policies.td3bc.modeling_td3bc import GraspPoint
+
+    policy = load_pretrained(fcn_policy).eval()
+    policy.set_acting(candidates=3, refine_iters=0, map_proposals=4)
+    d = torch.rand(2, 64, 64) * 0.3 + 0.5
+    with torch.inference_mode():
+        s_n = policy.normalize_state(policy._state({F.DEPTH: d}))
+        maps = policy.value_maps(s_n)
+        action = policy.actor(s_n)
+        seen = {}
+        real_from = policy.head.from_sequences
+
+        def capture(state, seq):
+            seen["seq"] = seq
+            return real_from(state, seq)
+
+        monkeypatch.setattr(policy.head, "from_sequences", capture)
+        prop = policy.map_proposals(s_n, action, 4, maps)
+        poses, real = policy.critic.top_poses(maps, 4)
+        seq = seen["seq"]
+        assert seq.shape == (2, 4, 16, 5) and real.any()
+        g, gate = GraspPoint(policy).of_sequence(seq.reshape(8, 16, 5), torch.zeros(8, dtype=bool))
+        assert (gate == 1).all()
+        ok = real.reshape(8)
+        assert torch.allclose(g[ok, :3], poses.reshape(8, 4)[ok, :3], atol=1e-4)
+        assert torch.allclose(g[ok, 3], poses.reshape(8, 4)[ok, 3], atol=1e-4)
+        mars = policy.mars
+        state = policy.denormalize_state(s_n)[:, : policy.config.input_dim]
+        cond = state.repeat_interleave(4, 0)[:, None]
+        z, v = mars.encode_latents(seq.reshape(8, 16, 5), torch.ones(8, 16, dtype=bool), cond)
+        want = torch.cat([mars.unit_from_latent(z), mars.unit_from_scale(v)[:, None]], 1)
+        want = torch.where(ok[:, None], want.clamp(-1, 1), action.repeat_interleave(4, 0))
+        assert torch.allclose(prop.reshape(8, -1), want, atol=1e-5)
+        cand, q = policy.candidates(s_n, action, 3, maps)
+        assert cand.shape == (2, 1 + 4 + 3, policy.act_dim)
+        assert torch.allclose(cand[:, 1:5], prop, atol=1e-6)
+        monkeypatch.setattr(policy, "gripper_closed", lambda s: torch.tensor([True, False]))
+        held = policy.map_proposals(s_n, action, 4, maps)
+        assert torch.allclose(held[0], action[0].expand(4, -1))
+        assert torch.allclose(held[1], prop[1], atol=1e-6)
+
+
+def test_map_proposals_need_the_fcn_critic_and_count_as_candidates():
+    from grasp_mars.policies.td3bc.configuration_td3bc import MarsTD3BCConfig
+
+    with pytest.raises(ValueError, match="map_proposals needs the fcn"):
+        MarsTD3BCConfig(grasp_map=True, grasp_map_net="crop", map_proposals=4)
+    with pytest.raises(ValueError, match="map_proposals needs the fcn"):
+        MarsTD3BCConfig(map_proposals=4)
+    with pytest.raises(ValueError, match="map_proposals must be >= 0"):
+        MarsTD3BCConfig(grasp_map=True, map_proposals=-1)
+
+
+def _result(closed, stop, target, world, success_at=None):
+    """An InteractionResult-like object of the waypoints given (the rest not executed)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    n = len(closed)
+    pad = lambda a, v: np.r_[np.asarray(a), np.full(16 - n, v)]  # noqa: E731
+    tn = np.zeros((16, 5), np.float32)
+    tn[:n] = target
+    wm = np.zeros((16, 3))
+    wm[:n] = world
+    rec = SimpleNamespace(
+        valid=pad([True] * n, False), gripper_closed=pad(closed, False),
+        gripper_stop=pad(stop, False), target_norm=tn, commanded_world_m=wm,
+    )  # fmt: skip
+    return SimpleNamespace(record=rec, success_at=success_at)
+
+
+def test_the_grasp_memory_keeps_the_closes_that_lifted_nothing():
+    """A close starts a grasp at its commanded point and yaw; a success ends it well; the gripper
+    opening before any success, or the next close, ends it as a failure."""
+    import numpy as np
+
+    from grasp_mars.policies.learned import GraspMemory
+
+    m = GraspMemory()
+    w = [[0.40, 0.01 * i, 0.02] for i in range(4)]
+    t = np.zeros((4, 5))
+    t[:, 3] = 0.5  # yaw pi/4
+    m.update(_result([False, True, True, True], [False, True, False, False], t, w, success_at=2))
+    assert len(m.failed) == 0  # lifted: a success
+    m.update(_result([True, False, False, True], [False, True, False, True], t, w))
+    assert len(m.failed) == 0  # the earlier grasp (succeeded) opened; a new close at 3 pends
+    m.update(_result([True, True, False, False], [False, False, True, False], t, w))
+    assert np.allclose(m.failed, [[0.40, 0.03, np.pi / 4]], atol=1e-6)  # opened on nothing
+    m.update(_result([True, True], [True, False], t[:2], w[:2]))
+    m.update(_result([True, True], [True, False], t[:2], w[:2]))  # closed again: one more fail
+    assert len(m.failed) == 2 and np.allclose(m.failed[1], [0.40, 0.0, np.pi / 4], atol=1e-6)
+    m.clear()
+    assert m.failed.shape == (0, 3)
+
+
+def test_failure_memory_ranks_candidates_near_a_failed_grasp_behind(fcn_policy):
+    """With failure_memory, a candidate grasping within 3 cm of a remembered failure loses
+    FAILURE_PENALTY per failure, the maps' proposals skip those spots, and forgetting (or
+    failure_memory off) gives the plain values back."""
+    from grasp_mars.policies.td3bc.modeling_td3bc import FAILURE_PENALTY, GraspPoint
+
+    policy = load_pretrained(fcn_policy).eval()
+    policy.set_acting(candidates=8, map_proposals=4, failure_memory=True)
+    d = torch.rand(1, 64, 64) * 0.3 + 0.5
+    with torch.inference_mode():
+        s_n = policy.normalize_state(policy._state({F.DEPTH: d}))
+        maps = policy.value_maps(s_n)
+        action = policy.actor(s_n)
+        cand = policy.candidates(s_n, action, 8, maps)[0]
+        plain = policy.score(s_n, cand, maps)
+        g = GraspPoint(policy)(s_n, cand[0])[0]
+        failed = torch.stack([torch.cat([g[0, :2], g[0, 3:]])] * 2)  # two failures at one grasp
+        policy.remember_failed(failed.numpy())
+        near = ((g[:, :2] - g[0, :2]).norm(dim=1) < 0.03).float()
+        assert torch.allclose(policy.score(s_n, cand, maps), plain - 2 * FAILURE_PENALTY * near)
+        best, _ = policy.critic.top_poses(maps, 1)
+        policy.remember_failed(best[0, :, [0, 1, 3]].numpy())
+        again, _ = policy.critic.top_poses(maps, 1, avoid=policy.failed_xy())
+        assert (again[0, 0, :2] - best[0, 0, :2]).norm() >= 0.03
+        policy.remember_failed(None)
+        assert torch.allclose(policy.score(s_n, cand, maps), plain)
+        policy.remember_failed(failed.numpy())
+        policy.set_acting(failure_memory=False)
+        assert torch.allclose(policy.score(s_n, cand, maps), plain)
+
+
+def test_acting_values_no_grasp_outside_the_datas_support():
+    """Read from the maps (acting), a grasp outside the workspace or closing high in the air
+    loses OUTSIDE_SUPPORT_PENALTY of local value (the padding's reading is an extrapolation);
+    inside it the maps' value is the crop's, and training values (no maps) are never
+    penalised."""
+    from grasp_mars.policies.td3bc.grasp_map import (
+        OUTSIDE_SUPPORT_PENALTY,
+        SUPPORT_MARGIN_M,
+        SUPPORT_MAX_Z_M,
+    )
+
+    critic = _fcn()
+    state = _random_state(4, batch=1)
+    maps = critic.value_maps(state)
+    c = WORKSPACE_SIZE_M / 2
+    poses = torch.tensor(
+        [[
+            [OX + c, OY + c, 0.02, 0.3],  # inside
+            [OX + c, OY + c, SUPPORT_MAX_Z_M + 0.01, 0.3],  # in the air
+            [OX + c, OY - SUPPORT_MARGIN_M - 0.01, 0.02, 0.3],  # beside the workspace
+            [OX + WORKSPACE_SIZE_M + SUPPORT_MARGIN_M + 0.01, OY + c, 0.02, 0.0],
+            [OX + WORKSPACE_SIZE_M + SUPPORT_MARGIN_M - 0.002, OY + c, 0.02, 0.0],  # margin
+        ]]
+    )  # fmt: skip
+    acting = torch.stack(critic.score(state, poses, maps=maps))[:, 0]
+    plain = torch.stack(critic.score(state, poses))[:, 0]
+    out = torch.tensor([0.0, 1.0, 1.0, 1.0, 0.0])
+    # (off the nodes the maps interpolate: near the crop's value, not equal)
+    assert torch.allclose(acting, plain - OUTSIDE_SUPPORT_PENALTY * out, atol=0.02)
+    # an empty table: no object within the open jaws' reach of any grasp
+    hmap = torch.zeros(1, 2, FCN_CELLS, FCN_CELLS)
+    hmap[:, 1] = 1.0
+    hmap[0, 0, 10:13, 10:13] = 0.03  # one block, about 7 cm from the centre
+    flat = torch.cat([torch.zeros(1, S), hmap.flatten(1)], 1)
+    maps = critic.value_maps(flat)
+    near = torch.tensor([[[OX + 12 * CELL_FCN, OY + 12 * CELL_FCN, 0.01, 0.0]] * 2])
+    near[0, 1, :2] = torch.tensor([OX + c, OY + c])  # the centre: 7.5 cm from the block
+    acting = torch.stack(critic.score(flat, near, maps=maps))[:, 0]
+    plain = torch.stack(critic.score(flat, near))[:, 0]
+    diff = plain - acting
+    assert diff[:, 0].abs().max() < 0.02
+    assert (diff[:, 1] - OUTSIDE_SUPPORT_PENALTY).abs().max() < 0.02

@@ -16,6 +16,7 @@ from report_fixtures import (
 from grasp_mars.cli import reproduce as reproduce_cli
 from grasp_mars.experiments import aggregate, report
 from grasp_mars.experiments.reproduce import ReproduceConfig
+from grasp_mars.io import UserError
 
 
 def test_reproduce_never_overwrites_a_report(tmp_path, capsys):
@@ -67,10 +68,14 @@ def test_reproduce_refuses_unknown_eval_scenes(tmp_path, capsys):
 
 
 def test_the_mirror_averaged_selection_is_named_and_checked(tmp_path):
-    config = asdict(ReproduceConfig(flip_average=True))
+    config = asdict(ReproduceConfig(flip_average=True, map_proposals=0, failure_memory=False))
     assert aggregate.label("mars_td3bc", config) == (
         "MARS-TD3-BC (grasp-map critic, gamma 0, 64 candidates + 3 refinement rounds, "
         "mirror-averaged crops)"
+    )
+    assert aggregate.label("mars_td3bc", asdict(ReproduceConfig())) == (
+        "MARS-TD3-BC (grasp-map critic, gamma 0, 64 candidates + 8 map proposals + 3 refinement "
+        "rounds, failure memory)"
     )
     assert "mirror" not in aggregate.label("mars_td3bc", asdict(ReproduceConfig()))
     for bad in (
@@ -223,9 +228,9 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
     evals = [e[:5] for e in evals]
     learned = [e for e in evals if e[0].startswith(("mars", "td3bc", "multistep"))]
     assert learned[:5] == [
-        ("mars_td3bc", f"{head}_c64_r3", 0, True, "pile"),
+        ("mars_td3bc", f"{head}_c64_r3_m8_mem", 0, True, "pile"),
         ("mars_td3bc_actor", f"{head}_c0", 0, False, "pile"),
-        ("mars_td3bc_packed", f"{head}_c64_r3", 0, False, "packed"),
+        ("mars_td3bc_packed", f"{head}_c64_r3_m8_mem", 0, False, "packed"),
         ("mars_td3bc_paper", paper, 0, True, "pile"),
         ("td3bc", learned[4][1], 0, True, "pile"),
     ]
@@ -266,7 +271,7 @@ def test_the_unseen_family_rows_are_evaluated_on_its_objects_under_every_interva
     # multistep TD3-BC trained once, evaluated as itself and with the headline's selection
     assert [t[1] for t in trained].count("multistep_td3bc") == 1
     plain, select = by["multistep_td3bc"], by["multistep_td3bc_select"]
-    assert select[1] == plain[1] + "_c64_r3"
+    assert select[1] == plain[1] + "_c64_r3_m8_mem"
     # the paper's hand: MARS with (x, y, z, gripper) waypoints under the any-interval recipe
     wrist = [t[3] for t in trained if t[1] == "mars" and t[3].action_dim == 4]
     assert len(wrist) == 1 and wrist[0].robot_state and wrist[0].segments == "plan"
@@ -367,3 +372,25 @@ def test_the_demo_replays_the_shipped_policy_under_random_intervals(tmp_path):
         assert (Path(row["eval"]) / "replays" / "round_000.rrd").is_file()
     assert [r["eval"] for r in _pretrained(cfg, Timings())] == [r["eval"] for r in rows]
     assert row_label(rows[1]["method"], cfg).endswith("(full scale), U{1..16}")
+
+
+def test_the_selection_passes_map_proposals_and_the_failure_memory():
+    """The recipe's SELECT rows act with its candidates, refinement, map proposals and failure
+    memory (each in the evaluation's name); without candidates or proposals there is nothing to
+    remember, and proposals need the grasp-map critic."""
+    from grasp_mars.experiments.pipeline import check, selection
+
+    fields, suffix = selection(ReproduceConfig())
+    assert fields == {
+        "candidates": 64, "refine_iters": 3, "map_proposals": 8, "failure_memory": True
+    }  # fmt: skip
+    assert suffix == "_c64_r3_m8_mem"
+    fields, suffix = selection(ReproduceConfig(candidates=0, refine_iters=0, map_proposals=0))
+    assert fields == {"candidates": 0, "refine_iters": 0} and suffix == ""
+    fields, suffix = selection(ReproduceConfig(candidates=0, refine_iters=1, failure_memory=False))
+    assert fields == {"candidates": 0, "refine_iters": 1, "map_proposals": 8}
+    assert suffix == "_c0_r1_m8"
+    with pytest.raises(UserError, match="map_proposals needs the grasp_map critic"):
+        check(ReproduceConfig(critic="mlp"))
+    with pytest.raises(UserError, match="map_proposals must be >= 0"):
+        check(ReproduceConfig(map_proposals=-1))

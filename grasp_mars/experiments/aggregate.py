@@ -132,9 +132,13 @@ def label(method: str, config: dict | None = None) -> str:
     gamma = f"gamma {_g(float(config['discount']))}"
     k, r = int(config.get("candidates", 0)), int(config.get("refine_iters", 0))
     if method == "mars_td3bc":
-        acting = f"{k} candidates + {r} refinement rounds" if k else "actor alone"
+        m = int(config.get("map_proposals", 0))
+        drawn = [f"{k} candidates"] * bool(k) + [f"{m} map proposals"] * bool(m)
+        acting = " + ".join([*drawn, f"{r} refinement rounds"]) if drawn else "actor alone"
         if k and config.get("flip_average"):
             acting += ", mirror-averaged crops"
+        if (k or m) and config.get("failure_memory"):
+            acting += ", failure memory"
         return f"MARS-TD3-BC ({critic}, {gamma}, {acting})"
     if method == "mars_td3bc_actor":
         return f"MARS-TD3-BC ({critic}, {gamma}), actor alone"

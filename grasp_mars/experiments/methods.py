@@ -305,7 +305,7 @@ def selected(cfg) -> list[str]:
 
     def needed(r: Method) -> bool:
         if r.needs == "candidates":
-            return cfg.candidates > 0
+            return cfg.candidates > 0 or getattr(cfg, "map_proposals", 0) > 0
         if r.needs == "recorder":
             return recording_policy(cfg) != DEPTH_PICK
         return not r.needs or bool(getattr(cfg, r.needs))

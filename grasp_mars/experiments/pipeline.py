@@ -215,6 +215,16 @@ class PipelineConfig(RunnerConfig):
     with 32 against 0.891 with 64 on 3 scene sets)."""
     refine_iters: int = 3
     """Cross-entropy rounds over the critic after the candidates (--policy.refine_iters)."""
+    map_proposals: int = 8
+    """The sequence policies also rank this many proposals at the best grasps of the critic's
+    value maps, each the scripted grasp sequence to it in the policy's action space
+    (--policy.map_proposals; the grasp_map critic; 0 = none). 8 since 2026-12-23: paired on the
+    same scenes, seed 0, 64 candidates + 3 rounds, it grasped 0.933 against 0.878 packed, 0.885
+    against 0.788 packed under U{1..16}, 0.977 against 0.944 on the pile (docs/benchmarks.md)."""
+    failure_memory: bool = True
+    """The sequence policies rank the candidates that grasp within 3 cm of a failed grasp of the
+    round behind the others (--policy.failure_memory), as the oracle and the heightmap rule try
+    other objects before one they failed on."""
     flip_average: bool = False
     """Rank the candidates by each heightmap crop's value averaged over its four mirror images
     (--policy.flip_average; grasp-map critic only)."""
@@ -294,8 +304,12 @@ def check(cfg: PipelineConfig) -> None:
         raise UserError(f"eval_scenes must be one of {list(EVAL_SCENES)}, got {cfg.eval_scenes!r}")
     if cfg.candidates < 0 or cfg.refine_iters < 0:
         raise UserError("candidates and refine_iters must be >= 0")
-    if cfg.refine_iters > 0 and cfg.candidates == 0:
-        raise UserError("refine_iters needs candidates > 0")
+    if cfg.map_proposals < 0:
+        raise UserError(f"map_proposals must be >= 0, got {cfg.map_proposals}")
+    if cfg.map_proposals and cfg.critic != "grasp_map":
+        raise UserError("map_proposals needs the grasp_map critic")
+    if cfg.refine_iters > 0 and cfg.candidates == 0 and cfg.map_proposals == 0:
+        raise UserError("refine_iters needs candidates > 0 or map_proposals > 0")
     if cfg.flip_average and (cfg.candidates == 0 or cfg.critic != "grasp_map"):
         raise UserError("flip_average needs candidates > 0 and the grasp_map critic")
     bad = [b for b in cfg.lerobot_baselines if b not in LEROBOT_BASELINES]
@@ -329,10 +343,17 @@ def eval_seeds(cfg: PipelineConfig) -> dict[int, int]:
 def selection(cfg: PipelineConfig) -> tuple[dict, str]:
     """The run's selection (SELECT rows' acting flags) and its suffix of an evaluation's name."""
     fields: dict = {"candidates": cfg.candidates, "refine_iters": cfg.refine_iters}
-    suffix = f"_c{cfg.candidates}_r{cfg.refine_iters}" if cfg.candidates else ""
+    selecting = cfg.candidates or cfg.map_proposals
+    suffix = f"_c{cfg.candidates}_r{cfg.refine_iters}" if selecting else ""
     if cfg.flip_average and cfg.candidates:
         fields["flip_average"] = True
         suffix += "_flip"
+    if cfg.map_proposals:
+        fields["map_proposals"] = cfg.map_proposals
+        suffix += f"_m{cfg.map_proposals}"
+    if cfg.failure_memory and selecting:
+        fields["failure_memory"] = True
+        suffix += "_mem"
     return fields, suffix
 
 
@@ -502,7 +523,8 @@ class _Pipeline:
             fields, suffix = selection(self.cfg)
             return PolicySpec(path=str(out), **fields), out.name + suffix
         if acting == ACTOR:
-            return PolicySpec(path=str(out), candidates=0, refine_iters=0), f"{out.name}_c0"
+            spec = PolicySpec(path=str(out), candidates=0, refine_iters=0, map_proposals=0)
+            return spec, f"{out.name}_c0"
         return PolicySpec(path=str(out)), out.name
 
     def trained(self, method: str, seed: int, source: Path) -> None:

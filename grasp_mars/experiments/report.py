@@ -58,6 +58,22 @@ def _setup_md(c: dict, d: dict) -> list[str]:
         if k
         else "act with the actor's latent alone"
     )
+    m = c.get("map_proposals", 0)
+    if m:
+        selection += (
+            f"; {m} more candidates are proposals at the best grasps of the critic's value maps "
+            "(on objects, 2 cm apart), each the scripted grasp sequence to it encoded by MARS"
+        )
+    if (k or m) and c.get("failure_memory"):
+        selection += (
+            "; a candidate grasping within 3 cm of a failed grasp of the round ranks behind the "
+            "others (failure memory)"
+        )
+    if k or m:
+        selection += (
+            "; a grasp outside the data's support (beside the workspace, or closing above "
+            "10 cm) ranks behind every grasp inside it"
+        )
     paper = (
         " The paper-faithful row trains MARS-TD3-BC on the same data and MARS with sfujim's MLP "
         "critic and gamma 0.99, and acts with the actor alone."
@@ -545,9 +561,9 @@ def _pretrained(s: dict) -> list[str]:
     pre = s["pretrained_mb"]
     acting = s.get("pretrained_acting") or {}
     acting_md = (
-        f" Its `config.json` carries the headline's acting settings (candidates "
-        f"{acting.get('candidates')}, refine_iters {acting.get('refine_iters')}), so the folder "
-        "alone acts as the headline row."
+        " Its `config.json` carries the headline's acting settings ("
+        + ", ".join(f"{k} {v}" for k, v in acting.items())
+        + "), so the folder alone acts as the headline row."
         if acting
         else ""
     )

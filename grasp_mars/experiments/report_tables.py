@@ -239,6 +239,8 @@ def changes(c: dict) -> dict[str, str]:
     critic = CRITIC_NAMES.get(c.get("critic"), f"{c.get('critic')} critic")
     gamma = float(c.get("discount", 0.99))
     k, r = c.get("candidates", 0), c.get("refine_iters", 0)
+    m = c.get("map_proposals", 0)
+    maps = f" and {m} proposals at the best grasps of its value maps" if m else ""
     return {
         "mars_td3bc_paper": "The paper's configuration on the same data and MARS: sfujim's MLP "
         "critic over the state and the latent action, gamma 0.99 across the round, the actor's "
@@ -247,8 +249,8 @@ def changes(c: dict) -> dict[str, str]:
         "interaction), acting with the actor's latent alone: what the critic and the "
         "per-interaction target change, without selection.",
         "mars_td3bc": "The same folder, executing the critic's best of the actor's latent and "
-        f"{k} latents drawn from MARS's prior, after {r} cross-entropy refinement rounds: what "
-        "selection adds.",
+        f"{k} latents drawn from MARS's prior{maps}, after {r} cross-entropy refinement rounds: "
+        "what selection adds.",
         "random_data": f"The policy that recorded the training data ({recipe(c)}); no learning.",
         "random": "A depth-pixel pick in every interaction, no jitter (the paper-faithful "
         "pipeline's recording policy); no learning.",

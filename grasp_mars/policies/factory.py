@@ -50,7 +50,15 @@ TRAINABLE = tuple(k for k, t in POLICY_TYPES.items() if t.family == LEARNED)
 TD3BC_TYPES = tuple(k for k in TRAINABLE if k != "mars")
 BASELINES = tuple(k for k, t in POLICY_TYPES.items() if t.baseline)
 LEROBOT_TYPES = tuple(k for k, t in POLICY_TYPES.items() if t.family == LEROBOT)
-SELECTION_FLAGS = ("candidates", "refine_iters", "flip_average", "rank_heads")
+SELECTION_FLAGS = (
+    "candidates",
+    "map_proposals",
+    "refine_iters",
+    "flip_average",
+    "rank_heads",
+    "failure_memory",
+    "grasp_map_yaw_bins",
+)
 """Acting settings of a sequence-policy folder (mars_td3bc, multistep_td3bc) that
 ``--policy.*`` overrides."""
 
@@ -120,6 +128,10 @@ class PolicySpec:
     """With path to a mars_td3bc or multistep_td3bc folder, override its candidates (proposals
     the critic ranks against the actor's action, 0 = the actor's alone); default the folder's
     own."""
+    map_proposals: int | None = None
+    """With path to a sequence-policy folder with the fcn grasp-map critic, override its
+    map_proposals (the value maps' best grasps as candidates, each the scripted grasp sequence
+    to it in the policy's action space); default the folder's own."""
     refine_iters: int | None = None
     """With path to a sequence-policy folder, override its refine_iters (cross-entropy rounds
     over the critic after the candidates); default the folder's own."""
@@ -130,6 +142,15 @@ class PolicySpec:
     rank_heads: int | None = None
     """With path to a sequence-policy folder, override its rank_heads (how many critic heads
     rank the candidates by their min, 0 for all, 1 for Q1 alone); default the folder's own."""
+    failure_memory: bool | None = None
+    """With path to a sequence-policy folder, override its failure_memory (rank the
+    candidates that grasp near a failed grasp of the round behind the others); default the
+    folder's own."""
+    grasp_map_yaw_bins: int | None = None
+    """With path to a sequence-policy folder with the fcn grasp-map critic, override the yaw bins
+    its value maps are computed over at each decision (training reads crops at any yaw, so the
+    bins are an acting setting; fewer are faster, read between bins linearly); default the
+    folder's own."""
     execution: str | None = None
     """With path to a grasp_mars folder, how its sequences meet the next observation (by
     default the folder's own, replace for a folder that records none). replace

@@ -74,6 +74,38 @@ def something_to_pick(heights: np.ndarray, cell_m: float, hand_xy=None) -> bool:
     return False
 
 
+class GraspMemory:
+    """The grasps a round's policy closed on and lost (``--policy.failure_memory``): from each
+    interaction's record, a close starts a grasp at the commanded point and yaw; a success ends
+    it well; the gripper opening, or another close, before any success ends it as a failure.
+    ``failed`` is ``(n, 3)``: world x, y (m) and yaw (rad) of each failed grasp."""
+
+    def __init__(self):
+        self.clear()
+
+    def clear(self) -> None:
+        self._failed: list[np.ndarray] = []
+        self._pending: np.ndarray | None = None
+
+    @property
+    def failed(self) -> np.ndarray:
+        return np.asarray(self._failed, dtype=np.float32).reshape(-1, 3)
+
+    def update(self, result) -> None:
+        rec = result.record
+        for i in np.flatnonzero(rec.valid):
+            if rec.gripper_stop[i] and rec.gripper_closed[i]:  # a close: a new grasp
+                if self._pending is not None:
+                    self._failed.append(self._pending)
+                yaw = float(normalised_to_yaw(rec.target_norm[i, YAW_INDEX]))
+                self._pending = np.r_[rec.commanded_world_m[i, :2], yaw]
+            if result.success_at is not None and i == result.success_at:
+                self._pending = None
+            if not rec.gripper_closed[i] and self._pending is not None:  # opened on nothing
+                self._failed.append(self._pending)
+                self._pending = None
+
+
 class LearnedPolicy:
     """The round loop's interface around a trained TD3-BC policy."""
 
@@ -98,11 +130,15 @@ class LearnedPolicy:
         self.execution = execution
         self.observe_every: int | None = model.config.dense_every_waypoints
         self._heightmap = None
+        self._memory = GraspMemory() if getattr(model.config, "failure_memory", False) else None
         self._clear()
 
     def _clear(self) -> None:
         self._queue = np.zeros((0, ACTION_DIM), dtype=np.float32)
         self._done = 0
+        if self._memory is not None:
+            self._memory.clear()
+            self.model.remember_failed(None)
 
     def use_camera(self, camera) -> None:
         """Refuse a camera other than the one the policy's training images came from (its
@@ -113,7 +149,8 @@ class LearnedPolicy:
 
     def reset(self, rng: np.random.Generator) -> None:
         # deterministic, except candidate latents: drawn from the round's generator
-        if getattr(self.model.config, "candidates", 0) > 0:
+        cfg = self.model.config
+        if getattr(cfg, "candidates", 0) > 0 or getattr(cfg, "map_proposals", 0) > 0:
             self.model.reseed_candidates(int(rng.integers(2**31)))
         self._clear()
 
@@ -176,7 +213,10 @@ class LearnedPolicy:
 
     def feedback(self, result) -> None:
         """Count the waypoints that ran (``follow``; the padding beyond the queue is none of
-        it)."""
+        it), and with ``failure_memory`` tell the model the grasps that failed so far."""
         if self.execution == "follow":
             ran = int(result.record.valid.sum())
             self._done = min(self._done + ran, len(self._queue))
+        if self._memory is not None:
+            self._memory.update(result)
+            self.model.remember_failed(self._memory.failed)

@@ -49,6 +49,7 @@ from grasp_mars.control.action_space import (
     canonical_yaw,
     gripper_acts_ahead,
     normalised_to_world,
+    schedule_commands,
     with_schedule,
     world_to_normalised,
     yaw_to_normalised,
@@ -70,33 +71,49 @@ def grasp_sequence_world(
     carry_z_m: float = CARRY_Z_M,
 ) -> np.ndarray:
     """The 4-phase sequence ``(16, 3)`` in world metres for one pick point (release over the
-    box at ``RELEASE_POINT_WORLD_M`` unless given)."""
+    box at ``RELEASE_POINT_WORLD_M`` unless given); for pick points ``(..., 3)`` (and starts
+    ``(..., 3)`` or one), their sequences ``(..., 16, 3)``."""
     if release_world_m is None:
         release_world_m = np.asarray(RELEASE_POINT_WORLD_M)
     pick = np.asarray(pick_world_m, dtype=np.float64)
-    start = np.asarray(start_world_m, dtype=np.float64)
-    pre = np.array([pick[0], pick[1], max(pick[2] + PRE_GRASP_CLEARANCE_M, 0.12)])
-    lifted = np.array([pick[0], pick[1], carry_z_m])
-    w = np.empty((HORIZON, 3))
+    start = np.broadcast_to(np.asarray(start_world_m, dtype=np.float64), pick.shape)
+    release = np.asarray(release_world_m, dtype=np.float64)
+    pre = pick.copy()
+    pre[..., 2] = np.maximum(pick[..., 2] + PRE_GRASP_CLEARANCE_M, 0.12)
+    lifted = pick.copy()
+    lifted[..., 2] = carry_z_m
+    w = np.empty(pick.shape[:-1] + (HORIZON, 3))
     # approach: rise to carry height while moving over the pick point, end above it
     for k, s in enumerate((0.25, 0.5, 0.75, 1.0)):
-        w[k, :2] = (1 - s) * start[:2] + s * pre[:2]
-        w[k, 2] = max(carry_z_m, pre[2]) if k < 3 else pre[2]
+        w[..., k, :2] = (1 - s) * start[..., :2] + s * pre[..., :2]
+        w[..., k, 2] = np.maximum(carry_z_m, pre[..., 2]) if k < 3 else pre[..., 2]
     # descend: straight down to the pick point
     for k, s in enumerate((0.4, 0.7, 0.9, 1.0)):
-        w[4 + k] = (1 - s) * pre + s * pick
+        w[..., 4 + k, :] = (1 - s) * pre + s * pick
     # lift and carry: straight up, then towards the box
-    w[8] = pick + np.array([0, 0, 0.05])
-    w[9] = lifted
-    w[10] = lifted + 0.35 * (np.r_[release_world_m[:2], carry_z_m] - lifted)
-    w[11] = lifted + 0.7 * (np.r_[release_world_m[:2], carry_z_m] - lifted)
+    w[..., 8, :] = pick + np.array([0, 0, 0.05])
+    w[..., 9, :] = lifted
+    over_box = np.r_[release[:2], carry_z_m]
+    w[..., 10, :] = lifted + 0.35 * (over_box - lifted)
+    w[..., 11, :] = lifted + 0.7 * (over_box - lifted)
     # place: over the box, then down to the release height
-    release = np.asarray(release_world_m, dtype=np.float64)
-    w[12] = np.r_[release[:2], carry_z_m]
-    w[13] = np.r_[release[:2], (2 * carry_z_m + release[2]) / 3]
-    w[14] = np.r_[release[:2], (carry_z_m + 2 * release[2]) / 3]
-    w[15] = release
+    w[..., 12, :] = over_box
+    w[..., 13, :] = np.r_[release[:2], (2 * carry_z_m + release[2]) / 3]
+    w[..., 14, :] = np.r_[release[:2], (carry_z_m + 2 * release[2]) / 3]
+    w[..., 15, :] = release
     return w
+
+
+def grasp_plan(start_world_m: np.ndarray, pick_world_m: np.ndarray, yaw_rad) -> np.ndarray:
+    """The ``(16, 5)`` normalised actions of the grasp sequence for one pick point, every
+    waypoint at the grasp's yaw, with the 4-phase gripper commands: the oracle's plan, and the
+    learned policies' proposals at their value maps' best grasps (``(..., 16, 5)`` for pick
+    points ``(..., 3)`` and yaws ``(...)``)."""
+    w = grasp_sequence_world(start_world_m, pick_world_m)
+    hand = world_to_normalised(w).astype(np.float32)
+    yaw = np.broadcast_to(yaw_to_normalised(yaw_rad).astype(np.float32)[..., None], w.shape[:-1])
+    cmd = np.broadcast_to(schedule_commands().astype(np.float32), w.shape[:-1])
+    return np.concatenate([hand, yaw[..., None], cmd[..., None]], -1)
 
 
 @dataclass
@@ -447,9 +464,7 @@ class OraclePolicy(PlanFollower):
         c = self.choose(obs, busy)
         if c is None:  # nothing left to pick (or it is in hand): wait where the queue ends
             return Plan(hold_plan(start_world_m, start_yaw), None, "hand")
-        w = grasp_sequence_world(start_world_m, c.pick_world_m)
-        yaw = float(yaw_to_normalised(c.yaw_rad))
-        seq = with_schedule(world_to_normalised(w).astype(np.float32), yaw)
+        seq = grasp_plan(start_world_m, c.pick_world_m, c.yaw_rad)
         return Plan(seq, c.name, "axis" if wrist_of(obs) else "fixed")
 
 

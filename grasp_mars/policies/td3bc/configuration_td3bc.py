@@ -279,6 +279,18 @@ class SelectionConfig(TD3BCConfig):
     K more from a Gaussian fitted to the best refine_elites of all seen so far, this many
     times, and execute the best of all.
     grasp-mars-eval --policy.refine_iters=N overrides it for a trained folder."""
+    map_proposals: int = 0
+    """Acting only, with the fcn grasp-map critic. M > 0 = also propose the M best grasps of the
+    critic's value maps (over every yaw bin, on objects, at least 2 cm apart): for each, the
+    scripted grasp sequence from the hand to it, in the head's action space (mars_td3bc through
+    MARS's encoder, multistep_td3bc as it is), ranked with the other candidates (their decoded
+    grasp, not the map's pose, is what the critic values). grasp-mars-eval
+    --policy.map_proposals=M overrides it for a trained folder."""
+    failure_memory: bool = False
+    """Acting only, with candidates or map_proposals. Remember the round's failed grasps (a
+    close, then the gripper open again with nothing lifted) and rank every candidate that grasps
+    within 3 cm of one behind the others, as the oracle and the heightmap rule try other objects
+    before one they failed on. grasp-mars-eval --policy.failure_memory=true overrides it."""
     refine_elites: int = 8
     """Candidates the refinement's Gaussian is fitted to."""
     rank_heads: int = 0
@@ -298,6 +310,13 @@ class SelectionConfig(TD3BCConfig):
             raise ValueError(f"policy.candidates must be >= 0, got {self.candidates}")
         if self.refine_iters < 0:
             raise ValueError(f"policy.refine_iters must be >= 0, got {self.refine_iters}")
+        if self.map_proposals < 0:
+            raise ValueError(f"policy.map_proposals must be >= 0, got {self.map_proposals}")
+        if self.map_proposals and not (self.grasp_map and self.grasp_map_net == "fcn"):
+            raise ValueError(
+                "policy.map_proposals needs the fcn grasp-map critic "
+                "(policy.grasp_map=true, policy.grasp_map_net=fcn)"
+            )
         if self.refine_elites < 1:
             raise ValueError(f"policy.refine_elites must be >= 1, got {self.refine_elites}")
         heads = self.grasp_map_heads if self.grasp_map else 2

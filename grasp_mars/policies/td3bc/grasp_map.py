@@ -49,7 +49,7 @@ import torch
 import torch.nn.functional as Fn
 from torch import Tensor, nn
 
-from grasp_mars.constants import WORKSPACE_ORIGIN_WORLD_M, WORKSPACE_SIZE_M
+from grasp_mars.constants import TABLE_TOP_Z_M, WORKSPACE_ORIGIN_WORLD_M, WORKSPACE_SIZE_M
 from grasp_mars.policies.td3bc.configuration_td3bc import GRASP_MAP_GLOBAL
 from grasp_mars.policies.td3bc.core import mlp
 
@@ -60,6 +60,32 @@ LOCAL_HIDDEN = 128
 -> one value)."""
 CANVAS_MARGIN_CELLS = 8
 """The turned maps cover the workspace's diagonal and this many cells more."""
+PROPOSAL_MIN_HEIGHT_M = 0.01
+"""A node of the value maps proposes a grasp when the heightmap there is this far above the
+table (over an object; :meth:`GraspMapCritic.top_poses`)."""
+SUPPORT_MARGIN_M = 0.01
+"""Acting, a grasp more than this outside the workspace (in the plane) is outside the data's
+support (:meth:`GraspMapCritic.outside_support`): the recording policy picks inside it."""
+SUPPORT_MAX_Z_M = 0.10
+"""Acting, a grasp closing higher than this is outside the data's support (the recorded closes
+lie at most at the uniform picks' 8 cm, or 5 cm below an object's top)."""
+JAW_REACH_M = 0.045
+"""Acting, a grasp with no object (a heightmap cell PROPOSAL_MIN_HEIGHT_M above the table)
+within this of its point (half the open jaws' 8.9 cm) is outside the data's support: no
+recorded grasp there held anything, and the map's value there is an extrapolation (measured
+at 0.6, above the objects' own, under U{1..16} on the packed layout)."""
+OUTSIDE_SUPPORT_PENALTY = 10.0
+"""Acting, the local value a grasp outside the data's support loses: behind every grasp inside
+it (the map's values lie in about [-1, 2]; outside, the zero padding's reading is an
+extrapolation, measured to rank closes 30 cm up in the air first on the unseen family)."""
+FAILURE_RADIUS_M = 0.03
+"""With ``--policy.failure_memory``, a grasp this close (in the plane) to one that failed in the
+round counts as that grasp again."""
+PROPOSAL_POOL = 16
+"""The separation's greedy pass looks at the best ``PROPOSAL_POOL * k`` nodes only."""
+PROPOSAL_SEPARATION_M = 0.02
+"""The maps' proposals lie at least this far apart in the plane (2 cm: different spots, not
+one spot's neighbouring nodes)."""
 
 
 class _LocalQ(nn.Module):
@@ -125,11 +151,24 @@ def _rotation(yaw: Tensor) -> Tensor:
 
 class ValueMaps:
     """What :meth:`GraspMapCritic.value_maps` computed for ``B`` states: the trunk's features
-    ``(B, R, F, m, m)`` over the workspace turned to each of ``R`` yaws, and the heightmaps
-    ``(B, 2, cells, cells)`` (for the height under a point)."""
+    ``(B, R, F, m, m)`` over the workspace turned to each of ``R`` yaws ``(R,)``, the heightmaps
+    ``(B, 2, cells, cells)`` (for the height under a point) and, where the maps were made, the
+    height under each of their nodes ``(B, R, m, m)`` (for :meth:`GraspMapCritic.top_poses`;
+    None in the scoring's trace, which does not read it) and where an object is in the jaws'
+    reach."""
 
-    def __init__(self, features: Tensor, hmap: Tensor, yaws: Tensor, nodes: int):
-        self.features, self.hmap, self.yaws, self.nodes = features, hmap, yaws, nodes
+    def __init__(
+        self,
+        features: Tensor,
+        hmap: Tensor,
+        yaws: Tensor,
+        heights: Tensor | None = None,
+        reach: Tensor | None = None,
+    ):
+        self.features, self.hmap, self.yaws, self.heights = features, hmap, yaws, heights
+        self.reach = reach
+        """``(B, 1, cells, cells)``: 1 where an object lies within the open jaws' reach of the
+        cell (:meth:`GraspMapCritic.value_maps`), or None."""
 
 
 class GraspMapCritic(nn.Module):
@@ -257,8 +296,96 @@ class GraspMapCritic(nn.Module):
         x = self._trunk_input(can.reshape(b, 2, r, m, m).transpose(1, 2).reshape(b * r, 2, m, m))
         # channels-last: the same values, faster on one core (make bench)
         feat = self.trunk(x.contiguous(memory_format=torch.channels_last)).contiguous()
-        nodes = feat.shape[-1]
-        return ValueMaps(feat.reshape(b, r, -1, nodes, nodes), hmap, yaws, nodes)
+        n = feat.shape[-1]
+        heights = can[:, 0].reshape(b, r, m, m)[:, :, ::2, ::2]  # output node j over cell 2 j
+        on = (hmap[:, :1] > TABLE_TOP_Z_M + PROPOSAL_MIN_HEIGHT_M).to(hmap.dtype)
+        k = 2 * math.ceil(JAW_REACH_M / self.cell_m) + 1
+        reach = Fn.max_pool2d(on, k, stride=1, padding=k // 2)
+        return ValueMaps(feat.reshape(b, r, -1, n, n), hmap, yaws, heights, reach)
+
+    def node_world(self, maps: ValueMaps) -> Tensor:
+        """World xy ``(R, m, m, 2)`` of every node of ``maps``' turned maps (computed once per
+        shape, dtype and device)."""
+        r, n = maps.features.shape[1], maps.features.shape[-1]
+        like = maps.features
+        key = ("nodes", r, n, like.dtype, like.device)
+        if key not in self._canvases:
+            self._canvases[key] = self._node_world(maps.yaws.to(like), n)
+        return self._canvases[key]
+
+    def _node_world(self, yaws: Tensor, n: int) -> Tensor:
+        r, like = len(yaws), yaws
+        side = (torch.arange(n, dtype=like.dtype, device=like.device) - (n - 1) / 2) * (
+            2 * self.cell_m
+        )
+        fi, fj = torch.meshgrid(side, side, indexing="ij")
+        frame = torch.stack([fi, fj], -1).reshape(1, n * n, 2)
+        world = self._centre_xy(like) + frame @ _rotation(yaws).transpose(1, 2)
+        return world.reshape(r, n, n, 2)
+
+    @torch.no_grad()
+    def top_poses(
+        self,
+        maps: ValueMaps,
+        k: int,
+        separation_m: float = PROPOSAL_SEPARATION_M,
+        heads: int | None = None,
+        avoid: Tensor | None = None,
+        turns: bool = True,
+    ) -> tuple[Tensor, Tensor]:
+        """The ``k`` best grasp poses of each state's maps ``(B, k, 4)`` (world x, y, z, yaw)
+        and which are real ``(B, k)`` bool (False: padding, fewer were found): over every node
+        of every yaw bin inside the workspace and over an object (at least
+        PROPOSAL_MIN_HEIGHT_M above the table), the grasp GRASP_DEPTH_M below the height there
+        (as the recording policy's depth picks; no lower than MIN_TCP_Z_M), ranked by the min
+        of the first ``heads`` local heads (default all), greedily at least ``separation_m``
+        apart in the plane. Only the local term: a map's reading of the grasp itself.
+        ``avoid`` ``(n, 2)``: world xy of failed grasps; nodes within FAILURE_RADIUS_M of one
+        come after every other node. ``turns=False`` (a fixed wrist): the bin nearest yaw 0
+        alone."""
+        from grasp_mars.policies.scripted import GRASP_DEPTH_M, MIN_TCP_Z_M
+
+        if maps.heights is None:
+            raise ValueError("these value maps carry no node heights (made by value_maps?)")
+        b, r, f, n, _ = maps.features.shape
+        world = self.node_world(maps)  # (R, n, n, 2)
+        lo = torch.as_tensor(WORKSPACE_ORIGIN_WORLD_M[:2]).to(world)
+        inside = ((world >= lo) & (world <= lo + WORKSPACE_SIZE_M)).all(-1)  # (R, n, n)
+        if not turns:
+            inside = inside & (torch.arange(r) == maps.yaws.abs().argmin())[:, None, None]
+        poses = maps.features.new_zeros(b, k, 4)
+        real = torch.zeros(b, k, dtype=torch.bool, device=poses.device)
+        yaws = maps.yaws.to(world)
+        for row in range(b):
+            h = maps.heights[row]
+            idx = (inside & (h > TABLE_TOP_Z_M + PROPOSAL_MIN_HEIGHT_M)).nonzero()  # (N, 3)
+            if len(idx) == 0:
+                continue
+            ri, ii, jj = idx.unbind(1)
+            feat = maps.features[row].permute(0, 2, 3, 1)[ri, ii, jj]  # (N, F)
+            hz = h[ri, ii, jj][:, None]
+            gz = (hz - GRASP_DEPTH_M).clamp_min(MIN_TCP_Z_M)
+            x = torch.cat([feat, gz / HEIGHT_SCALE_M, (gz - hz) / HEIGHT_SCALE_M], 1)
+            value = torch.stack(
+                [getattr(self, f"local{i}")(x)[:, 0] for i in range(1, (heads or self.heads) + 1)]
+            ).amin(0)
+            if avoid is not None and len(avoid):  # behind every node away from a failure
+                near = torch.cdist(world[ri, ii, jj], avoid.to(world)) < FAILURE_RADIUS_M
+                value = value - 1e3 * near.sum(1)
+            order = value.topk(min(len(value), PROPOSAL_POOL * k)).indices
+            xy = world[ri, ii, jj][order]
+            far = (torch.cdist(xy, xy) >= separation_m).cpu().numpy()
+            chosen: list[int] = []
+            for c in range(len(order)):  # greedy, best first
+                if far[c, chosen].all():
+                    chosen.append(c)
+                    if len(chosen) == k:
+                        break
+            sel = order[torch.as_tensor(chosen, dtype=torch.long, device=poses.device)]
+            xy = world[ri, ii, jj]
+            poses[row, : len(sel)] = torch.cat([xy[sel], gz[sel], yaws[ri[sel], None]], 1)
+            real[row, : len(sel)] = True
+        return poses, real
 
     def _canvas(self, like: Tensor) -> tuple[Tensor, Tensor]:
         """The bins' yaws ``(R,)`` and the turned maps' sampling grid ``(1, R * m, m, 2)`` into
@@ -368,6 +495,16 @@ class GraspMapCritic(nn.Module):
             return net(x4, gz.repeat(4, 1)).reshape(4, -1, 1).mean(0)
         return net(x, gz)
 
+    @staticmethod
+    def outside_support(g: Tensor) -> Tensor:
+        """``(N, 1)`` 1.0 where grasp poses ``g (N, >= 3)`` (world metres) close where the
+        recorded grasps never did (outside the workspace by more than SUPPORT_MARGIN_M in the
+        plane, or above SUPPORT_MAX_Z_M), else 0.0."""
+        lo = torch.as_tensor(WORKSPACE_ORIGIN_WORLD_M[:2], dtype=g.dtype, device=g.device)
+        xy = g[:, :2]
+        out = (xy < lo - SUPPORT_MARGIN_M) | (xy > lo + WORKSPACE_SIZE_M + SUPPORT_MARGIN_M)
+        return (out.any(1, keepdim=True) | (g[:, 2:3] > SUPPORT_MAX_Z_M)).to(g.dtype)
+
     @contextmanager
     def executed(self, action: Tensor, poses: Tensor, gates: Tensor | None):
         """Within it, :meth:`forward` of this very ``action`` tensor (the recorded batch's, as
@@ -418,9 +555,20 @@ class GraspMapCritic(nn.Module):
         a = actions.reshape(b * n, d)
         g, gate = self._fn["grasp_point"](s, a)  # n actions per state: decoded as such
         terms = self._local_terms(hmap, g.reshape(b, n, -1), maps)
+        outside = None
+        if maps is not None:
+            outside = self.outside_support(g)
+            if maps.reach is not None:  # nothing within the open jaws' reach: nothing to hold
+                centre = self._fn["grid_coords"](g[:, :2]).reshape(b, n, 1, 2)
+                near = Fn.grid_sample(  # beyond the edge (within the margin): the edge's
+                    maps.reach, centre, mode="nearest", padding_mode="border", align_corners=False
+                )
+                outside = torch.maximum(outside, 1.0 - near.reshape(b * n, 1))
 
         def local(i: int) -> Tensor:
             q = terms(i)
+            if outside is not None:  # acting: no trust where the data never grasped
+                q = q - OUTSIDE_SUPPORT_PENALTY * outside
             return q if gate is None else q * gate
 
         return tuple(

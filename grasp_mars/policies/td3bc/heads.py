@@ -72,6 +72,13 @@ class ActionHead(ABC):
         (the cross-entropy method's step); only heads with a generative prior have it."""
         raise ValueError(f"policy.refine_iters needs a latent (MARS) head, not {self.name}")
 
+    def from_sequences(self, state: Tensor, seq: Tensor) -> Tensor:
+        """The actions ``(B, k, action_dim)`` that stand for ``k`` sequences per state ``seq
+        (B, k, c, dim)`` (normalised waypoints) in raw states ``(B, input_dim)``: how proposals
+        made as sequences (the value maps' grasps, :meth:`TD3BCPolicy.map_proposals`) enter this
+        head's action space; only whole-sequence heads have it."""
+        raise ValueError(f"policy.map_proposals needs a sequence or latent head, not {self.name}")
+
 
 class SingleHead(ActionHead):
     """One hand target; the sequence repeats it. Its BC target for an interaction is the first
@@ -152,6 +159,10 @@ class SequenceHead(ActionHead):
     def to_sequence(self, state: Tensor, action: Tensor) -> Tensor:
         return action.reshape(-1, self.horizon, self.dim)
 
+    def from_sequences(self, state: Tensor, seq: Tensor) -> Tensor:
+        """The sequences themselves, flattened."""
+        return seq.reshape(seq.shape[0], seq.shape[1], -1)
+
     def targets(self, chunks, states, idx=None, clip=True):
         c = chunks if idx is None else chunks.subset(idx)
         filled = c.waypoints(self.dim).copy()
@@ -190,6 +201,24 @@ class LatentHead(ActionHead):
             v_unit = mars.unit_from_scale(torch.as_tensor(v)).numpy()
         target = np.concatenate([z_unit, v_unit[:, None]], axis=1).astype(np.float32)
         return (np.clip(target, -1.0, 1.0) if clip else target), None
+
+    def from_sequences(self, state: Tensor, seq: Tensor) -> Tensor:
+        """Each sequence's (z, v) from MARS's encoder q(z | u, s, v) (its mean, and v the
+        sequence's transition scale), as the BC targets are made, clipped to the actor's range;
+        an encoder conditioned on later states than s_t (``encoder_states`` endpoints or
+        sequence) sees s_t in their place (a proposal has no future)."""
+        from grasp_mars.policies.mars.data import cond_state_count
+
+        mars = self.mars
+        b, k, c, d = seq.shape
+        u = seq.reshape(b * k, c, d)
+        mask = torch.ones(b * k, c, dtype=torch.bool, device=seq.device)
+        n = cond_state_count(mars.config)
+        cond = state.repeat_interleave(k, 0)[:, None].expand(-1, n, -1)
+        z, v = mars.encode_latents(u, mask, cond)
+        z_unit = mars.unit_from_latent(z).clamp(-1.0, 1.0)
+        v_unit = mars.unit_from_scale(v).clamp(-1.0, 1.0)
+        return torch.cat([z_unit, v_unit[:, None]], -1).reshape(b, k, -1)
 
     def prior_candidates(self, action: Tensor, k: int, generator: torch.Generator) -> Tensor:
         """``k`` latents drawn from MARS's prior N(0, I), with the actor's own v."""

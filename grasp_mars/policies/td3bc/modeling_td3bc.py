@@ -41,7 +41,7 @@ from grasp_mars.policies.mars import MarsPolicy
 from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
 from grasp_mars.policies.td3bc.core import Actor, Critic, min_q
 from grasp_mars.policies.td3bc.grasp_features import GraspFeatureCritic
-from grasp_mars.policies.td3bc.grasp_map import GraspMapCritic
+from grasp_mars.policies.td3bc.grasp_map import FAILURE_RADIUS_M, GraspMapCritic
 
 ENCODER_DIR = "encoder"
 MARS_DIR = "mars"
@@ -57,6 +57,10 @@ def _resolve(path: str | None, base: Path | None, what: str) -> Path:
         raise ValueError(f"{what} {p} is not a folder")
     return p
 
+
+FAILURE_PENALTY = 2.0
+"""Value a candidate loses per failed grasp near it (the values of a grasp lie in about [0, 1.5]:
+one failure nearby puts it behind every grasp elsewhere)."""
 
 GRASP_WAYPOINT = GRIPPER_CLOSE_AFTER  # the gripper schedule's grasp waypoint
 """The waypoint after which the gripper closes (the 4-phase sequences' pick point)."""
@@ -345,8 +349,8 @@ class TD3BCPolicy(GraspMarsPolicy):
 
     def set_acting(self, **settings) -> None:
         """Override acting settings of a trained policy (``candidates``, ``refine_iters``,
-        ``flip_average`` of a sequence policy), validated by its config like every other
-        field."""
+        ``flip_average``, ``grasp_map_yaw_bins`` of a sequence policy), validated by its config
+        like every other field."""
         for flag, value in settings.items():
             if not hasattr(self.config, flag):
                 raise ValueError(
@@ -358,6 +362,7 @@ class TD3BCPolicy(GraspMarsPolicy):
         self.__dict__.pop("_traces", None)
         if isinstance(self.critic, GraspMapCritic):
             self.critic.flip_average = bool(self.config.flip_average)
+            self.critic.yaw_bins = int(self.config.grasp_map_yaw_bins)
 
     def reseed_candidates(self, seed: int) -> None:
         """Seed the draws of ``candidates`` (the round runner does it per round)."""
@@ -379,17 +384,55 @@ class TD3BCPolicy(GraspMarsPolicy):
         maps = getattr(self.critic, "value_maps", None)
         return maps(state_n) if maps is not None else None
 
+    def map_proposals(self, state_n: Tensor, action: Tensor, k: int, maps) -> Tensor:
+        """``(B, k, act_dim)`` proposals at the value maps' ``k`` best grasps
+        (:meth:`GraspMapCritic.top_poses`): for each, the scripted 4-phase grasp sequence from
+        the hand (the robot's state; without it the approach starts above the grasp) to that
+        pose (:func:`~grasp_mars.policies.scripted.grasp_plan`), in the head's action space
+        (MARS's encoder for mars_td3bc, :meth:`ActionHead.from_sequences`). A row whose maps
+        found fewer than ``k``, or whose gripper is closed (what it holds goes to the box, not
+        into a new grasp), gets the actor's ``action`` in their place. A fixed wrist's proposals
+        come from the yaw-0 map alone; with ``failure_memory`` none lies near a failed grasp
+        while others remain."""
+        from grasp_mars.control.action_space import waypoint_columns
+        from grasp_mars.policies.scripted import PRE_GRASP_CLEARANCE_M, grasp_plan
+
+        heads = int(getattr(self.config, "rank_heads", 0)) or None
+        turns = self.head.dim == ACTION_DIM  # a fixed wrist grasps at yaw 0
+        avoid = self.failed_xy()
+        poses, real = self.critic.top_poses(maps, k, heads=heads, avoid=avoid, turns=turns)
+        state = self.denormalize_state(state_n)[:, : self.config.input_dim]
+        p = poses.double().cpu().numpy()
+        if self.config.robot_state:  # the hand's x, y, z lead the robot's state
+            d = self.config.state_dim
+            start = state[:, d : d + HAND_DIM].double().cpu().numpy()
+        else:
+            start = p[..., 0, :HAND_DIM] + np.r_[0.0, 0.0, PRE_GRASP_CLEARANCE_M]
+        cols = waypoint_columns(self.head.dim)
+        seq = grasp_plan(start[:, None], p[..., :HAND_DIM], p[..., 3])[..., cols]
+        seq = torch.as_tensor(np.clip(seq, -1.0, 1.0)).to(action)
+        prop = self.head.from_sequences(state, seq)
+        keep = real & ~self.gripper_closed(state)[:, None]
+        return torch.where(keep[..., None], prop, action[:, None].expand_as(prop))
+
     def candidates(
         self, state_n: Tensor, action: Tensor, k: int, maps=None
     ) -> tuple[Tensor, Tensor]:
-        """The actor's ``action`` and ``k`` prior draws per row (normalised states ``state_n``):
-        ``(B, k + 1, act_dim)`` candidates (the actor's first) and their min(Q1, Q2)
-        ``(B, k + 1)``; ``maps``: :meth:`value_maps` of ``state_n``."""
+        """The actor's ``action``, ``map_proposals`` grasps of the value maps
+        (:meth:`map_proposals`) and ``k`` prior draws per row (normalised states ``state_n``):
+        ``(B, 1 + m + k, act_dim)`` candidates (the actor's first) and their min(Q1, Q2)
+        ``(B, 1 + m + k)``; ``maps``: :meth:`value_maps` of ``state_n``."""
         gen = getattr(self, "_candidate_gen", None)
         if gen is None:
             self.reseed_candidates(0)
             gen = self._candidate_gen
-        cand = torch.cat([action[:, None], self.head.prior_candidates(action, k, gen)], 1)
+        parts = [action[:, None]]
+        m = int(getattr(self.config, "map_proposals", 0))
+        if m > 0 and maps is not None:
+            parts.append(self.map_proposals(state_n, action, m, maps))
+        if k > 0:
+            parts.append(self.head.prior_candidates(action, k, gen))
+        cand = torch.cat(parts, 1)
         return cand, self.score(state_n, cand, maps)
 
     def score(self, state_n: Tensor, actions: Tensor, maps=None) -> Tensor:
@@ -403,16 +446,48 @@ class TD3BCPolicy(GraspMarsPolicy):
         heads = int(getattr(self.config, "rank_heads", 0)) or None
         if maps is not None and self.trace_scoring and not self.training:
             if not torch.is_grad_enabled():
-                return self._traced_score(state_n, actions, maps, heads)
+                q = self._traced_score(state_n, actions, maps, heads)
+                pen = self.failure_penalty(state_n, actions)
+                return q if pen is None else q - pen
         if hasattr(self.critic, "score"):  # the grasp-map critic: no repeated heightmaps
             qs = self.critic.score(state_n, actions, heads, maps)
         else:
             qs = self.critic(state_n.repeat_interleave(n, 0), actions.reshape(-1, d))
             qs = qs[:heads] if heads else qs
-        return min_q(qs).reshape(b, n)
+        q = min_q(qs).reshape(b, n)
+        pen = self.failure_penalty(state_n, actions) if not self.training else None
+        return q if pen is None else q - pen
 
     trace_scoring = True
     """Whether acting with value maps runs the traced scoring (False: eager, the reference)."""
+
+    def remember_failed(self, poses) -> None:
+        """The grasps of this round that failed, ``(n, 3)`` world x, y (m) and yaw (rad), or
+        None to forget them: with ``failure_memory``, every candidate whose grasp lies within
+        FAILURE_RADIUS_M of one loses FAILURE_PENALTY of value per such failure, so the policy
+        tries elsewhere first (as the oracle's memory tries other objects first)."""
+        self._failed = None if poses is None or len(poses) == 0 else _f32(poses).reshape(-1, 3)
+
+    def failure_penalty(self, state_n: Tensor, actions: Tensor) -> Tensor | None:
+        """``(B, n)`` value to subtract from ``n`` actions per state for the remembered failed
+        grasps near theirs (:meth:`remember_failed`), or None when there is nothing to
+        subtract."""
+        failed = getattr(self, "_failed", None)
+        if failed is None or not getattr(self.config, "failure_memory", False):
+            return None
+        b, n, d = actions.shape
+        g, gate = GraspPoint(self)(state_n, actions.reshape(b * n, d))
+        near = torch.cdist(g[:, :2], failed[:, :2].to(g)) < FAILURE_RADIUS_M
+        pen = FAILURE_PENALTY * near.sum(1, keepdim=True).to(g)
+        return (pen if gate is None else pen * gate).reshape(b, n)
+
+    def failed_xy(self) -> Tensor | None:
+        """The remembered failed grasps' world xy ``(n, 2)`` under ``failure_memory``, or
+        None."""
+        failed = getattr(self, "_failed", None)
+        if failed is None or not getattr(self.config, "failure_memory", False):
+            return None
+        return failed[:, :2]
 
     def _traced_score(self, state_n: Tensor, actions: Tensor, maps, heads: int | None) -> Tensor:
         """:meth:`score` with ``maps`` through ``torch.jit.trace``, one trace per (shapes, heads,
@@ -426,8 +501,8 @@ class TD3BCPolicy(GraspMarsPolicy):
         if fn is None:
             from grasp_mars.policies.td3bc.grasp_map import ValueMaps
 
-            def scores(s, a, features, hmap, yaws):
-                m = ValueMaps(features, hmap, yaws, features.shape[-1])
+            def scores(s, a, features, hmap, yaws, reach):
+                m = ValueMaps(features, hmap, yaws, reach=reach)
                 return min_q(self.critic.score(s, a, heads, m))
 
             params = [q for m in (self, *filter(None, self._aux.values())) for q in m.parameters()]
@@ -438,14 +513,14 @@ class TD3BCPolicy(GraspMarsPolicy):
                 with warnings.catch_warnings():  # they name shapes and constants, fixed per key
                     warnings.filterwarnings("ignore", category=torch.jit.TracerWarning)
                     fn = torch.jit.trace(
-                        scores, (state_n, actions, maps.features, maps.hmap, maps.yaws),
+                        scores, (state_n, actions, maps.features, maps.hmap, maps.yaws, maps.reach),
                         check_trace=False,
                     )  # fmt: skip
             finally:
                 for q, g in zip(params, grads, strict=True):
                     q.requires_grad_(g)
             traces[key] = fn
-        return fn(state_n, actions, maps.features, maps.hmap, maps.yaws)
+        return fn(state_n, actions, maps.features, maps.hmap, maps.yaws, maps.reach)
 
     def train(self, mode: bool = True):  # a new mode (or weights after training): new traces
         self.__dict__.pop("_traces", None)
@@ -486,7 +561,8 @@ class TD3BCPolicy(GraspMarsPolicy):
         iters = int(getattr(self.config, "refine_iters", 0))
         if iters > 0:
             elites = int(getattr(self.config, "refine_elites", 8))
-            cand, q = self.refine(state_n, cand, q, k, iters, elites, maps)
+            draws = k or int(getattr(self.config, "map_proposals", 0))
+            cand, q = self.refine(state_n, cand, q, draws, iters, elites, maps)
         return cand[torch.arange(len(cand)), q.argmax(1)]
 
     @torch.inference_mode()  # as no_grad, the same values, without autograd's bookkeeping
@@ -495,7 +571,7 @@ class TD3BCPolicy(GraspMarsPolicy):
         state_n = self.normalize_state(state)
         action = self.actor(state_n)
         k = getattr(self.config, "candidates", 0)
-        if k > 0:
+        if k > 0 or getattr(self.config, "map_proposals", 0) > 0:
             action = self.best_candidate(state_n, action, k)
         return self.actions_to_sequence(state, action).clamp(-1, 1)
 
