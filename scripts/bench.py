@@ -182,16 +182,17 @@ def bench_encoder(images: int = 2048) -> dict:
 def bench_decision(
     policy_path: str,
     repeats: int = 50,
-    candidates: int | None = None,
-    refine: int | None = None,
+    acting: dict | None = None,
     net: str | None = None,
 ) -> dict:
     """The learned policy's decision per interaction on one core: render the depth image, then
     encode it, reproject the heightmap, run the actor, compute the critic's value maps (fcn),
     rank the candidates, refine, decode; each stage's mean ms over ``repeats`` observations of
     one scene, and the whole ``predict_action_chunk`` (render excluded) over the render time of
-    the same run. ``net``: the grasp-map critic's local net to time (a folder whose critic is
-    another gets a fresh one of that net: the same work per decision, untrained weights)."""
+    the same run. ``acting``: acting settings to override (``set_acting``: candidates,
+    map_proposals, refine_iters, grasp_map_yaw_bins, ...); ``net``: the grasp-map critic's local
+    net to time (a folder whose critic is another gets a fresh one of that net: the same work
+    per decision, untrained weights)."""
     import torch
 
     from grasp_mars.data import features as F
@@ -202,14 +203,13 @@ def bench_decision(
     try:
         policy = load_pretrained(policy_path).eval()
         cfg = policy.config
-        if candidates is not None:
-            cfg.candidates = candidates
-        if refine is not None:
-            cfg.refine_iters = refine
         if net is not None and cfg.grasp_map and cfg.grasp_map_net != net:
             cfg.grasp_map_net = net
             policy.critic = policy.build_critic().eval()
+        if acting:
+            policy.set_acting(**acting)
         k, iters = int(getattr(cfg, "candidates", 0)), int(getattr(cfg, "refine_iters", 0))
+        m = int(getattr(cfg, "map_proposals", 0))
         cell = GraspCell(CellConfig())
         cell.reset(np.random.default_rng(0))
         times: dict[str, list[float]] = {}
@@ -232,13 +232,15 @@ def bench_decision(
                 st = timed("heightmap", lambda s=s, d=d: policy.heightmap_states(s, d))
                 s_n = policy.normalize_state(st)
                 a = timed("actor", lambda s_n=s_n: policy.actor(s_n))
-                if k > 0:
+                if k > 0 or m > 0:
                     policy.reseed_candidates(i)
                     maps = timed("value_maps", partial(policy.value_maps, s_n))
+                    if m > 0 and maps is not None:
+                        timed("map_proposals", partial(policy.map_proposals, s_n, a, m, maps))
                     cand, q = timed("candidates", partial(policy.candidates, s_n, a, k, maps))
                     if iters > 0:
                         elites = cfg.refine_elites
-                        refine = partial(policy.refine, s_n, cand, q, k, iters, elites, maps)
+                        refine = partial(policy.refine, s_n, cand, q, k or m, iters, elites, maps)
                         cand, q = timed("refine", refine)
                     a = cand[torch.arange(1), q.argmax(1)]
                 timed("decode", lambda st=st, a=a: policy.actions_to_sequence(st, a))
@@ -252,6 +254,8 @@ def bench_decision(
         "policy": str(policy_path),
         "grasp_map_net": getattr(cfg, "grasp_map_net", None) if cfg.grasp_map else None,
         "candidates": k,
+        "map_proposals": m,
+        "yaw_bins": int(getattr(cfg, "grasp_map_yaw_bins", 0)),
         "refine_iters": iters,
         "ms": ms,
         "decision_over_render": ms["decision_total"] / ms["render"],
@@ -287,10 +291,26 @@ BEFORE_NET = "crop"
 crop): the decision's baseline, the folder's own candidates and refinement, the same run."""
 
 
+FAST_ACTING = {
+    "candidates": 16,
+    "map_proposals": 8,
+    "refine_iters": 1,
+    "grasp_map_yaw_bins": 8,
+    "failure_memory": True,
+}
+"""The fastest selection measured to grasp as the recipe's (docs/benchmarks.md): the decision
+that the issue's goal (<= 10 ms) is read on."""
+
+
 def _decisions(policy_path: str) -> dict:
-    """The policy's decision with the fcn critic's value maps, and with the crop critic beside
-    it (same run, same candidates and refinement)."""
-    out = bench_decision(policy_path, net="fcn")
+    """The policy's decision with the fcn critic's value maps under the recipe's selection (its
+    candidates, map proposals and refinement) and under FAST_ACTING, and with the crop critic
+    and the folder's own selection beside them (same run)."""
+    from grasp_mars.experiments.pipeline import PipelineConfig, selection
+
+    recipe = selection(PipelineConfig())[0]
+    out = bench_decision(policy_path, net="fcn", acting=FAST_ACTING)
+    out["recipe"] = bench_decision(policy_path, net="fcn", acting=recipe)
     out["before"] = bench_decision(policy_path, net=BEFORE_NET)
     return out
 
@@ -617,7 +637,8 @@ def report(res: dict, args) -> None:
     if decision is not None:
         print(
             f"\n| decision per interaction, one core ({decision['policy']}, "
-            f"{decision['grasp_map_net']} grasp-map critic, {decision['candidates']} candidates, "
+            f"{decision['grasp_map_net']} grasp-map critic, {decision['yaw_bins']} yaw bins, "
+            f"{decision['candidates']} candidates + {decision['map_proposals']} map proposals, "
             f"{decision['refine_iters']} refinements) | ms |"
         )
         print("|---|---|")
@@ -625,12 +646,18 @@ def report(res: dict, args) -> None:
             goal = " (goal <= 10)" if name == "decision_total" else ""
             print(f"| {name}{goal} | {v:.2f} |")
         print(f"| decision / render | {decision['decision_over_render']:.2f} |")
-        before = decision["before"]
+        before, recipe = decision["before"], decision["recipe"]
+        total = decision["ms"]["decision_total"]
         print(
-            f"| the same with the {before['grasp_map_net']} critic (a CNN pass per candidate, "
-            "the critic before the value maps) | "
+            f"| the recipe's selection ({recipe['candidates']} candidates + "
+            f"{recipe['map_proposals']} map proposals, {recipe['refine_iters']} refinements, "
+            f"{recipe['yaw_bins']} yaw bins) | {recipe['ms']['decision_total']:.2f} |"
+        )
+        print(
+            f"| the folder's own selection with the {before['grasp_map_net']} critic (a CNN pass "
+            "per candidate, the critic before the value maps) | "
             f"{before['ms']['decision_total']:.2f} "
-            f"(ratio **{decision['ms']['decision_total'] / before['ms']['decision_total']:.2f}**) |"
+            f"(ratio **{total / before['ms']['decision_total']:.2f}**) |"
         )
 
 

@@ -300,7 +300,8 @@ class GraspMapCritic(nn.Module):
         heights = can[:, 0].reshape(b, r, m, m)[:, :, ::2, ::2]  # output node j over cell 2 j
         on = (hmap[:, :1] > TABLE_TOP_Z_M + PROPOSAL_MIN_HEIGHT_M).to(hmap.dtype)
         k = 2 * math.ceil(JAW_REACH_M / self.cell_m) + 1
-        reach = Fn.max_pool2d(on, k, stride=1, padding=k // 2)
+        reach = Fn.max_pool2d(on, (k, 1), stride=1, padding=(k // 2, 0))  # separable: the
+        reach = Fn.max_pool2d(reach, (1, k), stride=1, padding=(0, k // 2))  # same max, faster
         return ValueMaps(feat.reshape(b, r, -1, n, n), hmap, yaws, heights, reach)
 
     def node_world(self, maps: ValueMaps) -> Tensor:
@@ -414,7 +415,7 @@ class GraspMapCritic(nn.Module):
         grid = (frame / (self.cell_m * (m - 1))).flip(-1)  # x = column (frame j), y = row
         read = Fn.grid_sample(
             maps.features.reshape(b * r, f, m, m),
-            grid.reshape(b * r, n, 1, 2),
+            grid.reshape(b * r, n, 1, 2).contiguous(),  # (a strided grid samples 7x slower)
             align_corners=True,
             padding_mode="zeros",
         ).reshape(b, r, f, n)
