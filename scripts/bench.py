@@ -298,19 +298,20 @@ FAST_ACTING = {
     "grasp_map_yaw_bins": 8,
     "failure_memory": True,
 }
-"""The fastest selection measured to grasp as the recipe's (docs/benchmarks.md): the decision
-that the issue's goal (<= 10 ms) is read on."""
+"""A faster selection, timed beside the recipe's: it grasped worse under U{1..16} (0.78 against
+0.93 packed, one scene set; docs/benchmarks.md), so the goal (<= 10 ms) is read on the
+recipe's."""
 
 
 def _decisions(policy_path: str) -> dict:
     """The policy's decision with the fcn critic's value maps under the recipe's selection (its
-    candidates, map proposals and refinement) and under FAST_ACTING, and with the crop critic
-    and the folder's own selection beside them (same run)."""
+    candidates, map proposals, refinement and failure memory), and beside it in the same run
+    under FAST_ACTING and with the crop critic and the folder's own selection."""
     from grasp_mars.experiments.pipeline import PipelineConfig, selection
 
     recipe = selection(PipelineConfig())[0]
-    out = bench_decision(policy_path, net="fcn", acting=FAST_ACTING)
-    out["recipe"] = bench_decision(policy_path, net="fcn", acting=recipe)
+    out = bench_decision(policy_path, net="fcn", acting=recipe)
+    out["fast"] = bench_decision(policy_path, net="fcn", acting=FAST_ACTING)
     out["before"] = bench_decision(policy_path, net=BEFORE_NET)
     return out
 
@@ -646,12 +647,13 @@ def report(res: dict, args) -> None:
             goal = " (goal <= 10)" if name == "decision_total" else ""
             print(f"| {name}{goal} | {v:.2f} |")
         print(f"| decision / render | {decision['decision_over_render']:.2f} |")
-        before, recipe = decision["before"], decision["recipe"]
+        before, fast = decision["before"], decision["fast"]
         total = decision["ms"]["decision_total"]
         print(
-            f"| the recipe's selection ({recipe['candidates']} candidates + "
-            f"{recipe['map_proposals']} map proposals, {recipe['refine_iters']} refinements, "
-            f"{recipe['yaw_bins']} yaw bins) | {recipe['ms']['decision_total']:.2f} |"
+            f"| a faster selection ({fast['candidates']} candidates + "
+            f"{fast['map_proposals']} map proposals, {fast['refine_iters']} refinements, "
+            f"{fast['yaw_bins']} yaw bins; grasps worse under U{{1..16}}) | "
+            f"{fast['ms']['decision_total']:.2f} |"
         )
         print(
             f"| the folder's own selection with the {before['grasp_map_net']} critic (a CNN pass "

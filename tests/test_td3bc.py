@@ -324,6 +324,11 @@ def test_sequence_proposals_move_the_actors_sequence_as_a_whole():
     new = head.around(elites.reshape(2, 4, -1), 32, g).reshape(2, 32, 16, 5)
     gap = torch.remainder(new[..., 3] - 0.9 + 1, 2) - 1
     assert gap.abs().max() < 0.5
+    # the value maps' proposals (sequences) are multistep actions as they are
+    plans = torch.rand(2, 3, 16, 5)
+    assert torch.equal(head.from_sequences(torch.zeros(2, 8), plans), plans.reshape(2, 3, 80))
+    with pytest.raises(ValueError, match="map_proposals needs a sequence or latent head"):
+        SingleHead(16, dim=5).from_sequences(torch.zeros(2, 8), plans)
 
 
 def test_multistep_td3bc_ranks_its_proposals_as_mars_td3bc_does(trained):
