@@ -31,11 +31,6 @@ def encoder_state_frames(chunks: Chunks, mode: str) -> np.ndarray:
     return chunks.start[:, None]
 
 
-def cond_state_count(config: MarsConfig) -> int:
-    """How many states condition the encoder (:func:`encoder_state_frames`' columns)."""
-    return {"sequence": config.horizon + 1, "endpoints": 2}.get(config.encoder_states, 1)
-
-
 class MarsData:
     """A dataset's chunks and states as tensors; ``batch(idx)`` is MarsPolicy.forward's input."""
 

@@ -207,13 +207,11 @@ class LatentHead(ActionHead):
         sequence's transition scale), as the BC targets are made, clipped to the actor's range;
         an encoder conditioned on later states than s_t (``encoder_states`` endpoints or
         sequence) sees s_t in their place (a proposal has no future)."""
-        from grasp_mars.policies.mars.data import cond_state_count
-
         mars = self.mars
         b, k, c, d = seq.shape
         u = seq.reshape(b * k, c, d)
         mask = torch.ones(b * k, c, dtype=torch.bool, device=seq.device)
-        n = cond_state_count(mars.config)
+        n = mars.config.n_encoder_states()
         cond = state.repeat_interleave(k, 0)[:, None].expand(-1, n, -1)
         z, v = mars.encode_latents(u, mask, cond)
         z_unit = mars.unit_from_latent(z).clamp(-1.0, 1.0)
