@@ -316,4 +316,7 @@ def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
     return cfg, runs
 
 
-HEADLINE_8_2 = "MARS-TD3-BC (grasp-map critic, gamma 0, 8 candidates + 2 refinement rounds)"
+HEADLINE_8_2 = (
+    "MARS-TD3-BC (grasp-map critic, gamma 0, 8 candidates + 8 map proposals + 2 refinement "
+    "rounds, failure memory)"
+)

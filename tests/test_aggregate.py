@@ -156,8 +156,11 @@ def test_labels_name_the_runs_settings(tmp_path):
             "random_data": [(0.5, 0.5, 0.5)],
         },
     )
-    k, r = CFG.candidates, CFG.refine_iters
-    headline = f"MARS-TD3-BC (grasp-map critic, gamma 0, {k} candidates + {r} refinement rounds)"
+    k, r, m = CFG.candidates, CFG.refine_iters, CFG.map_proposals
+    headline = (
+        f"MARS-TD3-BC (grasp-map critic, gamma 0, {k} candidates + {m} map proposals + {r} "
+        "refinement rounds, failure memory)"
+    )
     assert methods["mars_td3bc"]["label"] == headline
     assert methods["mars_td3bc_packed"]["label"] == f"{headline} (packed)"
     assert methods["random_data"]["label"] == (

@@ -211,7 +211,7 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
         grasp_map_global="state_action",
     )  # fmt: skip
     pipeline.run_stages(cfg, pipeline.Timings())
-    fields = {"encoder_states": cfg.mars_encoder_states}
+    fields = {"encoder_states": cfg.mars_encoder_states, "kl_weight": cfg.mars_kl_weight}
     mars = f"mars_mars_{key(d='encoded_z', steps=cfg.mars_steps, seed=5, f=fields)}"
     seq = {"grasp_map": True, "discount": 0.0}
     common = {"steps": cfg.td3bc_steps, "seed": 5, "a": 2.5}
@@ -275,6 +275,8 @@ def test_the_unseen_family_rows_are_evaluated_on_its_objects_under_every_interva
     # the paper's hand: MARS with (x, y, z, gripper) waypoints under the any-interval recipe
     wrist = [t[3] for t in trained if t[1] == "mars" and t[3].action_dim == 4]
     assert len(wrist) == 1 and wrist[0].robot_state and wrist[0].segments == "plan"
+    # every MARS of the recipe at its KL weight, not MarsConfig's 0.5
+    assert {t[3].kl_weight for t in trained if t[1] == "mars"} == {0.1}
     assert "mars_td3bc_fixed_wrist" in by and "mars_td3bc_fixed_wrist_unseen" not in by
     # the recipe's grasp-map critic: the grasp's value alone, no global MLP beside it
     seq = [t[3] for t in trained if t[1] in ("mars_td3bc", "multistep_td3bc")]

@@ -92,7 +92,7 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
     )
 
     # numbers: the pile and the packed layout in their own tables
-    headline = "MARS-TD3-BC (grasp-map critic, gamma 0, 8 candidates + 2 refinement rounds)"
+    headline = HEADLINE_8_2
     assert _row(text, headline)[1:4] == ["2", "2", "0.250 ± 0.071"]
     assert _row(text, "MARS-TD3-BC (grasp-map critic, gamma 0), actor alone")[3] == (
         "0.125 ± 0.035"

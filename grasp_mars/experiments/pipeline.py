@@ -172,6 +172,12 @@ class PipelineConfig(RunnerConfig):
     """MARS's encoder condition (MarsConfig's default), sequence (s_t..s_t+c, the paper's) |
     endpoints | start (s_t only; smaller, 4x faster, and the lowest held-out reconstruction
     error on our data)."""
+    mars_kl_weight: float = 0.1
+    """KL weight of every MARS model (--policy.kl_weight; MarsConfig's default is 0.5). 0.1 since
+    2026-12-23: its decoder puts the grasp of an encoded scripted plan 0.6 cm from the plan's
+    (1.5 cm at 0.5, the test pile; 2.2 against 3.3 cm on the unseen family packed), and the
+    policy trained on it grasped +0.028 GSR above the one on 0.5 over 14 paired scene sets
+    (11 ahead, 3 behind; training seed 0, docs/models.md)."""
     mars_analysis: bool = True
     """Analyse every MARS model on the held-out episodes (reconstruction error, latent
     smoothness, t-SNE; the report's ablation table)."""
@@ -294,6 +300,8 @@ def check(cfg: PipelineConfig) -> None:
     if cfg.grasp_map_global not in GRASP_MAP_GLOBAL:
         choices = list(GRASP_MAP_GLOBAL)
         raise UserError(f"grasp_map_global must be one of {choices}, got {cfg.grasp_map_global!r}")
+    if not cfg.mars_kl_weight > 0:
+        raise UserError(f"mars_kl_weight must be > 0, got {cfg.mars_kl_weight}")
     if cfg.mars_encoder_states not in ENCODER_STATES:
         raise UserError("mars_encoder_states must be sequence | endpoints | start")
     if cfg.critic not in CRITICS:
@@ -458,8 +466,10 @@ class _Pipeline:
         """MARS on latent space ``variant`` (and its analysis), trained for ``seed``; ``extra``:
         config fields of a study (no analysis, not in the ablation table)."""
         cfg, encoded = self.cfg, self.runs.encoded
+        kl = {} if cfg.mars_kl_weight == MarsConfig.kl_weight else {"kl_weight": cfg.mars_kl_weight}
         fields = {
             "encoder_states": cfg.mars_encoder_states,
+            **kl,
             **recipe(cfg.any_interval, "mars"),
             **VARIANTS[variant],
             **(extra or {}),

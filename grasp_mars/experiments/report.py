@@ -69,10 +69,10 @@ def _setup_md(c: dict, d: dict) -> list[str]:
             "; a candidate grasping within 3 cm of a failed grasp of the round ranks behind the "
             "others (failure memory)"
         )
-    if k or m:
+    if (k or m) and "map_proposals" in c:  # runs since the support check came with them
         selection += (
-            "; a grasp outside the data's support (beside the workspace, or closing above "
-            "10 cm) ranks behind every grasp inside it"
+            "; a grasp outside the data's support (beside the workspace, closing above 10 cm, "
+            "or with no object within the open jaws' reach) ranks behind every grasp inside it"
         )
     paper = (
         " The paper-faithful row trains MARS-TD3-BC on the same data and MARS with sfujim's MLP "
@@ -87,7 +87,9 @@ def _setup_md(c: dict, d: dict) -> list[str]:
         f"{d['attempts']:,} grasp attempts, {d['successes']:,} successes (the recording policy's "
         f"GSR {d['gsr']:.3f}), {d['mb']:.0f} MB.",
         f"- Encoder: {c['encoder_steps']} steps; probe below. MARS: {c['mars_steps']} steps, "
-        f"encoder condition `{c['mars_encoder_states']}`. TD3-BC: {c['td3bc_steps']} steps, batch "
+        f"encoder condition `{c['mars_encoder_states']}`"
+        + (f", KL weight {c['mars_kl_weight']:g}" if "mars_kl_weight" in c else "")
+        + f". TD3-BC: {c['td3bc_steps']} steps, batch "
         f"128, alpha {c['alpha']}. Training seeds {c['seeds']} (MARS and TD3-BC alike).",
         f"- Sequence policies (MARS-TD3-BC on every latent space, multistep TD3-BC): {critic}; "
         f"{gamma_md}. The single-step baselines (vanilla, dense, frameskip) keep sfujim's MLP "
