@@ -495,7 +495,12 @@ class TD3BCPolicy(GraspMarsPolicy):
         changes mode, device or weights. The trace fixes what depends on shapes only (the
         candidates' count, which heads); the values are the eager path's
         (``tests/test_grasp_map.py``)."""
-        key = (tuple(state_n.shape), tuple(actions.shape), heads, state_n.dtype, state_n.device)
+        key = (
+            *(tuple(t.shape) for t in (state_n, actions, maps.features)),
+            heads,
+            state_n.dtype,
+            state_n.device,
+        )  # (the maps' shape: their yaw bins)
         traces = self.__dict__.setdefault("_traces", {})
         fn = traces.get(key)
         if fn is None:
