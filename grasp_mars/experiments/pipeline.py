@@ -225,8 +225,9 @@ class PipelineConfig(RunnerConfig):
     """The sequence policies also rank this many proposals at the best grasps of the critic's
     value maps, each the scripted grasp sequence to it in the policy's action space
     (--policy.map_proposals; the grasp_map critic; 0 = none). 8 since 2026-12-23: paired on the
-    same scenes, seed 0, 64 candidates + 3 rounds, it grasped 0.933 against 0.878 packed, 0.885
-    against 0.788 packed under U{1..16}, 0.977 against 0.944 on the pile (docs/benchmarks.md)."""
+    same scenes, seed 0, 64 candidates + 3 rounds, with the failure memory, it grasped 0.933
+    against 0.878 packed, 0.927 against 0.788 packed under U{1..16}, 0.977 against 0.944 on the
+    pile (docs/models.md)."""
     failure_memory: bool = True
     """The sequence policies rank the candidates that grasp within 3 cm of a failed grasp of the
     round behind the others (--policy.failure_memory), as the oracle and the heightmap rule try

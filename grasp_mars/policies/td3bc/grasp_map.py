@@ -370,12 +370,12 @@ class GraspMapCritic(nn.Module):
             value = torch.stack(
                 [getattr(self, f"local{i}")(x)[:, 0] for i in range(1, (heads or self.heads) + 1)]
             ).amin(0)
+            xy = world[ri, ii, jj]  # (N, 2)
             if avoid is not None and len(avoid):  # behind every node away from a failure
-                near = torch.cdist(world[ri, ii, jj], avoid.to(world)) < FAILURE_RADIUS_M
+                near = torch.cdist(xy, avoid.to(world)) < FAILURE_RADIUS_M
                 value = value - 1e3 * near.sum(1)
             order = value.topk(min(len(value), PROPOSAL_POOL * k)).indices
-            xy = world[ri, ii, jj][order]
-            far = (torch.cdist(xy, xy) >= separation_m).cpu().numpy()
+            far = (torch.cdist(xy[order], xy[order]) >= separation_m).cpu().numpy()
             chosen: list[int] = []
             for c in range(len(order)):  # greedy, best first
                 if far[c, chosen].all():
@@ -383,7 +383,6 @@ class GraspMapCritic(nn.Module):
                     if len(chosen) == k:
                         break
             sel = order[torch.as_tensor(chosen, dtype=torch.long, device=poses.device)]
-            xy = world[ri, ii, jj]
             poses[row, : len(sel)] = torch.cat([xy[sel], gz[sel], yaws[ri[sel], None]], 1)
             real[row, : len(sel)] = True
         return poses, real
