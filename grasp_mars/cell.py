@@ -144,7 +144,7 @@ class GraspCell:
         self.config.executor.validate()
         self.timers = timers or Timers()
         self.object_set = load_object_set(self.config.scene.objects, self.config.scene.object_scale)
-        self.world = World(timers=self.timers)
+        self.world = World(dt_s=1.0 / self.config.scene.physics_hz, timers=self.timers)
         self.kinematics = ArmKinematics()
         self.scene: Scene | None = None
         self.robot: Robot | None = None
@@ -204,12 +204,10 @@ class GraspCell:
         """The depth image: with the arm hidden while the arm parks to observe (the fixed
         protocol), else with the arm in the scene and its own pixels filtered out (set to the
         far plane, unseen: the self filter)."""
-        if not self.parked:
-            return self.camera.render_depth(filter_body=self.robot.body)
-        self.robot.set_visible(False)
-        depth = self.camera.render_depth()
-        self.robot.set_visible(True)
-        return depth
+        if self.parked:
+            return self.camera.render_depth()
+        with self.robot.in_view():  # the arm's low-polygon render proxies (grasp_mars.sim.robot)
+            return self.camera.render_depth(filter_bodies=self.robot.proxy_bodies)
 
     def observe(self, move: bool = True) -> tuple[Observation, float]:
         """Move to the observe pose (unless ``move`` is False: an observation that arrives

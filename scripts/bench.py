@@ -9,7 +9,8 @@ this same run (the machine is shared and noisy; absolute times drift).
    ``calculateInverseKinematics`` (100 iterations), both warm-started from the observe pose:
    time ratio and mean TCP position error (measured by the same FK).
 3. Depth render time at 64, 96 and 128 pixels, arm hidden (as the cell renders when the arm
-   parks), visible, and visible with the self filter (intermittent control).
+   parks), in view as its render proxies, raw and with the self filter (intermittent
+   control), and the arm's own meshes self-filtered; goal: the filter <= 2x the hidden render.
 4. Depth-encoder throughput vs rendering throughput (images/s, 64 x 64).
 5. grasp-mars-generate on the same rounds with 1 and 2 local workers and with 1 and 2 Ray
    workers (``--backend=ray``, a local Ray instance per run): rounds/s end to end and after
@@ -125,28 +126,39 @@ def bench_ik(repeats: int, seed: int = 0) -> dict:
 
 
 def bench_render(repeats: int = 30) -> dict:
-    """Depth render time by resolution: arm hidden (as the cell renders when the arm parks),
-    visible, and visible with the self filter (as it renders under intermittent control)."""
+    """Depth render time by resolution: the arm out of view (as the cell renders when the arm
+    parks), in view as its low-polygon render proxies, raw and self-filtered (as the cell
+    renders under intermittent control), and the arm's own visual meshes self-filtered (the
+    filter before the proxies); the arm held low over the workspace."""
     cell = GraspCell(CellConfig())
     cell.reset(np.random.default_rng(0))
+    robot = cell.robot
+    robot.reset(np.array([0.0, 0.3, -1.0, 0.0, 0.7, 0.0]))  # the hand over the workspace
     out = {}
-    for side in (64, 96, 128):
-        cam = Camera(cell.world, CameraConfig(width=side, height=side))
-        for hidden in (True, False):
-            cell.robot.set_visible(not hidden)
-            cam.render_depth()
-            t = time.perf_counter()
-            for _ in range(repeats):
-                cam.render_depth()
-            out[f"{side}x{side}_{'arm_hidden' if hidden else 'arm_visible'}_ms"] = (
-                1000 * (time.perf_counter() - t) / repeats
-            )
-        cell.robot.set_visible(True)
-        cam.render_depth(filter_body=cell.robot.body)
+
+    def timed(render) -> float:
+        render()
         t = time.perf_counter()
         for _ in range(repeats):
-            cam.render_depth(filter_body=cell.robot.body)
-        out[f"{side}x{side}_arm_filtered_ms"] = 1000 * (time.perf_counter() - t) / repeats
+            render()
+        return 1000 * (time.perf_counter() - t) / repeats
+
+    def in_view(cam, filtered: bool):
+        with robot.in_view():
+            cam.render_depth(filter_bodies=robot.proxy_bodies if filtered else ())
+
+    for side in (64, 96, 128):
+        cam = Camera(cell.world, CameraConfig(width=side, height=side))
+        pre = f"{side}x{side}_"
+        out[pre + "arm_hidden_ms"] = timed(cam.render_depth)
+        out[pre + "arm_visible_ms"] = timed(lambda cam=cam: in_view(cam, False))
+        out[pre + "arm_filtered_ms"] = timed(lambda cam=cam: in_view(cam, True))
+        robot.set_visible(True)
+        out[pre + "arm_meshes_filtered_ms"] = timed(
+            lambda cam=cam: cam.render_depth(filter_bodies=(robot.body,))
+        )
+        robot.set_visible(False)
+        out[pre + "filter_over_hidden"] = out[pre + "arm_filtered_ms"] / out[pre + "arm_hidden_ms"]
     cell.close()
     return out
 

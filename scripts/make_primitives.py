@@ -6,6 +6,10 @@
   an OBJ + URDF.
 * ``xarm6_kinematics.urdf``: pybullet_data's xArm6 without ``<transmission>`` elements, which
   pytorch-kinematics cannot parse.
+* ``render_proxies/``: a convex hull of each visual mesh of pybullet_data's
+  ``xarm/xarm6_with_gripper.urdf`` (2,500-26,000 triangles a link, 34-322 as hulls of its
+  vertices snapped to a 5 mm grid): the cell renders these low-polygon stand-ins for the arm,
+  so the self filter costs about 1.6 plain renders instead of 15 (``grasp_mars.sim.robot``).
 * ``object_sets.json``: the fixed train / test split of objects, and the held-out family
   (``unseen``: a kind of shape never trained on; see sim_assets/README.md).
 
@@ -219,9 +223,33 @@ def write_kinematics_urdf() -> None:
     )
 
 
+XARM_URDF = Path(pybullet_data.getDataPath()) / "xarm" / "xarm6_with_gripper.urdf"
+PROXY_DIR = ROOT / "render_proxies"
+PROXY_GRID_M = 0.005
+"""The render proxies' vertices snap to this grid before their hull is taken: 34-322 triangles
+a link (1,666 in all) instead of 30-2,200 for the exact hull (10,000), which a render costs in
+proportion to."""
+
+
+def write_render_proxies() -> None:
+    """One OBJ per visual mesh of the arm, its convex hull, named after the mesh's file."""
+    PROXY_DIR.mkdir(exist_ok=True)
+    urdf = XARM_URDF.read_text()
+    visuals = re.findall(r"<visual>.*?</visual>", urdf, flags=re.S)
+    for visual in visuals:
+        name = re.search(r'<mesh filename="package://([^"]+)"', visual).group(1)
+        v = trimesh.load(XARM_URDF.parent / name, force="mesh").vertices
+        # the hull of the vertices snapped to a PROXY_GRID_M grid, and of each axis's extremes
+        snapped = np.unique(np.round(v / PROXY_GRID_M) * PROXY_GRID_M, axis=0)
+        extremes = v[np.r_[v.argmin(0), v.argmax(0)]]
+        hull = trimesh.convex.convex_hull(np.vstack([snapped, extremes]))
+        hull.export(PROXY_DIR / f"{Path(name).stem}.obj")
+
+
 def main() -> None:
     ROOT.mkdir(exist_ok=True)
     write_kinematics_urdf()
+    write_render_proxies()
     entries = write_primitives() + random_urdf_entries()
     sets = {
         split: [e for e in entries if e["split"] == split] for split in ("train", "test", "unseen")

@@ -247,7 +247,8 @@ def test_compare_accepts_a_minimal_valid_file(tmp_path, capsys):
 @pytest.mark.parametrize(
     "flag, needle",
     [
-        ("--executor.record_every_steps=0", "executor.record_every_steps"),
+        ("--executor.record_hz=0", "executor.record_hz"),
+        ("--scene.physics_hz=10", "scene.physics_hz"),
         ("--executor.limits.max_velocity_rad_s=0", "executor.limits.max_velocity_rad_s"),
         ("--executor.gripper.open_s=-0.5", "executor.gripper.open_s"),
         ("--executor.hold_s_per_waypoint=-1", "executor.hold_s_per_waypoint"),

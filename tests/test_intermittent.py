@@ -79,18 +79,18 @@ def test_phase_aware_scripted_policies_clear_one_object_at_any_interval(cell, in
 
 def test_the_self_filter_removes_the_arms_pixels_and_nothing_else(cell):
     """With the hand low over the workspace the arm is in view: the filtered render is the far
-    plane (no return) exactly where the arm covers the scene and the arm-hidden render
-    everywhere else, and the heightmap marks the covered cells unseen."""
+    plane (no return) exactly where the arm's render proxies cover the scene and the arm-hidden
+    render everywhere else, and the heightmap marks the covered cells unseen."""
     from grasp_mars.perception.heightmap import Heightmap
 
     oracle = OraclePolicy()
     _observe(cell, oracle)
     cell.execute(oracle.select_sequence(_observe(cell, oracle)), interrupted=True, cut=6)
-    cell.robot.set_visible(False)
     hidden = cell.camera.render_depth()
-    cell.robot.set_visible(True)
-    raw = cell.camera.render_depth()
-    filtered = cell.camera.render_depth(filter_body=cell.robot.body)
+    with cell.robot.in_view():
+        raw = cell.camera.render_depth()
+        filtered = cell.camera.render_depth(filter_bodies=cell.robot.proxy_bodies)
+    assert np.array_equal(cell.camera.render_depth(), hidden)  # the proxies parked again
     arm = raw != hidden
     assert arm.sum() > 30  # the arm is in the picture
     assert np.all(filtered[arm] == cell.config.camera.far_m)
@@ -103,6 +103,40 @@ def test_the_self_filter_removes_the_arms_pixels_and_nothing_else(cell):
     hm = Heightmap(cell.config.camera, fill=False)
     seen_hidden, seen_filtered = hm(hidden)[1].bool(), hm(filtered)[1].bool()
     assert not (seen_filtered & ~seen_hidden).any() and (seen_hidden & ~seen_filtered).sum() > 5
+
+
+def test_the_render_proxies_filter_as_the_arms_own_meshes(cell):
+    """The self-filtered image of the low-polygon proxies equals that of the arm's own visual
+    meshes but in a thin band along the arm's outline: over 12 arm poses covering 2-16 % of the
+    image, every pixel that differs by more than 5 mm lies within 2 pixels of the arm's own
+    silhouette, and they are 0.3 % of the image on average (the render times are make
+    bench's)."""
+    from scipy.ndimage import binary_dilation
+
+    cell.reset(np.random.default_rng(5))
+    rng = np.random.default_rng(3)
+    robot, cam, far = cell.robot, cell.camera, cell.config.camera.far_m
+    q0 = robot.arm_q_rad()
+    shares, covered = [], []
+    try:
+        for _ in range(12):
+            robot.reset(q0 + rng.normal(0.0, 0.35, 6))
+            with robot.in_view():
+                proxy = cam.render_depth(filter_bodies=robot.proxy_bodies)
+            hidden = cam.render_depth()
+            robot.set_visible(True)
+            mesh = cam.render_depth(filter_bodies=(robot.body,))
+            robot.set_visible(False)
+            arm = (mesh == far) & (hidden != far)  # the arm's own silhouette
+            differs = np.abs(proxy - mesh) > 0.005
+            assert not (differs & ~binary_dilation(arm, iterations=2)).any()
+            shares.append(float(differs.mean()))
+            covered.append(float(arm.mean()))
+    finally:
+        robot.set_visible(False)
+        robot.reset(q0)
+    assert max(covered) > 0.02  # the arm is in view in some poses
+    assert np.mean(shares) <= 0.005 and max(shares) > 0  # the proxies are not the meshes
 
 
 class _Hold:

@@ -81,8 +81,9 @@ class ExecutorConfig:
     gripper: GripperConfig = field(default_factory=GripperConfig)
     hold_s_per_waypoint: float = 0.25
     """Sim seconds the arm holds still for each masked-out (invalid) waypoint."""
-    record_every_steps: int = 8
-    """Record the hand's path every this many physics steps (30 Hz at dt 1/240)."""
+    record_hz: float = 30.0
+    """Rate of the recorded hand path (the jerk metric's and the replays'), in samples per sim
+    second; at most the physics rate (--scene.physics_hz)."""
 
     def validate(self) -> None:
         """ValueError naming the flag of a setting no sequence could run with."""
@@ -92,9 +93,9 @@ class ExecutorConfig:
             raise ValueError(
                 f"executor.hold_s_per_waypoint must be >= 0 seconds, got {self.hold_s_per_waypoint}"
             )
-        if self.record_every_steps < 1:
+        if not (math.isfinite(self.record_hz) and self.record_hz > 0):
             raise ValueError(
-                f"executor.record_every_steps must be >= 1, got {self.record_every_steps}"
+                f"executor.record_hz must be > 0 samples a second, got {self.record_hz}"
             )
 
 
@@ -198,6 +199,11 @@ class Executor:
         return self.planner.plan(q, waypoints, stop=stop, v_start=v, a_start=a)
 
     # -- low-level motion ---------------------------------------------------------------
+    @property
+    def _record_every(self) -> int:
+        """Physics steps between two recorded hand positions (``record_hz``)."""
+        return max(1, round(1.0 / (self.config.record_hz * self.robot.dt_s)))
+
     def _record(self) -> None:
         self._path_t.append(self.robot.sim_time_s)
         self._path_p.append(self.robot.tcp_position_world())
@@ -206,7 +212,7 @@ class Executor:
         self._moving = None
         q = self.robot.arm_q_rad()
         zero = np.zeros_like(q)
-        every = self.config.record_every_steps
+        every = self._record_every
         for k in range(int(round(seconds / self.robot.dt_s))):
             self.robot.command_arm(q, zero)
             self.robot.step(1)
@@ -215,7 +221,7 @@ class Executor:
 
     def _follow(self, pos: np.ndarray, vel: np.ndarray) -> None:
         """Stream one joint command per physics step."""
-        every = self.config.record_every_steps
+        every = self._record_every
         for k in range(len(pos)):
             self.robot.command_arm(pos[k], vel[k])
             self.robot.step(1)

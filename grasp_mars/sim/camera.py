@@ -47,11 +47,11 @@ class Camera:
         """``(4, 4)`` camera pose in the world, see :func:`camera_pose`."""
         return camera_pose(self.config)
 
-    def render_depth(self, filter_body: int | None = None) -> np.ndarray:
+    def render_depth(self, filter_bodies: tuple[int, ...] = ()) -> np.ndarray:
         """``depth_m (H, W)`` float32, metres along the optical axis (far plane where empty).
 
-        ``filter_body``: a body whose pixels are removed (set to the far plane, as where nothing
-        was hit), read from PyBullet's segmentation mask: the robot's self filter."""
+        ``filter_bodies``: bodies whose pixels are removed (set to the far plane, as where
+        nothing was hit), read from PyBullet's segmentation mask: the robot's self filter."""
         cfg = self.config
         p = self.world.p
         with self.world.timers("render"):
@@ -61,13 +61,13 @@ class Camera:
                 viewMatrix=self._view,
                 projectionMatrix=self._proj,
                 renderer=p.ER_TINY_RENDERER,
-                flags=p.ER_NO_SEGMENTATION_MASK if filter_body is None else 0,
+                flags=0 if filter_bodies else p.ER_NO_SEGMENTATION_MASK,
             )
             zbuf = np.asarray(zbuf, dtype=np.float64).reshape(cfg.height, cfg.width)
             depth = cfg.far_m * cfg.near_m / (cfg.far_m - (cfg.far_m - cfg.near_m) * zbuf)
-            if filter_body is not None:
+            if filter_bodies:
                 seg = np.asarray(seg).reshape(cfg.height, cfg.width)
-                depth[seg == filter_body] = cfg.far_m
+                depth[np.isin(seg, filter_bodies)] = cfg.far_m
         return depth.astype(np.float32)
 
     def depth_to_points_world(self, depth_m: np.ndarray) -> np.ndarray:

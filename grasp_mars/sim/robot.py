@@ -4,9 +4,21 @@ Arm joints 1-6 under position control; the six gripper joints 8-13 (drive, knuck
 all position-controlled to the same angle, 0 = open, 0.85 rad = closed (a prototype grasped
 more in piles this way than with gear constraints). Finger pads get lateral friction 2.0.
 Implements :class:`grasp_mars.control.executor.RobotInterface`.
+
+The arm's own visual meshes (2,500-26,000 triangles a link) never render: they are transparent,
+and a render that should see the arm (:meth:`Robot.in_view`) sees a low-polygon stand-in
+instead, one collision-free body per link holding a convex hull of that link's visual mesh
+(34-322 triangles; ``sim_assets/render_proxies/``, made by ``scripts/make_primitives.py``),
+posed at the link. A 64x64 render with the arm in view and self-filtered costs 1.6-1.7 plain
+renders instead of 15 (make bench), and the filtered image differs from the one of the real
+meshes only along the arm's outline, in about 0.25 % of its pixels (tests/test_intermittent.py).
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 
@@ -31,6 +43,13 @@ released, so the move there after a place is short."""
 ARM_FORCE_N = (50.0, 50.0, 32.0, 32.0, 32.0, 20.0)
 GRIPPER_FORCE_N = 50.0
 GRIPPER_MAX_SPEED_RAD_S = 2.0
+PROXY_DIR = Path(__file__).resolve().parents[2] / "sim_assets" / "render_proxies"
+PROXY_PARK_WORLD_M = (0.0, 0.0, -5.0)
+"""Where the render proxies wait between renders: below the table, out of the camera's view."""
+PROXY_RGBA = (0.7, 0.7, 0.7, 1.0)
+PROXY_HIDDEN_RGBA = (0.7, 0.7, 0.7, 0.0)
+"""Between renders the proxies are also transparent, which TinyRenderer skips (out of view
+alone, their triangles would still cost a render ~4 ms)."""
 
 
 class Robot:
@@ -47,6 +66,10 @@ class Robot:
         self._visual_rgba = {
             link: tuple(vs[7]) for vs in p.getVisualShapeData(self.body) for link in [vs[1]]
         }
+        self._proxies = self._load_proxies()
+        self.proxy_bodies = tuple(body for _, body in self._proxies)
+        """The render proxies' bodies (the self filter removes their pixels)."""
+        self.set_visible(False)
         self._gripper_target = GRIPPER_OPEN_RAD
         self.reset(q_init_rad)
 
@@ -119,9 +142,47 @@ class Robot:
             1 for link in FINGER_LINKS if p.getContactPoints(self.body, body, linkIndexA=link)
         )
 
+    def _load_proxies(self) -> list[tuple[int, int]]:
+        """``(link, proxy body)`` for every link with a visual mesh, parked out of view."""
+        p = self.world.p
+        out = []
+        for vs in p.getVisualShapeData(self.body):
+            link, scale, mesh, pos, orn = vs[1], vs[3], vs[4].decode(), vs[5], vs[6]
+            obj = PROXY_DIR / f"{Path(mesh).stem}.obj"
+            if not obj.is_file():
+                raise FileNotFoundError(f"{obj} is missing; run make assets to rebuild it")
+            shape = p.createVisualShape(
+                p.GEOM_MESH,
+                fileName=str(obj),
+                meshScale=scale,
+                visualFramePosition=pos,
+                visualFrameOrientation=orn,
+            )
+            body = p.createMultiBody(0, -1, shape, basePosition=PROXY_PARK_WORLD_M)
+            p.changeVisualShape(body, -1, rgbaColor=PROXY_HIDDEN_RGBA)
+            out.append((link, body))
+        return out
+
+    @contextmanager
+    def in_view(self) -> Iterator[None]:
+        """The arm's render proxies at the arm's links while the block runs (a render inside it
+        sees the arm), parked out of view after."""
+        p = self.world.p
+        links = [link for link, _ in self._proxies]
+        states = p.getLinkStates(self.body, links, computeForwardKinematics=True)
+        for (_, body), state in zip(self._proxies, states, strict=True):
+            p.resetBasePositionAndOrientation(body, state[4], state[5])
+            p.changeVisualShape(body, -1, rgbaColor=PROXY_RGBA)
+        try:
+            yield
+        finally:
+            for _, body in self._proxies:  # transparent: TinyRenderer skips them
+                p.changeVisualShape(body, -1, rgbaColor=PROXY_HIDDEN_RGBA)
+                p.resetBasePositionAndOrientation(body, PROXY_PARK_WORLD_M, (0, 0, 0, 1))
+
     def set_visible(self, visible: bool) -> None:
-        """Show or hide the arm for rendering: alpha 0 removes it from the depth image and makes
-        a render ~4x cheaper (REFERENCE.md)."""
+        """Show or hide the arm's own visual meshes (hidden from the start: renders see the
+        proxies of :meth:`in_view`; shown, a render costs ~15x a plain one)."""
         p = self.world.p
         for link, rgba in self._visual_rgba.items():
             color = rgba if visible else (rgba[0], rgba[1], rgba[2], 0.0)

@@ -36,6 +36,8 @@ from grasp_mars.constants import (
     BOX_GLOBAL_SCALING,
     BOX_INNER_HALF_EXTENT_M,
     OBJECTS_PER_ROUND,
+    PHYSICS_HZ,
+    PHYSICS_HZ_RANGE,
     TABLE_TOP_Z_M,
     WORKSPACE_ORIGIN_WORLD_M,
     WORKSPACE_SIZE_M,
@@ -175,6 +177,11 @@ class SceneConfig:
     """Objects placed per round."""
     object_scale: float = 1.0
     """globalScaling for URDFs given by folder or glob (train/test carry their own scale)."""
+    physics_hz: int = PHYSICS_HZ
+    """Physics steps per sim second, 240 (GIGA's benchmark rate). 120 runs every round in about
+    0.55 of the wall time for quick loops, but compare figures only at one rate: there the
+    heightmap rule grasped 0.045 less on the same scenes, the oracle and MARS-TD3-BC about 0.01
+    more (docs/cell-and-executor.md)."""
 
     def validate(self) -> None:
         """Refuse a scene the cell cannot build faithfully (one-line ValueError naming the
@@ -193,6 +200,11 @@ class SceneConfig:
             )
         if not (math.isfinite(self.object_scale) and self.object_scale > 0):
             raise ValueError(f"scene.object_scale must be > 0, got {self.object_scale}")
+        lo, hi = PHYSICS_HZ_RANGE
+        if not (isinstance(self.physics_hz, int) and lo <= self.physics_hz <= hi):
+            raise ValueError(
+                f"scene.physics_hz must be an integer in {lo}..{hi}, got {self.physics_hz}"
+            )
 
 
 @dataclass
