@@ -4,7 +4,7 @@ STAMP := .venv/.installed
 export HF_HUB_OFFLINE := 1
 export HF_DATASETS_OFFLINE := 1
 
-.PHONY: install test test-fast test-integration test-slow demo reproduce experiments bench lint assets clean
+.PHONY: install test test-fast test-integration test-slow demo reproduce reproduce-full experiments bench lint assets clean
 
 install: $(STAMP)
 
@@ -29,9 +29,14 @@ test-slow: install
 demo: install
 	.venv/bin/grasp-mars-demo
 
-# the paper's comparison at scale, protocol and random intervals, with the two studies (about 2 h on 2 cores from scratch); flags: make reproduce ARGS="--seeds=[0]"
+# the goal's comparison at scale: MARS-TD3-BC (3 seeds), the paper's 3-d hand, multistep TD3-BC, the oracle and the heightmap rule, on the pile, packed and the unseen family, protocol and U{1..16} (within 2 h on 2 cores from scratch); flags: make reproduce ARGS="--seeds=[0]"
 reproduce: install
 	.venv/bin/grasp-mars-reproduce $(ARGS)
+
+# the paper's whole comparison (grasp_mars.experiments.pipeline.FULL_COMPARISON): make reproduce's rows plus MARS's ablations, the single-step baselines, lerobot's ACT, the two studies and the random policies (about 3.5 h; resumable, every stage is cached)
+FULL_COMPARISON = --variants=[mars,no_v,no_dynamics,plain_vae,fixed_wrist] --baselines=[td3bc,multistep_td3bc,dense_td3bc,frameskip_td3bc] --lerobot_baselines=[act_successes] --interval_study=[fixed4,fixed8,fixed12,random4,random8,random12] --latent_dims=[2,4,8,16] --oracle_intervals=[fixed8] --random_rows=true
+reproduce-full: install
+	.venv/bin/grasp-mars-reproduce $(FULL_COMPARISON) $(ARGS)
 
 # the one-seed pipeline changes of results/analysis.md, on the cached stages of `make reproduce`
 experiments: install

@@ -190,6 +190,8 @@ def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
         seeds=[0, 1],
         variants=["mars"],
         baselines=["multistep_td3bc"],
+        random_rows=True,
+        lerobot_baselines=["act_successes"],
         candidates=8,
         refine_iters=2,
         rounds=2,

@@ -147,10 +147,37 @@ def test_one_method_table_names_every_row_once():
     assert methods.diagnosed_candidates("mars_td3bc_packed", 32) is None
 
 
+def test_make_reproduce_runs_the_goals_rows_and_reproduce_full_the_papers_comparison():
+    """make reproduce's defaults select the goal's rows (within 2 h); the Makefile's
+    reproduce-full flags are FULL_COMPARISON, which adds the paper's other rows."""
+    import re
+    import shlex
+    from pathlib import Path
+
+    import draccus
+
+    from grasp_mars.experiments.methods import selected
+    from grasp_mars.experiments.pipeline import FULL_COMPARISON
+
+    assert selected(ReproduceConfig()) == [
+        "mars_td3bc", "mars_td3bc_actor", "mars_td3bc_fixed_wrist", "multistep_td3bc",
+        "multistep_td3bc_select", "oracle", "heightmap_oracle",
+    ]  # fmt: skip
+    make = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
+    flags = shlex.split(re.search(r"^FULL_COMPARISON = (.*)$", make, flags=re.M).group(1))
+    full = draccus.parse(ReproduceConfig, args=flags)
+    assert {k: getattr(full, k) for k in FULL_COMPARISON} == FULL_COMPARISON
+    rows = selected(full)
+    for row in ("mars_td3bc_no_v", "td3bc", "dense_td3bc", "act_successes", "random"):
+        assert row in rows
+    assert "reproduce-full: install" in make and "$(FULL_COMPARISON) $(ARGS)" in make
+
+
 def test_a_configs_flags_select_its_rows():
     from grasp_mars.experiments.methods import selected
+    from grasp_mars.experiments.pipeline import FULL_COMPARISON
 
-    every = selected(ReproduceConfig(paper_row=True))
+    every = selected(ReproduceConfig(paper_row=True, **FULL_COMPARISON))
     assert every[:3] == ["mars_td3bc", "mars_td3bc_actor", "mars_td3bc_paper"]
     assert "mars_td3bc_gf" not in every and "act_successes_heightmap" not in every
     assert every[-4:] == ["oracle", "heightmap_oracle", "random_data", "random"]
@@ -158,7 +185,7 @@ def test_a_configs_flags_select_its_rows():
         ReproduceConfig(
             candidates=0, refine_iters=0, paper_row=False, pick="depth", pick_jitter_m=0.0,
             variants=["no_v"], baselines=["dense_td3bc"], lerobot_baselines=[],
-            grasp_features=True,
+            grasp_features=True, random_rows=True,
         )
     )  # fmt: skip
     # no actor-alone row without a selection to compare with; gf needs full MARS; the depth
@@ -208,7 +235,7 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
         output_dir=str(root), seeds=[5], variants=["mars"], baselines=["td3bc", "multistep_td3bc"],
         lerobot_baselines=[], mars_analysis=False, any_interval=False, paper_row=True,
         eval_intervals=[], interval_study=[], latent_dims=[], oracle_intervals=[], unseen=False,
-        grasp_map_global="state_action",
+        grasp_map_global="state_action", random_rows=True,
     )  # fmt: skip
     pipeline.run_stages(cfg, pipeline.Timings())
     fields = {"encoder_states": cfg.mars_encoder_states, "kl_weight": cfg.mars_kl_weight}
@@ -297,7 +324,8 @@ def test_the_any_interval_recipe_trains_every_row_for_it_and_evaluates_it_at_eve
         output_dir=str(root), seeds=[5, 6], variants=["mars", "no_v"],
         baselines=["td3bc", "multistep_td3bc"], lerobot_baselines=[], mars_analysis=False,
         interval_study=["fixed8", "random16"], latent_dims=[4, 8], packed=False,
-        study_rows=["oracle", "mars_td3bc", "multistep_td3bc"],
+        study_rows=["oracle", "mars_td3bc", "multistep_td3bc"], oracle_intervals=["fixed8"],
+        random_rows=True,
     )  # fmt: skip
     pipeline.run_stages(cfg, pipeline.Timings())
     by = {}

@@ -80,8 +80,8 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
     assert summary["commands"]["reproduce"] == (
         f"grasp-mars-reproduce --output_dir={root} "
         "--dataset_rounds=12 --mars_steps=30 --td3bc_steps=40 --alpha=10.0 --seeds=[0,1] "
-        "--variants=[mars] --baselines=[multistep_td3bc] --candidates=8 --refine_iters=2 "
-        f"--rounds=2 --results_dir={root}/results"
+        "--variants=[mars] --random_rows=true --candidates=8 --refine_iters=2 --rounds=2 "
+        f"--lerobot_baselines=[act_successes] --results_dir={root}/results"
     )
     commands = text[text.index("## Commands") :]
     details = commands.index("<details><summary>training seed 1 (")

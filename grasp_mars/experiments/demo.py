@@ -43,7 +43,7 @@ from grasp_mars.experiments.methods import AT, at, interval_of, interval_words
 from grasp_mars.experiments.pipeline import PipelineConfig, check, run_stages
 from grasp_mars.experiments.stages import Timings, eval_stage, fresh, key
 from grasp_mars.io import UserError
-from grasp_mars.policies.factory import PolicySpec
+from grasp_mars.policies.factory import BASELINES, PolicySpec
 from grasp_mars.rollout.loop import IntervalConfig
 from grasp_mars.rollout.runner import runner_session
 from grasp_mars.training.encoder import TrainEncoderConfig
@@ -96,6 +96,11 @@ class DemoConfig(PipelineConfig):
     """Training seeds (one by default, as the demo shows the pipeline, not a spread)."""
     variants: list[str] = field(default_factory=lambda: ["mars"])
     """MARS latent spaces to train MARS-TD3-BC on (mars, no_v, no_dynamics, plain_vae)."""
+    baselines: list[str] = field(default_factory=lambda: list(BASELINES))
+    """TD3-BC baselines (td3bc, multistep_td3bc, dense_td3bc, frameskip_td3bc; all four in the
+    demo, whose rows show every kind)."""
+    random_rows: bool = True
+    """Also evaluate the random policies (the floor, and the policy that recorded the data)."""
     candidates: int = 16
     """MARS-TD3-BC ranks its actor's latent and this many prior latents with the critic."""
     refine_iters: int = 1

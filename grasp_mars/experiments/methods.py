@@ -313,7 +313,7 @@ def selected(cfg) -> list[str]:
     out = []
     for m, r in METHODS.items():
         chosen = {
-            SCRIPTED: True,
+            SCRIPTED: r.policy != "random" or getattr(cfg, "random_rows", True),
             MARS: r.latent in cfg.variants,
             BASELINE: (r.reuses or m) in cfg.baselines,
             LEROBOT: m in cfg.lerobot_baselines,

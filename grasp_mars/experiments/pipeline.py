@@ -74,11 +74,12 @@ EVAL_SCENES = ("per_seed", "shared")
 """How the training seeds' policies meet evaluation scenes (``PipelineConfig.eval_scenes``)."""
 
 REPORT_LEROBOT = ("act_successes",)
-"""The lerobot baselines the report trains by default (``PipelineConfig.lerobot_baselines``):
-ACT on the successful interactions, the cheapest (about 11 min of lerobot-train). The other two
-of the fixed-protocol report, ACT on every interaction (44 min) and Diffusion Policy (27 min),
-grasped 0.170 and 0.296 there (3 evaluation seeds), far below the headline; they no longer fit
-the 2-hour run and are one flag away."""
+"""The lerobot baselines of the full comparison (``make reproduce-full``;
+``PipelineConfig.lerobot_baselines``): ACT on the successful interactions, the cheapest (about
+11 min of lerobot-train). The other two of the fixed-protocol report, ACT on every interaction
+(44 min) and Diffusion Policy (27 min), grasped 0.170 and 0.296 there (3 evaluation seeds), far
+below the headline, and are one flag away."""
+
 
 STUDY_METHODS = ("oracle", HEADLINE, "multistep_td3bc")
 """The rows the interval study may run (``PipelineConfig.study_rows``, the paper's App. C.5)."""
@@ -87,6 +88,19 @@ STUDY_INTERVALS = ("fixed4", "fixed8", "fixed12", "random4", "random8", "random1
 LATENT_ROW = "mars_td3bc_z{}"
 """The latent-dimension study's rows (``PipelineConfig.latent_dims``, App. C.6): MARS-TD3-BC
 on a MARS latent space of that many dimensions."""
+FULL_COMPARISON = {
+    "variants": ["mars", "no_v", "no_dynamics", "plain_vae", "fixed_wrist"],
+    "baselines": ["td3bc", "multistep_td3bc", "dense_td3bc", "frameskip_td3bc"],
+    "lerobot_baselines": list(REPORT_LEROBOT),
+    "interval_study": list(STUDY_INTERVALS),
+    "latent_dims": [2, 4, 8, 16],
+    "oracle_intervals": ["fixed8"],
+    "random_rows": True,
+}
+"""The paper's whole comparison, beyond the goal's rows that ``make reproduce`` runs within 2 h:
+MARS's ablations, the single-step baselines, lerobot's ACT, the interval and latent-dimension
+studies, the oracle every 8 waypoints and the random policies (``make reproduce-full`` passes
+these flags; about 3.5 h on 2 cores, resumable: every stage is cached)."""
 
 
 def recipe(any_interval: bool, kind: str) -> dict:
@@ -132,18 +146,19 @@ class PipelineConfig(RunnerConfig):
     eval_intervals: list[str] = field(default_factory=lambda: ["random16"])
     """Intervals every pile row is also evaluated under, beside the protocol's fixed16 (rows
     NAME@random16; [] for the protocol alone)."""
-    oracle_intervals: list[str] = field(default_factory=lambda: ["fixed8"])
+    oracle_intervals: list[str] = field(default_factory=list)
     """More intervals the oracle is evaluated under at full rounds on every training seed's
     scenes, as under eval_intervals (rows oracle@fixed8): the ceiling of the intermittent goal
-    (DR >= 0.90 under U{1..16} and every 8 waypoints)."""
+    (DR >= 0.90 under U{1..16} and every 8 waypoints; fixed8 in make reproduce-full)."""
     comparison_seeds: int = 1
     """Training seeds (the first of seeds) of every trained row but the headline MARS-TD3-BC,
     which runs every seed; the scripted rows but the oracle meet those seeds' scenes. 1 keeps
     the run within 2 h on 2 cores; len(seeds) gives every row the spread."""
-    interval_study: list[str] = field(default_factory=lambda: list(STUDY_INTERVALS))
+    interval_study: list[str] = field(default_factory=list)
     """The interval study (App. C.5 of the paper), the oracle, MARS-TD3-BC and multistep TD3-BC
     of the first training seed also evaluated under these intervals (with fixed16 and
-    eval_intervals, the sensitivity figure of the report; [] skips it)."""
+    eval_intervals, the sensitivity figure of the report; [] skips it, as make reproduce does
+    to fit 2 h; make reproduce-full runs fixed4, fixed8, fixed12, random4, random8, random12)."""
     study_rows: list[str] = field(default_factory=lambda: ["oracle", HEADLINE])
     """Rows of the interval study (oracle, mars_td3bc, multistep_td3bc). Multistep TD3-BC is
     left out by default to fit 2 h; its answer is known. By hand (training seed 0, 15 rounds)
@@ -154,12 +169,14 @@ class PipelineConfig(RunnerConfig):
     """Evaluation rounds of each point the two studies add (the rows they share with the
     tables keep rounds): a sweep reads a trend, and 10 rounds instead of 15 keep the run within
     2 h on 2 cores (about ±0.04 of noise per point instead of ±0.035)."""
-    latent_dims: list[int] = field(default_factory=lambda: [2, 4, 8, 16])
+    latent_dims: list[int] = field(default_factory=list)
     """The latent-dimension study (App. C.6), MARS-TD3-BC of the first training seed on MARS
     latent spaces of these sizes, evaluated under the first of eval_intervals (the headline's
-    own size, 8, is the headline's row; [] skips it)."""
+    own size, 8, is the headline's row; [] skips it, as make reproduce does to fit 2 h; make
+    reproduce-full runs 2, 4, 8, 16)."""
     dataset_rounds: int = 400
-    """Rounds of the random-policy dataset (about 2.4 s each with 2 workers on 2 cores)."""
+    """Rounds of the random-policy dataset (about 4.9 s each with 2 workers on 2 cores; 400
+    rounds hold about 47,000 frames and 3,000 grasp attempts)."""
     dataset_seed: int = 0
     """Generation seed of the dataset (evaluation scenes never repeat generated ones)."""
     encoder_steps: int = TrainEncoderConfig.steps
@@ -189,10 +206,18 @@ class PipelineConfig(RunnerConfig):
     """TD3-BC's alpha for every policy."""
     seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
     """Training seeds (MARS and TD3-BC); tables give mean and std over them."""
-    variants: list[str] = field(default_factory=lambda: list(VARIANTS))
-    """MARS latent spaces to train MARS-TD3-BC on (mars, no_v, no_dynamics, plain_vae)."""
-    baselines: list[str] = field(default_factory=lambda: list(BASELINES))
-    """TD3-BC baselines (td3bc, multistep_td3bc, dense_td3bc, frameskip_td3bc)."""
+    variants: list[str] = field(default_factory=lambda: ["mars", "fixed_wrist"])
+    """MARS latent spaces to train MARS-TD3-BC on (mars, no_v, no_dynamics, plain_vae,
+    fixed_wrist = the paper's 3-d hand). make reproduce runs MARS and the paper's hand to fit
+    2 h; make reproduce-full adds the three ablations."""
+    baselines: list[str] = field(default_factory=lambda: ["multistep_td3bc"])
+    """TD3-BC baselines (td3bc, multistep_td3bc, dense_td3bc, frameskip_td3bc). make reproduce
+    runs multistep TD3-BC (with the headline's selection too) to fit 2 h; make reproduce-full
+    adds the single-step three."""
+    random_rows: bool = False
+    """Also evaluate the random policies (the floor, and the policy that recorded the data) on
+    the pile and packed layouts. Off in make reproduce to fit 2 h (each of their rounds runs to
+    the time limit, 8 evaluations cost about 14 min); on in make reproduce-full."""
     pick: str = "mix"
     """The recording policy's picks (RandomConfig.pick), mix (uniform_fraction uniform picks,
     the rest depth picks with pick_jitter_m, so the data holds misses near and far from
@@ -260,12 +285,13 @@ class PipelineConfig(RunnerConfig):
     scenes and a mean pools 15 x seeds scenes) | shared (every policy on eval_seed, 15 scenes)."""
     rerun: bool = True
     """Write Rerun replays of the first training seed's evaluation rounds."""
-    lerobot_baselines: list[str] = field(default_factory=lambda: list(REPORT_LEROBOT))
+    lerobot_baselines: list[str] = field(default_factory=list)
     """lerobot's own chunking policies, trained by lerobot-train on the dataset exported for
     them and evaluated on the scenes of the comparison seeds (act_all, ACT on every interaction |
-    act_successes, ACT on the interactions that grasped, the default | diffusion_successes,
-    Diffusion Policy on those | act_successes_heightmap, ACT on those, seeing the top-down
-    heightmap instead of the depth image; [] for none)."""
+    act_successes, ACT on the interactions that grasped, make reproduce-full's |
+    diffusion_successes, Diffusion Policy on those | act_successes_heightmap, ACT on those,
+    seeing the top-down heightmap instead of the depth image; [] for none, make reproduce's to
+    fit 2 h)."""
     act_steps: int = 1000
     """lerobot-train steps of each ACT (16 M parameters, about 1.9 steps a second at batch 32
     on 2 CPU cores)."""
