@@ -33,7 +33,7 @@ demo: install
 reproduce: install
 	.venv/bin/grasp-mars-reproduce $(ARGS)
 
-# the paper's whole comparison (grasp_mars.experiments.pipeline.FULL_COMPARISON): make reproduce's rows plus MARS's ablations, the single-step baselines, lerobot's ACT, the two studies and the random policies (about 3.5 h; resumable, every stage is cached)
+# the paper's whole comparison (grasp_mars.experiments.pipeline.FULL_COMPARISON): make reproduce's rows plus MARS's ablations, the single-step baselines, lerobot's ACT, the two studies and the random policies (about 3.3 h; resumable, every stage is cached)
 FULL_COMPARISON = --variants=[mars,no_v,no_dynamics,plain_vae,fixed_wrist] --baselines=[td3bc,multistep_td3bc,dense_td3bc,frameskip_td3bc] --lerobot_baselines=[act_successes] --interval_study=[fixed4,fixed8,fixed12,random4,random8,random12] --latent_dims=[2,4,8,16] --oracle_intervals=[fixed8] --random_rows=true
 reproduce-full: install
 	.venv/bin/grasp-mars-reproduce $(FULL_COMPARISON) $(ARGS)

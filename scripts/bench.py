@@ -196,6 +196,7 @@ def bench_decision(
     repeats: int = 50,
     acting: dict | None = None,
     net: str | None = None,
+    channels: int | None = None,
 ) -> dict:
     """The learned policy's decision per interaction on one core: render the depth image, then
     encode it, reproject the heightmap, run the actor, compute the critic's value maps (fcn),
@@ -204,7 +205,8 @@ def bench_decision(
     the same run. ``acting``: acting settings to override (``set_acting``: candidates,
     map_proposals, refine_iters, grasp_map_yaw_bins, ...); ``net``: the grasp-map critic's local
     net to time (a folder whose critic is another gets a fresh one of that net: the same work
-    per decision, untrained weights)."""
+    per decision, untrained weights); ``channels``: the fcn trunk's channels to time (a fresh
+    critic too when the folder's differ)."""
     import torch
 
     from grasp_mars.data import features as F
@@ -215,8 +217,11 @@ def bench_decision(
     try:
         policy = load_pretrained(policy_path).eval()
         cfg = policy.config
-        if net is not None and cfg.grasp_map and cfg.grasp_map_net != net:
-            cfg.grasp_map_net = net
+        other_net = net is not None and cfg.grasp_map_net != net
+        other_channels = channels is not None and cfg.grasp_map_channels != channels
+        if cfg.grasp_map and (other_net or other_channels):
+            cfg.grasp_map_net = net or cfg.grasp_map_net
+            cfg.grasp_map_channels = channels or cfg.grasp_map_channels
             policy.critic = policy.build_critic().eval()
         if acting:
             policy.set_acting(**acting)
@@ -265,6 +270,7 @@ def bench_decision(
     return {
         "policy": str(policy_path),
         "grasp_map_net": getattr(cfg, "grasp_map_net", None) if cfg.grasp_map else None,
+        "grasp_map_channels": getattr(cfg, "grasp_map_channels", None) if cfg.grasp_map else None,
         "candidates": k,
         "map_proposals": m,
         "yaw_bins": int(getattr(cfg, "grasp_map_yaw_bins", 0)),
@@ -317,13 +323,14 @@ recipe's."""
 
 def _decisions(policy_path: str) -> dict:
     """The policy's decision with the fcn critic's value maps under the recipe's selection (its
-    candidates, map proposals, refinement and failure memory), and beside it in the same run
-    under FAST_ACTING and with the crop critic and the folder's own selection."""
+    candidates, map proposals, refinement and failure memory) and trunk (its channels), and
+    beside it in the same run under FAST_ACTING and with the crop critic and the folder's own
+    selection."""
     from grasp_mars.experiments.pipeline import PipelineConfig, selection
 
-    recipe = selection(PipelineConfig())[0]
-    out = bench_decision(policy_path, net="fcn", acting=recipe)
-    out["fast"] = bench_decision(policy_path, net="fcn", acting=FAST_ACTING)
+    recipe, channels = selection(PipelineConfig())[0], PipelineConfig().grasp_map_channels
+    out = bench_decision(policy_path, net="fcn", acting=recipe, channels=channels)
+    out["fast"] = bench_decision(policy_path, net="fcn", acting=FAST_ACTING, channels=channels)
     out["before"] = bench_decision(policy_path, net=BEFORE_NET)
     return out
 

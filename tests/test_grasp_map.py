@@ -258,13 +258,13 @@ FCN_CELLS = 48
 CELL_FCN = WORKSPACE_SIZE_M / FCN_CELLS
 
 
-def _fcn(heads: int = 2, bins: int = 12) -> GraspMapCritic:
+def _fcn(heads: int = 2, bins: int = 12, trunk_channels: int = 16) -> GraspMapCritic:
     """An fcn critic whose action is the grasp pose (x, y, z, yaw) in world metres/radians."""
     torch.manual_seed(0)
     hm = Heightmap(cells=FCN_CELLS)
     return GraspMapCritic(
         S, 4, [16], FCN_CELLS, 17, lambda s, a: (a, None), hm.grid_coords, heads=heads,
-        net="fcn", yaw_bins=bins,
+        net="fcn", yaw_bins=bins, trunk_channels=trunk_channels,
     ).eval()  # fmt: skip
 
 
@@ -356,8 +356,23 @@ def test_fcn_bins_and_net_are_validated():
         MarsTD3BCConfig(grasp_map=True, grasp_map_net="unet")
     with pytest.raises(ValueError, match="grasp_map_yaw_bins"):
         MarsTD3BCConfig(grasp_map=True, grasp_map_yaw_bins=0)
+    with pytest.raises(ValueError, match="grasp_map_channels"):
+        MarsTD3BCConfig(grasp_map=True, grasp_map_channels=0)
     with pytest.raises(ValueError, match="flip_average"):
         MarsTD3BCConfig(grasp_map=True, flip_average=True)  # the fcn has no mirrored crops
+
+
+def test_the_fcn_trunks_channels_are_a_setting():
+    """--policy.grasp_map_channels sizes the trunk's four 3x3 convolutions; its features (what
+    the heads read) keep their count."""
+    wide, narrow = _fcn(), _fcn(trunk_channels=8)
+    convs = [m for m in narrow.trunk.net if isinstance(m, torch.nn.Conv2d)]
+    assert [c.out_channels for c in convs] == [8, 8, 8, 8, narrow.trunk.features]
+    assert [c.out_channels for c in wide.trunk.net if isinstance(c, torch.nn.Conv2d)][:4] == [
+        16
+    ] * 4
+    maps = narrow.value_maps(_random_state(1, batch=1))
+    assert maps.features.shape[2] == wide.trunk.features
 
 
 @pytest.fixture(scope="module")

@@ -235,7 +235,7 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
         output_dir=str(root), seeds=[5], variants=["mars"], baselines=["td3bc", "multistep_td3bc"],
         lerobot_baselines=[], mars_analysis=False, any_interval=False, paper_row=True,
         eval_intervals=[], interval_study=[], latent_dims=[], oracle_intervals=[], unseen=False,
-        grasp_map_global="state_action", random_rows=True,
+        grasp_map_global="state_action", random_rows=True, grasp_map_channels=16,
     )  # fmt: skip
     pipeline.run_stages(cfg, pipeline.Timings())
     fields = {"encoder_states": cfg.mars_encoder_states, "kl_weight": cfg.mars_kl_weight}
@@ -424,3 +424,22 @@ def test_the_selection_passes_map_proposals_and_the_failure_memory():
         check(ReproduceConfig(critic="mlp"))
     with pytest.raises(UserError, match="map_proposals must be >= 0"):
         check(ReproduceConfig(map_proposals=-1))
+
+
+def test_the_grasp_map_trunks_channels_reach_every_sequence_row_and_rename_its_folder(
+    tmp_path, monkeypatch
+):
+    """--grasp_map_channels trains every grasp-map critic (MARS-TD3-BC, the 3-d hand, multistep
+    TD3-BC) with that trunk, in folders named apart from the default's."""
+    from grasp_mars.experiments import pipeline
+
+    trained, _, root = _fake_stages(tmp_path, monkeypatch)
+    small = dict(output_dir=str(root), seeds=[5], mars_analysis=False, packed=False, unseen=False)
+    pipeline.run_stages(ReproduceConfig(**small), pipeline.Timings())  # the recipe's 8
+    narrow = {name: policy for name, kind, _, policy in trained if kind != "mars"}
+    assert narrow and all(p.grasp_map_channels == 8 for p in narrow.values())
+    trained.clear()
+    pipeline.run_stages(ReproduceConfig(**small, grasp_map_channels=16), pipeline.Timings())
+    wide = {name: policy for name, kind, _, policy in trained if kind != "mars"}
+    assert all(p.grasp_map_channels == 16 for p in wide.values())
+    assert len(wide) == len(narrow) and not set(wide) & set(narrow)

@@ -100,7 +100,7 @@ FULL_COMPARISON = {
 """The paper's whole comparison, beyond the goal's rows that ``make reproduce`` runs within 2 h:
 MARS's ablations, the single-step baselines, lerobot's ACT, the interval and latent-dimension
 studies, the oracle every 8 waypoints and the random policies (``make reproduce-full`` passes
-these flags; about 3.5 h on 2 cores, resumable: every stage is cached)."""
+these flags; about 3.3 h on 2 cores, resumable: every stage is cached)."""
 
 
 def recipe(any_interval: bool, kind: str) -> dict:
@@ -234,6 +234,12 @@ class PipelineConfig(RunnerConfig):
     """With critic grasp_map, its global term (--policy.grasp_map_global), none (the grasp's
     value alone) | state | state_action (sfujim's MLP beside the map; held-out grasp-value AUC
     0.60 against 0.91 with none, the same GSR, on the 2026-12-23 dataset, docs/models.md)."""
+    grasp_map_channels: int = 8
+    """With critic grasp_map, the channels of its fcn trunk (--policy.grasp_map_channels;
+    TD3BCConfig's default is 16). 8 since 2026-12-24: paired on 14 scene sets (training seed 0,
+    evaluation seeds 0 and 1, the 7 splits) the policy trained with 8 grasped as the one with
+    16 (GSR -0.005 on average, 7 sets ahead, 6 behind; DR -0.001), and it decides in 14.0 ms
+    against 17.0 (make bench, the same run) and trains about twice as fast (docs/models.md)."""
     discount: float = 0.0
     """gamma of the sequence policies, per interaction (0 = each interaction's own reward, a
     grasp's value is its outcome; 0.99 = the paper's, across the round)."""
@@ -327,6 +333,8 @@ def check(cfg: PipelineConfig) -> None:
     if cfg.grasp_map_global not in GRASP_MAP_GLOBAL:
         choices = list(GRASP_MAP_GLOBAL)
         raise UserError(f"grasp_map_global must be one of {choices}, got {cfg.grasp_map_global!r}")
+    if not 1 <= cfg.grasp_map_channels <= 256:
+        raise UserError(f"grasp_map_channels must be in 1..256, got {cfg.grasp_map_channels}")
     if not cfg.mars_kl_weight > 0:
         raise UserError(f"mars_kl_weight must be > 0, got {cfg.mars_kl_weight}")
     if cfg.mars_encoder_states not in ENCODER_STATES:
@@ -540,6 +548,8 @@ class _Pipeline:
         seq = {**CRITICS[cfg.critic], "discount": cfg.discount} if r.critic == RUN_CRITIC else {}
         if seq.get("grasp_map") and cfg.grasp_map_global != TD3BCConfig.grasp_map_global:
             seq["grasp_map_global"] = cfg.grasp_map_global  # (the default's folders keep names)
+        if seq.get("grasp_map") and cfg.grasp_map_channels != TD3BCConfig.grasp_map_channels:
+            seq["grasp_map_channels"] = cfg.grasp_map_channels
         common = {"u": source.name, "steps": cfg.td3bc_steps, "seed": seed, "a": cfg.alpha}
         rec = recipe(cfg.any_interval, r.policy)
         if rec:

@@ -90,7 +90,13 @@ def _setup_md(c: dict, d: dict) -> list[str]:
         f"encoder condition `{c['mars_encoder_states']}`"
         + (f", KL weight {c['mars_kl_weight']:g}" if "mars_kl_weight" in c else "")
         + f". TD3-BC: {c['td3bc_steps']} steps, batch "
-        f"128, alpha {c['alpha']}. Training seeds {c['seeds']} (MARS and TD3-BC alike).",
+        f"128, alpha {c['alpha']}"
+        + (
+            f", a grasp-map trunk of {c['grasp_map_channels']} channels"
+            if c.get("grasp_map_channels", 16) != 16
+            else ""
+        )
+        + f". Training seeds {c['seeds']} (MARS and TD3-BC alike).",
         f"- Sequence policies (MARS-TD3-BC on every latent space, multistep TD3-BC): {critic}; "
         f"{gamma_md}. The single-step baselines (vanilla, dense, frameskip) keep sfujim's MLP "
         "critic and gamma 0.99.",

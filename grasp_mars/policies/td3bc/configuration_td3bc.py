@@ -128,6 +128,9 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     action at the grasp its sequence executed (where the recorded gripper first closed), not
     at the grasp the action decodes to (a MARS latent's decoding may put it centimetres away,
     with another's outcome); the actor's gradient and the candidates read the decoded grasp."""
+    grasp_map_channels: int = 16
+    """Channels of the fcn's trunk (its four 3x3 convolutions). The trunk is most of a
+    decision's time (it runs over every yaw bin), about in proportion to the square of this."""
     grasp_map_yaw_bins: int = 12
     """Acting only, fcn. Yaw bins of the value map over the half turn (12 = every 15 degrees);
     a candidate's value interpolates between its two nearest bins."""
@@ -199,6 +202,10 @@ class TD3BCConfig(GraspMarsPolicyConfig):
             raise ValueError(
                 f"policy.grasp_map_net must be one of {list(GRASP_MAP_NETS)}, "
                 f"got {self.grasp_map_net!r}"
+            )
+        if not 1 <= self.grasp_map_channels <= 256:
+            raise ValueError(
+                f"policy.grasp_map_channels must be in 1..256, got {self.grasp_map_channels}"
             )
         if not 1 <= self.grasp_map_yaw_bins <= MAX_YAW_BINS:
             raise ValueError(

@@ -192,6 +192,7 @@ class GraspMapCritic(nn.Module):
         heads: int = 2,
         net: str = "crop",
         yaw_bins: int = 12,
+        trunk_channels: int = 16,
     ):
         super().__init__()
         if net not in ("crop", "fcn"):
@@ -210,7 +211,7 @@ class GraspMapCritic(nn.Module):
         g_in = state_dim + (action_dim if global_input == "state_action" else 0)
         # local1, global1, local2, global2, ...: sfujim's twins' names for the first two heads
         if net == "fcn":  # one trunk, a head per value (as DrQ's twins share their encoder)
-            self.trunk = MapTrunk()
+            self.trunk = MapTrunk(channels=trunk_channels)
         for i in range(1, heads + 1):
             if net == "fcn":
                 setattr(self, f"local{i}", mlp(self.trunk.features + 2, [LOCAL_HIDDEN], 1))

@@ -257,6 +257,7 @@ class TD3BCPolicy(GraspMarsPolicy):
                 config.grasp_map_heads,
                 config.grasp_map_net,
                 config.grasp_map_yaw_bins,
+                trunk_channels=config.grasp_map_channels,
             )
             critic.flip_average = bool(getattr(config, "flip_average", False))
             return critic
