@@ -44,10 +44,10 @@ OBJECT_POSE_SIZE = 8
 
 # ---- physics ---------------------------------------------------------------------------
 PHYSICS_HZ = 240
-"""Physics steps per sim second (``--scene.physics_hz``), GIGA's benchmark rate. 120 runs a round
-in about 0.55 of the wall time, but it is another benchmark: on the same 7 scene sets (seed 0,
-15 rounds) the heightmap rule grasped 0.045 less on average there (0.000 to -0.120), while the
-oracle grasped +0.010 and MARS-TD3-BC +0.009 (docs/cell-and-executor.md)."""
+"""Physics steps per sim second (``--scene.physics_hz``), GIGA's benchmark rate. 120 runs an
+evaluation in 0.4-0.75 of the wall time, but it is another benchmark: on the same 7 scene sets
+(seed 0, 15 rounds) the heightmap rule grasped 0.045 less on average there (0.000 to -0.120),
+while the oracle grasped +0.010 and MARS-TD3-BC +0.009 (docs/cell-and-executor.md)."""
 PHYSICS_HZ_RANGE = (60, 1000)
 """The physics rates the cell accepts."""
 SIM_DT_S = 1.0 / PHYSICS_HZ

@@ -178,8 +178,8 @@ class SceneConfig:
     object_scale: float = 1.0
     """globalScaling for URDFs given by folder or glob (train/test carry their own scale)."""
     physics_hz: int = PHYSICS_HZ
-    """Physics steps per sim second, 240 (GIGA's benchmark rate). 120 runs every round in about
-    0.55 of the wall time for quick loops, but compare figures only at one rate: there the
+    """Physics steps per sim second, 240 (GIGA's benchmark rate). 120 runs an evaluation in
+    0.4-0.75 of the wall time for quick loops, but compare figures only at one rate: there the
     heightmap rule grasped 0.045 less on the same scenes, the oracle and MARS-TD3-BC about 0.01
     more (docs/cell-and-executor.md)."""
 
