@@ -239,7 +239,7 @@ class PipelineConfig(RunnerConfig):
     TD3BCConfig's default is 16). 8 since 2026-12-24: paired on 14 scene sets (training seed 0,
     evaluation seeds 0 and 1, the 7 splits) the policy trained with 8 grasped as the one with
     16 (GSR -0.005 on average, 7 sets ahead, 6 behind; DR -0.001), and it decides in 14.0 ms
-    against 17.0 (make bench, the same run) and trains about twice as fast (docs/models.md)."""
+    against 17.0 (make bench, the same run) and trains 1.4 times as fast (docs/models.md)."""
     discount: float = 0.0
     """gamma of the sequence policies, per interaction (0 = each interaction's own reward, a
     grasp's value is its outcome; 0.99 = the paper's, across the round)."""
