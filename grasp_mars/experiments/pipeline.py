@@ -236,10 +236,11 @@ class PipelineConfig(RunnerConfig):
     0.60 against 0.91 with none, the same GSR, on the 2026-12-23 dataset, docs/models.md)."""
     grasp_map_channels: int = 8
     """With critic grasp_map, the channels of its fcn trunk (--policy.grasp_map_channels;
-    TD3BCConfig's default is 16). 8 since 2026-12-24: paired on 14 scene sets (training seed 0,
-    evaluation seeds 0 and 1, the 7 splits) the policy trained with 8 grasped as the one with
-    16 (GSR -0.005 on average, 7 sets ahead, 6 behind; DR -0.001), and it decides in 14.0 ms
-    against 17.0 (make bench, the same run) and trains 1.4 times as fast (docs/models.md)."""
+    TD3BCConfig's default is 16). 8 since 2026-12-24: paired on 21 scene sets (training seeds 0
+    and 1, the 7 splits, evaluation seeds 0 and 1 for seed 0's) the policies trained with 8
+    grasped as those with 16 (GSR -0.002 on average, 10 sets ahead, 8 behind; DR -0.007); they
+    decide in 14.0 ms against 17.0 (make bench, the same run) and train 1.4 times as fast
+    (docs/models.md)."""
     discount: float = 0.0
     """gamma of the sequence policies, per interaction (0 = each interaction's own reward, a
     grasp's value is its outcome; 0.99 = the paper's, across the round)."""
