@@ -207,6 +207,139 @@ def fit_camera(policy: Policy, camera) -> None:
         use(camera)
 
 
+class RoundStepper:
+    """One round, one interaction at a time: what :func:`run_round` loops over, and what a
+    step-wise caller (the gymnasium environment of :mod:`grasp_mars.envs`) drives itself.
+
+    ``start`` resets the cell for round ``index`` of a run seeded ``seed`` and returns the round's
+    policy generator; then, while ``running``, ``observe`` gives the next observation and
+    ``execute(seq)`` runs the policy's sequence (cut by the interval, counted, judged);
+    ``finish`` ends the round and returns its result. Observers see every step."""
+
+    def __init__(
+        self,
+        cell: GraspCell,
+        interval: IntervalConfig | None = None,
+        observers: Sequence[RoundObserver] = (),
+        stream: int | None = EVAL_STREAM,
+    ):
+        self.cell = cell
+        self.base_interval = interval or IntervalConfig()
+        self.base_interval.validate()
+        self.observers = tuple(observers)
+        self.stream = stream
+
+    def start(
+        self, seed: int, index: int, observe_every: int | None = None
+    ) -> np.random.Generator:
+        """Reset the cell for round ``index`` of seed ``seed`` (``observe_every``: the policy's
+        own camera, waypoints between its observations) and return the policy's generator."""
+        scene_rng, policy_rng, self._interval_rng, mix_rng = round_rngs(
+            seed, index, 4, stream=self.stream
+        )
+        self.seed, self.index = seed, index
+        self.interval = self.base_interval.draw(mix_rng)
+        self.every = observe_every
+        cell = self.cell
+        cell.reset(scene_rng)
+        interval = self.interval
+        self.intermittent = (
+            observe_every is not None or interval.kind == "random" or interval.max < HORIZON
+        )
+        cell.parked = not self.intermittent  # else observations render the arm, self-filtered
+        self.budget = interval.waypoints or int(
+            INTERMITTENT_BUDGET * cell.config.interactions * HORIZON
+        )
+        self.time_limit_s = SECONDS_PER_OBJECT * cell.objects_at_start
+        self.tally = _Tally()
+        self._observe_s = 0.0
+        return policy_rng
+
+    @property
+    def running(self) -> bool:
+        """Whether the round goes on: time left, and objects and waypoints left (intermittent) or
+        interactions left and the table not clear (the protocol)."""
+        cell, tally = self.cell, self.tally
+        if cell.round_time_s >= self.time_limit_s:
+            return False
+        if self.intermittent:
+            return bool(cell.scene.objects) and tally.executed < self.budget
+        return not cell.done
+
+    def observe(self) -> Observation:
+        """The next observation (at the observe pose under the protocol and for the round's
+        first; wherever the arm is otherwise)."""
+        obs, self._observe_s = self.cell.observe(
+            move=not self.intermittent or self.tally.interactions == 0
+        )
+        return obs
+
+    def cut(self) -> int:
+        """Waypoints the next sequence may run before the next observation (draws a random
+        interval)."""
+        interval = self.interval
+        j = HORIZON
+        if interval.kind == "random":
+            j = int(self._interval_rng.integers(1, interval.max + 1))
+        elif self.intermittent:
+            j = interval.max
+        if self.every is not None:  # its own camera: k waypoints at most without an observation
+            j = min(j, self.every)
+        if self.intermittent:
+            j = min(j, self.budget - self.tally.executed)
+        return j
+
+    def execute(
+        self,
+        obs: Observation,
+        seq: np.ndarray,
+        policy_mask: np.ndarray | None = None,
+        name: str = "the policy",
+    ) -> InteractionResult:
+        """Run ``seq`` (``(16, 5)`` normalised, ``policy_mask`` its valid waypoints) decided on
+        ``obs``, cut by the interval; ValueError when no waypoint is left to run."""
+        j = self.cut()
+        valid = np.ones(HORIZON, bool) if policy_mask is None else np.asarray(policy_mask, bool)
+        mask = valid & (np.arange(HORIZON) < j)
+        if not mask.any():
+            raise ValueError(f"{name}'s mask selects no waypoint among the first {j}")
+        for o in self.observers:
+            o.on_sequence(obs, seq, mask)
+        res = self.cell.execute(
+            seq,
+            valid,
+            observe_s=self._observe_s,
+            on_waypoint=self._on_waypoint if self.observers else None,
+            interrupted=self.intermittent,
+            cut=j,
+        )
+        self.last_mask = mask
+        return res
+
+    def record(self, obs: Observation, seq: np.ndarray, res: InteractionResult) -> None:
+        """Count an executed interaction and show it to the observers (after the policy's
+        feedback, as the recorder reads the policy's state of the interaction)."""
+        for o in self.observers:
+            o.on_interaction(obs, seq, self.last_mask, res)
+        self.tally.add(res, int(self.last_mask.sum()))
+
+    def _on_waypoint(self, i: int, success: bool) -> None:
+        for o in self.observers:
+            o.on_waypoint(i, success)
+
+    def finish(self) -> RoundResult:
+        """End the round: under intermittent control the gripper lets go of what it still holds
+        and what lands in the box counts; the observers see the result."""
+        tally = self.tally
+        if self.intermittent:  # what is still held or falling: let go, and count where it lands
+            removed, lost = self.cell.finish()
+            tally.removed, tally.lost = tally.removed + len(removed), tally.lost + len(lost)
+        result = tally.result(self.seed, self.index, self.cell, self.interval.name)
+        for o in self.observers:
+            o.on_round_end(result)
+        return result
+
+
 def run_round(
     cell: GraspCell,
     policy: Policy,
@@ -218,63 +351,16 @@ def run_round(
 ) -> RoundResult:
     """Round ``index`` of a run seeded ``seed`` (``stream``: ``EVAL_STREAM`` for evaluation,
     None for datasets), timed and judged; ``observers`` see every step."""
-    interval = interval or IntervalConfig()
-    interval.validate()
-    scene_rng, policy_rng, interval_rng, mix_rng = round_rngs(seed, index, 4, stream=stream)
-    interval = interval.draw(mix_rng)
-    cell.reset(scene_rng)
-    policy.reset(policy_rng)
-    every = getattr(policy, "observe_every", None)
-    intermittent = every is not None or interval.kind == "random" or interval.max < HORIZON
-    cell.parked = not intermittent  # else observations render the arm, self-filtered
-    budget = interval.waypoints or int(INTERMITTENT_BUDGET * cell.config.interactions * HORIZON)
-    time_limit_s = SECONDS_PER_OBJECT * cell.objects_at_start
-    tally = _Tally()
+    stepper = RoundStepper(cell, interval, observers, stream)
+    policy.reset(stepper.start(seed, index, getattr(policy, "observe_every", None)))
     feedback = getattr(policy, "feedback", None)
-
-    def on_waypoint(i: int, success: bool) -> None:
-        for o in observers:
-            o.on_waypoint(i, success)
-
-    while cell.round_time_s < time_limit_s and (
-        (bool(cell.scene.objects) and tally.executed < budget) if intermittent else not cell.done
-    ):
+    while stepper.running:
         check_interrupted()  # a Ctrl-C that a library swallowed still stops the round
-        obs, observe_s = cell.observe(move=not intermittent or tally.interactions == 0)
+        obs = stepper.observe()
         out = policy.select_sequence(obs)
         seq, policy_mask = out if isinstance(out, tuple) else (out, None)
-        j = HORIZON
-        if interval.kind == "random":
-            j = int(interval_rng.integers(1, interval.max + 1))
-        elif intermittent:
-            j = interval.max
-        if every is not None:  # its own camera: k waypoints at most without an observation
-            j = min(j, every)
-        if intermittent:
-            j = min(j, budget - tally.executed)
-        valid = np.ones(HORIZON, bool) if policy_mask is None else np.asarray(policy_mask, bool)
-        mask = valid & (np.arange(HORIZON) < j)
-        if not mask.any():
-            raise ValueError(f"{policy.name}'s mask selects no waypoint among the first {j}")
-        for o in observers:
-            o.on_sequence(obs, seq, mask)
-        res = cell.execute(
-            seq,
-            valid,
-            observe_s=observe_s,
-            on_waypoint=on_waypoint if observers else None,
-            interrupted=intermittent,
-            cut=j,
-        )
+        res = stepper.execute(obs, seq, policy_mask, policy.name)
         if feedback is not None:
             feedback(res)
-        for o in observers:
-            o.on_interaction(obs, seq, mask, res)
-        tally.add(res, int(mask.sum()))
-    if intermittent:  # what is still held or falling: let go, and count where it lands
-        removed, lost = cell.finish()
-        tally.removed, tally.lost = tally.removed + len(removed), tally.lost + len(lost)
-    result = tally.result(seed, index, cell, interval.name)
-    for o in observers:
-        o.on_round_end(result)
-    return result
+        stepper.record(obs, seq, res)
+    return stepper.finish()
