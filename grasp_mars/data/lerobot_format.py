@@ -18,6 +18,9 @@ IMAGE_STATE_NAMES = ["x", "y", "z", "yaw", "gripper"]
 
 DEPTH_IMAGE = "observation.images.depth"
 HEIGHTMAP_IMAGE = "observation.images.heightmap"
+DEPTH_BYTES_IMAGE = "observation.images.depth_m"
+"""The metric depth as an image lerobot's evaluator carries unchanged (:func:`depth_to_bytes`;
+the ``grasp_cell`` environment's sequence mode)."""
 IMAGE_STATE = "observation.state"
 DEPTH_IMAGE_RANGE_M = (0.4, 1.4)
 """Depth mapped to 0..255 (about 4 mm a step): the table and the objects of the side view lie
@@ -38,6 +41,23 @@ def depth_image(depth_m: np.ndarray) -> np.ndarray:
     scaled = np.clip((np.asarray(depth_m, dtype=np.float32) - lo) / (hi - lo), 0.0, 1.0)
     gray = np.round(scaled * 255.0).astype(np.uint8)
     return np.repeat(gray[..., None], 3, axis=-1)
+
+
+def depth_to_bytes(depth_m: np.ndarray) -> np.ndarray:
+    """``(H, W)`` float32 metres -> ``(H, W, 4)`` uint8, each value's four bytes (little-endian):
+    an image lerobot's evaluator carries unchanged; :func:`bytes_to_depth` undoes it exactly."""
+    d = np.ascontiguousarray(np.asarray(depth_m, dtype="<f4"))
+    return d.view(np.uint8).reshape(*d.shape, 4)
+
+
+def bytes_to_depth(image) -> np.ndarray:
+    """The inverse of :func:`depth_to_bytes`, also of its image as lerobot hands it to a policy:
+    ``(..., 4, H, W)`` floats in ``[0, 1]`` (bytes / 255, channel-first) -> ``(..., H, W)``
+    float32."""
+    a = np.asarray(image)
+    if a.dtype != np.uint8:
+        a = np.rint(np.moveaxis(a, -3, -1) * 255.0).astype(np.uint8)
+    return np.ascontiguousarray(a).view("<f4")[..., 0].astype(np.float32)
 
 
 def heightmap_image(depth_m: np.ndarray) -> np.ndarray:

@@ -53,6 +53,7 @@ from grasp_mars.control.action_space import (
 )
 from grasp_mars.data import features as F
 from grasp_mars.policies.td3bc.configuration_td3bc import EXECUTIONS
+from grasp_mars.rollout.context import GraspMemory, read_context
 
 IN_HAND_XY_M = 0.06
 """With the gripper closed, a blob whose centre is this close (xy) to the hand is in it."""
@@ -72,38 +73,6 @@ def something_to_pick(heights: np.ndarray, cell_m: float, hand_xy=None) -> bool:
         if np.linalg.norm(centre - np.asarray(hand_xy)[:2]) >= IN_HAND_XY_M:
             return True
     return False
-
-
-class GraspMemory:
-    """The grasps a round's policy closed on and lost (``--policy.failure_memory``): from each
-    interaction's record, a close starts a grasp at the commanded point and yaw; a success ends
-    it well; the gripper opening, or another close, before any success ends it as a failure.
-    ``failed`` is ``(n, 3)``: world x, y (m) and yaw (rad) of each failed grasp."""
-
-    def __init__(self):
-        self.clear()
-
-    def clear(self) -> None:
-        self._failed: list[np.ndarray] = []
-        self._pending: np.ndarray | None = None
-
-    @property
-    def failed(self) -> np.ndarray:
-        return np.asarray(self._failed, dtype=np.float32).reshape(-1, 3)
-
-    def update(self, result) -> None:
-        rec = result.record
-        for i in np.flatnonzero(rec.valid):
-            if rec.gripper_stop[i] and rec.gripper_closed[i]:  # a close: a new grasp
-                if self._pending is not None:
-                    self._failed.append(self._pending)
-                yaw = float(normalised_to_yaw(rec.target_norm[i, YAW_INDEX]))
-                self._pending = np.r_[rec.commanded_world_m[i, :2], yaw]
-            if result.success_at is not None and i == result.success_at:
-                self._pending = None
-            if not rec.gripper_closed[i] and self._pending is not None:  # opened on nothing
-                self._failed.append(self._pending)
-                self._pending = None
 
 
 class LearnedPolicy:
@@ -150,8 +119,14 @@ class LearnedPolicy:
     def reset(self, rng: np.random.Generator) -> None:
         # deterministic, except candidate latents: drawn from the round's generator
         cfg = self.model.config
-        if getattr(cfg, "candidates", 0) > 0 or getattr(cfg, "map_proposals", 0) > 0:
-            self.model.reseed_candidates(int(rng.integers(2**31)))
+        draws = getattr(cfg, "candidates", 0) > 0 or getattr(cfg, "map_proposals", 0) > 0
+        self.start_round(int(rng.integers(2**31)) if draws else None)
+
+    def start_round(self, seed: int | None) -> None:
+        """A new round: the queue and the memory emptied, the candidates' draws seeded with
+        ``seed`` (None: left as they are, for a policy that draws none)."""
+        if seed is not None:
+            self.model.reseed_candidates(seed)
         self._clear()
 
     def decide(self, depth_m: np.ndarray, robot_state: np.ndarray | None) -> np.ndarray:
@@ -214,9 +189,63 @@ class LearnedPolicy:
     def feedback(self, result) -> None:
         """Count the waypoints that ran (``follow``; the padding beyond the queue is none of
         it), and with ``failure_memory`` tell the model the grasps that failed so far."""
-        if self.execution == "follow":
-            ran = int(result.record.valid.sum())
-            self._done = min(self._done + ran, len(self._queue))
+        self.advance(int(result.record.valid.sum()))
         if self._memory is not None:
             self._memory.update(result)
             self.model.remember_failed(self._memory.failed)
+
+    def advance(self, ran: int) -> None:
+        """``ran`` waypoints of the last sequence ran (``follow`` counts them off its queue)."""
+        if self.execution == "follow":
+            self._done = min(self._done + int(ran), len(self._queue))
+
+    def remember(self, failed: np.ndarray) -> None:
+        """The round's failed grasps so far, ``(n, 3)`` (with ``failure_memory``; the round
+        loop's :class:`GraspMemory` or the environment's context)."""
+        if self._memory is not None:
+            self.model.remember_failed(np.asarray(failed, dtype=np.float32).reshape(-1, 3))
+
+
+class EnvActing:
+    """A TD3-BC family model acting in the ``grasp_cell`` environment (``lerobot-eval``, through
+    its ``select_action``): one :class:`LearnedPolicy` per environment of the batch, told by the
+    environment's context (:mod:`grasp_mars.rollout.context`) what the round loop
+    tells it in ``grasp-mars-eval``: a new round and its seed, the waypoints that ran, the
+    gripper's state and the failed grasps. The same decisions as ``grasp-mars-eval`` on the same
+    rounds."""
+
+    def __init__(self, model):
+        self.model = model
+        self.policies: list[LearnedPolicy] = []
+
+    def reset(self) -> None:
+        self.policies = []
+
+    def act(self, batch: dict) -> torch.Tensor:
+        """``(B, 80)``: each environment's ``(16, 5)`` sequence, flattened."""
+        from types import SimpleNamespace
+
+        from grasp_mars.data.lerobot_format import DEPTH_BYTES_IMAGE, bytes_to_depth
+
+        for key in (DEPTH_BYTES_IMAGE, F.STATE, F.ENV_STATE):
+            if key not in batch:
+                raise ValueError(
+                    f"the observation has no {key!r}: run grasp_mars policies in the grasp_cell "
+                    "environment with --env.mode=sequence"
+                )
+        depth = bytes_to_depth(batch[DEPTH_BYTES_IMAGE].cpu().numpy())
+        state = batch[F.STATE].cpu().numpy().astype(np.float32)
+        context = batch[F.ENV_STATE].cpu().numpy()
+        while len(self.policies) < len(depth):
+            self.policies.append(LearnedPolicy(self.model))
+        out = []
+        for b, policy in enumerate(self.policies[: len(depth)]):
+            c = read_context(context[b])
+            if c.new_round:
+                policy.start_round(c.policy_seed)
+            else:
+                policy.advance(c.waypoints_ran)
+            policy.remember(c.failed)
+            obs = SimpleNamespace(depth_m=depth[b], state=state[b], gripper_closed=c.gripper_closed)
+            out.append(policy.select_sequence(obs).reshape(-1))
+        return torch.as_tensor(np.stack(out))
