@@ -70,6 +70,23 @@ class Camera:
                 depth[np.isin(seg, filter_bodies)] = cfg.far_m
         return depth.astype(np.float32)
 
+    def render_rgb(self, width: int, height: int) -> np.ndarray:
+        """``(height, width, 3)`` uint8: a colour picture of the cell from this camera's
+        viewpoint (for people: videos and the environment's ``render()``; no policy sees it)."""
+        p = self.world.p
+        proj = p.computeProjectionMatrixFOV(
+            self.config.fov_deg, width / height, self.config.near_m, self.config.far_m
+        )
+        _, _, rgba, _, _ = p.getCameraImage(
+            width,
+            height,
+            viewMatrix=self._view,
+            projectionMatrix=proj,
+            renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_NO_SEGMENTATION_MASK,
+        )
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3].copy()
+
     def depth_to_points_world(self, depth_m: np.ndarray) -> np.ndarray:
         """Back-project a depth image to world points ``(H, W, 3)``."""
         return depth_to_points_world(depth_m, self.intrinsics, self.T_world_cam)
