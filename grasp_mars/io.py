@@ -201,6 +201,11 @@ def config_to_dict(cfg) -> dict:
     return dataclasses.asdict(cfg)
 
 
+DISTRIBUTION = "lerobot_policy_grasp_mars"
+"""The project's distribution name: what lerobot discovers its plugins by (grasp_mars's code is
+the ``grasp_mars`` package)."""
+
+
 def versions() -> dict[str, str]:
     out = {"python": sys.version.split()[0]}
     for pkg in (
@@ -213,7 +218,7 @@ def versions() -> dict[str, str]:
         "numpy",
     ):
         try:
-            out[pkg] = metadata.version(pkg)
+            out[pkg] = metadata.version(DISTRIBUTION if pkg == "grasp_mars" else pkg)
         except metadata.PackageNotFoundError:
             out[pkg] = "not installed"
     return out

@@ -20,13 +20,14 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from lerobot.configs.policies import PreTrainedConfig
-from lerobot.configs.types import PolicyFeature
+from lerobot.configs.types import NormalizationMode, PolicyFeature
 from lerobot.optim.optimizers import AdamConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
 from safetensors import SafetensorError
 from safetensors.torch import load_file
 
 from grasp_mars.io import first_line
+from grasp_mars.policies.processors import IDENTITY_NORMALIZATION
 
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
@@ -45,6 +46,11 @@ class GraspMarsPolicyConfig(PreTrainedConfig):
     """Filled from the dataset when training (lerobot bookkeeping)."""
     output_features: dict[str, PolicyFeature] | None = field(default_factory=dict)
     """Filled from the dataset when training (lerobot bookkeeping)."""
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: dict(IDENTITY_NORMALIZATION)
+    )
+    """How lerobot's processors normalise each kind of feature (IDENTITY everywhere: the model
+    keeps its own statistics in its weights)."""
     device: str | None = "cpu"
     """Torch device, cpu or cuda (falls back to what is available)."""
     use_amp: bool = False
@@ -173,6 +179,13 @@ class GraspMarsPolicy(PreTrainedPolicy):
         instance.to(config.device)
         instance.eval()
         return instance
+
+    def _save_pretrained(self, save_directory: Path) -> None:
+        """The config and weights, and the processors lerobot's commands load beside them."""
+        from grasp_mars.policies.processors import save_processors
+
+        super()._save_pretrained(save_directory)
+        save_processors(self.config, save_directory)
 
     # hooks our offline trainers do not go through
     def get_optim_params(self) -> dict:

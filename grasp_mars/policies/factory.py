@@ -85,9 +85,9 @@ def get_policy_class(kind: str) -> type:
 
         return MarsPolicy
     if kind in TD3BC_TYPES:
-        from grasp_mars.policies.td3bc.modeling_td3bc import TD3BCPolicy
+        from grasp_mars.policies.td3bc.modeling_td3bc import POLICY_CLASSES
 
-        return TD3BCPolicy
+        return POLICY_CLASSES[kind]
     from lerobot.policies.factory import get_policy_class as lerobot_policy_class
 
     return lerobot_policy_class(kind)

@@ -38,7 +38,13 @@ from grasp_mars.perception.encoder import DepthEncoder
 from grasp_mars.perception.heightmap import Heightmap
 from grasp_mars.policies.base import GraspMarsPolicy
 from grasp_mars.policies.mars import MarsPolicy
-from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
+from grasp_mars.policies.td3bc.configuration_td3bc import (
+    DenseTD3BCConfig,
+    FrameskipTD3BCConfig,
+    MarsTD3BCConfig,
+    MultistepTD3BCConfig,
+    TD3BCConfig,
+)
 from grasp_mars.policies.td3bc.core import Actor, Critic, min_q
 from grasp_mars.policies.td3bc.grasp_features import GraspFeatureCritic
 from grasp_mars.policies.td3bc.grasp_map import FAILURE_RADIUS_M, GraspMapCritic
@@ -344,9 +350,28 @@ class TD3BCPolicy(GraspMarsPolicy):
         return self.head.to_sequence(state[:, : self.config.input_dim], action)
 
     @torch.no_grad()
-    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+    def actor_action(self, batch: dict[str, Tensor]) -> Tensor:
         """The actor's raw output ``(B, act_dim)`` in [-1, 1] (target, sequence or z and v)."""
         return self.actor(self.normalize_state(self._state(batch)))
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """lerobot's acting call, in the ``grasp_cell`` environment (``lerobot-eval``): the
+        ``(B, 80)`` flattened ``(16, 5)`` sequence each environment of the batch runs next,
+        decided as ``grasp-mars-eval`` decides it (:class:`~grasp_mars.policies.learned.EnvActing`:
+        the environment's context says when a round starts, what ran and what failed)."""
+        acting = self.__dict__.get("_env_acting")
+        if acting is None:
+            from grasp_mars.policies.learned import EnvActing
+
+            acting = self.__dict__["_env_acting"] = EnvActing(self)
+        return acting.act(batch)
+
+    def reset(self) -> None:
+        """lerobot's reset before a batch of episodes: forget every round's acting state."""
+        acting = self.__dict__.get("_env_acting")
+        if acting is not None:
+            acting.reset()
 
     def set_acting(self, **settings) -> None:
         """Override acting settings of a trained policy (``candidates``, ``refine_iters``,
@@ -599,3 +624,38 @@ class TD3BCPolicy(GraspMarsPolicy):
         if self.mars_source is not None:
             self.config.mars_path = MARS_DIR
         super()._save_pretrained(save_directory)
+
+
+# One class per policy type, as lerobot finds them (``XConfig`` -> ``XPolicy`` in this module):
+# the model is the same family, its config says what it decides and how it acts.
+class DenseTD3BCPolicy(TD3BCPolicy):
+    config_class = DenseTD3BCConfig
+    name = "dense_td3bc"
+
+
+class FrameskipTD3BCPolicy(TD3BCPolicy):
+    config_class = FrameskipTD3BCConfig
+    name = "frameskip_td3bc"
+
+
+class MultistepTD3BCPolicy(TD3BCPolicy):
+    config_class = MultistepTD3BCConfig
+    name = "multistep_td3bc"
+
+
+class MarsTD3BCPolicy(TD3BCPolicy):
+    config_class = MarsTD3BCConfig
+    name = "mars_td3bc"
+
+
+POLICY_CLASSES = {
+    cls.name: cls
+    for cls in (
+        TD3BCPolicy,
+        DenseTD3BCPolicy,
+        FrameskipTD3BCPolicy,
+        MultistepTD3BCPolicy,
+        MarsTD3BCPolicy,
+    )
+}
+"""Each TD3-BC family type's class."""

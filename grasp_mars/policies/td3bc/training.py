@@ -17,7 +17,7 @@ from grasp_mars.perception.encoded import dataset_encoder
 from grasp_mars.policies.td3bc.configuration_td3bc import TD3BCConfig
 from grasp_mars.policies.td3bc.core import TD3BC
 from grasp_mars.policies.td3bc.heads import ActionHead
-from grasp_mars.policies.td3bc.modeling_td3bc import TD3BCPolicy
+from grasp_mars.policies.td3bc.modeling_td3bc import POLICY_CLASSES, TD3BCPolicy
 
 
 @dataclass
@@ -155,7 +155,8 @@ class TD3BCTrainer:
                 f"observation.environment_state has {cols[F.ENV_STATE].shape[1]} dims, "
                 f"--policy.state_dim is {config.state_dim}"
             )
-        self.policy = TD3BCPolicy(config, encoder_path=str(dataset_encoder(dataset_root)))
+        policy_class = POLICY_CLASSES[config.type]
+        self.policy = policy_class(config, encoder_path=str(dataset_encoder(dataset_root)))
         # after the policy: a mars_td3bc policy takes its waypoints' layout from its MARS model
         states = input_states(cols, config.robot_state, config.reads_yaw)
         if config.transition == "frame":
