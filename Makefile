@@ -11,6 +11,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3.11 -m venv .venv
 	$(PY) -m pip install --upgrade --quiet pip
+	$(PY) -m pip uninstall --quiet --yes grasp_mars 2>/dev/null || true  # the same code installed under its former name
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 

@@ -232,3 +232,35 @@ def test_lerobot_finds_each_types_class_and_processors(kind):
     for step in ("RenameObservationsProcessorStep", "DeviceProcessorStep",
                  "NormalizerProcessorStep", "UnnormalizerProcessorStep"):  # fmt: skip
         assert step in names
+
+
+@pytest.mark.parametrize(
+    "step",
+    [
+        {"class": "subprocess.Popen", "config": {"args": ["touch", "MARKER"]}},
+        {"registry_name": ["device_processor"], "config": {}},
+        {"registry_name": {"x": 1}, "config": {}},
+    ],
+)
+def test_a_grasp_mars_folder_with_a_crafted_processor_step_is_refused(tmp_path, step):
+    """Our folders now carry lerobot processor files; one naming a step that is not one of
+    lerobot's registered steps (or not even a name) is refused in one line by the loader that
+    grasp-mars-eval and lerobot's make_policy both reach, before anything of it is built."""
+    import shutil
+
+    from grasp_mars.policies.factory import load_pretrained
+    from grasp_mars.policies.processors import save_processors
+
+    folder = tmp_path / "policy"
+    shutil.copytree(SHIPPED, folder)
+    policy = load_pretrained(folder)
+    save_processors(policy.config, folder)
+    assert type(load_pretrained(folder)).__name__ == "MarsTD3BCPolicy"
+    pre = folder / "policy_preprocessor.json"
+    spec = json.loads(pre.read_text())
+    marker = tmp_path / "ran"
+    spec["steps"].insert(0, json.loads(json.dumps(step).replace("MARKER", str(marker))))
+    pre.write_text(json.dumps(spec))
+    with pytest.raises(ValueError, match="not one of lerobot's registered processor steps"):
+        load_pretrained(folder)
+    assert not marker.exists()

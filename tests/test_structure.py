@@ -142,6 +142,7 @@ LAYERS = (
     ("cell",),
     ("rollout",),
     ("data",),
+    ("envs",),
     ("policies",),
     ("training",),
     ("analysis", "apps"),

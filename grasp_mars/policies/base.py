@@ -27,7 +27,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file
 
 from grasp_mars.io import first_line
-from grasp_mars.policies.processors import IDENTITY_NORMALIZATION
+from grasp_mars.policies.processors import identity_map
 
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
@@ -46,11 +46,6 @@ class GraspMarsPolicyConfig(PreTrainedConfig):
     """Filled from the dataset when training (lerobot bookkeeping)."""
     output_features: dict[str, PolicyFeature] | None = field(default_factory=dict)
     """Filled from the dataset when training (lerobot bookkeeping)."""
-    normalization_mapping: dict[str, NormalizationMode] = field(
-        default_factory=lambda: dict(IDENTITY_NORMALIZATION)
-    )
-    """How lerobot's processors normalise each kind of feature (IDENTITY everywhere: the model
-    keeps its own statistics in its weights)."""
     device: str | None = "cpu"
     """Torch device, cpu or cuda (falls back to what is available)."""
     use_amp: bool = False
@@ -69,6 +64,9 @@ class GraspMarsPolicyConfig(PreTrainedConfig):
     """Hub license (unused offline)."""
     pretrained_path: Path | None = None
     """Folder this config was loaded from (set by from_pretrained)."""
+    normalization_mapping: dict[str, NormalizationMode] = field(default_factory=identity_map)
+    """How lerobot's processors normalise each kind of feature, IDENTITY for every kind (the
+    model keeps its own statistics in its weights)."""
 
     @property
     def observation_delta_indices(self) -> None:
@@ -149,6 +147,9 @@ class GraspMarsPolicy(PreTrainedPolicy):
         weights = path / WEIGHTS_FILE
         if not weights.is_file():
             raise ValueError(f"{path} has no {WEIGHTS_FILE}")
+        from grasp_mars.policies.processors import check_processor_steps
+
+        check_processor_steps(path, required=False)  # before lerobot's commands build them
         if config is None:
             config = load_config(path)
         try:

@@ -39,44 +39,7 @@ from grasp_mars.data.lerobot_format import (
     observation_image,
 )
 from grasp_mars.io import UserError, read_json_dict
-
-PROCESSOR_FILES = ("policy_preprocessor.json", "policy_postprocessor.json")
-"""What lerobot-train saves beside the weights: the pre- and post-processor pipelines."""
-
-
-def check_processor_steps(path: str | Path) -> None:
-    """Refuse a folder whose pre- or post-processor names a step that is not one of lerobot's
-    registered processor steps (ValueError naming the file, the step and the class), before
-    anything of it is imported or built: lerobot imports whatever ``class`` such a file names,
-    so a crafted folder could otherwise run any code."""
-    import lerobot.processor  # noqa: F401  (registers lerobot's own steps)
-    from lerobot.processor.pipeline import ProcessorStepRegistry
-
-    registered = {
-        name: cls
-        for name, cls in ProcessorStepRegistry._registry.items()
-        if cls.__module__.startswith("lerobot.")
-    }
-    classes = {f"{c.__module__}.{c.__qualname__}" for c in registered.values()}
-    for name in PROCESSOR_FILES:
-        f = Path(path) / name
-        if not f.is_file():
-            raise ValueError(f"{path} has no {name} (not a lerobot-train pretrained_model)")
-        steps = read_json_dict(f, "lerobot processor").get("steps")
-        if not isinstance(steps, list):
-            raise ValueError(f"{f} has no list of steps")
-        for i, step in enumerate(steps):
-            entry = step if isinstance(step, dict) else {}
-            if "registry_name" in entry:  # lerobot looks these up first, "class" unused
-                ok, what = entry["registry_name"] in registered, entry["registry_name"]
-            else:
-                ok, what = entry.get("class") in classes, entry.get("class")
-            if not ok:
-                raise ValueError(
-                    f"{f}: step {i} names {what!r}, not one of lerobot's registered processor "
-                    "steps; refusing to load the folder"
-                )
-
+from grasp_mars.policies.processors import check_processor_steps
 
 def lerobot_model(cfg, path: str | Path):
     """The policy of a lerobot ``pretrained_model`` folder (``cfg``: its config), on the CPU,
