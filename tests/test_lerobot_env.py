@@ -264,3 +264,20 @@ def test_a_grasp_mars_folder_with_a_crafted_processor_step_is_refused(tmp_path, 
     with pytest.raises(ValueError, match="not one of lerobot's registered processor steps"):
         load_pretrained(folder)
     assert not marker.exists()
+
+
+def test_the_environment_configs_help_explains_every_field(capsys):
+    """What `lerobot-eval --env.type=grasp_cell --help` lists: every field with its words and
+    default, the cell's sections included."""
+    import draccus
+    from test_cli import option_help
+
+    from grasp_mars.envs import GraspCellEnvConfig
+
+    with pytest.raises(SystemExit):
+        draccus.parse(GraspCellEnvConfig, args=["--help"])
+    helps = option_help(capsys.readouterr().out)
+    fields = {k: v for k, v in helps.items() if k != "--config_path" and "Config file" not in v}
+    assert {"--mode", "--seed", "--interval.kind", "--scene.objects", "--rounds_file"} <= set(fields)
+    missing = [k for k, v in fields.items() if "(default" not in v or len(v.split()) < 3]
+    assert not missing, f"flags without help: {missing}"

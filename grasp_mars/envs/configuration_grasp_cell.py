@@ -3,7 +3,7 @@ lerobot-train's evaluation), the fields of :class:`GraspCellSettings` as ``--env
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from lerobot.configs.types import FeatureType, PolicyFeature
@@ -21,9 +21,19 @@ class GraspCellEnvConfig(GraspCellSettings, EnvConfig):
     """The grasping cell, one grasp round per episode (grasp_mars.envs.grasp_cell)."""
 
     task: str | None = "GraspCell-v0"
-    """The gymnasium task (one: GraspCell-v0)."""
+    """The gymnasium task, GraspCell-v0 (the only one)."""
     fps: int = 4
     """Frames per second of lerobot-eval's videos (one frame per step)."""
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    """What the environment gives and takes, set from mode, image and camera (lerobot
+    bookkeeping)."""
+    features_map: dict[str, str] = field(default_factory=dict)
+    """Each environment key's lerobot feature name, set from mode and image (lerobot
+    bookkeeping)."""
+    max_parallel_tasks: int = 1
+    """Tasks lerobot-eval runs at once (one task here)."""
+    disable_env_checker: bool = True
+    """Skip gymnasium's environment checker when lerobot builds the environment."""
 
     def __post_init__(self) -> None:
         self.validate()

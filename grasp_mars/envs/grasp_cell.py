@@ -79,7 +79,7 @@ class GraspCellSettings:
     image: str = "depth"
     """The waypoint mode's image, as the policy's export had it. depth | heightmap."""
     seed: int = 0
-    """Evaluation seed: reset(seed=k) plays round k of it (grasp-mars-eval --seed)."""
+    """Evaluation seed, whose round k reset(seed=k) plays (as grasp-mars-eval --seed)."""
     scene: SceneConfig = field(default_factory=SceneConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
