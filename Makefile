@@ -47,7 +47,7 @@ bench: install
 	$(PY) scripts/bench.py
 
 lint: install
-	.venv/bin/ruff check grasp_mars scripts tests
+	.venv/bin/ruff check grasp_mars lerobot_policy_grasp_mars scripts tests
 
 assets: install
 	$(PY) scripts/make_primitives.py

@@ -595,7 +595,7 @@ def test_the_grasp_memory_keeps_the_closes_that_lifted_nothing():
     opening before any success, or the next close, ends it as a failure."""
     import numpy as np
 
-    from grasp_mars.policies.learned import GraspMemory
+    from grasp_mars.rollout.context import GraspMemory
 
     m = GraspMemory()
     w = [[0.40, 0.01 * i, 0.02] for i in range(4)]

@@ -67,9 +67,7 @@ def _oracle_in_env(env: GraspCellEnv, index: int) -> tuple[float, dict]:
     return total, info
 
 
-@pytest.mark.parametrize(
-    ("mode", "interval"), [("sequence", "fixed16"), ("waypoint", "random16")]
-)
+@pytest.mark.parametrize(("mode", "interval"), [("sequence", "fixed16"), ("waypoint", "random16")])
 def test_a_round_stepped_through_the_environment_is_the_round_loops(mode, interval):
     """The oracle stepped through the environment plays exactly run_round's round: the same
     scene, intervals and outcome (every field of the result); the rewards sum to its DR and
@@ -104,7 +102,9 @@ def test_the_environment_refuses_bad_actions_and_settings():
         assert set(obs["pixels"]) == {"depth", "depth_m"}
         assert env.observation_space.contains(obs)
         assert read_context(obs["environment_state"]).new_round
-        np.testing.assert_array_equal(bytes_to_depth(obs["pixels"]["depth_m"]), env.observation.depth_m)
+        np.testing.assert_array_equal(
+            bytes_to_depth(obs["pixels"]["depth_m"]), env.observation.depth_m
+        )
         with pytest.raises(ValueError, match=r"\(80,\)"):
             env.step(np.zeros(5, np.float32))
     finally:
@@ -219,9 +219,10 @@ def test_lerobot_discovers_the_plugin_and_it_adds_only_our_types():
 def test_lerobot_finds_each_types_class_and_processors(kind):
     """lerobot's factory, by its naming rule, finds one class per grasp_mars type and builds its
     processors with the steps its commands override."""
-    import grasp_mars.policies.factory as ours
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    import grasp_mars.policies.factory as ours
 
     ours.register_configs()
     cls = get_policy_class(kind)
@@ -278,6 +279,8 @@ def test_the_environment_configs_help_explains_every_field(capsys):
         draccus.parse(GraspCellEnvConfig, args=["--help"])
     helps = option_help(capsys.readouterr().out)
     fields = {k: v for k, v in helps.items() if k != "--config_path" and "Config file" not in v}
-    assert {"--mode", "--seed", "--interval.kind", "--scene.objects", "--rounds_file"} <= set(fields)
+    assert {"--mode", "--seed", "--interval.kind", "--scene.objects", "--rounds_file"} <= set(
+        fields
+    )
     missing = [k for k, v in fields.items() if "(default" not in v or len(v.split()) < 3]
     assert not missing, f"flags without help: {missing}"

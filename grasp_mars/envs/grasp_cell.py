@@ -67,6 +67,7 @@ SUMMARY_FILE = "grasp_mars_eval.json"
 """Written beside ``rounds_file`` when the environment closes: every round and the aggregate
 (GSR, DR, MSR), as ``grasp-mars-eval``'s ``eval_info.json`` holds them."""
 
+
 @dataclass
 class GraspCellSettings:
     """What the environment plays: the cell, the rounds and how a step is taken (the
@@ -147,7 +148,9 @@ class GraspCellEnv(gym.Env):
         self.settings = s = settings or GraspCellSettings()
         s.validate()
         self.render_mode = render_mode
-        self.task = self.task_description = "grasp the objects on the table and place them in the box"
+        self.task = self.task_description = (
+            "grasp the objects on the table and place them in the box"
+        )
         self.cell = GraspCell(s.cell_config())
         self.stepper = RoundStepper(self.cell, s.interval)
         h, w = s.camera.height, s.camera.width
@@ -311,9 +314,9 @@ class GraspCellEnv(gym.Env):
         if s.mode == "waypoint":
             return {
                 "pixels": {s.image: observation_image(s.image, obs.depth_m)},
-                "agent_pos": image_state(
-                    obs.tcp_world_m, obs.state[3], obs.gripper_closure
-                ).astype(np.float32),
+                "agent_pos": image_state(obs.tcp_world_m, obs.state[3], obs.gripper_closure).astype(
+                    np.float32
+                ),
             }
         return {
             "pixels": {"depth": depth_image(obs.depth_m), "depth_m": depth_to_bytes(obs.depth_m)},

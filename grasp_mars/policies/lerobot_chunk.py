@@ -41,6 +41,7 @@ from grasp_mars.data.lerobot_format import (
 from grasp_mars.io import UserError, read_json_dict
 from grasp_mars.policies.processors import check_processor_steps
 
+
 def lerobot_model(cfg, path: str | Path):
     """The policy of a lerobot ``pretrained_model`` folder (``cfg``: its config), on the CPU,
     for inference."""

@@ -14,9 +14,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from grasp_mars.io import read_json_dict
-
 from lerobot.configs.types import FeatureType, NormalizationMode
+
+from grasp_mars.io import read_json_dict
 
 IDENTITY_NORMALIZATION = {
     FeatureType.VISUAL.value: NormalizationMode.IDENTITY,

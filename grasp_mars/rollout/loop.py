@@ -229,9 +229,7 @@ class RoundStepper:
         self.observers = tuple(observers)
         self.stream = stream
 
-    def start(
-        self, seed: int, index: int, observe_every: int | None = None
-    ) -> np.random.Generator:
+    def start(self, seed: int, index: int, observe_every: int | None = None) -> np.random.Generator:
         """Reset the cell for round ``index`` of seed ``seed`` (``observe_every``: the policy's
         own camera, waypoints between its observations) and return the policy's generator."""
         scene_rng, policy_rng, self._interval_rng, mix_rng = round_rngs(
