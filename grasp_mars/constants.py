@@ -40,7 +40,7 @@ width."""
 FIXED_WRIST_STATE_INDEX = (0, 1, 2, 4)
 """The columns of ``observation.state`` a fixed-wrist model reads (no yaw)."""
 OBJECT_POSE_SIZE = 8
-"""Per object in ``observation.objects``: x, y, z, qx, qy, qz, qw, present."""
+"""Per object in ``privileged.objects``: x, y, z, qx, qy, qz, qw, present."""
 
 # ---- physics ---------------------------------------------------------------------------
 PHYSICS_HZ = 240

@@ -113,6 +113,11 @@ def test_a_dataset_from_before_the_gripper_command_is_refused(reference, tmp_pat
     info_path.write_text(json.dumps(info))
     with pytest.raises(ValueError, match="recorded before the yaw joined the action"):
         load_chunks(old, extra_keys=())
+    info["features"][F.ACTION] |= {"shape": [5], "names": F.ACTION_NAMES}
+    info["features"][F.LEGACY_OBJECTS] = info["features"].pop(F.OBJECTS)
+    info_path.write_text(json.dumps(info))
+    with pytest.raises(ValueError, match="older format .* record it again"):
+        load_chunks(old, extra_keys=())
     info["features"][F.ACTION] |= {"shape": [3], "names": ["x", "y", "z"]}
     info_path.write_text(json.dumps(info))
     before = info_path.read_bytes()
@@ -201,18 +206,31 @@ def test_random_intervals_cut_sequences(tmp_path):
         assert len(wp) == int(1.5 * 2 * HORIZON)
 
 
-def test_lerobot_dataset_viz_writes_an_rrd_of_our_episode(reference, tmp_path):
-    """lerobot-dataset-viz works on our datasets: its .rrd holds one action row per frame."""
+def test_lerobot_dataset_viz_shows_our_depth_camera(reference, tmp_path):
+    """lerobot-dataset-viz works on our datasets: its .rrd holds one action row and one depth
+    image per frame, the frame's own depth as the 8-bit camera image; LeRobot sees that image
+    as the dataset's camera and never the privileged object poses as an input."""
     import rerun as rr
+    from lerobot.datasets.utils import dataset_to_policy_features
     from lerobot.scripts.lerobot_dataset_viz import visualize_dataset
 
+    from grasp_mars.data.lerobot_format import depth_image
+
     ds = load(reference, episodes=[0])
+    assert ds.meta.camera_keys == [F.DEPTH_VIEW]
+    inputs = dataset_to_policy_features(ds.meta.features)
+    assert F.OBJECTS in ds.meta.features and not any("objects" in k for k in inputs)
+    item = ds[3]
+    want = depth_image(item[F.DEPTH].numpy())
+    np.testing.assert_allclose(item[F.DEPTH_VIEW].numpy(), np.moveaxis(want, -1, 0) / 255.0)
     path = visualize_dataset(ds, episode_index=0, save=True, output_dir=tmp_path)
     assert path is not None and path.stat().st_size > 0
-    view = rr.dataframe.load_recording(str(path)).view(index="frame_index", contents="/action/**")
-    table = view.select().read_all()
+    rec = rr.dataframe.load_recording(str(path))
+    table = rec.view(index="frame_index", contents="/action/**").select().read_all()
     frames_in_episode = int(ds.meta.episodes["length"][0])
     assert table.num_rows == frames_in_episode
+    images = rec.view(index="frame_index", contents=f"/{F.DEPTH_VIEW}").select().read_all()
+    assert images.num_rows == frames_in_episode
 
 
 def test_generate_defaults_survive_partial_flags():
@@ -264,7 +282,7 @@ def test_observation_state_is_the_robots_own_state(reference):
     """observation.state (5,) is the hand position, its yaw and the gripper's width, frame by
     frame: the width is the open 8.9 cm at fresh frames of the fixed protocol, and narrower where
     a frame follows a close; the yaw is the hand's (canonical, the action's at the frame before,
-    once the hand has turned); the privileged poses are observation.objects."""
+    once the hand has turned); the privileged poses are privileged.objects."""
     from grasp_mars.cell import gripper_width_m
     from grasp_mars.constants import GRIPPER_MAX_OPENING_M
     from grasp_mars.control.action_space import canonical_yaw, normalised_to_yaw

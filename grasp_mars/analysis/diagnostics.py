@@ -61,7 +61,7 @@ def policy_diagnostics(
     * ``critic_advantage_auc``: the same for Q of the recorded sequence minus the mean Q of 16
       other recorded sequences in the same state (the action's value, the state's removed);
     * ``nearest_object_xy_cm``: xy distance from the grasp waypoint to the nearest object on
-      the table (privileged ``observation.objects``), for the policy, the recorded
+      the table (``privileged.objects``), for the policy, the recorded
       picks and a constant mean pick;
     * ``decoder_state_sensitivity_cm`` (mars_td3bc): how far the decoded grasp point moves when
       the actor's latents are decoded in shuffled states (0 = the decoder ignores the scene),

@@ -64,7 +64,11 @@ def encode(cfg: EncodeConfig) -> dict:
     require_feature(info, F.DEPTH, src)
     if F.ENV_STATE in info["features"]:
         raise UserError(f"dataset {src} already has {F.ENV_STATE}")
-    keys = [k for k in info["features"] if k not in LEROBOT_DEFAULT_KEYS]
+    keys = [  # the camera image is for viewers: the derived dataset keeps the exact depth
+        k
+        for k, f in info["features"].items()
+        if k not in LEROBOT_DEFAULT_KEYS and f.get("dtype") not in ("image", "video")
+    ]
     cols = read_columns(src, [*keys, "episode_index", "task_index"])
     t0 = time.perf_counter()
     states = enc.encode(cols[F.DEPTH], batch_size=cfg.batch_size)

@@ -11,7 +11,7 @@ waypoint's hand target as ``action``. A chunk of 16 actions from the first frame
 the sequence the recording policy emitted from that observation; chunks from later frames
 stop at the interaction's end (lerobot pads them), never reaching into the next sequence.
 
-Features (never the privileged ``observation.objects``):
+Features (never the privileged object poses, ``privileged.objects``):
 
 - ``observation.images.depth``: ``(H, W, 3)`` uint8, the depth in metres mapped linearly from
   ``DEPTH_IMAGE_RANGE_M`` to 0..255 (clipped; the empty background, 2 m, is 255) and repeated

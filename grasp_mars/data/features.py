@@ -4,16 +4,24 @@ executed waypoint; one episode = one round.
 In LeRobot's convention ``observation.state`` is the robot's own state (here the hand position,
 its yaw and the gripper's width) and ``observation.environment_state`` the state of the world
 around it (here the depth image's 512-d embedding, added on a derived dataset by
-``grasp-mars-encode``).
-The privileged object poses, which no policy reads, are ``observation.objects``.
+``grasp-mars-encode``). The depth is recorded twice: exactly, in metres
+(``observation.depth``, what every grasp_mars model reads), and as a camera image a LeRobot
+viewer shows (``observation.images.depth``, 8-bit,
+:func:`~grasp_mars.data.lerobot_format.depth_image`).
+The privileged object poses, which no policy reads, are ``privileged.objects``: outside
+``observation.*``, so no lerobot policy takes them as an input.
 
-Keys never contain the word "image": lerobot 0.4.4's stats code then expects image shapes.
+Only the camera image's key contains the word "image": lerobot 0.4.4's stats code expects image
+shapes there.
 """
 
 from __future__ import annotations
 
 from grasp_mars.constants import ACTION_DIM, OBJECT_POSE_SIZE, OBJECTS_PER_ROUND, ROBOT_STATE_DIM
 
+FORMAT = 2
+"""The recorded dataset's format: part of a pipeline's dataset folder key, so a cached dataset of
+an older format is recorded again (2: the depth camera image, the poses as privileged.*)."""
 FPS = 4
 """Nominal frame rate: one frame per waypoint, and a waypoint lasts ~0.25 s of sim time on
 average. The real time of each frame is ``observation.sim_time``."""
@@ -21,6 +29,8 @@ TASK = "grasp the objects on the table and place them in the box"
 ROBOT_TYPE = "xarm6_gripper"
 
 DEPTH = "observation.depth"
+DEPTH_VIEW = "observation.images.depth"
+"""The depth as an 8-bit camera image ``(H, W, 3)`` (0.4-1.4 m as 0..255), for viewers."""
 SIM_TIME = "observation.sim_time"
 FRESH = "observation.fresh"
 EE_POS = "observation.ee_pos"
@@ -30,8 +40,10 @@ STATE = "observation.state"
 """The robot's own state, ``(5,)``: hand x, y, z (world, m), its yaw (rad, canonical in
 ``[-pi/2, pi/2)``) and the gripper's width (m)."""
 STATE_NAMES = ["x", "y", "z", "yaw", "gripper_width"]
-OBJECTS = "observation.objects"
+OBJECTS = "privileged.objects"
 """Privileged object poses (analysis and the encoder's probe only)."""
+LEGACY_OBJECTS = "observation.objects"
+"""Where datasets of an older format kept them (refused in one line: record them again)."""
 ENV_STATE = "observation.environment_state"
 """The depth image's embedding, added on a derived dataset by grasp-mars-encode."""
 ACTION = "action"
@@ -62,6 +74,7 @@ def dataset_features(height: int, width: int) -> dict[str, dict]:
 
     return {
         DEPTH: f("float32", (height, width), ["height", "width"]),
+        DEPTH_VIEW: f("image", (height, width, 3), ["height", "width", "channels"]),
         SIM_TIME: f("float32", (1,), ["seconds"]),
         FRESH: f("bool", (1,), ["fresh"]),
         EE_POS: f("float32", (3,), ["x", "y", "z"]),

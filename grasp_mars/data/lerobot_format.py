@@ -16,7 +16,8 @@ from grasp_mars.data import features as F
 IMAGE_STATE_NAMES = ["x", "y", "z", "yaw", "gripper"]
 """The exported robot state: the hand (world, m), its yaw (rad) and the gripper's closure."""
 
-DEPTH_IMAGE = "observation.images.depth"
+DEPTH_IMAGE = F.DEPTH_VIEW
+"""The depth camera image, as the recorded datasets and the export carry it."""
 HEIGHTMAP_IMAGE = "observation.images.heightmap"
 DEPTH_BYTES_IMAGE = "observation.images.depth_m"
 """The metric depth as an image lerobot's evaluator carries unchanged (:func:`depth_to_bytes`;

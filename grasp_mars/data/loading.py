@@ -40,6 +40,12 @@ def read_info(root: str | Path) -> dict:
             f"{shape[0]} wide, now (x, y, z, yaw, gripper)); record it again with "
             "grasp-mars-generate"
         )
+    if F.LEGACY_OBJECTS in info["features"]:
+        raise ValueError(
+            f"dataset {root} is of an older format (its privileged object poses are "
+            f"{F.LEGACY_OBJECTS}, which lerobot's policies read as an input, now "
+            f"{F.OBJECTS}, and it has no {F.DEPTH_VIEW}); record it again with grasp-mars-generate"
+        )
     episodes = sorted((Path(root) / "meta" / "episodes").rglob("*.parquet"))
     if not episodes:
         raise ValueError(f"{root} has no episode metadata (meta/episodes/*.parquet)")

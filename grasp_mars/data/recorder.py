@@ -21,6 +21,7 @@ import numpy as np
 
 from grasp_mars.cell import GraspCell
 from grasp_mars.data import features as F
+from grasp_mars.data.lerobot_format import depth_image
 from grasp_mars.reward import RewardConfig, frame_rewards
 from grasp_mars.rollout.loop import IntervalConfig, RoundObserver, run_round
 from grasp_mars.rollout.metrics import RoundResult
@@ -43,8 +44,10 @@ class RoundRecord:
 
 
 def _state(cell: GraspCell, fresh: bool, depth: np.ndarray | None = None) -> dict:
+    depth = (cell.render() if depth is None else depth).astype(np.float32)
     return {
-        F.DEPTH: (cell.render() if depth is None else depth).astype(np.float32),
+        F.DEPTH: depth,
+        F.DEPTH_VIEW: depth_image(depth),
         F.SIM_TIME: np.array([cell.world.sim_time_s], dtype=np.float32),
         F.FRESH: np.array([fresh], dtype=bool),
         F.EE_POS: cell.robot.tcp_position_world().astype(np.float32),

@@ -21,6 +21,7 @@ from grasp_mars.analysis.encoder_probe import ProbeEncoderConfig, probe_encoder
 from grasp_mars.apps.encode import EncodeConfig, encode
 from grasp_mars.apps.evaluate import EvalConfig, evaluate
 from grasp_mars.apps.generate import GenerateConfig, generate
+from grasp_mars.data import features as F
 from grasp_mars.data import writer
 from grasp_mars.data.loading import DatasetSpec
 from grasp_mars.io import write_json
@@ -139,16 +140,15 @@ def dataset_stage(
     intervals: list[str] | None = None,
 ) -> Path:
     """A random-policy dataset of training-object pile rounds, recorded by ``policy`` (the
-    depth-pixel pick by default; its folder name is unchanged for that one) under ``intervals``
-    (one drawn per round, ``--interval.mix``; None or [fixed16]: the protocol's, and the folder
-    name is unchanged for it). ``runner`` (where its rounds run) is not part of its key: the
-    dataset does not depend on it."""
+    depth-pixel pick by default) under ``intervals`` (one drawn per round, ``--interval.mix``;
+    None or [fixed16]: the protocol's), in the dataset format ``features.FORMAT``. ``runner``
+    (where its rounds run) is not part of its key: the dataset does not depend on it."""
     policy = policy or DEPTH_PICK
     settings = {} if policy == DEPTH_PICK else {"p": asdict(policy)}
     mixed = bool(intervals) and list(intervals) != ["fixed16"]
     if mixed:
         settings["i"] = list(intervals)
-    data_dir = root / f"dataset_{key(r=rounds, s=seed, **settings)}"
+    data_dir = root / f"dataset_{key(r=rounds, s=seed, f=F.FORMAT, **settings)}"
     if writer.is_complete(data_dir):
         print(f"[cached] dataset {data_dir}")
         return data_dir

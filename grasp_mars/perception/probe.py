@@ -1,6 +1,6 @@
 """Does the state locate the objects? A linear (ridge) probe, pure numpy + scipy.
 
-Why not regress the six position slots of ``observation.objects`` directly: the slots
+Why not regress the six position slots of ``privileged.objects`` directly: the slots
 are in load order, and which object lands in slot k is random per round, so "the position of
 slot k" is not a function of the image and no probe can learn it. The probe therefore regresses
 a permutation-invariant target that *is* a function of the scene, linearly from the state: a

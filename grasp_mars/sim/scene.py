@@ -193,7 +193,7 @@ class SceneConfig:
         if not 0.0 <= self.packed_fraction <= 1.0:
             raise ValueError(f"scene.packed_fraction must be in [0, 1], got {self.packed_fraction}")
         if not 1 <= self.num_objects <= OBJECTS_PER_ROUND:
-            # observation.objects keeps OBJECTS_PER_ROUND slots: further objects
+            # privileged.objects keeps OBJECTS_PER_ROUND slots: further objects
             # would be in the scene (and graspable) but missing from the privileged state
             raise ValueError(
                 f"scene.num_objects must be in 1..{OBJECTS_PER_ROUND}, got {self.num_objects}"

@@ -5,7 +5,7 @@
 Default objective, self-supervised: a depth autoencoder (the 512-d state must reconstruct the
 normalised depth image minus the empty-cell background, with pixels of objects weighted
 ``1 + foreground_weight``). ``--aux_weight`` > 0 adds an auxiliary loss on
-``observation.objects``: a linear head from the state to the probe's object heatmap.
+``privileged.objects``: a linear head from the state to the probe's object heatmap.
 Trained by the one loop of :mod:`grasp_mars.training.loop`: the folder is the encoder
 (``config.json``, ``model.safetensors``, ``normalization.json``) plus ``train_config.json``,
 ``train_log.jsonl``, ``loss.png``, ``train_summary.json`` and ``checkpoints/`` (``--resume``).
