@@ -183,7 +183,7 @@ def test_train_encoder_on_the_fresh_frames_alone(reference, tmp_path):
     assert summary["frames_train"] + summary["frames_val"] == int(fresh.sum())
 
 
-def test_encode_adds_state_and_keeps_everything_else(reference, trained_encoder, tmp_path):
+def test_encode_adds_state_and_keeps_everything_but_the_camera_image(reference, trained_encoder, tmp_path):
     before = {p: p.stat().st_mtime_ns for p in reference.rglob("*")}
     out = tmp_path / "d2"
     assert (
@@ -198,8 +198,9 @@ def test_encode_adds_state_and_keeps_everything_else(reference, trained_encoder,
     )
     src_info, info = read_info(reference), read_info(out)
     assert set(info["features"]) - set(src_info["features"]) == {F.ENV_STATE}
+    assert set(src_info["features"]) - set(info["features"]) == {F.DEPTH_VIEW}  # for viewers
     assert info["total_frames"] == src_info["total_frames"]
-    keys = [k for k in src_info["features"]]
+    keys = [k for k in src_info["features"] if k != F.DEPTH_VIEW]
     a, b = read_columns(reference, keys), read_columns(out, [*keys, F.ENV_STATE])
     for k in keys:
         assert np.array_equal(a[k], b[k]), k

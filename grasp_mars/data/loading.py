@@ -101,6 +101,12 @@ def read_columns(
     files = sorted((root / "data").rglob("*.parquet"))
     if not files:
         raise ValueError(f"dataset {root} has no data files")
+    images = [k for k in keys if info["features"].get(k, {}).get("dtype") in ("image", "video")]
+    if images:
+        raise ValueError(
+            f"{images[0]} is a camera image (PNG in the data files); read the exact depth "
+            f"{F.DEPTH}, or the image through LeRobotDataset"
+        )
     wanted = list(dict.fromkeys([*keys, "index"]))
     if frames is None:
         table = pa.concat_tables([pq.read_table(f, columns=wanted) for f in files])
