@@ -11,6 +11,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3.11 -m venv .venv
 	$(PY) -m pip install --upgrade --quiet pip
+	$(PY) -m pip uninstall --quiet --yes grasp_mars 2>/dev/null || true  # the same code installed under its former name
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
@@ -46,7 +47,7 @@ bench: install
 	$(PY) scripts/bench.py
 
 lint: install
-	.venv/bin/ruff check grasp_mars scripts tests
+	.venv/bin/ruff check grasp_mars lerobot_policy_grasp_mars scripts tests
 
 assets: install
 	$(PY) scripts/make_primitives.py

@@ -20,13 +20,14 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from lerobot.configs.policies import PreTrainedConfig
-from lerobot.configs.types import PolicyFeature
+from lerobot.configs.types import NormalizationMode, PolicyFeature
 from lerobot.optim.optimizers import AdamConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
 from safetensors import SafetensorError
 from safetensors.torch import load_file
 
 from grasp_mars.io import first_line
+from grasp_mars.policies.processors import identity_map
 
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
@@ -63,6 +64,9 @@ class GraspMarsPolicyConfig(PreTrainedConfig):
     """Hub license (unused offline)."""
     pretrained_path: Path | None = None
     """Folder this config was loaded from (set by from_pretrained)."""
+    normalization_mapping: dict[str, NormalizationMode] = field(default_factory=identity_map)
+    """How lerobot's processors normalise each kind of feature, IDENTITY for every kind (the
+    model keeps its own statistics in its weights)."""
 
     @property
     def observation_delta_indices(self) -> None:
@@ -143,6 +147,9 @@ class GraspMarsPolicy(PreTrainedPolicy):
         weights = path / WEIGHTS_FILE
         if not weights.is_file():
             raise ValueError(f"{path} has no {WEIGHTS_FILE}")
+        from grasp_mars.policies.processors import check_processor_steps
+
+        check_processor_steps(path, required=False)  # before lerobot's commands build them
         if config is None:
             config = load_config(path)
         try:
@@ -173,6 +180,13 @@ class GraspMarsPolicy(PreTrainedPolicy):
         instance.to(config.device)
         instance.eval()
         return instance
+
+    def _save_pretrained(self, save_directory: Path) -> None:
+        """The config and weights, and the processors lerobot's commands load beside them."""
+        from grasp_mars.policies.processors import save_processors
+
+        super()._save_pretrained(save_directory)
+        save_processors(self.config, save_directory)
 
     # hooks our offline trainers do not go through
     def get_optim_params(self) -> dict:
