@@ -178,6 +178,8 @@ import gymnasium as gym
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 from lerobot.processor.pipeline import ProcessorStepRegistry
+import lerobot.envs.configs
+import lerobot.policies  # lerobot's own policy types, registered as its commands import them
 import lerobot.processor
 before = (set(PreTrainedConfig.get_known_choices()), set(EnvConfig.get_known_choices()),
           set(ProcessorStepRegistry._registry), set(gym.registry))
