@@ -88,13 +88,22 @@ def test_a_round_stepped_through_the_environment_is_the_round_loops(mode, interv
         assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 10
         with pytest.raises(RuntimeError, match="reset"):
             env.step(env.action_space.sample())
+        # a vector environment's autoreset (no seed, the round over): idle, nothing played
+        env.reset()
+        _, reward, done, _, info = env.step(env.action_space.sample())
+        assert done and reward == 0.0 and not info["is_success"] and len(env.results) == 1
     finally:
         env.close()
 
 
-def test_the_environment_refuses_bad_actions_and_settings():
+def test_the_environment_refuses_bad_actions_and_settings(tmp_path):
     with pytest.raises(ValueError, match="env.mode"):
         GraspCellEnv(GraspCellSettings(mode="chunk"))
+    earlier = tmp_path / "rounds.jsonl"
+    earlier.write_text('{"index": 0}\n')
+    with pytest.raises(ValueError, match="already exists"):  # never mixed with an earlier run
+        GraspCellEnv(GraspCellSettings(rounds_file=str(earlier)))
+    assert earlier.read_text() == '{"index": 0}\n'
     env = GraspCellEnv(GraspCellSettings(scene=SceneConfig(num_objects=1)))
     try:
         obs, info = env.reset(seed=0)

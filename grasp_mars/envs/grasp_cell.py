@@ -35,8 +35,10 @@ Observations (lerobot's evaluator passes only ``pixels`` as uint8 channel-last i
 The reward of a step is the share of the round's objects newly in the box, so an episode's sum
 is its declutter rate (lerobot's ``avg_sum_reward`` is DR); ``info["is_success"]`` is a cleared
 table (``pc_success``). Each finished round's GSR, DR and MSR (:class:`RoundResult`) go to
-``--env.rounds_file`` as one JSON line, and ``close()`` writes the aggregate beside it
-(:data:`SUMMARY_FILE`). ``render()`` is a colour picture of the cell from the camera's viewpoint.
+``--env.rounds_file`` as one JSON line (a file an earlier run left is refused), and ``close()``
+writes the aggregate of every round in it beside it (:data:`SUMMARY_FILE`). A reset without a
+seed right after a round ended (a vector environment's autoreset) idles instead of playing a
+round nobody counts. ``render()`` is a colour picture of the cell from the camera's viewpoint.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ import copy
 import json
 import sys
 from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 from pathlib import Path
 
 import gymnasium as gym
@@ -62,6 +65,8 @@ from grasp_mars.rollout.metrics import RoundResult, aggregate
 from grasp_mars.sim.scene import SceneConfig
 
 GYM_ID = "grasp_mars/GraspCell-v0"
+_CLAIMED: set[Path] = set()
+"""The rounds files this process's environments write (a batch shares one)."""
 MODES = ("sequence", "waypoint")
 SUMMARY_FILE = "grasp_mars_eval.json"
 """Written beside ``rounds_file`` when the environment closes: every round and the aggregate
@@ -179,13 +184,25 @@ class GraspCellEnv(gym.Env):
             )
             self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
         self._next_round = 0
+        self._idle = False
+        self._done = False
         self._results: list[RoundResult] = []
+        self._claim_rounds_file()
         self._obs: Observation | None = None
         self._frame: np.ndarray | None = None
 
     # ---- gymnasium ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start round ``seed`` of the evaluation seed (the next round's index without one).
+        A reset without a seed right after a round ended is a vector environment's autoreset
+        (lerobot's evaluator steps every environment of a batch until the last one is done):
+        the environment then idles, every step ending at once with no reward, instead of
+        playing and recording a round nobody asked for."""
         super().reset(seed=seed)
+        if seed is None and self._done:
+            self._idle = True
+            return self._observation(), {"is_success": False, "round": None}
+        self._idle = False
         index = self._next_round if seed is None else int(seed)
         if index < 0:
             raise ValueError(f"a round index (reset's seed) is >= 0, got {index}")
@@ -203,6 +220,8 @@ class GraspCellEnv(gym.Env):
         return self._observation(), {"is_success": False, "round": index}
 
     def step(self, action):
+        if self._idle:
+            return self._observation(), 0.0, True, False, {"is_success": False, "reward": 0.0}
         if self._done:
             raise RuntimeError("the round is over: call reset()")
         a = np.clip(np.asarray(action, dtype=np.float32).reshape(-1), -1.0, 1.0)
@@ -251,11 +270,17 @@ class GraspCellEnv(gym.Env):
         return self._frame
 
     def close(self) -> None:
+        """Write the summary of every round in the rounds file (every environment of a batch
+        appends its own; the last to close sums them all) and release the simulator."""
         path = self.settings.resolved_rounds_file()
-        if path is not None and self._results:
+        if path is not None and path.is_file():
+            rows = [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
+            names = {f.name for f in dataclass_fields(RoundResult)}
+            rounds = [RoundResult(**{k: v for k, v in r.items() if k in names}) for r in rows]
+            rounds.sort(key=lambda r: r.index)
             summary = {
-                "per_round": [r.to_dict() for r in self._results],
-                "aggregated": aggregate(self._results),
+                "per_round": [r.to_dict() for r in rounds],
+                "aggregated": aggregate(rounds),
                 "settings": {"mode": self.settings.mode, "seed": self.settings.seed},
             }
             (path.parent / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
@@ -288,6 +313,27 @@ class GraspCellEnv(gym.Env):
     def _observe(self) -> None:
         self._obs = self.stepper.observe()
         self._frame = None
+
+    def _claim_rounds_file(self) -> None:
+        """Refuse a rounds file an earlier run left (its rounds are never mixed in); the
+        environments of one process (a batch) share theirs. Without one, say how to get one."""
+        path = self.settings.resolved_rounds_file()
+        if path is None:
+            if not _CLAIMED:
+                print(
+                    "grasp_cell: every round's GSR, DR and MSR are written only when "
+                    "lerobot-eval's --output_dir (or --env.rounds_file) is given",
+                    file=sys.stderr,
+                )
+            return
+        path = path.resolve()
+        if path not in _CLAIMED:
+            if path.exists():
+                raise ValueError(
+                    f"{path} already exists: choose another --output_dir or --env.rounds_file "
+                    "(the rounds of an earlier run are never mixed with these)"
+                )
+            _CLAIMED.add(path)
 
     def _finish(self, result: RoundResult) -> None:
         self._done = True
