@@ -207,7 +207,10 @@ def test_a_round_written_twice_is_kept_once(tmp_path):
     feats = F.dataset_features(8, 8)
     out = tmp_path / "run"
     (out / writer.ROUNDS_DIR).mkdir(parents=True)
-    frame = {k: np.zeros(f["shape"], dtype=f["dtype"]) for k, f in feats.items()}
+    frame = {
+        k: np.zeros(f["shape"], dtype=np.uint8 if f["dtype"] == "image" else f["dtype"])
+        for k, f in feats.items()
+    }
     first = writer.write_round_shard(out, 4, [frame], feats, {"index": 4, "attempt": 1})
     again = writer.write_round_shard(out, 4, [frame], feats, {"index": 4, "attempt": 2})
     assert first == again
