@@ -206,13 +206,11 @@ def test_random_intervals_cut_sequences(tmp_path):
         assert len(wp) == int(1.5 * 2 * HORIZON)
 
 
-def test_lerobot_dataset_viz_shows_our_depth_camera(reference, tmp_path):
-    """lerobot-dataset-viz works on our datasets: its .rrd holds one action row and one depth
-    image per frame, the frame's own depth as the 8-bit camera image; LeRobot sees that image
-    as the dataset's camera and never the privileged object poses as an input."""
-    import rerun as rr
+def test_lerobot_sees_our_depth_camera_and_no_privileged_input(reference):
+    """LeRobot sees the depth image as the dataset's camera, the frame's own depth as the 8-bit
+    camera image, and never the privileged object poses as an input (lerobot-dataset-viz of a
+    round: test_lerobot_train's test of lerobot's three tools)."""
     from lerobot.datasets.utils import dataset_to_policy_features
-    from lerobot.scripts.lerobot_dataset_viz import visualize_dataset
 
     from grasp_mars.data.lerobot_format import depth_image
 
@@ -223,14 +221,6 @@ def test_lerobot_dataset_viz_shows_our_depth_camera(reference, tmp_path):
     item = ds[3]
     want = depth_image(item[F.DEPTH].numpy())
     np.testing.assert_allclose(item[F.DEPTH_VIEW].numpy(), np.moveaxis(want, -1, 0) / 255.0)
-    path = visualize_dataset(ds, episode_index=0, save=True, output_dir=tmp_path)
-    assert path is not None and path.stat().st_size > 0
-    rec = rr.dataframe.load_recording(str(path))
-    table = rec.view(index="frame_index", contents="/action/**").select().read_all()
-    frames_in_episode = int(ds.meta.episodes["length"][0])
-    assert table.num_rows == frames_in_episode
-    images = rec.view(index="frame_index", contents=f"/{F.DEPTH_VIEW}").select().read_all()
-    assert images.num_rows == frames_in_episode
 
 
 def test_generate_defaults_survive_partial_flags():

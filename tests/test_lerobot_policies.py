@@ -172,31 +172,8 @@ def test_lerobot_trains_act_on_the_export_and_our_evaluator_runs_it(exported, tm
     assert 0.0 < info["aggregated"]["msr"] <= 1.0
     assert info["policy"] == {"type": "act", "path": str(folder)}  # what was evaluated
     assert info["config"]["policy"]["type"] == "act"
-    _lerobot_eval_plays_the_same_round(folder, row, tmp_path)
+    # (lerobot-eval of an ACT folder: test_lerobot_train's test of lerobot's three tools)
     _a_crafted_processor_step_is_refused(folder, tmp_path)
-
-
-def _lerobot_eval_plays_the_same_round(folder: Path, row: dict, tmp_path: Path) -> None:
-    """lerobot's own evaluator runs the ACT folder in the cell, one waypoint per step
-    (--env.mode=waypoint), with the outcome grasp-mars-eval gave the same round."""
-    out = tmp_path / "lerobot_eval"
-    cmd = [
-        str(Path(sys.executable).with_name("lerobot-eval")),
-        "--env.type=grasp_cell",
-        "--env.mode=waypoint",
-        *[f"--env.{flag[2:]}" for flag in SMALL[:2]],
-        f"--policy.path={folder}",
-        "--eval.n_episodes=1",
-        "--eval.batch_size=1",
-        "--seed=0",
-        f"--output_dir={out}",
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    (got,) = [json.loads(x) for x in (out / "grasp_mars_rounds.jsonl").read_text().splitlines()]
-    for key in ("index", "attempts", "successes", "removed", "interactions", "msr"):
-        assert got[key] == row[key], key
-    assert (out / "eval_info.json").is_file()
 
 
 def _a_crafted_processor_step_is_refused(folder: Path, tmp_path: Path) -> None:

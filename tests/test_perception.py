@@ -183,7 +183,9 @@ def test_train_encoder_on_the_fresh_frames_alone(reference, tmp_path):
     assert summary["frames_train"] + summary["frames_val"] == int(fresh.sum())
 
 
-def test_encode_adds_state_and_keeps_everything_but_the_camera_image(reference, trained_encoder, tmp_path):
+def test_encode_adds_state_and_keeps_everything_but_the_camera_image(
+    reference, trained_encoder, tmp_path
+):
     before = {p: p.stat().st_mtime_ns for p in reference.rglob("*")}
     out = tmp_path / "d2"
     assert (

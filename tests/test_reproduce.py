@@ -178,7 +178,9 @@ def test_a_configs_flags_select_its_rows():
     from grasp_mars.experiments.pipeline import FULL_COMPARISON
 
     every = selected(ReproduceConfig(paper_row=True, **FULL_COMPARISON))
-    assert every[:3] == ["mars_td3bc", "mars_td3bc_actor", "mars_td3bc_paper"]
+    assert every[:4] == ["mars_td3bc", "mars_td3bc_actor", "mars_td3bc_lerobot",
+                         "mars_td3bc_paper"]  # fmt: skip
+    assert "mars_td3bc_lerobot" not in selected(ReproduceConfig(lerobot_train=False))
     assert "mars_td3bc_gf" not in every and "act_successes_heightmap" not in every
     assert every[-4:] == ["oracle", "heightmap_oracle", "random_data", "random"]
     few = selected(
@@ -216,8 +218,19 @@ def _fake_stages(tmp_path, monkeypatch):
     monkeypatch.setattr(
         pipeline, "encoder_stage", lambda *a, **k: (runs.enc_dir, runs.encoded, runs.probe_dir)
     )
+
+    def fake_lerobot_train(out, view, tcfg, timings=None):
+        trained.append((out.name, f"lerobot-train {tcfg.policy.type}", tcfg.seed, tcfg.policy))
+        return out / "checkpoints" / "last" / "pretrained_model"
+
     monkeypatch.setattr(pipeline, "train_stage", fake_train)
     monkeypatch.setattr(pipeline, "eval_stage", fake_eval)
+    monkeypatch.setattr(pipeline.lerobot_stages, "grasp_mars_train_stage", fake_lerobot_train)
+    monkeypatch.setattr(
+        pipeline.lerobot_stages,
+        "view_stage",
+        lambda root, encoded, segments, t=None: root / f"chunks_{segments}",
+    )
     return trained, evals, root
 
 
@@ -236,6 +249,7 @@ def test_run_stages_trains_and_evaluates_each_selected_row_in_folders_named_as_b
         lerobot_baselines=[], mars_analysis=False, any_interval=False, paper_row=True,
         eval_intervals=[], interval_study=[], latent_dims=[], oracle_intervals=[], unseen=False,
         grasp_map_global="state_action", random_rows=True, grasp_map_channels=16,
+        lerobot_train=False,
     )  # fmt: skip
     pipeline.run_stages(cfg, pipeline.Timings())
     fields = {"encoder_states": cfg.mars_encoder_states, "kl_weight": cfg.mars_kl_weight}
@@ -364,6 +378,19 @@ def test_the_any_interval_recipe_trains_every_row_for_it_and_evaluates_it_at_eve
     assert [n for n, s in names if n.startswith("mars_td3bc_z")] == ["mars_td3bc_z4@random16"]
     study_evals = [e for e in evals if e[0] in study or "_z4" in e[0]]
     assert study_evals and not any(e[3] for e in study_evals)  # no replays
+    # the headline trained by lerobot-train: the first seed, the headline's MARS and settings
+    (lt,) = [t for t in trained if t[1] == "lerobot-train mars_td3bc"]
+    head = [t for t in trained if t[1] == "mars_td3bc" and t[2] == 5][0]
+    assert (
+        lt[2] == 5
+        and lt[3] == head[3]
+        and lt[0] == head[0].replace("mars_td3bc_mars", "mars_td3bc_lerobot")
+    )
+    rows = [e for e in evals if e[0].startswith("mars_td3bc_lerobot")]
+    assert [(e[0], e[1], e[2], e[3]) for e in rows] == [
+        ("mars_td3bc_lerobot", f"{lt[0]}_c64_r3_m8_mem", 0, False),
+        ("mars_td3bc_lerobot@random16", f"{lt[0]}_c64_r3_m8_mem", 0, False),
+    ]
 
 
 @pytest.mark.parametrize(

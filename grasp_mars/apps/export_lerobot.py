@@ -28,11 +28,22 @@ targets live in (:func:`~grasp_mars.data.lerobot_format.heightmap_image`).
 
 ``--episodes=successes`` keeps only interactions that grasped (filtered BC, the usual way to
 imitate a random policy's good episodes).
+
+``--view=chunks`` writes instead what ``lerobot-train`` trains grasp_mars's own MARS and
+interaction-level TD3-BC on, from an encoded dataset (grasp-mars-encode's): one frame per
+chunk (``--segments=interaction`` or ``plan``) with the embedding, robot state and metric depth
+of its observation and of the next one, the ``(16, 5)`` executed waypoints, ``action_is_pad``,
+reward and done, one episode per round; ``--view=waypoints`` one frame per waypoint, for the
+frame-level TD3-BC types (:mod:`grasp_mars.data.chunk_view`)::
+
+    grasp-mars-export-lerobot --view=chunks --segments=plan \\
+        --dataset.root=datasets/random_pile_encoded --output_dir=datasets/random_pile_chunks
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -41,8 +52,9 @@ import numpy as np
 from tqdm import tqdm
 
 from grasp_mars.constants import YAW_INDEX
+from grasp_mars.data import chunk_view, lerobot_format, writer
 from grasp_mars.data import features as F
-from grasp_mars.data import lerobot_format, writer
+from grasp_mars.data.chunks import SEGMENTS
 from grasp_mars.data.lerobot_format import (
     DEPTH_IMAGE_RANGE_M,
     HEIGHTMAP_RANGE_M,
@@ -56,13 +68,15 @@ from grasp_mars.data.loading import DatasetSpec, dataset_camera, read_columns, r
 from grasp_mars.io import UserError, refuse_existing, versions, write_json
 
 EPISODES = ("all", "successes")
+VIEWS = ("interactions", *chunk_view.VIEWS)
 EXPORT_FILE = lerobot_format.EXPORT_FILE
 
 
 @dataclass
 class ExportConfig:
-    """Export a grasp_mars dataset as a LeRobot dataset lerobot's ACT and Diffusion Policy
-    train on (one episode per interaction, depth as an image)."""
+    """Export a grasp_mars dataset as a LeRobot dataset lerobot-train trains on, the view
+    lerobot's ACT and Diffusion Policy see (one episode per interaction, depth as an image) or
+    the chunks grasp_mars's MARS and TD3-BC learn from (--view=chunks)."""
 
     dataset: DatasetSpec = field(default_factory=DatasetSpec)
     output_dir: str | None = None
@@ -77,6 +91,16 @@ class ExportConfig:
     (observation.images.heightmap, the top-down heightmap reprojected from it, 48 x 48 cells
     over the workspace, the grasp-map critic's view, where an object's image position is its
     world xy)."""
+    view: str = "interactions"
+    """interactions (lerobot's visual policies' view, above) | chunks (what lerobot-train
+    trains grasp_mars's MARS and interaction-level TD3-BC types on, from an encoded dataset;
+    one frame per chunk with s and s', the (16, 5) waypoints as action, action_is_pad, reward
+    and done) | waypoints (the same per waypoint, for td3bc and dense_td3bc). episodes and
+    image apply to the interactions view only."""
+    segments: str = "interaction"
+    """With --view=chunks, what one chunk is, interaction (what followed one observation) |
+    plan (16 waypoints of the recording policy in a row); the policy's --policy.segments must
+    match."""
 
 
 def interactions(columns: dict[str, np.ndarray]) -> list[np.ndarray]:
@@ -100,6 +124,10 @@ def export(cfg: ExportConfig) -> dict:
         raise UserError("--dataset.root is required (a grasp-mars-generate dataset)")
     if not cfg.output_dir:
         raise UserError("--output_dir is required (e.g. --output_dir=datasets/NAME_lerobot)")
+    if cfg.view not in VIEWS:
+        raise UserError(f"view must be one of {', '.join(VIEWS)}, got {cfg.view!r}")
+    if cfg.view in chunk_view.VIEWS:
+        return export_transitions(cfg)
     if cfg.episodes not in EPISODES:
         raise UserError(f"episodes must be one of {', '.join(EPISODES)}, got {cfg.episodes!r}")
     if cfg.image not in IMAGES:
@@ -167,4 +195,60 @@ def export(cfg: ExportConfig) -> dict:
         f"wrote {stats['episodes']} interaction episodes ({stats['frames']} frames, "
         f"{cfg.episodes}) of {src} to {out} (repo id {repo_id})"
     )
+    return stats
+
+
+def export_transitions(cfg: ExportConfig) -> dict:
+    """``--view=chunks|waypoints``: a transition view of an encoded dataset
+    (:mod:`grasp_mars.data.chunk_view`)."""
+    from grasp_mars.perception.encoded import dataset_encoder
+
+    if cfg.segments not in SEGMENTS:
+        raise UserError(f"segments must be one of {', '.join(SEGMENTS)}, got {cfg.segments!r}")
+    src = Path(cfg.dataset.root)
+    try:
+        info = read_info(src)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    missing = [k for k in chunk_view.COPIED if k not in info["features"]]
+    if missing:
+        raise UserError(
+            f"dataset {src} has no {missing[0]!r}; the chunk view is made from an encoded "
+            "dataset (grasp-mars-encode)"
+        )
+    encoder = dataset_encoder(src)
+    out = Path(cfg.output_dir).expanduser().resolve()
+    refuse_existing(out)
+    t0 = time.perf_counter()
+    try:
+        if cfg.view == chunk_view.CHUNKS:
+            frames, rounds, episodes = chunk_view.chunk_episodes(src, cfg.segments)
+        else:
+            frames, rounds, episodes = chunk_view.waypoint_episodes(src)
+    except ValueError as e:
+        raise UserError(f"dataset {src}: {e}") from None
+    if out.exists():  # an empty folder: LeRobotDataset.create makes it itself
+        out.rmdir()
+    repo_id = cfg.repo_id or f"grasp_mars/{out.name}"
+    feats = chunk_view.view_features(info["features"], cfg.view)
+    episodes = tqdm(episodes, total=rounds, desc=f"export {cfg.view}")
+    try:
+        writer.write_episodes(out, repo_id, feats, episodes)
+    except BaseException:
+        shutil.rmtree(out, ignore_errors=True)  # (made here, a moment ago: nothing else in it)
+        raise
+    stats = {
+        "source": str(src.resolve()),
+        "encoder": str(encoder),
+        "camera": asdict(dataset_camera(src)),
+        "view": cfg.view,
+        "segments": cfg.segments if cfg.view == chunk_view.CHUNKS else "waypoint",
+        "episodes": rounds,
+        "frames": frames,
+        "wall_s": time.perf_counter() - t0,
+    }
+    record = {"config": _recorded(cfg), "stats": stats, "repo_id": repo_id, "versions": versions()}
+    write_json(out / EXPORT_FILE, record)
+    print(f"wrote {frames} {stats['segments']} transitions of {rounds} rounds of {src} to {out} "
+          f"(repo id {repo_id})")  # fmt: skip
     return stats

@@ -103,6 +103,40 @@ def remove_unfinished(output_dir: Path, wait_s: float = WRITER_WAIT_S) -> list[s
     return removed
 
 
+WIDE_FEATURE = 64
+"""1-D float features with more values than this get their statistics from :func:`episode_stats`
+(the embedding, a view's flat depth)."""
+
+
+def episode_stats(episode_data: dict, features: dict, quantile_list=None) -> dict:
+    """lerobot's ``compute_episode_stats``, except for wide 1-D float features: their min, max,
+    mean, std, count and quantiles come from numpy in one pass (the quantiles exact where
+    lerobot's interpolate a histogram), where lerobot's loop costs ~0.4 ms per value and
+    episode (a 4,096-value feature, 1.5 s an episode)."""
+    from lerobot.datasets.compute_stats import DEFAULT_QUANTILES, compute_episode_stats
+
+    wide = {
+        k
+        for k, f in features.items()
+        if k in episode_data
+        and f["dtype"] in ("float32", "float64")
+        and len(f["shape"]) == 1
+        and f["shape"][0] > WIDE_FEATURE
+    }
+    rest = {k: v for k, v in episode_data.items() if k not in wide}
+    stats = compute_episode_stats(rest, features, quantile_list)
+    quantiles = list(quantile_list or DEFAULT_QUANTILES)
+    for k in wide:
+        a = np.asarray(episode_data[k])
+        mean = a.mean(0)
+        qs = np.quantile(a, quantiles, axis=0) if len(a) > 1 else [mean] * len(quantiles)
+        stats[k] = {"min": a.min(0), "max": a.max(0), "mean": mean, "std": a.std(0),
+                    "count": np.array([len(a)])}  # fmt: skip
+        for q, v in zip(quantiles, qs, strict=True):
+            stats[k][f"q{int(q * 100):02d}"] = np.asarray(v, dtype=a.dtype)
+    return stats
+
+
 def write_episodes(root: Path, repo_id: str, features: dict, episodes, tasks=None) -> None:
     """Write a new LeRobot dataset at ``root`` (which must not exist): ``episodes`` is an
     iterable of frame lists (each frame a dict of numpy arrays, ``features`` keys);
@@ -122,17 +156,25 @@ def write_episodes(root: Path, repo_id: str, features: dict, episodes, tasks=Non
         robot_type=F.ROBOT_TYPE,
         use_videos=False,
     )
-    for n, frames in enumerate(episodes):
-        task = tasks[n] if tasks is not None else F.TASK
-        for frame in frames:
-            ds.add_frame(frame | {"task": task})
-        # embed_images only embeds image/video files; with none it is a datasets.map copy of
-        # the episode that cost ~0.4 s per round (2/3 of writing it), so it is skipped
-        if images:  # (grasp-mars-export-lerobot's views) embedded as lerobot does
-            ds.save_episode()
-            continue
-        with mock.patch.object(lerobot_dataset, "embed_images", lambda d: d):
-            ds.save_episode()
+    # stats.json once at the end, not rewritten after every episode (0.45 s an episode for a
+    # view with 8,192 depth values a frame)
+    with (
+        mock.patch.object(lerobot_dataset, "compute_episode_stats", episode_stats),
+        mock.patch.object(lerobot_dataset, "write_stats", lambda stats, root: None),
+    ):
+        for n, frames in enumerate(episodes):
+            task = tasks[n] if tasks is not None else F.TASK
+            for frame in frames:
+                ds.add_frame(frame | {"task": task})
+            # embed_images only embeds image/video files; with none it is a datasets.map copy
+            # of the episode that cost ~0.4 s per round (2/3 of writing it), so it is skipped
+            if images:  # (grasp-mars-export-lerobot's views) embedded as lerobot does
+                ds.save_episode()
+                continue
+            with mock.patch.object(lerobot_dataset, "embed_images", lambda d: d):
+                ds.save_episode()
+    if ds.meta.stats is not None:
+        lerobot_dataset.write_stats(ds.meta.stats, ds.meta.root)
     ds.finalize()
 
 

@@ -23,6 +23,7 @@ from grasp_mars.experiments.methods import (
     AT,
     COMPARISON,
     HEADLINE,
+    LEROBOT_TRAINED,
     METHODS,
     PACKED,
     PROTOCOL,
@@ -293,6 +294,39 @@ def _paired_lead(head: dict, other: dict) -> dict:
     sets were paired."""
     out = {k: _paired(head, other, k) for k in ("gsr", "dr")}
     return out | {"seeds": min(len(other["gsr"]["per_seed"]), len(head["gsr"]["per_seed"]))}
+
+
+EVAL_NOISE = 0.035
+"""About the noise of one 15-round evaluation's GSR (the project's measure)."""
+PAIRED_BAND = round(math.sqrt(2) * EVAL_NOISE, 3)
+"""The noise band of the difference of two such evaluations on the same scenes."""
+
+
+def lerobot_train_check(methods: dict[str, dict], method: str = HEADLINE) -> dict:
+    """Row :data:`LEROBOT_TRAINED` (the headline trained by lerobot-train) against the
+    headline's first training seed, on the same scenes, under each interval it ran: GSR and DR
+    of each and the differences; met where every GSR difference lies within
+    :data:`PAIRED_BAND`. ``{}`` for a run without the row."""
+    rows = []
+    for name in sorted(m for m in methods if m.split(AT, 1)[0] == LEROBOT_TRAINED):
+        interval = name.split(AT, 1)[1] if AT in name else PROTOCOL
+        head = methods.get(method if interval == PROTOCOL else f"{method}{AT}{interval}")
+        if head is None:
+            continue
+        row, first = methods[name], {k: head[k]["per_seed"][0] for k in ("gsr", "dr")}
+        got = {k: row[k]["mean"] for k in ("gsr", "dr")}
+        rows.append({
+            "interval": interval,
+            "lerobot_train": got,
+            "headline_first_seed": first,
+            "gsr_diff": got["gsr"] - first["gsr"],
+            "dr_diff": got["dr"] - first["dr"],
+            "rounds": row["rounds"],
+        })  # fmt: skip
+    if not rows:
+        return {}
+    met = all(abs(r["gsr_diff"]) <= PAIRED_BAND + 1e-9 for r in rows)
+    return {"rows": rows, "band": PAIRED_BAND, "met": met}
 
 
 def interval_goal_check(methods: dict[str, dict], method: str = HEADLINE) -> dict:

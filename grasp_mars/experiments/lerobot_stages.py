@@ -172,3 +172,95 @@ def training_record(policy_dir: str | Path) -> dict | None:
         if (folder / RECORD).is_file():
             return json.loads((folder / RECORD).read_text())
     return None
+
+
+def view_stage(root: Path, encoded: Path, segments: str, timings: Timings | None) -> Path:
+    """The chunk view (``segments`` chunks) of the encoded dataset ``encoded``, exported into
+    ``root`` unless done: what lerobot-train trains a grasp_mars model on."""
+    out = root / f"chunks_{key(d=encoded.name, s=segments)}"
+    if done(out, EXPORT_FILE):
+        return out
+    fresh(out)
+    t0 = time.perf_counter()
+    spec = DatasetSpec(root=str(encoded))
+    export(ExportConfig(dataset=spec, output_dir=str(out), view="chunks", segments=segments))
+    if timings is not None:
+        timings.add("lerobot_export", time.perf_counter() - t0)
+    return out
+
+
+def _flag(value) -> str:
+    """A config value as a draccus command-line value."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if value is None:
+        return "null"
+    if isinstance(value, list | tuple):
+        return "[" + ",".join(_flag(v) for v in value) + "]"
+    return str(value)
+
+
+POLICY_BOOKKEEPING = ("type", "input_features", "output_features", "pretrained_path", "device")
+"""Config fields lerobot-train fills or the command names itself (not passed as flags)."""
+
+
+def policy_flags(config) -> list[str]:
+    """``--policy.*`` flags that make lerobot-train build ``config``: its type and every field
+    that differs from the type's defaults."""
+    import draccus
+
+    ours, defaults = draccus.encode(config), draccus.encode(type(config)())
+    flags = [f"--policy.type={config.type}", "--policy.device=cpu", "--policy.push_to_hub=false"]
+    for name, value in ours.items():
+        if name not in POLICY_BOOKKEEPING and defaults.get(name) != value:
+            flags.append(f"--policy.{name}={_flag(value)}")
+    return flags
+
+
+def grasp_mars_train_stage(out: Path, view: Path, tcfg, timings: Timings | None = None) -> Path:
+    """lerobot-train of the grasp_mars model ``tcfg`` (a grasp-mars-train TrainConfig: policy,
+    steps, batch size, seed) on chunk view ``view`` into ``out`` unless done; returns its policy
+    folder. Two data workers, one thread each (on 2 cores 1.6x faster than loading in the
+    training process: lerobot's loader costs ~2.7 ms a sample here)."""
+    if done(out, RECORD):
+        return out / PRETRAINED
+    fresh(out)
+    steps, batch = tcfg.steps, tcfg.batch_size
+    args = [
+        f"--dataset.repo_id=grasp_mars/{view.name}",
+        f"--dataset.root={view}",
+        *policy_flags(tcfg.policy),
+        f"--output_dir={out}",
+        f"--steps={steps}",
+        f"--batch_size={batch}",
+        "--num_workers=2",
+        f"--log_freq={max(1, steps // 10)}",
+        f"--save_freq={steps}",
+        f"--seed={tcfg.seed}",
+        "--wandb.enable=false",
+    ]
+    print(f"lerobot-train {tcfg.policy.type}: {steps} steps, batch {batch} -> {out}")
+    env = {**os.environ, "WANDB_MODE": "disabled", "OMP_NUM_THREADS": "1"}
+    t0 = time.perf_counter()
+    run = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_train", *args], env=env)
+    wall = time.perf_counter() - t0
+    if run.returncode != 0 or not (out / PRETRAINED / "config.json").is_file():
+        raise UserError(
+            f"lerobot-train of {tcfg.policy.type} failed (exit {run.returncode}); see its output"
+        )
+    exported = read_json_dict(view / EXPORT_FILE, "export record")["stats"]
+    record = {
+        "command": shlex.join(["lerobot-train", *args]),
+        "policy_type": tcfg.policy.type,
+        "dataset": str(view),
+        "dataset_episodes": exported["episodes"],
+        "dataset_frames": exported["frames"],
+        "steps": steps,
+        "batch_size": batch,
+        "seed": tcfg.seed,
+        "wall_s": wall,
+    }
+    write_json(out / RECORD, record)
+    if timings is not None:
+        timings.add("lerobot_train", wall)
+    return out / PRETRAINED

@@ -37,6 +37,10 @@ configuration, then each change added); PATHS, the rows whose first-seed round 0
 
 HEADLINE = "mars_td3bc"
 """The row the goal is about."""
+LEROBOT_TRAIN = "lerobot-train"
+"""A row's trainer (``Method.trainer``) when lerobot's own command trains it."""
+LEROBOT_TRAINED = "mars_td3bc_lerobot"
+"""The headline trained by lerobot-train instead (its paired check, summary ``lerobot_train``)."""
 
 VARIANTS: dict[str, dict] = {
     "mars": {},
@@ -90,6 +94,9 @@ class Method:
     """LEROBOT rows: the exported interactions (all | successes)."""
     image: str = ""
     """LEROBOT rows: the image the policy sees (depth | heightmap)."""
+    trainer: str = ""
+    """Trained rows: "" (grasp-mars-train) | LEROBOT_TRAIN (lerobot-train, on the dataset's
+    chunk view, with the row's fields as --policy.* flags)."""
 
     @property
     def sequence(self) -> bool:
@@ -106,6 +113,11 @@ METHODS: dict[str, Method] = {
     "mars_td3bc_actor": Method(
         "MARS-TD3-BC, actor alone", MARS, "mars_td3bc", latent="mars", critic=RUN_CRITIC,
         acting=ACTOR, reuses="mars_td3bc", needs="candidates", groups=(CHANGE,),
+    ),
+    LEROBOT_TRAINED: Method(
+        "MARS-TD3-BC trained by lerobot-train (the headline's data, MARS model and settings)",
+        MARS, "mars_td3bc", latent="mars", critic=RUN_CRITIC, acting=SELECT,
+        trainer=LEROBOT_TRAIN, needs="lerobot_train",
     ),
     "mars_td3bc_paper": Method(
         "MARS-TD3-BC, paper-faithful (MLP critic, gamma 0.99, actor alone)", MARS, "mars_td3bc",

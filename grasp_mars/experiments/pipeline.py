@@ -34,6 +34,7 @@ from grasp_mars.experiments.methods import (
     CRITICS,
     HEADLINE,
     LEROBOT_BASELINES,
+    LEROBOT_TRAIN,
     MARS,
     METHODS,
     PROTOCOL,
@@ -292,6 +293,11 @@ class PipelineConfig(RunnerConfig):
     scenes and a mean pools 15 x seeds scenes) | shared (every policy on eval_seed, 15 scenes)."""
     rerun: bool = True
     """Write Rerun replays of the first training seed's evaluation rounds."""
+    lerobot_train: bool = True
+    """Also train the headline's MARS-TD3-BC with lerobot-train (lerobot's own command, on the
+    dataset's chunk view, the first training seed's MARS model and the headline's settings) and
+    evaluate it on that seed's scenes: row mars_td3bc_lerobot, checked against the headline's
+    first seed on the same scenes (about 13 min on 2 cores)."""
     lerobot_baselines: list[str] = field(default_factory=list)
     """lerobot's own chunking policies, trained by lerobot-train on the dataset exported for
     them and evaluated on the scenes of the comparison seeds (act_all, ACT on every interaction |
@@ -564,22 +570,30 @@ class _Pipeline:
         out = self.root / f"{r.folder or method}_{k}"
         return out, self.train_config(r.policy, seed, cfg.td3bc_steps, fields)
 
-    def acting(self, method: str, out: Path) -> tuple[PolicySpec, str]:
-        """How row ``method`` acts with folder ``out``: its policy spec and evaluation ident."""
-        acting = METHODS[method].acting
+    def acting(self, method: str, out: Path, name: str = "") -> tuple[PolicySpec, str]:
+        """How row ``method`` acts with folder ``out``: its policy spec and evaluation ident
+        (from ``name``, the training folder's, default ``out``'s)."""
+        acting, name = METHODS[method].acting, name or out.name
         if acting == SELECT:
             fields, suffix = selection(self.cfg)
-            return PolicySpec(path=str(out), **fields), out.name + suffix
+            return PolicySpec(path=str(out), **fields), name + suffix
         if acting == ACTOR:
             spec = PolicySpec(path=str(out), candidates=0, refine_iters=0, map_proposals=0)
-            return spec, f"{out.name}_c0"
-        return PolicySpec(path=str(out)), out.name
+            return spec, f"{name}_c0"
+        return PolicySpec(path=str(out)), name
 
     def trained(self, method: str, seed: int, source: Path) -> None:
-        """Train row ``method`` on ``source`` and evaluate it under every interval, then the rows
-        that reuse its folder, then those of them evaluated on the packed layout too."""
+        """Train row ``method`` on ``source`` (with grasp-mars-train, or lerobot-train on the
+        chunk view) and evaluate it under every interval, then the rows that reuse its folder,
+        then those of them evaluated on the packed layout too."""
         out, tcfg = self.td3bc_folder(method, seed, source)
-        train_stage(out, tcfg, self.timings, "td3bc")
+        name = out.name
+        if METHODS[method].trainer == LEROBOT_TRAIN:
+            view = lerobot_stages.view_stage(self.root, self.runs.encoded, tcfg.policy.segments,
+                                             self.timings)  # fmt: skip
+            out = lerobot_stages.grasp_mars_train_stage(out, view, tcfg, self.timings)
+        else:
+            train_stage(out, tcfg, self.timings, "td3bc")
         self.folders[method, seed] = out
         group = [method, *(m for m in self.rows if METHODS[m].reuses == method)]
         group = [m for m in group if self.trains(m, seed)]
@@ -587,9 +601,9 @@ class _Pipeline:
         for layout, objects in SPLITS:
             for interval in self.intervals(layout, objects=objects):
                 for m in (m for m in group if (layout, objects) in self.splits(m)):
-                    spec, ident = self.acting(m, out)
+                    spec, ident = self.acting(m, out, name)
                     rerun = first and METHODS[m].acting != ACTOR and layout == "pile"
-                    rerun = rerun and objects == "test"
+                    rerun = rerun and objects == "test" and not METHODS[m].trainer
                     self.evaluate(m, seed, spec, ident, rerun, layout, interval=interval,
                                   objects=objects)  # fmt: skip
 

@@ -323,6 +323,43 @@ def _wrist_goal(s: dict) -> list[str]:
     ]
 
 
+def _lerobot_train(s: dict) -> list[str]:
+    """The headline trained by lerobot-train against its first seed (none without the row)."""
+    check = s.get("lerobot_train")
+    if not check:
+        return []
+    rows = [
+        [interval_words(r["interval"]), f"{r['rounds']}",
+         f"{r['headline_first_seed']['gsr']:.3f} / {r['headline_first_seed']['dr']:.3f}",
+         f"{r['lerobot_train']['gsr']:.3f} / {r['lerobot_train']['dr']:.3f}",
+         f"{r['gsr_diff']:+.3f} / {r['dr_diff']:+.3f}"]
+        for r in check["rows"]
+    ]  # fmt: skip
+    verdict = "within" if check["met"] else "**outside**"
+    return [
+        "## MARS-TD3-BC trained by lerobot-train",
+        "",
+        "The headline's first training seed trained again by lerobot's own `lerobot-train` "
+        "(on the dataset's chunk view, `grasp-mars-export-lerobot --view=chunks`, with the same "
+        "MARS model, settings, steps and batch; lerobot's seeding, sampling and optimiser "
+        "for the actor) and evaluated on the same scenes. Paired GSR difference "
+        f"{verdict} the noise band ±{check['band']:.3f} of two 15-round evaluations (one scene "
+        "set).",
+        "",
+        markdown_table(
+            [
+                "interval",
+                "rounds",
+                "grasp-mars-train GSR / DR",
+                "lerobot-train GSR / DR",
+                "difference",
+            ],
+            rows,
+        ),  # fmt: skip
+        "",
+    ]
+
+
 def _dense_why(s: dict) -> list[str]:
     """Where dense observation does not lead vanilla, the issue's alternative: the measured why
     (the single-step section), in one sentence with its figures; nothing without them."""
@@ -616,7 +653,7 @@ def _hardware(s: dict) -> list[str]:
 
 SECTIONS = (
     _title, _setup, _pile, _packed, _intervals, _unseen, _goal, _interval_goal, _wrist_goal,
-    _studies,
+    _lerobot_train, _studies,
     _changes_section, _training, _ablation,
     _curves_and_paths, _gates, _diagnostics, _single_step, _lerobot_points, _probe, _analysis,
     _pretrained, _commands, _hardware,

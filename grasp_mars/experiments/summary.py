@@ -26,6 +26,7 @@ from grasp_mars.experiments.aggregate import (
     goal_check,
     hardware,
     interval_goal_check,
+    lerobot_train_check,
     single_step_checks,
     studies,
     train_log,
@@ -239,6 +240,7 @@ def summarize(cfg, results_dir: Path, runs: Runs, timings: dict) -> dict:
         "goal": goal_check(methods),
         "interval_goal": interval_goal_check(methods),
         "wrist_goal": wrist_goal_check(methods),
+        "lerobot_train": lerobot_train_check(methods),
         "studies": study,
         "training": training_costs(pile_methods(methods), runs.enc_dir),
         "ablation": {

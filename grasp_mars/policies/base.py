@@ -70,6 +70,7 @@ class GraspMarsPolicyConfig(PreTrainedConfig):
 
     @property
     def observation_delta_indices(self) -> None:
+        """None: a view's frame holds s' itself (:mod:`grasp_mars.data.chunk_view`)."""
         return None
 
     @property
@@ -188,8 +189,8 @@ class GraspMarsPolicy(PreTrainedPolicy):
         super()._save_pretrained(save_directory)
         save_processors(self.config, save_directory)
 
-    # hooks our offline trainers do not go through
-    def get_optim_params(self) -> dict:
+    def get_optim_params(self):
+        """What lerobot-train's optimiser steps (every parameter; TD3-BC's actor only)."""
         return self.parameters()
 
     def reset(self) -> None:

@@ -42,12 +42,13 @@ are buffers too: :meth:`MarsPolicy.decode` maps a policy's [-1, 1] output into t
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as Fn
 from torch import Tensor, nn
 
 from grasp_mars.constants import HAND_DIM
-from grasp_mars.control.action_space import robot_state_of
+from grasp_mars.control.action_space import robot_state_of, waypoint_columns
 from grasp_mars.data import features as F
 from grasp_mars.policies.base import GraspMarsPolicy
 from grasp_mars.policies.mars.configuration_mars import MarsConfig
@@ -78,6 +79,17 @@ def kl_divergence(mean: Tensor, log_std: Tensor) -> Tensor:
     return 0.5 * (mean.pow(2) + torch.exp(2 * log_std) - 1.0 - 2 * log_std).sum(dim=-1)
 
 
+def masked_action_stats(
+    actions: torch.Tensor, mask: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean and variance ``(c, d)`` of chunks' waypoints ``actions (N, c, d)`` per index and
+    channel, over the executed ones (``mask (N, c)``) only: what MARS standardises by."""
+    m = mask.unsqueeze(-1).to(actions.dtype)
+    n = m.sum(0).clamp_min(1.0)
+    mean = (actions * m).sum(0) / n
+    return mean, ((actions - mean) ** 2 * m).sum(0) / n
+
+
 class MarsPolicy(GraspMarsPolicy):
     """The MARS VAE as a lerobot PreTrainedPolicy (an action decoder, not a controller: the
     TD3-BC policy picks z and v, :meth:`decode` turns them into a sequence)."""
@@ -85,7 +97,7 @@ class MarsPolicy(GraspMarsPolicy):
     config_class = MarsConfig
     name = "mars"
 
-    def __init__(self, config: MarsConfig, **kwargs):
+    def __init__(self, config: MarsConfig, dataset_stats=None, dataset_meta=None, **kwargs):
         super().__init__(config)
         c = self.config = config
         h, n_v, d = c.hidden_dim, int(c.use_scale), c.input_dim
@@ -111,6 +123,33 @@ class MarsPolicy(GraspMarsPolicy):
         self.dynamics_head = (
             nn.Sequential(nn.Linear(h, h), nn.ReLU(), nn.Linear(h, d)) if c.use_dynamics else None
         )
+        self._seen: dict[int, tuple[Tensor, Tensor, Tensor]] = {}
+        """lerobot-train: each chunk trained on, by frame index (its latent bounds' data)."""
+        if dataset_meta is not None:  # lerobot's make_policy, training on a dataset
+            self.from_lerobot_dataset(dataset_meta, dataset_stats)
+
+    def from_lerobot_dataset(self, dataset_meta, dataset_stats) -> None:
+        """Check that lerobot-train reads the chunk view and take its statistics
+        (:func:`~grasp_mars.policies.lerobot_train.view_statistics`; a loaded model keeps its
+        own)."""
+        from grasp_mars.policies import lerobot_train as lt
+
+        c = self.config
+        lt.check_training_data(c, dataset_meta)
+        if c.pretrained_path:
+            return
+        stats = lt.view_statistics(dataset_meta, c.robot_state, c.yaw)
+        self.set_state_normalization(stats["state_mean"], stats["state_std"])
+        mean, var = (t.numpy() for t in masked_action_stats(stats["action"], stats["executed"]))
+        if mean.shape[0] != c.horizon:
+            raise ValueError(
+                f"the chunk view's chunks have {mean.shape[0]} waypoints, MARS {c.horizon}"
+            )
+        cols = waypoint_columns(c.action_dim)
+        mean, var = mean[:, cols], var[:, cols]
+        if c.standardize_actions == "global":
+            var = np.full_like(var, var.mean())
+        self.set_action_normalization(mean, np.sqrt(var))
 
     # ---- statistics ------------------------------------------------------------------
     def set_state_normalization(self, mean, std) -> None:
@@ -256,7 +295,10 @@ class MarsPolicy(GraspMarsPolicy):
     # ---- training --------------------------------------------------------------------
     def forward(self, batch: dict[str, Tensor], sample: bool = True) -> tuple[Tensor, dict]:
         """L_MARS of a batch: ``action (B, c, d)``, ``action_mask (B, c)``, ``cond_states (B, n,
-        S)``, ``state (B, S)``, ``next_state (B, S)``, ``has_next (B,)`` (raw states)."""
+        S)``, ``state (B, S)``, ``next_state (B, S)``, ``has_next (B,)`` (raw states), or a
+        ``lerobot-train`` batch of the chunk view (:meth:`view_batch`)."""
+        if "cond_states" not in batch:
+            batch = self.view_batch(batch)
         cfg = self.config
         u, mask = batch["action"], batch["action_mask"].to(batch["action"].dtype)
         v = transition_scale(u, mask, cfg.scale_bound) if cfg.use_scale else None
@@ -279,6 +321,59 @@ class MarsPolicy(GraspMarsPolicy):
             "kl": kl.item(),
             "dyn": dyn.item(),
         }
+
+    def view_batch(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """A chunk-view batch (:mod:`grasp_mars.policies.lerobot_train`) as :meth:`forward`'s
+        own; in training, remembers its chunks for the latent bounds (:meth:`seen_bounds`)."""
+        from grasp_mars.data.chunk_view import ACTION_IS_PAD
+        from grasp_mars.policies import lerobot_train as lt
+
+        if ACTION_IS_PAD not in batch:
+            raise ValueError(
+                "MARS trains on the chunk view of an encoded dataset (grasp-mars-export-lerobot "
+                f"--view=chunks); this batch has no {ACTION_IS_PAD!r}"
+            )
+        c = self.config
+        state, next_state = lt.pair_states(batch, c.robot_state, c.yaw)
+        u = batch[F.ACTION][..., waypoint_columns(c.action_dim)].to(state)
+        mask = lt.executed_mask(batch)
+        if self.training and "index" in batch:  # copies: a view would keep the whole batch
+            for j, i in enumerate(batch["index"].reshape(-1).tolist()):
+                self._seen[int(i)] = (u[j].detach().clone(), mask[j].clone(),
+                                      state[j].detach().clone())  # fmt: skip
+        return {
+            "action": u,
+            "action_mask": mask,
+            "cond_states": state[:, None],
+            "state": state,
+            "next_state": next_state,
+            "has_next": ~lt.done_of(batch),
+        }
+
+    @torch.no_grad()
+    def seen_bounds(self, seed: int = 0) -> None:
+        """The latent and scale bounds from the chunks lerobot-train has trained on, as
+        grasp-mars-train's last step sets them from every training chunk: percentiles of latents
+        sampled from q(z | u, s, v), in eval mode."""
+        if not self._seen:
+            return
+        keys = sorted(self._seen)
+        u, mask, state = (torch.stack([self._seen[k][i] for k in keys]) for i in range(3))
+        was = self.training
+        self.eval()
+        gen = torch.Generator(device=u.device).manual_seed(seed)
+        z, v = self.encode_latents(u, mask, state[:, None], gen)
+        self.train(was)
+        lo, hi = self.config.latent_percentiles
+        z, v = z.cpu().numpy(), v.cpu().numpy()
+        self.set_bounds(
+            np.percentile(z, lo, axis=0), np.percentile(z, hi, axis=0),
+            np.percentile(v, lo), np.percentile(v, hi),
+        )  # fmt: skip
+
+    def _save_pretrained(self, save_directory) -> None:
+        self.seen_bounds()
+        super()._save_pretrained(save_directory)
 
     # ---- lerobot policy API ----------------------------------------------------------
     def input_state(self, batch: dict[str, Tensor]) -> Tensor:

@@ -8,7 +8,7 @@ import torch
 
 from grasp_mars.policies.mars.configuration_mars import MarsConfig
 from grasp_mars.policies.mars.data import encode_latents, load_mars_data
-from grasp_mars.policies.mars.modeling_mars import MarsPolicy
+from grasp_mars.policies.mars.modeling_mars import MarsPolicy, masked_action_stats
 
 
 class MarsTrainer:
@@ -27,11 +27,8 @@ class MarsTrainer:
         train_frames = train_frames[train_frames >= 0]
         s = self.data.states[torch.as_tensor(train_frames, device=device)]
         self.policy.set_state_normalization(s.mean(0), s.std(0))
-        a = self.data.actions[torch.as_tensor(self.train_idx, device=device)]
-        m = self.data.mask[torch.as_tensor(self.train_idx, device=device)].unsqueeze(-1).float()
-        n = m.sum(0).clamp_min(1.0)
-        a_mean = (a * m).sum(0) / n
-        a_var = ((a - a_mean) ** 2 * m).sum(0) / n
+        idx = torch.as_tensor(self.train_idx, device=device)
+        a_mean, a_var = masked_action_stats(self.data.actions[idx], self.data.mask[idx])
         if config.standardize_actions == "global":
             a_var = a_var.mean().expand_as(a_var)
         a_std = a_var.sqrt()

@@ -136,6 +136,17 @@ class TD3BCConfig(GraspMarsPolicyConfig):
     a candidate's value interpolates between its two nearest bins."""
     horizon: int = HORIZON
     """Waypoints of the executed sequence (c)."""
+    encoder_path: str | None = None
+    """The depth encoder folder that made the dataset's observation.environment_state (copied
+    into the policy). grasp-mars-train takes it from the encoded dataset; under lerobot-train
+    the default is the one the dataset (or its chunk view's source) names."""
+
+    def get_optimizer_preset(self):
+        """lerobot-train's optimiser: Adam over the actor at actor_lr (the critic has its own,
+        stepped inside forward)."""
+        from lerobot.optim.optimizers import AdamConfig
+
+        return AdamConfig(lr=self.actor_lr, grad_clip_norm=0.0)
 
     @property
     def input_dim(self) -> int:

@@ -87,7 +87,7 @@ class TD3BC:
         self,
         actor: Actor,
         critic: Critic,
-        actor_lr: float,
+        actor_lr: float | None,
         critic_lr: float,
         discount: float = 0.99,
         tau: float = 0.005,
@@ -99,7 +99,12 @@ class TD3BC:
         self.actor = actor
         self.actor_target = copy.deepcopy(actor).requires_grad_(False)
         # foreach: one fused kernel per step over all parameters (torch defaults to it on CUDA)
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=actor_lr, foreach=True)
+        # (None: the actor is stepped by someone else's optimiser, lerobot-train's)
+        self.actor_optimizer = (
+            torch.optim.Adam(self.actor.parameters(), lr=actor_lr, foreach=True)
+            if actor_lr is not None
+            else None
+        )
         self.critic = critic
         self.critic_target = copy.deepcopy(critic).requires_grad_(False)
         self.critic_optimizer = torch.optim.Adam(
@@ -110,18 +115,17 @@ class TD3BC:
         self.policy_freq, self.alpha = policy_freq, alpha
         self.total_it = 0
 
-    def train(
+    def critic_update(
         self,
         state: Tensor,
         action: Tensor,
         next_state: Tensor,
         reward: Tensor,
         not_done: Tensor,
-        bc_mask: Tensor | None = None,
         stats: bool = True,
     ) -> dict:
-        """One update; returns losses and Q statistics when ``stats`` (off between log lines:
-        reading numbers back costs a sync per step)."""
+        """The critic's step of one update (counted in ``total_it``); its loss and Q statistics
+        when ``stats``."""
         self.total_it += 1
         with torch.no_grad():
             noise = target_noise(action, self.policy_noise, self.noise_clip)
@@ -136,27 +140,57 @@ class TD3BC:
         self.critic_optimizer.zero_grad()
         critic_loss.backward()
         self.critic_optimizer.step()
-        info: dict = {}
-        if stats:
-            vals = torch.stack(
-                [critic_loss.detach(), current_q1.mean(), current_q1.max(), target_q.mean()]
-            ).tolist()  # one sync for the log's numbers
-            info = dict(zip(("critic_loss", "q_mean", "q_max", "target_q_mean"), vals, strict=True))
-        if self.total_it % self.policy_freq == 0:
-            pi = self.actor(state)
-            q = self.critic.Q1(state, pi)
-            lmbda = bc_lambda(q, self.alpha)
-            if bc_mask is None:
-                bc = Fn.mse_loss(pi, action)
-            else:
-                m = bc_mask.to(pi.dtype)
-                bc = ((pi - action) ** 2 * m).sum() / m.sum().clamp_min(1.0)
-            actor_loss = -lmbda * q.mean() + bc
+        if not stats:
+            return {}
+        vals = torch.stack(
+            [critic_loss.detach(), current_q1.mean(), current_q1.max(), target_q.mean()]
+        ).tolist()  # one sync for the log's numbers
+        return dict(zip(("critic_loss", "q_mean", "q_max", "target_q_mean"), vals, strict=True))
+
+    def actor_due(self) -> bool:
+        """Whether this update (the last :meth:`critic_update`) also steps the actor."""
+        return self.total_it % self.policy_freq == 0
+
+    def actor_loss(
+        self, state: Tensor, action: Tensor, bc_mask: Tensor | None = None
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """``(actor loss, its BC term, lambda)``: ``-lambda * mean Q1(s, pi(s)) + BC``."""
+        pi = self.actor(state)
+        q = self.critic.Q1(state, pi)
+        lmbda = bc_lambda(q, self.alpha)
+        if bc_mask is None:
+            bc = Fn.mse_loss(pi, action)
+        else:
+            m = bc_mask.to(pi.dtype)
+            bc = ((pi - action) ** 2 * m).sum() / m.sum().clamp_min(1.0)
+        return -lmbda * q.mean() + bc, bc, lmbda
+
+    def update_targets(self) -> None:
+        """Polyak averaging of both targets (after an actor step)."""
+        soft_update(self.critic_target, self.critic, self.tau)
+        soft_update(self.actor_target, self.actor, self.tau)
+
+    def train(
+        self,
+        state: Tensor,
+        action: Tensor,
+        next_state: Tensor,
+        reward: Tensor,
+        not_done: Tensor,
+        bc_mask: Tensor | None = None,
+        stats: bool = True,
+    ) -> dict:
+        """One update: the critic's step, then every ``policy_freq``-th the actor's and the
+        targets'. Returns losses and Q statistics when ``stats`` (off between log lines:
+        reading numbers back costs a sync per step). ``lerobot-train`` runs the same three
+        steps through the policy (:meth:`TD3BCPolicy.forward` and ``update``)."""
+        info = self.critic_update(state, action, next_state, reward, not_done, stats)
+        if self.actor_due():
+            actor_loss, bc, lmbda = self.actor_loss(state, action, bc_mask)
             self.actor_optimizer.zero_grad()
             actor_loss.backward()
             self.actor_optimizer.step()
-            soft_update(self.critic_target, self.critic, self.tau)
-            soft_update(self.actor_target, self.actor, self.tau)
+            self.update_targets()
             if stats:
                 vals = torch.stack([actor_loss.detach(), bc.detach(), lmbda]).tolist()
                 info |= dict(zip(("actor_loss", "bc_loss", "lambda"), vals, strict=True))

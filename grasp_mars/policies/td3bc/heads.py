@@ -62,6 +62,14 @@ class ActionHead(ABC):
         """``(N, action_dim)`` BC targets of chunks ``idx`` (all by default) and an optional
         ``(N, action_dim)`` mask of the dimensions the BC term should see."""
 
+    def batch_targets(
+        self, action: Tensor, mask: Tensor, cond_states: Tensor
+    ) -> tuple[Tensor, Tensor | None]:
+        """:meth:`targets` of a batch of chunks (a ``lerobot-train`` batch of the chunk view):
+        ``action (B, c, 5)`` the recorded waypoints (zeros where padded), ``mask (B, c)`` the
+        executed ones, ``cond_states (B, n, input_dim)`` the raw states MARS's encoder reads."""
+        raise NotImplementedError
+
     def prior_candidates(self, action: Tensor, k: int, generator: torch.Generator) -> Tensor:
         """``(B, k, action_dim)`` alternatives to ``action`` drawn from the head's prior, for
         critic-ranked selection; only heads with a generative prior have them."""
@@ -95,9 +103,12 @@ class SingleHead(ActionHead):
         return action.unsqueeze(1).expand(-1, self.horizon, -1).clone()
 
     def targets(self, chunks, states, idx=None, clip=True):
-        c = chunks if idx is None else chunks.subset(idx)
-        first = c.mask.argmax(axis=1)
-        return c.waypoints(self.dim)[np.arange(len(c)), first].astype(np.float32), None
+        return _chunk_targets(self, chunks, idx)
+
+    def batch_targets(self, action, mask, cond_states):
+        u = _columns(action, self.dim)
+        first = mask.to(torch.int8).argmax(1)
+        return u[torch.arange(len(u), device=u.device), first], None
 
 
 PROPOSAL_XY_STD = 0.3
@@ -164,13 +175,16 @@ class SequenceHead(ActionHead):
         return seq.reshape(seq.shape[0], seq.shape[1], -1)
 
     def targets(self, chunks, states, idx=None, clip=True):
-        c = chunks if idx is None else chunks.subset(idx)
-        filled = c.waypoints(self.dim).copy()
-        for k in range(1, filled.shape[1]):
-            pad = ~c.mask[:, k]
-            filled[pad, k] = filled[pad, k - 1]
-        mask = np.repeat(c.mask, self.dim, axis=1)
-        return filled.reshape(len(c), -1).astype(np.float32), mask
+        return _chunk_targets(self, chunks, idx)
+
+    def batch_targets(self, action, mask, cond_states):
+        """The sequence with each padded waypoint repeating the last executed one before it
+        (zeros before the first), and the mask per action dimension."""
+        u = _columns(action, self.dim)
+        k = torch.arange(u.shape[1], device=u.device).expand(len(u), -1)
+        last = torch.where(mask, k, torch.zeros_like(k)).cummax(1).values
+        filled = u.gather(1, last.unsqueeze(-1).expand(-1, -1, u.shape[-1]))
+        return filled.reshape(len(u), -1), mask.repeat_interleave(self.dim, 1)
 
 
 class LatentHead(ActionHead):
@@ -201,6 +215,12 @@ class LatentHead(ActionHead):
             v_unit = mars.unit_from_scale(torch.as_tensor(v)).numpy()
         target = np.concatenate([z_unit, v_unit[:, None]], axis=1).astype(np.float32)
         return (np.clip(target, -1.0, 1.0) if clip else target), None
+
+    def batch_targets(self, action, mask, cond_states):
+        mars = self.mars
+        z, v = mars.encode_latents(_columns(action, mars.config.action_dim), mask, cond_states)
+        z_unit, v_unit = mars.unit_from_latent(z), mars.unit_from_scale(v)
+        return torch.cat([z_unit, v_unit[:, None]], 1).clamp(-1.0, 1.0), None
 
     def from_sequences(self, state: Tensor, seq: Tensor) -> Tensor:
         """Each sequence's (z, v) from MARS's encoder q(z | u, s, v) (its mean, and v the
@@ -235,6 +255,21 @@ class LatentHead(ActionHead):
         eps = torch.randn(b, k, d - 1, generator=generator).to(elites)
         z_new = (mean + eps * std.clamp_min(0.02)).clamp(-1.0, 1.0)
         return torch.cat([z_new, elites[:, :1, -1:].expand(b, k, 1)], -1)
+
+
+def _columns(action: Tensor, dim: int) -> Tensor:
+    """The ``dim``-wide waypoint layout (:func:`waypoint_columns`) of ``(..., 5)`` actions."""
+    from grasp_mars.control.action_space import waypoint_columns
+
+    return action[..., waypoint_columns(dim)]
+
+
+def _chunk_targets(head: ActionHead, chunks: Chunks, idx) -> tuple[np.ndarray, np.ndarray | None]:
+    """A state-free head's :meth:`ActionHead.targets`, through its :meth:`batch_targets`."""
+    c = chunks if idx is None else chunks.subset(idx)
+    action = torch.as_tensor(c.waypoints(ACTION_DIM), dtype=torch.float32)
+    target, mask = head.batch_targets(action, torch.as_tensor(c.mask), None)
+    return target.numpy(), None if mask is None else mask.numpy()
 
 
 HEADS: dict[str, type[ActionHead]] = {h.name: h for h in (SingleHead, SequenceHead, LatentHead)}

@@ -17,6 +17,7 @@ target over the sequence (the arm moves there and holds still).
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import warnings
 from pathlib import Path
@@ -45,7 +46,7 @@ from grasp_mars.policies.td3bc.configuration_td3bc import (
     MultistepTD3BCConfig,
     TD3BCConfig,
 )
-from grasp_mars.policies.td3bc.core import Actor, Critic, min_q
+from grasp_mars.policies.td3bc.core import TD3BC, Actor, Critic, min_q
 from grasp_mars.policies.td3bc.grasp_features import GraspFeatureCritic
 from grasp_mars.policies.td3bc.grasp_map import FAILURE_RADIUS_M, GraspMapCritic
 
@@ -205,12 +206,26 @@ class TD3BCPolicy(GraspMarsPolicy):
     config_class = TD3BCConfig
     name = "td3bc"
 
-    def __init__(self, config: TD3BCConfig, encoder_path: str | None = None, **kwargs):
+    def __init__(
+        self,
+        config: TD3BCConfig,
+        encoder_path: str | None = None,
+        dataset_stats=None,
+        dataset_meta=None,
+        **kwargs,
+    ):
         super().__init__(config)
         self.config = config
         base = Path(config.pretrained_path) if config.pretrained_path else None
+        view = None
+        if dataset_meta is not None:  # lerobot's make_policy, training on a dataset
+            from grasp_mars.policies.lerobot_train import check_training_data
+
+            view = check_training_data(config, dataset_meta)
+            if not (encoder_path or config.encoder_path or base):
+                encoder_path = view.get("encoder")
         self.encoder_source = _resolve(
-            encoder_path or ENCODER_DIR, base, "the depth encoder folder"
+            encoder_path or config.encoder_path or ENCODER_DIR, base, "the depth encoder folder"
         )
         # the encoder and MARS live in their own folders, not in this state dict
         self._aux: dict[str, torch.nn.Module | None] = {
@@ -245,6 +260,13 @@ class TD3BCPolicy(GraspMarsPolicy):
         else:
             self.actor = Actor(d, self.act_dim, config.hidden_dims)
         self.critic = self.build_critic()
+        if view is not None and not base:  # lerobot-train: the view's statistics
+            from grasp_mars.policies.lerobot_train import view_statistics
+
+            stats = view_statistics(dataset_meta, config.robot_state, config.reads_yaw)
+            self.set_state_normalization(stats["state_mean"], stats["state_std"])
+        self._td3: TD3BC | None = None  # lerobot-train's critic optimiser and targets
+        self._actor_stepped = False
 
     def build_critic(self) -> torch.nn.Module:
         """The critic the config names (fresh weights): the grasp-map critic, the grasp-feature
@@ -606,8 +628,86 @@ class TD3BCPolicy(GraspMarsPolicy):
             action = self.best_candidate(state_n, action, k)
         return self.actions_to_sequence(state, action).clamp(-1, 1)
 
-    def forward(self, batch: dict[str, Tensor]):
-        raise NotImplementedError("TD3-BC trains through grasp_mars.policies.td3bc.training")
+    # ---- lerobot-train: forward is one TD3 update ----------------------------------------
+    def get_optim_params(self):
+        """lerobot-train's optimiser steps the actor; the critic's is the policy's own."""
+        return self.actor.parameters()
+
+    def td3(self) -> TD3BC:
+        """The critic's optimiser and both target networks under lerobot-train (made at the
+        first step, from the weights then; not part of the folder: a resumed run starts them
+        afresh)."""
+        if self._td3 is None:
+            c = self.config
+            self._td3 = TD3BC(
+                self.actor, self.critic, actor_lr=None, critic_lr=c.critic_lr,
+                discount=c.discount, tau=c.tau, policy_noise=c.policy_noise,
+                noise_clip=c.noise_clip, policy_freq=c.policy_freq, alpha=c.alpha,
+            )  # fmt: skip
+        return self._td3
+
+    def transition_batch(self, batch: dict[str, Tensor]) -> tuple:
+        """A lerobot-train batch (:mod:`grasp_mars.policies.lerobot_train`) as TD3BC.train's
+        arguments (normalised states, the head's BC targets, reward, not-done, BC mask) and the
+        executed grasps the grasp-map critic is fitted at (None where it is not)."""
+        from grasp_mars.control.action_space import waypoint_columns
+        from grasp_mars.policies import lerobot_train as lt
+
+        c = self.config
+        s, s2 = lt.pair_states(batch, c.robot_state, c.reads_yaw)
+        action = batch[F.ACTION].to(s)
+        grasps = None
+        if c.transition == "frame":
+            if action.dim() != 2:
+                raise ValueError(f"{c.type} trains on waypoints: action should be (B, 5)")
+            target, bc_mask = action[:, waypoint_columns(c.waypoint_dim)], None
+        else:
+            mask = lt.executed_mask(batch)
+            with torch.no_grad():
+                target, bc_mask = self.head.batch_targets(action, mask, s[:, None])
+                if c.grasp_map and c.grasp_map_executed:
+                    seq = action[..., waypoint_columns(self.head.dim)]
+                    grasps = GraspPoint(self).of_sequence(seq, self.gripper_closed(s))
+        if self.heightmap is not None:
+            cam = self.encoder.camera
+            depth, depth2 = lt.depth_pair(batch, cam.height, cam.width)
+            with torch.no_grad():
+                s = self.heightmap_states(s, depth)
+                s2 = self.heightmap_states(s2, depth2)
+        reward = batch[F.REWARD].reshape(len(s), -1)[:, :1].to(s)
+        not_done = 1.0 - lt.done_of(batch).to(s).reshape(-1, 1)
+        with torch.no_grad():
+            s_n, s2_n = self.normalize_state(s), self.normalize_state(s2)
+        return (s_n, target, s2_n, reward, not_done, bc_mask), grasps
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        """One TD3-BC update as lerobot-train runs it: the critic's step here (its own
+        optimiser), then, every policy_freq-th call, the actor's loss is returned for
+        lerobot's optimiser to step and :meth:`update` moves both targets; between those the
+        loss has no gradient for lerobot's optimiser to apply. The loss's value is always the
+        critic's (what lerobot logs, as grasp-mars-train's log's loss)."""
+        (s, a, s2, r, nd, m), grasps = self.transition_batch(batch)
+        algo = self.td3()
+        context = (
+            self.critic.executed(a, *grasps) if grasps is not None else contextlib.nullcontext()
+        )
+        with context:
+            info = algo.critic_update(s, a, s2, r, nd, stats=True)
+            self._actor_stepped = algo.actor_due()
+            critic_loss = torch.tensor(info["critic_loss"], device=s.device)
+            if not self._actor_stepped:
+                return critic_loss.requires_grad_(True), {**info, "loss": info["critic_loss"]}
+            actor_loss, bc, lmbda = algo.actor_loss(s, a, m)
+        info |= {"actor_loss": actor_loss.item(), "bc_loss": bc.item(), "lambda": lmbda.item()}
+        # the actor's gradient with the critic's loss as the value lerobot logs
+        loss = actor_loss + (critic_loss - actor_loss).detach()
+        return loss, {**info, "loss": info["critic_loss"]}
+
+    def update(self) -> None:
+        """lerobot-train's call after its optimiser stepped: the targets follow an actor step."""
+        if self._actor_stepped:
+            self.td3().update_targets()
+            self._actor_stepped = False
 
     # ---- saving: the folder carries its encoder (and MARS) -----------------------------
     def _save_pretrained(self, save_directory: Path) -> None:
@@ -623,6 +723,7 @@ class TD3BCPolicy(GraspMarsPolicy):
                 shutil.copytree(src, dst, ignore=shutil.ignore_patterns("checkpoints"))
         if self.mars_source is not None:
             self.config.mars_path = MARS_DIR
+        self.config.encoder_path = None  # the folder's own encoder/
         super()._save_pretrained(save_directory)
 
 
