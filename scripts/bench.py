@@ -345,6 +345,7 @@ SECTIONS = (
     "encoder",
     "round",
     "generate",
+    "view",
 )
 """What ``make bench`` measures, in the order it runs them (``--only`` picks some)."""
 
@@ -414,7 +415,7 @@ def bench_td3bc(updates: int = 300, frames: int = 20000, repeats: int = 3) -> di
     import torch
 
     from grasp_mars.policies.td3bc.core import TD3BC, Actor, Critic
-    from grasp_mars.policies.td3bc.training import Transitions, TransitionSampler
+    from grasp_mars.training.td3bc import Transitions, TransitionSampler
 
     torch.set_num_threads(torch.get_num_threads())
     rng = np.random.default_rng(0)
@@ -454,6 +455,71 @@ def bench_td3bc(updates: int = 300, frames: int = 20000, repeats: int = 3) -> di
             "reference_updates_per_s": n / t_ref,
             "ratio_ours_over_reference": t_ref / t_ours,
         }
+    return out
+
+
+def bench_view(frames: int = 1000, samples: int = 300) -> dict:
+    """lerobot's loader on a chunk view (grasp-mars-export-lerobot --view=chunks) of random
+    data: ms per sample with s' in the frame (the view's layout, the depth flat), with s' asked
+    for through observation_delta_indices [0, 1] (the layout it replaced) and with the depth as
+    (64, 64); each layout written once, the three timed interleaved."""
+    import tempfile
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from grasp_mars.data import chunk_view, writer
+    from grasp_mars.data import features as F
+
+    rng = np.random.default_rng(0)
+    source = {
+        F.ENV_STATE: {"dtype": "float32", "shape": [512], "names": None},
+        F.STATE: {"dtype": "float32", "shape": [5], "names": None},
+        F.DEPTH: {"dtype": "float32", "shape": [64, 64], "names": None},
+    }
+    flat = chunk_view.view_features(source, chunk_view.CHUNKS)
+    square = {k: dict(v) for k, v in flat.items()}
+    for k in (F.DEPTH, chunk_view.next_key(F.DEPTH)):
+        square[k]["shape"] = (64, 64)
+    delta = {k: v for k, v in square.items() if not k.startswith("observation.next.")}
+
+    def frame(feats: dict) -> dict:
+        out = {}
+        for k, f in feats.items():
+            shape = tuple(f["shape"])
+            out[k] = (
+                (rng.random(shape) < 0.1)
+                if f["dtype"] == "bool"
+                else rng.random(shape, dtype=np.float32)
+            )
+        return out
+
+    per_ep = 10
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        sets = {}
+        for name, feats in (("inline_flat", flat), ("inline_64x64", square), ("delta", delta)):
+            root = Path(tmp) / name
+            eps = ([frame(feats) for _ in range(per_ep)] for _ in range(frames // per_ep))
+            writer.write_episodes(root, f"bench/{name}", feats, eps)
+            deltas = (
+                {k: [0.0, 1.0 / F.FPS] for k in feats if k.startswith("observation.")}
+                if name == "delta"
+                else None
+            )
+            sets[name] = LeRobotDataset(f"bench/{name}", root=root, delta_timestamps=deltas)
+            sets[name][0]
+        t = {name: 0.0 for name in sets}
+        idx = rng.integers(0, frames, size=samples)
+        for part in np.array_split(idx, 3):  # interleaved, so drift hits all alike
+            for name, ds in sets.items():
+                t0 = time.perf_counter()
+                for i in part:
+                    ds[int(i)]
+                t[name] += time.perf_counter() - t0
+        for name in sets:
+            out[f"{name}_ms_per_sample"] = 1000 * t[name] / samples
+    out["delta_over_inline_flat"] = out["delta_ms_per_sample"] / out["inline_flat_ms_per_sample"]
+    out["square_over_flat"] = out["inline_64x64_ms_per_sample"] / out["inline_flat_ms_per_sample"]
     return out
 
 
@@ -549,6 +615,7 @@ def main() -> None:
         "encoder": bench_encoder,
         "round": lambda: bench_rounds(args.rounds),
         "generate": lambda: bench_generate(args.gen_rounds) if args.gen_rounds > 0 else None,
+        "view": bench_view,
     }
     res = {name: run[name]() if name in only else None for name in SECTIONS}
     out = Path(args.out)
@@ -562,7 +629,16 @@ def report(res: dict, args) -> None:
     """The tables of the sections that ran."""
     rounds, ik, render, encoder = res["round"], res["ik"], res["render"], res["encoder"]
     gen, td3bc, evaluation = res["generate"], res["td3bc"], res["evaluation"]
-    demo, decision = res["demo"], res["decision"]
+    demo, decision, view = res["demo"], res["decision"], res.get("view")
+    if view is not None:
+        print("\n| lerobot's loader, chunk view, 1,000 frames | ms per sample |\n|---|---|")
+        print(
+            f"| s' in the frame, depth flat (the view) | {view['inline_flat_ms_per_sample']:.2f} |"
+        )
+        print(f"| s' in the frame, depth (64, 64) | {view['inline_64x64_ms_per_sample']:.2f} |")
+        print(f"| s' through delta indices [0, 1] | {view['delta_ms_per_sample']:.2f} |")
+        print(f"| **delta / the view** | {view['delta_over_inline_flat']:.2f} |")
+        print(f"| **(64, 64) / flat** | {view['square_over_flat']:.2f} |")
     if rounds is not None:
         sp = rounds["split_s"]
         print("\n| round (oracle, pile) | seconds |\n|---|---|")

@@ -331,3 +331,32 @@ def test_round_decisions_and_single_step_checks_read_each_row_once(tmp_path, mon
     out = aggregate.single_step_checks(evals, 0, "enc")
     assert set(out) == {"td3bc", "td3bc@random16"} and calls == ["p/td3bc"]
     assert out["td3bc@random16"] == {"close_at_grasp": 0.25, **d}
+
+
+def test_the_lerobot_trained_row_is_paired_with_the_headlines_first_seed():
+    """Row mars_td3bc_lerobot (one training seed) against the headline's first seed, per
+    interval; met while every GSR difference lies within the band of two evaluations, and the
+    report says so with the numbers."""
+    from grasp_mars.experiments.report import _lerobot_train
+
+    def row(gsr: list[float], dr: list[float]) -> dict:
+        return {"gsr": aggregate.mean_std(gsr), "dr": aggregate.mean_std(dr), "rounds": 15}
+
+    methods = {
+        "mars_td3bc": row([0.955, 1.0, 0.966], [0.922, 1.0, 0.933]),
+        "mars_td3bc@random16": row([0.957, 0.989, 0.989], [0.956, 0.978, 0.944]),
+        "mars_td3bc_lerobot": row([0.978], [0.944]),
+        "mars_td3bc_lerobot@random16": row([0.935], [0.944]),
+    }
+    check = aggregate.lerobot_train_check(methods)
+    assert check["band"] == pytest.approx(0.049) and check["met"]
+    by = {r["interval"]: r for r in check["rows"]}
+    assert by["fixed16"]["gsr_diff"] == pytest.approx(0.023)  # against seed 0's 0.955, not 0.974
+    assert by["random16"]["gsr_diff"] == pytest.approx(-0.022)
+    text = "\n".join(_lerobot_train({"lerobot_train": check}))
+    assert "0.955 / 0.922" in text and "0.978 / 0.944" in text and "+0.023 / +0.022" in text
+    assert "within the noise band ±0.049" in text
+    methods["mars_td3bc_lerobot@random16"] = row([0.90], [0.90])
+    assert not aggregate.lerobot_train_check(methods)["met"]
+    assert aggregate.lerobot_train_check({"mars_td3bc": methods["mars_td3bc"]}) == {}
+    assert _lerobot_train({}) == []

@@ -23,7 +23,7 @@ from grasp_mars.policies.mars.modeling_mars import transition_scale
 from grasp_mars.policies.td3bc.configuration_td3bc import MarsTD3BCConfig, TD3BCConfig
 from grasp_mars.policies.td3bc.grasp_map import GraspMapCritic
 from grasp_mars.policies.td3bc.modeling_td3bc import first_close
-from grasp_mars.policies.td3bc.training import Transitions
+from grasp_mars.training.td3bc import Transitions
 
 SMALL = ["--policy.hidden_dims=[32,32]", "--batch_size=16", "--log_every=25", "--save_every=0"]
 OPEN, CLOSED = -1.0, 1.0

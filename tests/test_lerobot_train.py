@@ -86,7 +86,7 @@ def test_the_chunk_view_holds_each_chunk_as_one_transition(encoded_reference, ch
 
 
 def test_the_waypoint_view_is_the_trainers_frame_transitions(encoded_reference, tmp_path):
-    from grasp_mars.policies.td3bc.training import frame_transitions
+    from grasp_mars.training.td3bc import frame_transitions
 
     out = tmp_path / "waypoints"
     flags = ["--view=waypoints", f"--dataset.root={encoded_reference}", f"--output_dir={out}"]
@@ -127,7 +127,7 @@ def test_lerobots_statistics_give_the_trainers_normalisation(encoded_reference, 
     from grasp_mars.data.chunks import input_states
     from grasp_mars.policies.mars import MarsConfig, MarsPolicy
     from grasp_mars.policies.mars.modeling_mars import STD_EPS
-    from grasp_mars.policies.mars.training import MarsTrainer
+    from grasp_mars.training.mars import MarsTrainer
 
     meta = _meta(chunk_view)
     cfg = MarsConfig(robot_state=True, action_dim=ACTION_DIM, hidden_dim=16)

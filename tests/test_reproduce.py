@@ -160,7 +160,8 @@ def test_make_reproduce_runs_the_goals_rows_and_reproduce_full_the_papers_compar
     from grasp_mars.experiments.pipeline import FULL_COMPARISON
 
     assert selected(ReproduceConfig()) == [
-        "mars_td3bc", "mars_td3bc_actor", "mars_td3bc_fixed_wrist", "multistep_td3bc",
+        "mars_td3bc", "mars_td3bc_actor", "mars_td3bc_lerobot", "mars_td3bc_fixed_wrist",
+        "multistep_td3bc",
         "multistep_td3bc_select", "oracle", "heightmap_oracle",
     ]  # fmt: skip
     make = (Path(__file__).resolve().parents[1] / "Makefile").read_text()

@@ -25,7 +25,7 @@ from grasp_mars.policies.td3bc.core import (
     target_noise,
 )
 from grasp_mars.policies.td3bc.heads import SequenceHead, SingleHead
-from grasp_mars.policies.td3bc.training import frame_transitions, interaction_transitions
+from grasp_mars.training.td3bc import frame_transitions, interaction_transitions
 
 
 # ---- the update ------------------------------------------------------------------------------

@@ -132,7 +132,7 @@ def _held_out(policy_dir, encoded_root):
     from grasp_mars.data import features as F
     from grasp_mars.data.chunks import input_states, load_chunks, split_by_episode
     from grasp_mars.policies.factory import load_pretrained
-    from grasp_mars.policies.td3bc.training import policy_states
+    from grasp_mars.training.td3bc import policy_states
 
     policy = load_pretrained(policy_dir).eval()
     if policy.config.transition != "interaction" or not policy.head.whole_sequence:

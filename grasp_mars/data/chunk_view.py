@@ -18,10 +18,10 @@ episode per round, in recorded order. Each frame is one transition:
 - ``next.reward`` (a chunk's summed reward), ``next.done`` (no next observation in the round),
   ``next.success`` (a grasp succeeded).
 
-s' is stored in the frame rather than asked for with ``observation_delta_indices = [0, 1]``:
-lerobot's delta loading cost ~15 ms a sample on these features here, a frame without it ~3 ms
-(2.7 with the depth flat, 4.8 as ``(64, 64)``), and a training run draws hundreds of
-thousands.
+s' is stored in the frame rather than asked for with ``observation_delta_indices = [0, 1]``,
+and the depth flat: lerobot's loader takes 3.1 ms a sample of this view on 2 cores, 5.2 times
+as long through delta indices and 1.17 times with the depth as ``(64, 64)`` (``make bench``,
+section view, 2026-12-24), and a training run draws hundreds of thousands.
 """
 
 from __future__ import annotations

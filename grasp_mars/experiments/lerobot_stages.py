@@ -221,7 +221,7 @@ def grasp_mars_train_stage(out: Path, view: Path, tcfg, timings: Timings | None 
     """lerobot-train of the grasp_mars model ``tcfg`` (a grasp-mars-train TrainConfig: policy,
     steps, batch size, seed) on chunk view ``view`` into ``out`` unless done; returns its policy
     folder. Two data workers, one thread each (on 2 cores 1.6x faster than loading in the
-    training process: lerobot's loader costs ~2.7 ms a sample here)."""
+    training process: lerobot's loader costs ~3 ms a sample here, make bench's view section)."""
     if done(out, RECORD):
         return out / PRETRAINED
     fresh(out)

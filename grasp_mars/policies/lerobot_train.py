@@ -1,5 +1,5 @@
 """What ``lerobot-train`` hands a grasp_mars model, read the way ``grasp-mars-train`` reads the
-dataset (:mod:`grasp_mars.policies.mars.training`, :mod:`grasp_mars.policies.td3bc.training`).
+dataset (:mod:`grasp_mars.training.mars`, :mod:`grasp_mars.training.td3bc`).
 
 lerobot's ``make_policy`` builds a policy with the dataset's metadata and statistics
 (``dataset_meta``, ``dataset_stats``) and then calls ``forward(batch)`` once per step. MARS and

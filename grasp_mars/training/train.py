@@ -25,11 +25,11 @@ def get_trainer_class(kind: str) -> type:
     """The trainer of learned policy type ``kind`` (the interface of
     :mod:`grasp_mars.training.loop`), imported on first use."""
     if kind == "mars":
-        from grasp_mars.policies.mars.training import MarsTrainer
+        from grasp_mars.training.mars import MarsTrainer
 
         return MarsTrainer
     if kind in TD3BC_TYPES:
-        from grasp_mars.policies.td3bc.training import TD3BCTrainer
+        from grasp_mars.training.td3bc import TD3BCTrainer
 
         return TD3BCTrainer
     raise UserError(f"--policy.type={kind} is not a grasp_mars model; one of {list(TRAINABLE)}")
