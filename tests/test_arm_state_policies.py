@@ -337,12 +337,14 @@ def test_follow_runs_each_decided_sequence_to_its_end_across_observations():
     np.testing.assert_array_equal(w, b)
     np.testing.assert_array_equal(model.asked[1], obs.state)
     # queued: b is decided from where the queue ends (a's last target, the gripper open)
-    policy._queue, policy._done = a[12:].copy(), 0
+    policy._queue.clear()
+    policy._queue.push(a[12:])
     obs.gripper_closed = True
     model.plans = [b]
     policy.select_sequence(obs)  # a[12:] still opens: nothing decided
     assert len(model.asked) == 2
-    policy._queue = np.r_[a[15:], a[15:]]  # opened already: two holds over the box
+    policy._queue.clear()
+    policy._queue.push(np.r_[a[15:], a[15:]])  # opened already: two holds over the box
     obs.gripper_closed = False
     w = policy.select_sequence(obs)
     np.testing.assert_array_equal(w[2:], b[:14])

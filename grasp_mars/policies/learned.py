@@ -34,7 +34,6 @@ import numpy as np
 import torch
 
 from grasp_mars.constants import (
-    ACTION_DIM,
     GRIPPER_MAX_OPENING_M,
     HAND_DIM,
     HORIZON,
@@ -54,6 +53,7 @@ from grasp_mars.control.action_space import (
 from grasp_mars.data import features as F
 from grasp_mars.policies.td3bc.configuration_td3bc import EXECUTIONS
 from grasp_mars.rollout.context import GraspMemory, read_context
+from grasp_mars.rollout.plan_queue import PlanQueue
 
 IN_HAND_XY_M = 0.06
 """With the gripper closed, a blob whose centre is this close (xy) to the hand is in it."""
@@ -100,11 +100,11 @@ class LearnedPolicy:
         self.observe_every: int | None = model.config.dense_every_waypoints
         self._heightmap = None
         self._memory = GraspMemory() if getattr(model.config, "failure_memory", False) else None
+        self._queue = PlanQueue()
         self._clear()
 
     def _clear(self) -> None:
-        self._queue = np.zeros((0, ACTION_DIM), dtype=np.float32)
-        self._done = 0
+        self._queue.clear()
         if self._memory is not None:
             self._memory.clear()
             self.model.remember_failed(None)
@@ -150,21 +150,20 @@ class LearnedPolicy:
     def select_sequence(self, obs) -> np.ndarray:
         if self.execution == "replace":
             return self.decide(obs.depth_m, getattr(obs, "state", None))
-        rest = self._queue[self._done :]
+        queue = self._queue
+        rest = queue.rest
         due = len(rest) < HORIZON and not gripper_acts_ahead(rest[:, -1], obs.gripper_closed)
         end = self._end_state(rest, obs)
         if due and self._something_to_pick(obs):
             plan = self.decide(obs.depth_m, end)
-            self._queue, self._done = np.concatenate([rest, plan]), 0
-            rest = self._queue
-        window = rest[:HORIZON]
-        if len(window) < HORIZON:  # hold where the queue ends (a grasp to finish, nothing left)
-            yaw = yaw_to_normalised(end[YAW_INDEX])
-            hold = np.r_[world_to_normalised(end[:HAND_DIM]), yaw, GRIPPER_OPEN].astype(np.float32)
-            if len(rest):
-                hold = rest[-1]
-            window = np.concatenate([window, np.repeat(hold[None], HORIZON - len(window), 0)])
-        return window.copy()
+            queue.drop_done()
+            queue.push(plan)
+        if len(queue.rest):  # held at the queue's last waypoint where it is short
+            return queue.window()
+        # nothing queued (nothing to pick): hold where the hand is, open
+        yaw = yaw_to_normalised(end[YAW_INDEX])
+        hold = np.r_[world_to_normalised(end[:HAND_DIM]), yaw, GRIPPER_OPEN].astype(np.float32)
+        return queue.window(hold)
 
     def _something_to_pick(self, obs) -> bool:
         if self._heightmap is None:
@@ -197,7 +196,7 @@ class LearnedPolicy:
     def advance(self, ran: int) -> None:
         """``ran`` waypoints of the last sequence ran (``follow`` counts them off its queue)."""
         if self.execution == "follow":
-            self._done = min(self._done + int(ran), len(self._queue))
+            self._queue.advance(ran)
 
     def remember(self, failed: np.ndarray) -> None:
         """The round's failed grasps so far, ``(n, 3)`` (with ``failure_memory``; the round

@@ -35,7 +35,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from grasp_mars.constants import (
-    ACTION_DIM,
     GRIPPER_MAX_OPENING_M,
     GRIPPER_OPEN,
     HORIZON,
@@ -55,6 +54,7 @@ from grasp_mars.control.action_space import (
     yaw_to_normalised,
 )
 from grasp_mars.geometry import depth_to_points_world, in_workspace
+from grasp_mars.rollout.plan_queue import PlanQueue
 
 MIN_TCP_Z_M = TABLE_TOP_Z_M + 0.007
 """Lowest TCP height: closing fingertips reach ~5 mm below the TCP."""
@@ -312,11 +312,10 @@ class PlanFollower(ABC):
     sequence was chosen (the recorder writes it)."""
 
     def _start(self) -> None:
-        self._queue = np.zeros((0, ACTION_DIM), dtype=np.float32)
+        self._queue = PlanQueue()
         self._sources = np.zeros(0, dtype=np.int64)
+        """How the yaw of each queued waypoint was chosen."""
         self._plans: list[_Planned] = []
-        self._done = 0
-        """Waypoints of the queue that ran."""
 
     @abstractmethod
     def plan(self, obs, start_world_m: np.ndarray, start_yaw: float, busy: set) -> Plan:
@@ -328,7 +327,7 @@ class PlanFollower(ABC):
 
     def _push(self, plan: Plan, first: int = 0) -> None:
         self._plans.append(_Planned(len(self._queue), plan.target, first))
-        self._queue = np.concatenate([self._queue, plan.seq[first:]])
+        self._queue.push(plan.seq[first:])
         source = np.full(HORIZON - first, yaw_source(plan.yaw_source), dtype=np.int64)
         self._sources = np.concatenate([self._sources, source])
 
@@ -341,44 +340,41 @@ class PlanFollower(ABC):
         plan appended when that is shorter than 16 (with ``plan_after_release``, once what is
         left no longer acts the gripper; the window holds its last waypoint until then)."""
         hand_yaw = float(yaw_to_normalised(obs.tcp_yaw_rad)) if wrist_of(obs) else 0.0
-        if self._done == len(self._queue) and obs.gripper_closed:  # holding, or not: carry
+        queue = self._queue
+        if not len(queue.rest) and obs.gripper_closed:  # holding, or not: carry
             self._push(Plan(carry_plan(obs.tcp_world_m, hand_yaw), None, "hand"), CARRY_FROM)
-        while len(self._queue) - self._done < HORIZON:
-            rest = self._queue[self._done :, -1]
-            if self.plan_after_release and gripper_acts_ahead(rest, obs.gripper_closed):
-                return self._padded(self._queue[self._done :])
-            if len(self._queue):
-                start, yaw = normalised_to_world(self._queue[-1, :3]), self._queue[-1, YAW_INDEX]
+        while len(queue.rest) < HORIZON:
+            if self.plan_after_release and gripper_acts_ahead(
+                queue.rest[:, -1], obs.gripper_closed
+            ):
+                return queue.window()
+            if len(queue):
+                last = queue.waypoints[-1]
+                start, yaw = normalised_to_world(last[:3]), last[YAW_INDEX]
             else:
                 start, yaw = obs.tcp_world_m, hand_yaw
             busy = {p.target for p in self._plans if p.target is not None}
             self._push(self.plan(obs, start, float(yaw), busy))
-        return self._queue[self._done : self._done + HORIZON].copy()
-
-    @staticmethod
-    def _padded(window: np.ndarray) -> np.ndarray:
-        """``window`` filled to 16 waypoints by holding its last one."""
-        pad = np.repeat(window[-1:], HORIZON - len(window), axis=0)
-        return np.concatenate([window, pad]).astype(np.float32)
+        return queue.window()
 
     def yaw_sources(self) -> np.ndarray:
         """``(16,)`` int64: how the yaw of each waypoint of the last sequence was chosen (an
         index into :data:`grasp_mars.data.features.YAW_SOURCES`; "hand" for a hold)."""
-        out = self._sources[self._done : self._done + HORIZON]
+        out = self._sources[self._queue.done : self._queue.done + HORIZON]
         return np.r_[out, np.full(HORIZON - len(out), yaw_source("hand"))].astype(np.int64)
 
     def feedback(self, result) -> None:
         """Count the waypoints that ran, credit each plan with its close and its success, and
         end the plans that have run out."""
-        base = self._done
-        self._done = min(self._done + int(result.record.valid.sum()), len(self._queue))
+        base = self._queue.done
+        self._queue.advance(int(result.record.valid.sum()))
         closes = base + np.flatnonzero(result.record.gripper_stop & result.record.gripper_closed)
         for plan in self._plans:
             span = (plan.start, self._end(plan))
             plan.attempted |= any(span[0] <= c < span[1] for c in closes)
             if result.success_at is not None:
                 plan.success |= span[0] <= base + result.success_at < span[1]
-        while self._plans and self._end(self._plans[0]) <= self._done:
+        while self._plans and self._end(self._plans[0]) <= self._queue.done:
             done = self._plans.pop(0)
             self.plan_done(done.target, done.attempted, done.success)
         if not self._plans:
