@@ -279,8 +279,10 @@ class _FakeModel:
     def __init__(self, plans):
         from types import SimpleNamespace
 
+        from grasp_mars.policies.td3bc.configuration_td3bc import Selection
+
         self.config = SimpleNamespace(
-            type="mars_td3bc", robot_state=True, dense_every_waypoints=None, candidates=0
+            type="mars_td3bc", robot_state=True, dense_every_waypoints=None, selection=Selection()
         )
         self.encoder = SimpleNamespace(config=SimpleNamespace(height=8, width=8))
         self.plans, self.asked = list(plans), []

@@ -99,7 +99,7 @@ class LearnedPolicy:
         self.execution = execution
         self.observe_every: int | None = model.config.dense_every_waypoints
         self._heightmap = None
-        self._memory = GraspMemory() if getattr(model.config, "failure_memory", False) else None
+        self._memory = GraspMemory() if model.config.selection.failure_memory else None
         self._queue = PlanQueue()
         self._clear()
 
@@ -118,9 +118,7 @@ class LearnedPolicy:
 
     def reset(self, rng: np.random.Generator) -> None:
         # deterministic, except candidate latents: drawn from the round's generator
-        cfg = self.model.config
-        draws = getattr(cfg, "candidates", 0) > 0 or getattr(cfg, "map_proposals", 0) > 0
-        self.start_round(int(rng.integers(2**31)) if draws else None)
+        self.start_round(int(rng.integers(2**31)) if self.model.config.selection.draws else None)
 
     def start_round(self, seed: int | None) -> None:
         """A new round: the queue and the memory emptied, the candidates' draws seeded with

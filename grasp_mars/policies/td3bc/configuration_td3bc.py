@@ -36,6 +36,26 @@ MAX_YAW_BINS = 72
 """At most this many yaw bins (every 2.5 degrees): each is one pass of the map's network."""
 
 
+@dataclass(frozen=True)
+class Selection:
+    """How a policy picks its action at a decision (:attr:`TD3BCConfig.selection`): the
+    actor's alone (every field 0), or ranked by the critic among candidates (the sequence
+    policies' fields, :class:`SelectionConfig`)."""
+
+    candidates: int = 0
+    refine_iters: int = 0
+    map_proposals: int = 0
+    failure_memory: bool = False
+    refine_elites: int = 8
+    rank_heads: int = 0
+    flip_average: bool = False
+
+    @property
+    def draws(self) -> bool:
+        """Whether a decision draws random numbers (prior candidates or refinement draws)."""
+        return self.candidates > 0 or self.map_proposals > 0
+
+
 @register_policy("td3bc")
 @dataclass
 class TD3BCConfig(GraspMarsPolicyConfig):
@@ -147,6 +167,11 @@ class TD3BCConfig(GraspMarsPolicyConfig):
         from lerobot.optim.optimizers import AdamConfig
 
         return AdamConfig(lr=self.actor_lr, grad_clip_norm=0.0)
+
+    @property
+    def selection(self) -> Selection:
+        """How it picks its action: the actor's alone (the sequence policies override it)."""
+        return Selection()
 
     @property
     def input_dim(self) -> int:
@@ -321,6 +346,13 @@ class SelectionConfig(TD3BCConfig):
     over its four mirror images (the critic was trained on mirrored crops; test-time
     augmentation, 4x the crop CNN's work). grasp-mars-eval --policy.flip_average=true overrides
     it for a trained folder."""
+
+    @property
+    def selection(self) -> Selection:
+        return Selection(
+            self.candidates, self.refine_iters, self.map_proposals, self.failure_memory,
+            self.refine_elites, self.rank_heads, self.flip_average,
+        )  # fmt: skip
 
     def validate(self) -> None:
         super().validate()

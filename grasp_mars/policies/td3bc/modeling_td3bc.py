@@ -287,7 +287,7 @@ class TD3BCPolicy(GraspMarsPolicy):
                 config.grasp_map_yaw_bins,
                 trunk_channels=config.grasp_map_channels,
             )
-            critic.flip_average = bool(getattr(config, "flip_average", False))
+            critic.flip_average = config.selection.flip_average
             return critic
         if config.grasp_features:
             return GraspFeatureCritic(
@@ -445,7 +445,7 @@ class TD3BCPolicy(GraspMarsPolicy):
         from grasp_mars.control.action_space import waypoint_columns
         from grasp_mars.policies.scripted import PRE_GRASP_CLEARANCE_M, grasp_plan
 
-        heads = int(getattr(self.config, "rank_heads", 0)) or None
+        heads = self.config.selection.rank_heads or None
         turns = self.head.dim == ACTION_DIM  # a fixed wrist grasps at yaw 0
         avoid = self.failed_xy()
         poses, real = self.critic.top_poses(maps, k, heads=heads, avoid=avoid, turns=turns)
@@ -475,7 +475,7 @@ class TD3BCPolicy(GraspMarsPolicy):
             self.reseed_candidates(0)
             gen = self._candidate_gen
         parts = [action[:, None]]
-        m = int(getattr(self.config, "map_proposals", 0))
+        m = self.config.selection.map_proposals
         if m > 0 and maps is not None:
             parts.append(self.map_proposals(state_n, action, m, maps))
         if k > 0:
@@ -491,7 +491,7 @@ class TD3BCPolicy(GraspMarsPolicy):
         (eval mode, no autograd) runs a TorchScript trace of this scoring per shape, the same
         values without Python's per-operation cost (:meth:`_traced_score`)."""
         b, n, d = actions.shape
-        heads = int(getattr(self.config, "rank_heads", 0)) or None
+        heads = self.config.selection.rank_heads or None
         if maps is not None and self.trace_scoring and not self.training:
             if not torch.is_grad_enabled():
                 q = self._traced_score(state_n, actions, maps, heads)
@@ -521,7 +521,7 @@ class TD3BCPolicy(GraspMarsPolicy):
         grasps near theirs (:meth:`remember_failed`), or None when there is nothing to
         subtract."""
         failed = getattr(self, "_failed", None)
-        if failed is None or not getattr(self.config, "failure_memory", False):
+        if failed is None or not self.config.selection.failure_memory:
             return None
         b, n, d = actions.shape
         g, gate = GraspPoint(self)(state_n, actions.reshape(b * n, d))
@@ -533,7 +533,7 @@ class TD3BCPolicy(GraspMarsPolicy):
         """The remembered failed grasps' world xy ``(n, 2)`` under ``failure_memory``, or
         None."""
         failed = getattr(self, "_failed", None)
-        if failed is None or not getattr(self.config, "failure_memory", False):
+        if failed is None or not self.config.selection.failure_memory:
             return None
         return failed[:, :2]
 
@@ -611,10 +611,10 @@ class TD3BCPolicy(GraspMarsPolicy):
         critic with value maps computes them once, for every candidate."""
         maps = self.value_maps(state_n)
         cand, q = self.candidates(state_n, action, k, maps)
-        iters = int(getattr(self.config, "refine_iters", 0))
-        if iters > 0:
-            elites = int(getattr(self.config, "refine_elites", 8))
-            draws = k or int(getattr(self.config, "map_proposals", 0))
+        sel = self.config.selection
+        if sel.refine_iters > 0:
+            iters, elites = sel.refine_iters, sel.refine_elites
+            draws = k or sel.map_proposals
             cand, q = self.refine(state_n, cand, q, draws, iters, elites, maps)
         return cand[torch.arange(len(cand)), q.argmax(1)]
 
@@ -623,8 +623,8 @@ class TD3BCPolicy(GraspMarsPolicy):
         state = self._state(batch)
         state_n = self.normalize_state(state)
         action = self.actor(state_n)
-        k = getattr(self.config, "candidates", 0)
-        if k > 0 or getattr(self.config, "map_proposals", 0) > 0:
+        k = self.config.selection.candidates
+        if self.config.selection.draws:
             action = self.best_candidate(state_n, action, k)
         return self.actions_to_sequence(state, action).clamp(-1, 1)
 
