@@ -402,3 +402,22 @@ def test_every_td3bc_type_trains_through_forward(kind, encoded_reference, chunk_
         policy.update()
         assert (moved(policy.actor, actor0) > 0) == (step == 1), step
         assert moved(policy.critic, critic0) > 0
+
+
+def test_a_view_with_nan_is_refused_naming_column_and_frame(chunk_view, tmp_path):
+    """lerobot-train checks no value; the model's construction does (the view's statistics)."""
+    import shutil
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from grasp_mars.policies.mars import MarsConfig, MarsPolicy
+
+    bad = tmp_path / "bad"
+    shutil.copytree(chunk_view, bad)
+    (f,) = sorted((bad / "data").rglob("*.parquet"))
+    t = pq.read_table(f).to_pydict()
+    t[F.REWARD][2] = float("nan")
+    pq.write_table(pa.Table.from_pydict(t, schema=pq.read_schema(f)), f)
+    with pytest.raises(ValueError, match=r"next.reward has NaN or infinite values \(frame 2\)"):
+        MarsPolicy(MarsConfig(), dataset_meta=_meta(bad))

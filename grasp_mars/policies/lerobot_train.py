@@ -72,18 +72,21 @@ def check_training_data(config, dataset_meta) -> dict:
 
 
 def view_statistics(dataset_meta, robot_state: bool, yaw: bool) -> dict[str, np.ndarray]:
-    """What the normalisation grasp-mars-train computes comes from, in the view's own columns
-    (every round): ``state_mean``, ``state_std`` of the input state over the view's frames and,
-    for the chunk view, the ``action`` ``(N, 16, 5)`` and ``executed`` ``(N, 16)`` columns
-    (MARS's per-waypoint statistics over the executed waypoints, ``masked_action_stats``).
-    (lerobot's ``dataset_stats`` cannot give these: its statistics of a ``(16, 5)`` action are
-    per channel, padding included.)"""
+    """The normalisation's inputs, as grasp-mars-train computes them, from the view's own
+    columns (every round): ``state_mean``, ``state_std`` of the input state over the view's
+    frames and, for the chunk view, the ``action`` ``(N, 16, 5)`` and ``executed`` ``(N, 16)``
+    columns (for MARS's per-waypoint statistics over the executed waypoints,
+    ``masked_action_stats``). lerobot's ``dataset_stats`` cannot give these: its statistics of a
+    ``(16, 5)`` action are per channel, padding included. ValueError naming the column and the
+    frame where a state, action or reward is not finite (lerobot-train checks none)."""
     from grasp_mars.data.chunks import input_states
-    from grasp_mars.data.loading import read_columns
+    from grasp_mars.data.loading import read_columns, require_finite
 
     keys = [F.ENV_STATE, F.STATE]
     chunks = ACTION_IS_PAD in dataset_meta.features
-    cols = read_columns(dataset_meta.root, keys + ([F.ACTION, ACTION_IS_PAD] if chunks else []))
+    extra = [F.ACTION, F.REWARD, next_key(F.ENV_STATE), next_key(F.STATE)]
+    cols = read_columns(dataset_meta.root, keys + extra + ([ACTION_IS_PAD] if chunks else []))
+    require_finite(dataset_meta.root, {k: cols[k] for k in keys + extra})
     s = input_states(cols, robot_state, yaw).astype(np.float64)
     out = {"state_mean": s.mean(0), "state_std": s.std(0)}
     if chunks:
