@@ -6,7 +6,9 @@ and :func:`run_stages`, which trains and evaluates every row of the method table
 2. the depth encoder, the encoded dataset and the encoder probe;
 3. for every training seed: each selected MARS latent space (MARS and its ablations), analysed on
    the held-out episodes when ``mars_analysis``; then the rows that act in it (MARS-TD3-BC and
-   its variants), then the TD3-BC baselines, each evaluated right after its training;
+   its variants; ``mars_td3bc_lerobot``, the headline trained by ``lerobot-train`` on the
+   dataset's chunk view, the comparison seeds), then the TD3-BC baselines, each evaluated right
+   after its training;
 4. the scripted rows (oracle, random policies) first, on every training seed's scenes;
 5. lerobot's policies last (:mod:`grasp_mars.experiments.lerobot_stages`), one training seed,
    evaluated on every training seed's scenes.
