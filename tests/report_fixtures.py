@@ -179,6 +179,12 @@ def _log(folder: Path, keys: tuple[str, ...]) -> None:
     (folder / "train_log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
 
 
+def lerobot_stages_mod():
+    from grasp_mars.experiments import lerobot_stages
+
+    return lerobot_stages
+
+
 def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
     """The folders of a 2-seed run (MARS, MARS-TD3-BC with its actor-alone and packed rows,
     multistep TD3-BC, the oracle and the random policies on both layouts), each with the
@@ -294,6 +300,15 @@ def _fake_run(root: Path) -> tuple[ReproduceConfig, Runs]:
             summary["config"]["policy"] = {"mars_path": str(m)}
             write_json(p / "train_summary.json", summary)
             write_json(m / "train_summary.json", {"steps": 30, "final": {"wall_s": 12.0}})
+    # the headline's first seed trained by lerobot-train, on seed 0's scenes
+    lt = root / "mars_td3bc_lerobot_0"
+    (lt / lerobot_stages_mod().PRETRAINED).mkdir(parents=True)
+    record = {"command": "lerobot-train --policy.type=mars_td3bc --steps=40", "episodes":
+              "plan chunks", "dataset_episodes": 96, "steps": 40, "batch_size": 128,
+              "epochs": 53.3, "parameters": 600_000, "wall_s": 240.0}  # fmt: skip
+    write_json(lt / lerobot_stages_mod().RECORD, record)
+    lt_spec = PolicySpec(path=str(lt / lerobot_stages_mod().PRETRAINED), candidates=8)
+    evaluate("mars_td3bc_lerobot", 0, lt_spec, 0.28)
     # lerobot's ACT on the successes: one training seed, evaluated on both seeds' scenes
     from grasp_mars.apps.export_lerobot import ExportConfig
     from grasp_mars.experiments import lerobot_stages

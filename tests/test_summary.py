@@ -38,6 +38,12 @@ def test_write_report_quotes_each_stages_recorded_config(tmp_path, monkeypatch, 
     # REPORT.md is summary.json rendered: re-rendering the written file gives the same text
     saved = json.loads((results / "summary.json").read_text())
     assert report.render(saved) == text
+    # the headline trained by lerobot-train: paired with seed 0, costed, not diagnosed
+    (lt,) = summary["lerobot_train"]["rows"]
+    assert lt["gsr_diff"] == pytest.approx(0.28 - 0.30) and summary["lerobot_train"]["met"]
+    assert "## MARS-TD3-BC trained by lerobot-train" in text and "| 0.300 / 0.300 |" in text
+    assert summary["training"]["rows"]["mars_td3bc_lerobot"]["trained_by"] == "lerobot-train"
+    assert "pretrained_model" not in [name for name, _ in calls]  # (its folder, and ACT's)
     assert saved["encoder_probe"]["table_md"] == (runs.probe_dir / "probe_table.md").read_text()
 
     stages = {(r["seed"], r["stage"]): r["command"] for r in summary["commands"]["stages"]}

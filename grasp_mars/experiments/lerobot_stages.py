@@ -248,16 +248,23 @@ def grasp_mars_train_stage(out: Path, view: Path, tcfg, timings: Timings | None 
         raise UserError(
             f"lerobot-train of {tcfg.policy.type} failed (exit {run.returncode}); see its output"
         )
+    from grasp_mars.policies.factory import load_pretrained
+
     exported = read_json_dict(view / EXPORT_FILE, "export record")["stats"]
+    model = load_pretrained(out / PRETRAINED)  # actor and critic (encoder and MARS: frozen)
     record = {
         "command": shlex.join(["lerobot-train", *args]),
         "policy_type": tcfg.policy.type,
+        "episodes": f"{exported['segments']} chunks",
         "dataset": str(view),
-        "dataset_episodes": exported["episodes"],
+        "dataset_episodes": exported["frames"],  # (the training report's "interactions")
         "dataset_frames": exported["frames"],
+        "dataset_rounds": exported["episodes"],
         "steps": steps,
         "batch_size": batch,
         "seed": tcfg.seed,
+        "epochs": steps * batch / exported["frames"],
+        "parameters": int(sum(p.numel() for p in model.parameters() if p.requires_grad)),
         "wall_s": wall,
     }
     write_json(out / RECORD, record)

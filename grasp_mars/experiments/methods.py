@@ -300,10 +300,11 @@ def diagnosed_candidates(method: str, candidates: int) -> int | None:
     """The candidates ``method``'s diagnostics rank: the run's ``candidates`` for the rows that
     act by selection, 0 for the sequence rows that act with the actor alone, None for rows not
     diagnosed (single-step policies have no interaction-level critic; a _packed row is the same
-    folder as its pile row, and the held-out data have no layout; rows not in the table)."""
+    folder as its pile row, and the held-out data have no layout; rows trained by lerobot-train,
+    which trains on every round; rows not in the table)."""
     r = METHODS.get(method)
-    if r is None or r.kind not in (MARS, BASELINE):
-        return None
+    if r is None or r.kind not in (MARS, BASELINE) or r.trainer:
+        return None  # (a lerobot-trained row saw every round: the held-out ones too)
     if r.acting == SELECT:
         return candidates
     return 0 if r.sequence else None
