@@ -62,13 +62,13 @@ class ActionHead(ABC):
         """``(N, action_dim)`` BC targets of chunks ``idx`` (all by default) and an optional
         ``(N, action_dim)`` mask of the dimensions the BC term should see."""
 
+    @abstractmethod
     def batch_targets(
         self, action: Tensor, mask: Tensor, cond_states: Tensor
     ) -> tuple[Tensor, Tensor | None]:
         """:meth:`targets` of a batch of chunks (a ``lerobot-train`` batch of the chunk view):
         ``action (B, c, 5)`` the recorded waypoints (zeros where padded), ``mask (B, c)`` the
         executed ones, ``cond_states (B, n, input_dim)`` the raw states MARS's encoder reads."""
-        raise NotImplementedError
 
     def prior_candidates(self, action: Tensor, k: int, generator: torch.Generator) -> Tensor:
         """``(B, k, action_dim)`` alternatives to ``action`` drawn from the head's prior, for
