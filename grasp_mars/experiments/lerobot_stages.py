@@ -136,12 +136,7 @@ def train_stage(
     fresh(out)
     args = train_command(data, policy, out, steps, batch, seed)
     print(f"lerobot-train {name}: {steps} steps, batch {batch}, seed {seed} -> {out}")
-    env = {**os.environ, "WANDB_MODE": "disabled"}  # offline: grasp_mars/__init__.py
-    t0 = time.perf_counter()
-    run = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_train", *args], env=env)
-    wall = time.perf_counter() - t0
-    if run.returncode != 0 or not (out / PRETRAINED / "config.json").is_file():
-        raise UserError(f"lerobot-train of {name} failed (exit {run.returncode}); see its output")
+    wall = _lerobot_train(args, out, name)
     exported = read_json_dict(data / EXPORT_FILE, "export record")["stats"]
     record = {
         "command": shlex.join(["lerobot-train", *args]),
@@ -158,9 +153,30 @@ def train_stage(
         "parameters": _parameters(out / PRETRAINED),
         "wall_s": wall,
     }
+    return _recorded(out, record, timings)
+
+
+def _lerobot_train(args: list[str], out: Path, name: str, threads: int | None = None) -> float:
+    """lerobot-train (lerobot's entry point, run as a subprocess) with ``args``, writing into
+    ``out`` (``threads``: its torch threads, default torch's); returns its wall time. UserError
+    unless it finished and wrote its policy folder."""
+    env = {**os.environ, "WANDB_MODE": "disabled"}  # offline: grasp_mars/__init__.py
+    if threads:
+        env["OMP_NUM_THREADS"] = str(threads)
+    t0 = time.perf_counter()
+    run = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_train", *args], env=env)
+    wall = time.perf_counter() - t0
+    if run.returncode != 0 or not (out / PRETRAINED / "config.json").is_file():
+        raise UserError(f"lerobot-train of {name} failed (exit {run.returncode}); see its output")
+    return wall
+
+
+def _recorded(out: Path, record: dict, timings: Timings | None) -> Path:
+    """Write a finished training's :data:`RECORD` (what makes its folder complete) and its
+    time; returns its policy folder."""
     write_json(out / RECORD, record)
     if timings is not None:
-        timings.add("lerobot_train", wall)
+        timings.add("lerobot_train", record["wall_s"])
     return out / PRETRAINED
 
 
@@ -240,14 +256,7 @@ def grasp_mars_train_stage(out: Path, view: Path, tcfg, timings: Timings | None 
         "--wandb.enable=false",
     ]
     print(f"lerobot-train {tcfg.policy.type}: {steps} steps, batch {batch} -> {out}")
-    env = {**os.environ, "WANDB_MODE": "disabled", "OMP_NUM_THREADS": "1"}
-    t0 = time.perf_counter()
-    run = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_train", *args], env=env)
-    wall = time.perf_counter() - t0
-    if run.returncode != 0 or not (out / PRETRAINED / "config.json").is_file():
-        raise UserError(
-            f"lerobot-train of {tcfg.policy.type} failed (exit {run.returncode}); see its output"
-        )
+    wall = _lerobot_train(args, out, tcfg.policy.type, threads=1)
     from grasp_mars.policies.factory import load_pretrained
 
     exported = read_json_dict(view / EXPORT_FILE, "export record")["stats"]
@@ -267,7 +276,4 @@ def grasp_mars_train_stage(out: Path, view: Path, tcfg, timings: Timings | None 
         "parameters": int(sum(p.numel() for p in model.parameters() if p.requires_grad)),
         "wall_s": wall,
     }
-    write_json(out / RECORD, record)
-    if timings is not None:
-        timings.add("lerobot_train", wall)
-    return out / PRETRAINED
+    return _recorded(out, record, timings)
